@@ -1,0 +1,508 @@
+//! Cost aggregation: a local box sum, or semi-global matching over four causal paths.
+//!
+//! Both stages take one row of matching costs (`width * num` bytes, disparity fastest) and
+//! produce one row of aggregated costs (`u16`, same layout).
+//!
+//! SGM runs the paths that reach a pixel from the left, up-left, up and up-right, so one raster
+//! pass suffices and only the previous row of path costs is kept. With the Hamming cost `C <= Cmax`
+//! every path cost stays in `0..=Cmax + P2` (the path minimum of a pixel is at most `Cmax`), so the
+//! stage stores path costs in `u8` whenever `Cmax + P2 <= 255`, the way FPGA designs do, and in
+//! `u16` otherwise. Both are exact; the choice changes memory, never the result.
+
+use crate::error::ConfigError;
+use crate::storage::Carver;
+
+/// Aggregation mode and its parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Aggregation {
+    /// Sum of the costs over a `width` x `height` box (running row and column sums).
+    Local {
+        /// Box width in pixels (odd).
+        width: u8,
+        /// Box height in rows (odd).
+        height: u8,
+    },
+    /// Semi-global matching over the 4 causal paths.
+    Sgm {
+        /// Penalty for a disparity change of one.
+        p1: u16,
+        /// Penalty for a larger disparity change.
+        p2: u16,
+    },
+}
+
+impl Aggregation {
+    /// Rows of delay the stage adds between its input and output.
+    pub const fn latency_rows(&self) -> usize {
+        match self {
+            Aggregation::Local { height, .. } => *height as usize / 2,
+            Aggregation::Sgm { .. } => 0,
+        }
+    }
+
+    pub(crate) fn validate(&self, max_cost: u32, width: usize) -> Result<(), ConfigError> {
+        match *self {
+            Aggregation::Local {
+                width: bw,
+                height: bh,
+            } => {
+                if bw % 2 == 0 || bh % 2 == 0 {
+                    return Err(ConfigError::EvenWindow {
+                        width: bw,
+                        height: bh,
+                    });
+                }
+                if usize::from(bw) > width {
+                    return Err(ConfigError::WindowWiderThanImage { window: bw, width });
+                }
+                let max_sum = u32::from(bw) * u32::from(bh) * max_cost;
+                if max_sum > u32::from(u16::MAX) {
+                    return Err(ConfigError::BoxTooLarge { max_sum });
+                }
+            }
+            Aggregation::Sgm { p1, p2 } => {
+                if p1 == 0 || p1 >= p2 {
+                    return Err(ConfigError::PenaltyOrder { p1, p2 });
+                }
+                let max = (u32::from(u16::MAX) / 4).saturating_sub(max_cost) as u16;
+                if p2 > max {
+                    return Err(ConfigError::PenaltyTooLarge { p2, max });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The aggregation stage chosen by the configuration.
+pub enum Aggregator<'a> {
+    /// Box sum.
+    Local(Local<'a>),
+    /// SGM with 8-bit path costs.
+    Sgm8(Sgm<'a, u8>),
+    /// SGM with 16-bit path costs.
+    Sgm16(Sgm<'a, u16>),
+}
+
+impl<'a> Aggregator<'a> {
+    pub(crate) fn new(
+        mode: Aggregation,
+        max_cost: u8,
+        width: usize,
+        num: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        Ok(match mode {
+            Aggregation::Local {
+                width: bw,
+                height: bh,
+            } => Aggregator::Local(Local::new(bw, bh, width, num, carver)?),
+            Aggregation::Sgm { p1, p2 } if u32::from(max_cost) + u32::from(p2) <= 255 => {
+                Aggregator::Sgm8(Sgm::new(p1 as u8, p2 as u8, width, num, carver)?)
+            }
+            Aggregation::Sgm { p1, p2 } => Aggregator::Sgm16(Sgm::new(p1, p2, width, num, carver)?),
+        })
+    }
+
+    /// Aggregate one cost row; returns `true` when `out` holds a new aggregated row.
+    pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+        match self {
+            Aggregator::Local(a) => a.push(costs, out),
+            Aggregator::Sgm8(a) => a.push(costs, out),
+            Aggregator::Sgm16(a) => a.push(costs, out),
+        }
+    }
+
+    /// At the end of a frame, produce the next delayed row; `false` when none is left.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+        match self {
+            Aggregator::Local(a) => a.flush(out),
+            Aggregator::Sgm8(_) | Aggregator::Sgm16(_) => false,
+        }
+    }
+
+    /// Forget the frame in progress.
+    pub fn reset(&mut self) {
+        match self {
+            Aggregator::Local(a) => a.reset(),
+            Aggregator::Sgm8(a) => a.reset(),
+            Aggregator::Sgm16(a) => a.reset(),
+        }
+    }
+}
+
+/// An unsigned path-cost integer.
+pub trait PathCost: bytemuck::Pod + Ord + Default {
+    /// Largest value, the sentinel beyond the disparity range.
+    const MAX: Self;
+    /// From a matching cost.
+    fn from_cost(c: u8) -> Self;
+    /// Saturating addition.
+    fn sat_add(self, other: Self) -> Self;
+    /// Subtraction that cannot underflow here (the recurrence keeps `self >= other`).
+    fn sub(self, other: Self) -> Self;
+    /// Widened for the path sum.
+    fn wide(self) -> u16;
+}
+
+impl PathCost for u8 {
+    const MAX: Self = u8::MAX;
+    #[inline(always)]
+    fn from_cost(c: u8) -> Self {
+        c
+    }
+    #[inline(always)]
+    fn sat_add(self, other: Self) -> Self {
+        self.saturating_add(other)
+    }
+    #[inline(always)]
+    fn sub(self, other: Self) -> Self {
+        self.wrapping_sub(other)
+    }
+    #[inline(always)]
+    fn wide(self) -> u16 {
+        u16::from(self)
+    }
+}
+
+impl PathCost for u16 {
+    const MAX: Self = u16::MAX;
+    #[inline(always)]
+    fn from_cost(c: u8) -> Self {
+        u16::from(c)
+    }
+    #[inline(always)]
+    fn sat_add(self, other: Self) -> Self {
+        self.saturating_add(other)
+    }
+    #[inline(always)]
+    fn sub(self, other: Self) -> Self {
+        self.wrapping_sub(other)
+    }
+    #[inline(always)]
+    fn wide(self) -> u16 {
+        self
+    }
+}
+
+/// Paths kept across rows: up-left, up, up-right.
+const ROW_PATHS: usize = 3;
+
+/// Semi-global matching over the left, up-left, up and up-right paths in one raster pass.
+///
+/// Memory: two rows (previous, current) of `width + 2` slots, each slot holding the three
+/// row-crossing paths with `num + 2` entries (one `MAX` sentinel at each end of the disparity
+/// range, so the `d - 1` and `d + 1` neighbours need no branch); border slots stay zero, which
+/// starts a path with the plain matching cost. The left path keeps only the previous pixel.
+pub struct Sgm<'a, T> {
+    p1: T,
+    p2: T,
+    width: usize,
+    num: usize,
+    rows: &'a mut [T],
+    mins: &'a mut [T],
+    left: &'a mut [T],
+    current: usize,
+}
+
+impl<'a, T: PathCost> Sgm<'a, T> {
+    fn new(
+        p1: T,
+        p2: T,
+        width: usize,
+        num: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        let slot = ROW_PATHS * (num + 2);
+        let mut sgm = Self {
+            p1,
+            p2,
+            width,
+            num,
+            rows: carver.take(2 * (width + 2) * slot)?,
+            mins: carver.take(2 * (width + 2) * ROW_PATHS)?,
+            left: carver.take(2 * (num + 2))?,
+            current: 0,
+        };
+        sgm.reset();
+        Ok(sgm)
+    }
+
+    /// Forget the frame in progress: every path starts again at the top and left borders.
+    pub fn reset(&mut self) {
+        let run = self.num + 2;
+        for path in self
+            .rows
+            .chunks_exact_mut(run)
+            .chain(self.left.chunks_exact_mut(run))
+        {
+            path.fill(T::default());
+            if let Some(first) = path.first_mut() {
+                *first = T::MAX;
+            }
+            if let Some(last) = path.last_mut() {
+                *last = T::MAX;
+            }
+        }
+        self.mins.fill(T::default());
+        self.current = 0;
+    }
+
+    /// Aggregate one cost row into `out` (sum of the four path costs); always produces a row.
+    pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+        let (num, run) = (self.num, self.num + 2);
+        let slot = ROW_PATHS * run;
+        let row_len = (self.width + 2) * slot;
+        let (rows_a, rows_b) = self.rows.split_at_mut(row_len);
+        let (mins_a, mins_b) = self.mins.split_at_mut((self.width + 2) * ROW_PATHS);
+        let (prev, cur, prev_min, cur_min) = if self.current == 0 {
+            (&*rows_b, rows_a, &*mins_b, mins_a)
+        } else {
+            (&*rows_a, rows_b, &*mins_a, mins_b)
+        };
+        let (left_a, left_b) = self.left.split_at_mut(run);
+        let (mut left_prev, mut left_cur) = (left_a, left_b);
+        // The left path restarts at x = 0 of every row.
+        left_prev.fill(T::default());
+        reset_sentinels(left_prev);
+        let mut left_min = T::default();
+        let pens = (self.p1, self.p2);
+        let pixels = costs.chunks_exact(num).zip(out.chunks_exact_mut(num));
+        for (x, (c, s)) in pixels.enumerate() {
+            let ul = path(prev, x, 0, slot, run);
+            let up = path(prev, x + 1, 1, slot, run);
+            let ur = path(prev, x + 2, 2, slot, run);
+            let mins_prev = [
+                left_min,
+                at(prev_min, x * ROW_PATHS),
+                at(prev_min, (x + 1) * ROW_PATHS + 1),
+                at(prev_min, (x + 2) * ROW_PATHS + 2),
+            ];
+            let cur_slot = cur
+                .get_mut((x + 1) * slot..(x + 2) * slot)
+                .unwrap_or_default();
+            let (o_ul, rest) = cur_slot.split_at_mut(run.min(cur_slot.len()));
+            let (o_up, o_ur) = rest.split_at_mut(run.min(rest.len()));
+            let m = step(
+                c,
+                [left_prev, ul, up, ur],
+                mins_prev,
+                pens,
+                [left_cur, o_ul, o_up, o_ur],
+                s,
+            );
+            left_min = m[0];
+            if let Some(dst) = cur_min.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
+                dst.copy_from_slice(&m[1..]);
+            }
+            core::mem::swap(&mut left_prev, &mut left_cur);
+        }
+        self.current ^= 1;
+        true
+    }
+}
+
+fn reset_sentinels<T: PathCost>(path: &mut [T]) {
+    if let Some(first) = path.first_mut() {
+        *first = T::MAX;
+    }
+    if let Some(last) = path.last_mut() {
+        *last = T::MAX;
+    }
+}
+
+#[inline(always)]
+fn at<T: PathCost>(v: &[T], i: usize) -> T {
+    v.get(i).copied().unwrap_or_default()
+}
+
+#[inline(always)]
+fn path<T>(row: &[T], slot_index: usize, p: usize, slot: usize, run: usize) -> &[T] {
+    let start = slot_index * slot + p * run;
+    row.get(start..start + run).unwrap_or_default()
+}
+
+/// One pixel of all four paths: `prev` and `out` are `num + 2` long (sentinels at both ends),
+/// `costs` and `sum` are `num` long. Returns the minimum of each new path.
+#[inline(always)]
+fn step<T: PathCost>(
+    costs: &[u8],
+    prev: [&[T]; 4],
+    prev_min: [T; 4],
+    (p1, p2): (T, T),
+    out: [&mut [T]; 4],
+    sum: &mut [u16],
+) -> [T; 4] {
+    let num = costs.len();
+    let mut mins = [T::MAX; 4];
+    sum.fill(0);
+    for (k, (prev, o)) in prev.iter().zip(out).enumerate() {
+        let (Some(pm), Some(p0), Some(pp)) =
+            (prev.get(..num), prev.get(1..num + 1), prev.get(2..num + 2))
+        else {
+            continue;
+        };
+        let Some(o) = o.get_mut(1..num + 1) else {
+            continue;
+        };
+        let base = prev_min[k];
+        let jump = base.sat_add(p2);
+        let mut m = T::MAX;
+        for (((((o, s), &c), &a), &b), &e) in o
+            .iter_mut()
+            .zip(sum.iter_mut())
+            .zip(costs)
+            .zip(pm)
+            .zip(p0)
+            .zip(pp)
+        {
+            let best = b.min(jump).min(a.sat_add(p1)).min(e.sat_add(p1));
+            let v = T::from_cost(c).sat_add(best.sub(base));
+            *o = v;
+            m = m.min(v);
+            *s += v.wide();
+        }
+        mins[k] = m;
+    }
+    mins
+}
+
+/// Local box aggregation with running column sums over a ring of cost rows.
+pub struct Local<'a> {
+    box_width: usize,
+    box_height: usize,
+    width: usize,
+    num: usize,
+    ring: &'a mut [u8],
+    columns: &'a mut [u16],
+    head: usize,
+    pushed: u32,
+    received: u32,
+    produced: u32,
+}
+
+impl<'a> Local<'a> {
+    fn new(
+        bw: u8,
+        bh: u8,
+        width: usize,
+        num: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        Ok(Self {
+            box_width: usize::from(bw),
+            box_height: usize::from(bh),
+            width,
+            num,
+            ring: carver.take(usize::from(bh) * width * num)?,
+            columns: carver.take(width * num)?,
+            head: 0,
+            pushed: 0,
+            received: 0,
+            produced: 0,
+        })
+    }
+
+    /// Forget the frame in progress.
+    pub fn reset(&mut self) {
+        self.head = 0;
+        self.pushed = 0;
+        self.received = 0;
+        self.produced = 0;
+    }
+
+    fn row_len(&self) -> usize {
+        self.width * self.num
+    }
+
+    /// Push one cost row; returns `true` when `out` holds the box sums of a delayed row.
+    pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+        let n = self.row_len();
+        if self.pushed == 0 {
+            // Top border: the ring starts as copies of the first row.
+            for row in self.ring.chunks_exact_mut(n) {
+                row.copy_from_slice(costs.get(..n).unwrap_or_default());
+            }
+            let h = self.box_height as u16;
+            for (col, &c) in self.columns.iter_mut().zip(costs) {
+                *col = u16::from(c) * h;
+            }
+        } else {
+            self.head = (self.head + 1) % self.box_height;
+            let oldest = self
+                .ring
+                .chunks_exact_mut(n)
+                .nth(self.head)
+                .unwrap_or_default();
+            for ((col, old), &c) in self.columns.iter_mut().zip(oldest.iter_mut()).zip(costs) {
+                *col = *col - u16::from(*old) + u16::from(c);
+                *old = c;
+            }
+        }
+        self.pushed += 1;
+        self.received += 1;
+        self.emit(out)
+    }
+
+    /// At the end of a frame: replicate the last cost row until one more row is produced.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+        let n = self.row_len();
+        while self.received > self.produced {
+            let newest = self.head;
+            self.head = (self.head + 1) % self.box_height;
+            let (lo, hi) = self.ring.split_at_mut(newest.max(self.head) * n);
+            let (src, dst) = if newest < self.head {
+                (&lo[newest * n..], &mut hi[..n])
+            } else {
+                (&hi[..n], &mut lo[self.head * n..])
+            };
+            for ((col, old), &c) in self.columns.iter_mut().zip(dst.iter_mut()).zip(src) {
+                *col = *col - u16::from(*old) + u16::from(c);
+                *old = c;
+            }
+            self.pushed += 1;
+            if self.emit(out) {
+                return true;
+            }
+        }
+        false
+    }
+
+    fn emit(&mut self, out: &mut [u16]) -> bool {
+        let Some(centre) = self.pushed.checked_sub(1 + self.box_height as u32 / 2) else {
+            return false;
+        };
+        if centre >= self.received {
+            return false;
+        }
+        box_rows(self.columns, self.num, self.box_width / 2, out);
+        self.produced += 1;
+        true
+    }
+}
+
+/// Horizontal running sum of `radius` columns each side (edges replicated).
+fn box_rows(columns: &[u16], num: usize, radius: usize, out: &mut [u16]) {
+    let width = columns.len() / num.max(1);
+    let col = |x: usize| columns.get(x * num..(x + 1) * num).unwrap_or_default();
+    let Some(first) = out.get_mut(..num) else {
+        return;
+    };
+    first.fill(0);
+    for j in 0..=2 * radius {
+        let x = j.saturating_sub(radius).min(width - 1);
+        for (o, &c) in first.iter_mut().zip(col(x)) {
+            *o += c;
+        }
+    }
+    for x in 1..width {
+        let (done, rest) = out.split_at_mut(x * num);
+        let prev = done.get((x - 1) * num..).unwrap_or_default();
+        let add = col((x + radius).min(width - 1));
+        let sub = col(x.saturating_sub(radius + 1));
+        let cur = rest.get_mut(..num).unwrap_or_default();
+        for ((((o, &p), &a), &s), _) in cur.iter_mut().zip(prev).zip(add).zip(sub).zip(0..num) {
+            *o = p + a - s;
+        }
+    }
+}

@@ -1,0 +1,395 @@
+//! Census transform on a ring of row buffers, and the Hamming matching cost.
+//!
+//! Each pixel becomes a bit string: one bit per comparison inside a window around it. The plain
+//! census compares every window pixel with the centre (bit set when the neighbour is darker);
+//! the centre-symmetric census compares each pixel of the window's first half with its mirror
+//! image through the centre (bit set when the first is darker), which halves the bits and drops
+//! the dependence on one noisy centre pixel. Words are `u32` when the bits fit, else `u64`.
+//!
+//! Rows outside the image replicate the first and last row, columns replicate the edge pixels.
+
+use crate::error::ConfigError;
+use crate::storage::Carver;
+
+/// Census window shape.
+///
+/// ```
+/// use weldstereo_core::census::CensusConfig;
+/// assert_eq!(CensusConfig::new(9, 7, true).bits(), 31);
+/// assert_eq!(CensusConfig::new(5, 5, false).bits(), 24);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CensusConfig {
+    /// Window width in pixels (odd).
+    pub width: u8,
+    /// Window height in rows (odd).
+    pub height: u8,
+    /// Centre-symmetric comparisons instead of comparisons with the centre.
+    pub symmetric: bool,
+}
+
+impl CensusConfig {
+    /// A window of `width` x `height`.
+    pub const fn new(width: u8, height: u8, symmetric: bool) -> Self {
+        Self {
+            width,
+            height,
+            symmetric,
+        }
+    }
+
+    /// Number of comparison bits per pixel, which is also the largest Hamming cost.
+    pub const fn bits(&self) -> u32 {
+        let n = self.width as u32 * self.height as u32;
+        let others = n.saturating_sub(1);
+        if self.symmetric {
+            others / 2
+        } else {
+            others
+        }
+    }
+
+    /// Rows the window reaches above and below its centre.
+    pub const fn half_height(&self) -> usize {
+        self.height as usize / 2
+    }
+
+    fn half_width(&self) -> usize {
+        self.width as usize / 2
+    }
+
+    pub(crate) fn validate(&self, image_width: usize) -> Result<(), ConfigError> {
+        if self.width % 2 == 0 || self.height % 2 == 0 {
+            return Err(ConfigError::EvenWindow {
+                width: self.width,
+                height: self.height,
+            });
+        }
+        if self.bits() > 64 {
+            return Err(ConfigError::CensusTooLarge { bits: self.bits() });
+        }
+        if usize::from(self.width) > image_width {
+            return Err(ConfigError::WindowWiderThanImage {
+                window: self.width,
+                width: image_width,
+            });
+        }
+        Ok(())
+    }
+
+    /// The (dy, dx) pairs compared for bit 0, 1, ...: bit set when pixel `a` < pixel `b`.
+    pub fn comparisons(&self) -> impl Iterator<Item = ((i32, i32), (i32, i32))> + '_ {
+        let (hw, hh) = (self.half_width() as i32, self.half_height() as i32);
+        let w = i32::from(self.width);
+        let n = i32::from(self.width) * i32::from(self.height);
+        let symmetric = self.symmetric;
+        (0..n)
+            .filter(move |&i| if symmetric { i < n / 2 } else { i != n / 2 })
+            .map(move |i| {
+                let a = (i / w - hh, i % w - hw);
+                let b = if symmetric { (-a.0, -a.1) } else { (0, 0) };
+                (a, b)
+            })
+    }
+}
+
+/// A census bit string.
+pub trait Word: bytemuck::Pod + Default + core::ops::BitOr<Output = Self> {
+    /// `true` as a one in bit position `bit`.
+    fn bit(set: bool, bit: u32) -> Self;
+    /// Hamming distance between two words.
+    fn distance(self, other: Self) -> u8;
+}
+
+impl Word for u32 {
+    #[inline(always)]
+    fn bit(set: bool, bit: u32) -> Self {
+        u32::from(set) << bit
+    }
+    #[inline(always)]
+    fn distance(self, other: Self) -> u8 {
+        (self ^ other).count_ones() as u8
+    }
+}
+
+impl Word for u64 {
+    #[inline(always)]
+    fn bit(set: bool, bit: u32) -> Self {
+        u64::from(set) << bit
+    }
+    #[inline(always)]
+    fn distance(self, other: Self) -> u8 {
+        (self ^ other).count_ones() as u8
+    }
+}
+
+/// One row of census words, narrow or wide depending on the window.
+pub enum Words<'a> {
+    /// Up to 32 comparison bits.
+    Narrow(&'a mut [u32]),
+    /// 33 to 64 comparison bits.
+    Wide(&'a mut [u64]),
+}
+
+impl<'a> Words<'a> {
+    fn new(cfg: &CensusConfig, width: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
+        Ok(if cfg.bits() <= 32 {
+            Words::Narrow(carver.take(width)?)
+        } else {
+            Words::Wide(carver.take(width)?)
+        })
+    }
+
+    /// The word of pixel `x` widened to 64 bits, if `x` is inside the row.
+    pub fn get(&self, x: usize) -> Option<u64> {
+        match self {
+            Words::Narrow(w) => w.get(x).map(|&v| u64::from(v)),
+            Words::Wide(w) => w.get(x).copied(),
+        }
+    }
+}
+
+/// Census stage: a ring of `height` padded pixel rows per image and one word row per image.
+///
+/// The census row of image row `y` is ready once row `y + half_height` has arrived
+/// (or the frame has ended). The right image's words are stored in reverse pixel order, so
+/// that the cost of one left pixel over increasing disparity reads consecutive words.
+pub struct Census<'a> {
+    cfg: CensusConfig,
+    width: usize,
+    left_rows: &'a mut [u8],
+    right_rows: &'a mut [u8],
+    /// Ring slot of the newest row.
+    head: usize,
+    /// Rows pushed this frame, counting replicated rows at the end of the frame.
+    pushed: u32,
+    /// Real rows received this frame.
+    received: u32,
+    /// Census rows produced this frame.
+    produced: u32,
+    /// Left census words, in pixel order.
+    pub left: Words<'a>,
+    /// Right census words, in reverse pixel order.
+    pub right_reversed: Words<'a>,
+}
+
+impl<'a> Census<'a> {
+    pub(crate) fn new(
+        cfg: CensusConfig,
+        width: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        cfg.validate(width)?;
+        let stride = width + 2 * cfg.half_width();
+        let rows = stride * usize::from(cfg.height);
+        Ok(Self {
+            cfg,
+            width,
+            left_rows: carver.take(rows)?,
+            right_rows: carver.take(rows)?,
+            head: 0,
+            pushed: 0,
+            received: 0,
+            produced: 0,
+            left: Words::new(&cfg, width, carver)?,
+            right_reversed: Words::new(&cfg, width, carver)?,
+        })
+    }
+
+    fn stride(&self) -> usize {
+        self.width + 2 * self.cfg.half_width()
+    }
+
+    /// Forget the frame in progress.
+    pub fn reset(&mut self) {
+        self.head = 0;
+        self.pushed = 0;
+        self.received = 0;
+        self.produced = 0;
+    }
+
+    /// Rows received this frame for which no census row has been produced yet.
+    pub fn pending(&self) -> u32 {
+        self.received - self.produced
+    }
+
+    /// Push one row of each image (length = width, checked by the pipeline).
+    /// Returns the image row whose census words are now in `left` / `right_reversed`.
+    pub fn push(&mut self, left: &[u8], right: &[u8]) -> Option<u32> {
+        let (stride, hw) = (self.stride(), self.cfg.half_width());
+        if self.pushed == 0 {
+            // Top border: the ring starts as copies of the first row.
+            for slot in 0..usize::from(self.cfg.height) {
+                write_padded(slot_mut(self.left_rows, stride, slot), left, hw);
+                write_padded(slot_mut(self.right_rows, stride, slot), right, hw);
+            }
+        } else {
+            self.head = (self.head + 1) % usize::from(self.cfg.height);
+            write_padded(slot_mut(self.left_rows, stride, self.head), left, hw);
+            write_padded(slot_mut(self.right_rows, stride, self.head), right, hw);
+        }
+        self.pushed += 1;
+        self.received += 1;
+        self.emit()
+    }
+
+    /// At the end of a frame: replicate the last row until one more census row is produced.
+    /// Returns `None` when every received row has its census row.
+    pub fn flush(&mut self) -> Option<u32> {
+        while self.pending() > 0 {
+            let height = usize::from(self.cfg.height);
+            let newest = self.head;
+            self.head = (self.head + 1) % height;
+            copy_slot(self.left_rows, self.stride(), newest, self.head);
+            copy_slot(self.right_rows, self.stride(), newest, self.head);
+            self.pushed += 1;
+            if let Some(row) = self.emit() {
+                return Some(row);
+            }
+        }
+        None
+    }
+
+    fn emit(&mut self) -> Option<u32> {
+        let centre = self.pushed.checked_sub(1 + self.cfg.half_height() as u32)?;
+        if centre >= self.received {
+            return None;
+        }
+        let stride = self.stride();
+        let (height, head) = (usize::from(self.cfg.height), self.head);
+        let hh = self.cfg.half_height();
+        // Slot of image row `centre + dy`; the newest row is `centre + hh`.
+        let slot = |dy: i32| (head + height - hh).wrapping_add_signed(dy as isize) % height;
+        transform(
+            &self.cfg,
+            self.left_rows,
+            stride,
+            slot,
+            self.width,
+            &mut self.left,
+        );
+        transform(
+            &self.cfg,
+            self.right_rows,
+            stride,
+            slot,
+            self.width,
+            &mut self.right_reversed,
+        );
+        match &mut self.right_reversed {
+            Words::Narrow(w) => w.reverse(),
+            Words::Wide(w) => w.reverse(),
+        }
+        self.produced += 1;
+        Some(centre)
+    }
+}
+
+fn slot_mut(rows: &mut [u8], stride: usize, slot: usize) -> &mut [u8] {
+    rows.chunks_exact_mut(stride).nth(slot).unwrap_or_default()
+}
+
+fn slot_ref(rows: &[u8], stride: usize, slot: usize) -> &[u8] {
+    rows.chunks_exact(stride).nth(slot).unwrap_or_default()
+}
+
+fn copy_slot(rows: &mut [u8], stride: usize, from: usize, to: usize) {
+    if from != to {
+        rows.copy_within(from * stride..(from + 1) * stride, to * stride);
+    }
+}
+
+/// Copy `row` into `dst` with `pad` replicated edge pixels on each side.
+fn write_padded(dst: &mut [u8], row: &[u8], pad: usize) {
+    let (first, last) = (row.first().copied(), row.last().copied());
+    let (head, rest) = dst.split_at_mut(pad.min(dst.len()));
+    head.fill(first.unwrap_or(0));
+    let n = row.len().min(rest.len());
+    let (body, tail) = rest.split_at_mut(n);
+    body.copy_from_slice(row.get(..n).unwrap_or_default());
+    tail.fill(last.unwrap_or(0));
+}
+
+fn transform(
+    cfg: &CensusConfig,
+    rows: &[u8],
+    stride: usize,
+    slot: impl Fn(i32) -> usize,
+    width: usize,
+    words: &mut Words<'_>,
+) {
+    match words {
+        Words::Narrow(w) => transform_into(cfg, rows, stride, &slot, width, w),
+        Words::Wide(w) => transform_into(cfg, rows, stride, &slot, width, w),
+    }
+}
+
+fn transform_into<W: Word>(
+    cfg: &CensusConfig,
+    rows: &[u8],
+    stride: usize,
+    slot: &impl Fn(i32) -> usize,
+    width: usize,
+    words: &mut [W],
+) {
+    words.fill(W::default());
+    let hw = cfg.half_width() as i32;
+    for (bit, (a, b)) in cfg.comparisons().enumerate() {
+        let pa = pixels(rows, stride, slot(a.0), (hw + a.1) as usize, width);
+        let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
+        for ((w, &pa), &pb) in words.iter_mut().zip(pa).zip(pb) {
+            *w = *w | W::bit(pa < pb, bit as u32);
+        }
+    }
+}
+
+fn pixels(rows: &[u8], stride: usize, slot: usize, start: usize, width: usize) -> &[u8] {
+    slot_ref(rows, stride, slot)
+        .get(start..start + width)
+        .unwrap_or_default()
+}
+
+/// Hamming cost row: `out[x * num + d]` = distance between left pixel `x` and right pixel
+/// `x - min - d`. Disparities whose right pixel lies left of the image get `max_cost`.
+///
+/// `right_reversed` holds the right words in reverse pixel order, as [`Census`] stores them.
+///
+/// ```
+/// use weldstereo_core::census::match_costs;
+/// let left = [0b1111u32, 0b0000, 0b0011];
+/// let right_reversed = [0b0011u32, 0b1111, 0b0001]; // right pixels 2, 1, 0 reversed
+/// let mut out = [0u8; 6];
+/// match_costs(&left, &right_reversed, 0, 2, 31, &mut out);
+/// assert_eq!(out, [3, 31, 0, 1, 2, 4]);
+/// ```
+pub fn match_costs<W: Word>(
+    left: &[W],
+    right_reversed: &[W],
+    min: u16,
+    num: u16,
+    max_cost: u8,
+    out: &mut [u8],
+) {
+    let (min, num) = (usize::from(min), usize::from(num));
+    let width = left.len();
+    for (x, (costs, &l)) in out.chunks_exact_mut(num).zip(left).enumerate() {
+        let valid = (x + 1).saturating_sub(min).min(num);
+        let start = width - 1 - x + min;
+        let (head, tail) = costs.split_at_mut(valid);
+        let right = right_reversed.get(start..start + valid).unwrap_or_default();
+        for (c, &r) in head.iter_mut().zip(right) {
+            *c = l.distance(r);
+        }
+        tail.fill(max_cost);
+    }
+}
+
+/// [`match_costs`] on the census stage's current rows.
+pub fn match_census_costs(census: &Census<'_>, min: u16, num: u16, out: &mut [u8]) {
+    let max_cost = census.cfg.bits() as u8;
+    match (&census.left, &census.right_reversed) {
+        (Words::Narrow(l), Words::Narrow(r)) => match_costs(l, r, min, num, max_cost, out),
+        (Words::Wide(l), Words::Wide(r)) => match_costs(l, r, min, num, max_cost, out),
+        _ => out.fill(max_cost),
+    }
+}

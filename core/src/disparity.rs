@@ -1,0 +1,330 @@
+//! Disparity selection: winner-take-all with a uniqueness test, subpixel refinement, the
+//! left-right consistency check, and a streaming 3x3 median.
+//!
+//! Disparities are `u16` in 1/16 px, as OpenCV and libSGM write them; [`INVALID`] marks a pixel
+//! without an estimate. All arithmetic is integer, so every target gives the same bits.
+
+use crate::error::ConfigError;
+use crate::storage::Carver;
+
+/// The one value that marks a pixel without a disparity estimate.
+pub const INVALID: u16 = u16::MAX;
+
+/// Fractional steps per pixel of the output disparity.
+pub const SUBPIXEL_SCALE: u16 = 16;
+
+/// Largest `min + num` disparity range the 1/16 px output can represent below [`INVALID`].
+pub const MAX_DISPARITY: u32 = (INVALID as u32) / SUBPIXEL_SCALE as u32;
+
+/// How the winner's disparity is refined between integer steps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Subpixel {
+    /// Integer disparities only.
+    None,
+    /// Fit a parabola through the costs at `d - 1`, `d`, `d + 1`.
+    Parabolic,
+    /// Fit two lines of equal and opposite slope (better suited to Hamming-like costs).
+    Equiangular,
+}
+
+impl Subpixel {
+    /// Offset of the true minimum from the winner, in 1/16 px, from the costs around it.
+    ///
+    /// ```
+    /// use weldstereo_core::disparity::Subpixel;
+    /// assert_eq!(Subpixel::Parabolic.offset(10, 4, 10), 0);
+    /// assert_eq!(Subpixel::Equiangular.offset(12, 4, 8), 4); // minimum lies right of d
+    /// assert_eq!(Subpixel::None.offset(12, 4, 8), 0);
+    /// ```
+    pub fn offset(self, before: u16, at: u16, after: u16) -> i32 {
+        let (m, c, p) = (i32::from(before), i32::from(at), i32::from(after));
+        let scale = i32::from(SUBPIXEL_SCALE);
+        let denom = match self {
+            Subpixel::None => return 0,
+            Subpixel::Parabolic => m + p - 2 * c,
+            Subpixel::Equiangular => m.max(p) - c,
+        };
+        if denom <= 0 {
+            return 0;
+        }
+        // Rounded to the nearest 1/16, halves upwards; floor division is the same on every target.
+        ((m - p) * scale + denom)
+            .div_euclid(2 * denom)
+            .clamp(-scale / 2, scale / 2)
+    }
+}
+
+/// Settings of the selection stage.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Selection {
+    /// Smallest disparity searched, px.
+    pub min: u16,
+    /// Number of disparities searched.
+    pub num: u16,
+    /// A winner is rejected when another disparity (not adjacent to it) costs less than
+    /// `winner * 100 / (100 - percent)`; 0 disables the test.
+    pub uniqueness_percent: u8,
+    /// Largest allowed difference (px) between the left disparity and the disparity the right
+    /// view finds at the matched pixel; `None` disables the check.
+    pub lr_max_diff: Option<u16>,
+    /// Subpixel fit.
+    pub subpixel: Subpixel,
+}
+
+impl Selection {
+    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
+        if self.uniqueness_percent >= 100 {
+            return Err(ConfigError::Uniqueness {
+                percent: self.uniqueness_percent,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Bits of a packed (cost, disparity) key that hold the disparity index.
+const INDEX_BITS: u32 = 12;
+const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
+
+/// Selection stage: per pixel winner, uniqueness and subpixel; per row the right view's winners
+/// from the same aggregated costs for the consistency check.
+///
+/// Memory: the right view's best packed (cost, disparity) key per pixel, in reverse pixel order
+/// (so that one left pixel updates consecutive entries), and the left integer winners.
+pub struct Select<'a> {
+    cfg: Selection,
+    right_best: &'a mut [u32],
+    left_best: &'a mut [u16],
+}
+
+impl<'a> Select<'a> {
+    pub(crate) fn new(
+        cfg: Selection,
+        width: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            right_best: carver.take(width)?,
+            left_best: carver.take(width)?,
+        })
+    }
+
+    /// Choose the disparity of every pixel of one aggregated row (`width * num` costs).
+    pub fn select(&mut self, sums: &[u16], out: &mut [u16]) {
+        let num = usize::from(self.cfg.num);
+        let width = out.len();
+        self.right_best.fill(u32::MAX);
+        for (x, (s, o)) in sums.chunks_exact(num).zip(out.iter_mut()).enumerate() {
+            let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
+            let s = s.get(..valid).unwrap_or_default();
+            let start = width - 1 - x + usize::from(self.cfg.min);
+            if let Some(right) = self.right_best.get_mut(start..start + valid) {
+                update_right(s, right);
+            }
+            let (best, disp) = self.choose(s);
+            *o = disp;
+            if let Some(b) = self.left_best.get_mut(x) {
+                *b = best;
+            }
+        }
+        if let Some(max_diff) = self.cfg.lr_max_diff {
+            self.check_consistency(max_diff, out);
+        }
+    }
+
+    /// Winner index and output disparity of one pixel.
+    fn choose(&self, s: &[u16]) -> (u16, u16) {
+        let Some((best, cost)) = winner(s) else {
+            return (u16::MAX, INVALID);
+        };
+        if !unique(s, best, cost, self.cfg.uniqueness_percent) {
+            return (u16::MAX, INVALID);
+        }
+        let around = |i: Option<usize>| i.and_then(|i| s.get(i)).copied();
+        let offset = match (around(best.checked_sub(1)), around(Some(best + 1))) {
+            (Some(m), Some(p)) => self.cfg.subpixel.offset(m, cost, p),
+            _ => 0,
+        };
+        let scale = i32::from(SUBPIXEL_SCALE);
+        let whole = (i32::from(self.cfg.min) + best as i32) * scale;
+        let disp = (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16;
+        (best as u16, disp)
+    }
+
+    fn check_consistency(&self, max_diff: u16, out: &mut [u16]) {
+        let width = out.len();
+        let min = usize::from(self.cfg.min);
+        for (x, (o, &best)) in out.iter_mut().zip(self.left_best.iter()).enumerate() {
+            if *o == INVALID {
+                continue;
+            }
+            // Right pixel x - min - best sits at reversed index width - 1 - x + min + best.
+            let r = (width - 1 - x + min + usize::from(best)).min(width - 1);
+            let right = self
+                .right_best
+                .get(r)
+                .map_or(INDEX_MASK, |&k| k & INDEX_MASK);
+            if (right as i32 - i32::from(best)).unsigned_abs() > u32::from(max_diff) {
+                *o = INVALID;
+            }
+        }
+    }
+}
+
+/// Index and cost of the cheapest disparity (the smallest index among equal costs).
+///
+/// ```
+/// use weldstereo_core::disparity::winner;
+/// assert_eq!(winner(&[5, 3, 3, 9]), Some((1, 3)));
+/// assert_eq!(winner(&[]), None);
+/// ```
+pub fn winner(s: &[u16]) -> Option<(usize, u16)> {
+    let key = s
+        .iter()
+        .zip(0u32..)
+        .map(|(&c, d)| (u32::from(c) << INDEX_BITS) | d)
+        .min()?;
+    Some(((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16))
+}
+
+/// The uniqueness test: no disparity more than one step from the winner may cost less than
+/// `cost * 100 / (100 - percent)`.
+///
+/// ```
+/// use weldstereo_core::disparity::unique;
+/// assert!(unique(&[9, 4, 5, 12], 1, 4, 10));
+/// assert!(!unique(&[9, 4, 5, 4], 1, 4, 10));
+/// ```
+pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
+    if percent == 0 {
+        return true;
+    }
+    let rival = s
+        .iter()
+        .enumerate()
+        .map(|(d, &c)| if d.abs_diff(best) > 1 { c } else { u16::MAX })
+        .min()
+        .unwrap_or(u16::MAX);
+    u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
+}
+
+/// Fold one left pixel's costs into the right view's best keys: `right[d]` belongs to the right
+/// pixel that the left pixel's disparity `d` points at.
+fn update_right(s: &[u16], right: &mut [u32]) {
+    for ((r, &c), d) in right.iter_mut().zip(s).zip(0u32..) {
+        *r = (*r).min((u32::from(c) << INDEX_BITS) | d);
+    }
+}
+
+/// Streaming 3x3 median on a ring of three disparity rows (edges replicated).
+///
+/// [`INVALID`] sorts above every disparity, so a pixel becomes invalid when five or more of its
+/// nine neighbours are, and an isolated invalid pixel takes its neighbours' median.
+pub struct Median<'a> {
+    width: usize,
+    rows: &'a mut [u16],
+    head: usize,
+    pushed: u32,
+    received: u32,
+    produced: u32,
+}
+
+impl<'a> Median<'a> {
+    pub(crate) fn new(width: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
+        Ok(Self {
+            width,
+            rows: carver.take(3 * width)?,
+            head: 0,
+            pushed: 0,
+            received: 0,
+            produced: 0,
+        })
+    }
+
+    /// Forget the frame in progress.
+    pub fn reset(&mut self) {
+        self.head = 0;
+        self.pushed = 0;
+        self.received = 0;
+        self.produced = 0;
+    }
+
+    /// Push one disparity row; returns `true` when `out` holds the filtered previous row.
+    pub fn push(&mut self, row: &[u16], out: &mut [u16]) -> bool {
+        let w = self.width;
+        if self.pushed == 0 {
+            for slot in self.rows.chunks_exact_mut(w) {
+                slot.copy_from_slice(row.get(..w).unwrap_or_default());
+            }
+        } else {
+            self.head = (self.head + 1) % 3;
+            if let Some(slot) = self.rows.chunks_exact_mut(w).nth(self.head) {
+                slot.copy_from_slice(row.get(..w).unwrap_or_default());
+            }
+        }
+        self.pushed += 1;
+        self.received += 1;
+        self.emit(out)
+    }
+
+    /// At the end of a frame: produce the last filtered row; `false` when none is left.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+        if self.received <= self.produced {
+            return false;
+        }
+        let w = self.width;
+        let newest = self.head;
+        self.head = (self.head + 1) % 3;
+        self.rows
+            .copy_within(newest * w..(newest + 1) * w, self.head * w);
+        self.pushed += 1;
+        self.emit(out)
+    }
+
+    fn emit(&mut self, out: &mut [u16]) -> bool {
+        if self.pushed < 2 {
+            return false;
+        }
+        let w = self.width;
+        let row = |k: usize| {
+            self.rows
+                .chunks_exact(w)
+                .nth((self.head + k) % 3)
+                .unwrap_or_default()
+        };
+        median_rows([row(1), row(2), row(0)], out);
+        self.produced += 1;
+        true
+    }
+}
+
+#[inline(always)]
+fn sort3(a: u16, b: u16, c: u16) -> (u16, u16, u16) {
+    let (lo, hi) = (a.min(b), a.max(b));
+    (lo.min(c), lo.max(c).min(hi), hi.max(c))
+}
+
+/// 3x3 median of three rows (top, middle, bottom) into `out`, columns replicated at the edges.
+///
+/// Sorting each column first, the median of nine is the median of (largest low, median mid,
+/// smallest high) over the three columns.
+fn median_rows(rows: [&[u16]; 3], out: &mut [u16]) {
+    let w = out.len();
+    let column = |x: usize| {
+        let v = |r: &[u16]| r.get(x).copied().unwrap_or(INVALID);
+        sort3(v(rows[0]), v(rows[1]), v(rows[2]))
+    };
+    let mut left = column(0);
+    let mut centre = left;
+    for (x, o) in out.iter_mut().enumerate() {
+        let right = column((x + 1).min(w - 1));
+        let lo = left.0.max(centre.0).max(right.0);
+        let mid = sort3(left.1, centre.1, right.1).1;
+        let hi = left.2.min(centre.2).min(right.2);
+        *o = sort3(lo, mid, hi).1;
+        left = centre;
+        centre = right;
+    }
+}

@@ -1,0 +1,171 @@
+//! Error types of the core: small, `Copy`, with `Display`.
+
+use core::fmt;
+
+/// A configuration the matcher cannot run, found at construction before any row is processed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConfigError {
+    /// The image width is zero.
+    ZeroWidth,
+    /// The image width exceeds [`MAX_WIDTH`](crate::pipeline::MAX_WIDTH).
+    WidthTooLarge {
+        /// Requested width in pixels.
+        width: usize,
+    },
+    /// `num_disparities` is zero.
+    ZeroDisparities,
+    /// More disparities than the image is wide.
+    TooManyDisparities {
+        /// Requested number of disparities.
+        num: u16,
+        /// Image width in pixels.
+        width: usize,
+    },
+    /// `min_disparity + num_disparities` does not fit the 1/16 px `u16` output below
+    /// [`INVALID`](crate::disparity::INVALID).
+    DisparityRange {
+        /// Requested minimum disparity.
+        min: u16,
+        /// Requested number of disparities.
+        num: u16,
+    },
+    /// A window (census or box) has an even or zero side.
+    EvenWindow {
+        /// Window width.
+        width: u8,
+        /// Window height.
+        height: u8,
+    },
+    /// The census window has more comparisons than a 64-bit word holds.
+    CensusTooLarge {
+        /// Comparison bits the window would need.
+        bits: u32,
+    },
+    /// A window is wider than the image.
+    WindowWiderThanImage {
+        /// Window width.
+        window: u8,
+        /// Image width in pixels.
+        width: usize,
+    },
+    /// The local box sum can overflow the 16-bit aggregated cost.
+    BoxTooLarge {
+        /// Largest possible box sum.
+        max_sum: u32,
+    },
+    /// SGM needs `0 < p1 < p2`.
+    PenaltyOrder {
+        /// Small penalty.
+        p1: u16,
+        /// Large penalty.
+        p2: u16,
+    },
+    /// `p2` is so large that the sum of four path costs overflows 16 bits.
+    PenaltyTooLarge {
+        /// Large penalty.
+        p2: u16,
+        /// Largest allowed value for this census window.
+        max: u16,
+    },
+    /// The uniqueness ratio is a percentage below 100.
+    Uniqueness {
+        /// Requested ratio in percent.
+        percent: u8,
+    },
+    /// The caller's storage is smaller than
+    /// [`StereoConfig::working_memory_words`](crate::pipeline::StereoConfig::working_memory_words).
+    StorageTooSmall {
+        /// Words (u64) needed.
+        needed: usize,
+        /// Words given.
+        given: usize,
+    },
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::ZeroWidth => write!(f, "image width is zero"),
+            Self::WidthTooLarge { width } => write!(
+                f,
+                "image width {width} exceeds the maximum {}",
+                crate::pipeline::MAX_WIDTH
+            ),
+            Self::ZeroDisparities => write!(f, "number of disparities is zero"),
+            Self::TooManyDisparities { num, width } => {
+                write!(f, "{num} disparities exceed the image width {width}")
+            }
+            Self::DisparityRange { min, num } => write!(
+                f,
+                "disparity range {min}..{} does not fit the 1/16 px u16 output (max 4095)",
+                u32::from(min) + u32::from(num)
+            ),
+            Self::EvenWindow { width, height } => {
+                write!(f, "window {width}x{height} must have odd, non-zero sides")
+            }
+            Self::CensusTooLarge { bits } => {
+                write!(f, "census window needs {bits} bits, at most 64 fit")
+            }
+            Self::WindowWiderThanImage { window, width } => {
+                write!(f, "window width {window} exceeds the image width {width}")
+            }
+            Self::BoxTooLarge { max_sum } => {
+                write!(
+                    f,
+                    "box sum can reach {max_sum}, above the 16-bit cost range"
+                )
+            }
+            Self::PenaltyOrder { p1, p2 } => {
+                write!(f, "SGM needs 0 < p1 < p2, got p1={p1} p2={p2}")
+            }
+            Self::PenaltyTooLarge { p2, max } => {
+                write!(
+                    f,
+                    "p2={p2} overflows the 16-bit path sum; at most {max} for this census"
+                )
+            }
+            Self::Uniqueness { percent } => {
+                write!(f, "uniqueness ratio {percent}% must be below 100")
+            }
+            Self::StorageTooSmall { needed, given } => {
+                write!(
+                    f,
+                    "storage has {given} words, the configuration needs {needed}"
+                )
+            }
+        }
+    }
+}
+
+/// A row that does not fit the configured matcher; the row is not consumed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowError {
+    /// An input or output slice has the wrong length.
+    Length {
+        /// Which slice: `"left"`, `"right"` or `"out"`.
+        which: &'static str,
+        /// Expected length (the configured width).
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+}
+
+impl fmt::Display for RowError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Length {
+                which,
+                expected,
+                got,
+            } => write!(f, "{which} row has {got} pixels, expected {expected}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+extern crate std;
+#[cfg(feature = "std")]
+impl std::error::Error for ConfigError {}
+#[cfg(feature = "std")]
+impl std::error::Error for RowError {}

@@ -1,0 +1,43 @@
+//! # weldstereo-core
+//!
+//! The `no_std`, heap-free core of weldstereo: a streaming census stereo matcher that takes
+//! rectified image rows one pair at a time, in sensor order, and gives disparity rows after a
+//! fixed latency. The same code runs on a microcontroller, a smart-camera SoC and a Linux host.
+//!
+//! ## Architecture
+//! One module per pipeline stage; data flows one way:
+//!
+//! | module | stage | memory it holds |
+//! |---|---|---|
+//! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
+//! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
+//! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
+//! | [`pipeline`] | joins the stages | one cost row and one aggregated row |
+//!
+//! All memory is one caller-provided `&mut [u64]` whose exact size
+//! [`StereoConfig::working_memory_words`](pipeline::StereoConfig::working_memory_words) gives
+//! before construction; it grows with width x disparities, never with the image height.
+//! Configuration errors are typed ([`ConfigError`]) and returned at construction; no pixel
+//! content can make the core panic. Arithmetic is integer only, so every target produces the
+//! same bits.
+//!
+//! Disparities are `u16` in 1/16 px with [`disparity::INVALID`] (`0xFFFF`) for "no estimate".
+//!
+//! ## Features
+//! - `log` (default): log through the `log` crate; `defmt`: through defmt; neither: no logging.
+//! - `std`: `std::error::Error` for the error types.
+#![no_std]
+#![deny(missing_docs)]
+#![forbid(unsafe_code)]
+
+mod fmt;
+mod storage;
+
+pub mod aggregate;
+pub mod census;
+pub mod disparity;
+pub mod error;
+pub mod pipeline;
+
+pub use error::{ConfigError, RowError};
+pub use pipeline::{StereoConfig, StereoMatcher};

@@ -1,0 +1,337 @@
+//! The streaming matcher: rectified row pairs in, disparity rows out.
+//!
+//! Stages, in the order rows flow through them:
+//! [`Census`](crate::census::Census) (ring of `census.height` pixel rows) →
+//! [`match_census_costs`](crate::census::match_census_costs) (one cost row) →
+//! [`Aggregator`](crate::aggregate::Aggregator) (SGM: no delay; local box: `height / 2` rows) →
+//! [`Select`](crate::disparity::Select) (winner, uniqueness, subpixel, left-right check) →
+//! [`Median`](crate::disparity::Median) (one row of delay).
+//!
+//! Output row `y` leaves the matcher when input row `y + latency_rows()` goes in; the last rows
+//! of a frame leave through [`StereoMatcher::finish`].
+
+use crate::aggregate::{Aggregation, Aggregator};
+use crate::census::{self, Census, CensusConfig};
+use crate::disparity::{Median, Select, Selection, Subpixel, MAX_DISPARITY};
+use crate::error::{ConfigError, RowError};
+use crate::fmt::debug;
+use crate::storage::Carver;
+
+/// Widest image the matcher accepts, in pixels.
+pub const MAX_WIDTH: usize = 16384;
+
+/// Everything that shapes the matcher; fixed at construction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StereoConfig {
+    /// Image width in pixels.
+    pub width: usize,
+    /// Smallest disparity searched, px.
+    pub min_disparity: u16,
+    /// Number of disparities searched (`min_disparity .. min_disparity + num_disparities`).
+    pub num_disparities: u16,
+    /// Census window.
+    pub census: CensusConfig,
+    /// Aggregation mode.
+    pub aggregation: Aggregation,
+    /// Uniqueness ratio in percent (0 disables).
+    pub uniqueness_percent: u8,
+    /// Left-right consistency tolerance in px (`None` disables).
+    pub lr_max_diff: Option<u16>,
+    /// Subpixel refinement.
+    pub subpixel: Subpixel,
+    /// Streaming 3x3 median on the output.
+    pub median: bool,
+}
+
+impl StereoConfig {
+    /// The default configuration for an image `width` wide searching `num_disparities` from 0.
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::StereoConfig;
+    /// let cfg = StereoConfig::new(640, 64);
+    /// assert!(cfg.working_memory_bytes().unwrap() < 1 << 20);
+    /// ```
+    pub const fn new(width: usize, num_disparities: u16) -> Self {
+        Self {
+            width,
+            min_disparity: 0,
+            num_disparities,
+            census: CensusConfig::new(9, 7, true),
+            aggregation: Aggregation::Sgm { p1: 10, p2: 120 },
+            uniqueness_percent: 5,
+            lr_max_diff: Some(1),
+            subpixel: Subpixel::Equiangular,
+            median: true,
+        }
+    }
+
+    /// Check the configuration without building anything.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.width == 0 {
+            return Err(ConfigError::ZeroWidth);
+        }
+        if self.width > MAX_WIDTH {
+            return Err(ConfigError::WidthTooLarge { width: self.width });
+        }
+        if self.num_disparities == 0 {
+            return Err(ConfigError::ZeroDisparities);
+        }
+        if usize::from(self.num_disparities) > self.width {
+            return Err(ConfigError::TooManyDisparities {
+                num: self.num_disparities,
+                width: self.width,
+            });
+        }
+        if u32::from(self.min_disparity) + u32::from(self.num_disparities) > MAX_DISPARITY {
+            return Err(ConfigError::DisparityRange {
+                min: self.min_disparity,
+                num: self.num_disparities,
+            });
+        }
+        self.census.validate(self.width)?;
+        self.aggregation.validate(self.census.bits(), self.width)?;
+        self.selection().validate()
+    }
+
+    fn selection(&self) -> Selection {
+        Selection {
+            min: self.min_disparity,
+            num: self.num_disparities,
+            uniqueness_percent: self.uniqueness_percent,
+            lr_max_diff: self.lr_max_diff,
+            subpixel: self.subpixel,
+        }
+    }
+
+    /// Exact size of the storage [`StereoMatcher::new`] needs, in `u64` words.
+    /// It depends on the width and disparity range, never on the image height.
+    pub fn working_memory_words(&self) -> Result<usize, ConfigError> {
+        let mut carver = Carver::counting();
+        Parts::new(self, &mut carver)?;
+        Ok(carver.used())
+    }
+
+    /// [`working_memory_words`](Self::working_memory_words) in bytes.
+    pub fn working_memory_bytes(&self) -> Result<usize, ConfigError> {
+        Ok(self.working_memory_words()? * 8)
+    }
+
+    /// Rows between an input row going in and the same row's disparities coming out.
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::StereoConfig;
+    /// assert_eq!(StereoConfig::new(64, 16).latency_rows(), 3 + 1); // 7-row census + median
+    /// ```
+    pub const fn latency_rows(&self) -> usize {
+        self.census.half_height() + self.aggregation.latency_rows() + self.median as usize
+    }
+}
+
+/// The stages and their buffers, carved from one storage in a fixed order.
+struct Parts<'a> {
+    census: Census<'a>,
+    costs: &'a mut [u8],
+    aggregator: Aggregator<'a>,
+    sums: &'a mut [u16],
+    select: Select<'a>,
+    raw: &'a mut [u16],
+    median: Option<Median<'a>>,
+}
+
+impl<'a> Parts<'a> {
+    fn new(cfg: &StereoConfig, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let (w, n) = (cfg.width, usize::from(cfg.num_disparities));
+        let max_cost = cfg.census.bits() as u8;
+        Ok(Self {
+            census: Census::new(cfg.census, w, carver)?,
+            costs: carver.take(w * n)?,
+            aggregator: Aggregator::new(cfg.aggregation, max_cost, w, n, carver)?,
+            sums: carver.take(w * n)?,
+            select: Select::new(cfg.selection(), w, carver)?,
+            raw: carver.take(w)?,
+            median: if cfg.median {
+                Some(Median::new(w, carver)?)
+            } else {
+                None
+            },
+        })
+    }
+}
+
+/// The streaming census stereo matcher.
+///
+/// ```
+/// use weldstereo_core::pipeline::{StereoConfig, StereoMatcher};
+/// use weldstereo_core::disparity::INVALID;
+///
+/// let cfg = StereoConfig::new(64, 16);
+/// let mut storage = vec![0u64; cfg.working_memory_words().unwrap()];
+/// let mut matcher = StereoMatcher::new(cfg, &mut storage).unwrap();
+/// // Random texture shifted by 5 px.
+/// let mut seed = 1u32;
+/// let mut rows = Vec::new();
+/// for _ in 0..32 {
+///     let row: Vec<u8> = (0..69).map(|_| { seed = seed.wrapping_mul(1664525).wrapping_add(1013904223); (seed >> 24) as u8 }).collect();
+///     rows.push(row);
+/// }
+/// let mut out = [0u16; 64];
+/// let mut got = 0;
+/// for row in &rows {
+///     if let Some(y) = matcher.push_row(&row[5..], &row[..64], &mut out).unwrap() {
+///         assert_eq!(y, got);
+///         got += 1;
+///         assert_eq!(out[40], 5 * 16);
+///     }
+/// }
+/// while let Some(y) = matcher.finish(&mut out) {
+///     assert_eq!(y, got);
+///     got += 1;
+/// }
+/// assert_eq!(got, 32);
+/// ```
+pub struct StereoMatcher<'a> {
+    cfg: StereoConfig,
+    parts: Parts<'a>,
+    /// Next output row number.
+    next_out: u32,
+}
+
+impl<'a> StereoMatcher<'a> {
+    /// Build the matcher in `storage` (at least
+    /// [`StereoConfig::working_memory_words`] words).
+    pub fn new(cfg: StereoConfig, storage: &'a mut [u64]) -> Result<Self, ConfigError> {
+        let needed = cfg.working_memory_words()?;
+        if storage.len() < needed {
+            return Err(ConfigError::StorageTooSmall {
+                needed,
+                given: storage.len(),
+            });
+        }
+        let mut carver = Carver::new(storage);
+        let parts = Parts::new(&cfg, &mut carver)?;
+        debug!(
+            "stereo matcher: {} words, latency {} rows",
+            needed,
+            cfg.latency_rows()
+        );
+        Ok(Self {
+            cfg,
+            parts,
+            next_out: 0,
+        })
+    }
+
+    /// The configuration the matcher was built with.
+    pub fn config(&self) -> &StereoConfig {
+        &self.cfg
+    }
+
+    /// Push the next rectified row pair. When a disparity row is ready it is written to `out`
+    /// and its row number is returned. Slices must be `width` long; a wrong length is refused
+    /// and nothing is consumed.
+    pub fn push_row(
+        &mut self,
+        left: &[u8],
+        right: &[u8],
+        out: &mut [u16],
+    ) -> Result<Option<u32>, RowError> {
+        let width = self.cfg.width;
+        for (which, got) in [
+            ("left", left.len()),
+            ("right", right.len()),
+            ("out", out.len()),
+        ] {
+            if got != width {
+                return Err(RowError::Length {
+                    which,
+                    expected: width,
+                    got,
+                });
+            }
+        }
+        Ok(match self.parts.census.push(left, right) {
+            Some(_) => self.after_census(out),
+            None => None,
+        })
+    }
+
+    /// End the frame: each call writes one of the remaining rows to `out` and returns its
+    /// number; `None` once every row is out, after which the matcher is ready for a new frame.
+    /// An `out` of the wrong length ends the frame without output.
+    pub fn finish(&mut self, out: &mut [u16]) -> Option<u32> {
+        if out.len() != self.cfg.width {
+            self.reset();
+            return None;
+        }
+        loop {
+            let row = if self.parts.census.flush().is_some() {
+                self.after_census(out)
+            } else if self.parts.aggregator.flush(self.parts.sums) {
+                self.after_aggregation(out)
+            } else if let Some(median) = self.parts.median.as_mut() {
+                if median.flush(out) {
+                    Some(self.take_row())
+                } else {
+                    self.reset();
+                    return None;
+                }
+            } else {
+                self.reset();
+                return None;
+            };
+            if row.is_some() {
+                return row;
+            }
+        }
+    }
+
+    /// Drop the frame in progress; the next row pushed starts a new frame.
+    pub fn reset(&mut self) {
+        self.parts.census.reset();
+        self.parts.aggregator.reset();
+        if let Some(m) = self.parts.median.as_mut() {
+            m.reset();
+        }
+        self.next_out = 0;
+    }
+
+    fn after_census(&mut self, out: &mut [u16]) -> Option<u32> {
+        let p = &mut self.parts;
+        census::match_census_costs(
+            &p.census,
+            self.cfg.min_disparity,
+            self.cfg.num_disparities,
+            p.costs,
+        );
+        if p.aggregator.push(p.costs, p.sums) {
+            self.after_aggregation(out)
+        } else {
+            None
+        }
+    }
+
+    fn after_aggregation(&mut self, out: &mut [u16]) -> Option<u32> {
+        let p = &mut self.parts;
+        match p.median.as_mut() {
+            Some(median) => {
+                p.select.select(p.sums, p.raw);
+                if median.push(p.raw, out) {
+                    Some(self.take_row())
+                } else {
+                    None
+                }
+            }
+            None => {
+                p.select.select(p.sums, out);
+                Some(self.take_row())
+            }
+        }
+    }
+
+    fn take_row(&mut self) -> u32 {
+        let row = self.next_out;
+        self.next_out += 1;
+        row
+    }
+}

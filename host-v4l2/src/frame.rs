@@ -1,0 +1,114 @@
+//! Whole frames through the streaming core, and disparity conversions for the file formats.
+
+use crate::error::Error;
+use crate::image_io::Grey;
+use crate::pfm::FloatImage;
+use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
+use weldstereo_core::{StereoConfig, StereoMatcher};
+
+/// A matcher with its own storage, for matching whole in-memory frames.
+pub struct FrameMatcher {
+    cfg: StereoConfig,
+    storage: Vec<u64>,
+}
+
+impl FrameMatcher {
+    /// Allocate the storage `cfg` needs.
+    pub fn new(cfg: StereoConfig) -> Result<Self, Error> {
+        let words = cfg.working_memory_words()?;
+        Ok(Self {
+            cfg,
+            storage: vec![0; words],
+        })
+    }
+
+    /// Working memory of the core matcher, bytes.
+    pub fn working_memory_bytes(&self) -> usize {
+        self.storage.len() * 8
+    }
+
+    /// Match one frame: rows go through the core one pair at a time; disparities in 1/16 px.
+    pub fn run(&mut self, left: &Grey, right: &Grey) -> Result<Vec<u16>, Error> {
+        if (left.width, left.height) != (right.width, right.height) {
+            return Err(Error(format!(
+                "left image is {}x{} but right image is {}x{}",
+                left.width, left.height, right.width, right.height
+            )));
+        }
+        if left.width != self.cfg.width {
+            return Err(Error(format!(
+                "image width {} does not match the configured width {}",
+                left.width, self.cfg.width
+            )));
+        }
+        let mut matcher = StereoMatcher::new(self.cfg, &mut self.storage)?;
+        let w = left.width;
+        let mut disp = vec![INVALID; w * left.height];
+        let mut row = vec![0u16; w];
+        let mut store = |y: u32, row: &[u16]| {
+            let y = y as usize;
+            if let Some(dst) = disp.get_mut(y * w..(y + 1) * w) {
+                dst.copy_from_slice(row);
+            }
+        };
+        for y in 0..left.height {
+            let got = matcher
+                .push_row(left.row(y), right.row(y), &mut row)
+                .map_err(|e| Error(format!("row {y}: {e}")))?;
+            if let Some(out_y) = got {
+                store(out_y, &row);
+            }
+        }
+        while let Some(out_y) = matcher.finish(&mut row) {
+            store(out_y, &row);
+        }
+        Ok(disp)
+    }
+}
+
+/// 1/16 px disparities to float px, `inf` where invalid.
+pub fn to_float(width: usize, height: usize, disp: &[u16]) -> FloatImage {
+    let scale = f32::from(SUBPIXEL_SCALE);
+    FloatImage {
+        width,
+        height,
+        values: disp
+            .iter()
+            .map(|&d| {
+                if d == INVALID {
+                    f32::INFINITY
+                } else {
+                    f32::from(d) / scale
+                }
+            })
+            .collect(),
+    }
+}
+
+/// 1/16 px disparities to the 16-bit PNG convention: value x16, 0 = invalid. A valid disparity
+/// of exactly 0 would read as invalid, so it is written as 1 (1/16 px).
+pub fn to_png16(disp: &[u16]) -> Vec<u16> {
+    disp.iter()
+        .map(|&d| if d == INVALID { 0 } else { d.max(1) })
+        .collect()
+}
+
+/// A colour preview: near is warm, far is cool, invalid is black.
+pub fn preview(disp: &[u16], min: u16, num: u16) -> Vec<u8> {
+    let lo = f32::from(min) * 16.0;
+    let span = (f32::from(num) * 16.0).max(1.0);
+    let mut rgb = Vec::with_capacity(disp.len() * 3);
+    for &d in disp {
+        if d == INVALID {
+            rgb.extend_from_slice(&[0, 0, 0]);
+            continue;
+        }
+        let t = ((f32::from(d) - lo) / span).clamp(0.0, 1.0);
+        // A 'jet'-like ramp: blue, cyan, yellow, red.
+        let r = (1.5 - (4.0 * t - 3.0).abs()).clamp(0.0, 1.0);
+        let g = (1.5 - (4.0 * t - 2.0).abs()).clamp(0.0, 1.0);
+        let b = (1.5 - (4.0 * t - 1.0).abs()).clamp(0.0, 1.0);
+        rgb.extend_from_slice(&[(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]);
+    }
+    rgb
+}

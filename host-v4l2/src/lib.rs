@@ -1,0 +1,16 @@
+//! # weldstereo-host
+//!
+//! The Linux host side of weldstereo: image and disparity file formats, evaluation against
+//! ground truth, whole-frame driving of the streaming core, and the `weldstereo` CLI.
+//!
+//! Every fallible function returns [`Error`], a one-line message that names the file or field and
+//! what is wrong; the CLI prints it and exits non-zero.
+
+pub mod error;
+pub mod eval;
+pub mod frame;
+pub mod image_io;
+pub mod pfm;
+pub mod rds;
+
+pub use error::Error;

@@ -1,0 +1,431 @@
+//! `weldstereo`: the command-line front end of the weldstereo host.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use weldstereo_core::aggregate::Aggregation;
+use weldstereo_core::census::CensusConfig;
+use weldstereo_core::disparity::Subpixel;
+use weldstereo_core::StereoConfig;
+use weldstereo_host::frame::{self, FrameMatcher};
+use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::{eval, pfm, rds, Error};
+
+#[derive(Parser)]
+#[command(
+    name = "weldstereo",
+    version,
+    about = "In-process weld inspection by passive stereo"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Match a rectified stereo pair and write its disparity map.
+    Disparity(DisparityArgs),
+    /// Score a disparity map against ground truth (Middlebury bad-0.5/1/2, density, MAE).
+    Eval(EvalArgs),
+    /// Generate a random-dot stereo pair with known disparity, match it and score it.
+    Demo(DemoArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Mode {
+    Sgm,
+    Local,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Fit {
+    None,
+    Parabolic,
+    Equiangular,
+}
+
+#[derive(Args)]
+struct MatchOptions {
+    /// Smallest disparity searched, px.
+    #[arg(long, default_value_t = 0)]
+    min_disp: u16,
+    /// Number of disparities searched.
+    #[arg(long, default_value_t = 64)]
+    num_disp: u16,
+    /// Aggregation: semi-global (4 causal paths) or a local box sum.
+    #[arg(long, value_enum, default_value_t = Mode::Sgm)]
+    mode: Mode,
+    /// Census window WxH (odd sides), e.g. 9x7, 7x7, 5x5.
+    #[arg(long, default_value = "9x7")]
+    census: String,
+    /// Plain census (compare with the centre) instead of centre-symmetric.
+    #[arg(long)]
+    census_full: bool,
+    /// SGM penalty for a disparity change of one.
+    #[arg(long)]
+    p1: Option<u16>,
+    /// SGM penalty for a larger disparity change.
+    #[arg(long)]
+    p2: Option<u16>,
+    /// Local mode box WxH.
+    #[arg(long, default_value = "9x9")]
+    block: String,
+    /// Uniqueness ratio, percent (0 disables).
+    #[arg(long)]
+    uniqueness: Option<u8>,
+    /// Left-right tolerance, px (negative disables).
+    #[arg(long, allow_hyphen_values = true)]
+    lr_max_diff: Option<i32>,
+    /// Subpixel fit.
+    #[arg(long, value_enum)]
+    subpixel: Option<Fit>,
+    /// Disable the 3x3 median.
+    #[arg(long)]
+    no_median: bool,
+}
+
+#[derive(Args)]
+struct DisparityArgs {
+    /// Left image (PNG, PGM or PPM; 8 or 16 bit; grey or colour).
+    #[arg(long)]
+    left: PathBuf,
+    /// Right image.
+    #[arg(long)]
+    right: PathBuf,
+    #[command(flatten)]
+    opts: MatchOptions,
+    /// Disparity as PFM (float px, bottom row first, inf = invalid), as Middlebury writes it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Disparity as 16-bit PNG, value = disparity x16, 0 = invalid.
+    #[arg(long)]
+    out_png: Option<PathBuf>,
+    /// Colour-mapped preview PNG.
+    #[arg(long)]
+    preview: Option<PathBuf>,
+    /// Run the matcher N times on the in-memory pair and report the median time.
+    #[arg(long, default_value_t = 1)]
+    repeat: u32,
+    /// Write run statistics as JSON.
+    #[arg(long)]
+    stats_json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// Disparity map to score (PFM).
+    #[arg(long)]
+    disp: PathBuf,
+    /// Ground truth (PFM, inf = unknown).
+    #[arg(long)]
+    gt: PathBuf,
+    /// Mask image (non-zero = included), e.g. Middlebury nonocc.png.
+    #[arg(long)]
+    mask: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Output folder for the generated pair, ground truth and results.
+    #[arg(long, default_value = "weldstereo-demo")]
+    out: PathBuf,
+    /// Image width.
+    #[arg(long, default_value_t = 320)]
+    width: usize,
+    /// Image height.
+    #[arg(long, default_value_t = 240)]
+    height: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+fn parse_window(field: &str, text: &str) -> Result<(u8, u8), Error> {
+    let bad = || {
+        Error(format!(
+            "--{field}: expected WxH with odd sides, e.g. 9x7, got '{text}'"
+        ))
+    };
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    ))
+}
+
+fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
+    let mut cfg = StereoConfig::new(width, o.num_disp);
+    cfg.min_disparity = o.min_disp;
+    let (cw, ch) = parse_window("census", &o.census)?;
+    cfg.census = CensusConfig::new(cw, ch, !o.census_full);
+    if let Aggregation::Sgm { p1, p2 } = cfg.aggregation {
+        let (p1, p2) = (o.p1.unwrap_or(p1), o.p2.unwrap_or(p2));
+        cfg.aggregation = match o.mode {
+            Mode::Sgm => Aggregation::Sgm { p1, p2 },
+            Mode::Local => {
+                let (bw, bh) = parse_window("block", &o.block)?;
+                Aggregation::Local {
+                    width: bw,
+                    height: bh,
+                }
+            }
+        };
+    }
+    if let Some(u) = o.uniqueness {
+        cfg.uniqueness_percent = u;
+    }
+    if let Some(lr) = o.lr_max_diff {
+        cfg.lr_max_diff = u16::try_from(lr).ok();
+    }
+    if let Some(fit) = o.subpixel {
+        cfg.subpixel = match fit {
+            Fit::None => Subpixel::None,
+            Fit::Parabolic => Subpixel::Parabolic,
+            Fit::Equiangular => Subpixel::Equiangular,
+        };
+    }
+    cfg.median = !o.no_median;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+#[derive(Serialize)]
+struct Stats {
+    width: usize,
+    height: usize,
+    min_disp: u16,
+    num_disp: u16,
+    mode: &'static str,
+    census: String,
+    repeat: u32,
+    compute_ms_median: f64,
+    compute_ms_min: f64,
+    working_memory_bytes: usize,
+    latency_rows: usize,
+    density: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+fn write_outputs(
+    a: &DisparityArgs,
+    cfg: &StereoConfig,
+    img: &Grey,
+    disp: &[u16],
+) -> Result<(), Error> {
+    if let Some(p) = &a.out {
+        pfm::write(p, &frame::to_float(img.width, img.height, disp))?;
+    }
+    if let Some(p) = &a.out_png {
+        image_io::write_png16(p, img.width, img.height, frame::to_png16(disp))?;
+    }
+    if let Some(p) = &a.preview {
+        let rgb = frame::preview(disp, cfg.min_disparity, cfg.num_disparities);
+        image_io::write_rgb(p, img.width, img.height, rgb)?;
+    }
+    Ok(())
+}
+
+fn disparity(a: &DisparityArgs) -> Result<(), Error> {
+    if a.repeat == 0 {
+        return Err(Error("--repeat: must be at least 1".into()));
+    }
+    let left = image_io::read_grey(&a.left)?;
+    let right = image_io::read_grey(&a.right)?;
+    if (left.width, left.height) != (right.width, right.height) {
+        return Err(Error(format!(
+            "{} is {}x{} but {} is {}x{}",
+            a.left.display(),
+            left.width,
+            left.height,
+            a.right.display(),
+            right.width,
+            right.height
+        )));
+    }
+    let cfg = config(left.width, &a.opts)?;
+    let mut matcher = FrameMatcher::new(cfg)?;
+    let mut times = Vec::new();
+    let mut disp = Vec::new();
+    for _ in 0..a.repeat {
+        let t = Instant::now();
+        disp = matcher.run(&left, &right)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    write_outputs(a, &cfg, &left, &disp)?;
+    let valid = disp
+        .iter()
+        .filter(|&&d| d != weldstereo_core::disparity::INVALID)
+        .count();
+    let stats = Stats {
+        width: left.width,
+        height: left.height,
+        min_disp: cfg.min_disparity,
+        num_disp: cfg.num_disparities,
+        mode: match a.opts.mode {
+            Mode::Sgm => "sgm",
+            Mode::Local => "local",
+        },
+        census: format!(
+            "{}x{}{}",
+            cfg.census.width,
+            cfg.census.height,
+            if cfg.census.symmetric {
+                " symmetric"
+            } else {
+                ""
+            }
+        ),
+        repeat: a.repeat,
+        compute_ms_min: times.iter().copied().fold(f64::INFINITY, f64::min),
+        compute_ms_median: median(times),
+        working_memory_bytes: matcher.working_memory_bytes(),
+        latency_rows: cfg.latency_rows(),
+        density: valid as f64 / disp.len().max(1) as f64,
+    };
+    println!(
+        "{}x{} disparities {}..{} {}: {:.2} ms median of {}, working memory {} bytes, density {:.3}",
+        stats.width,
+        stats.height,
+        stats.min_disp,
+        u32::from(stats.min_disp) + u32::from(stats.num_disp),
+        stats.mode,
+        stats.compute_ms_median,
+        stats.repeat,
+        stats.working_memory_bytes,
+        stats.density
+    );
+    if let Some(p) = &a.stats_json {
+        let text = serde_json::to_string_pretty(&stats).map_err(|e| Error(e.to_string()))?;
+        std::fs::write(p, text + "\n").map_err(|e| Error::file(p, format!("cannot write: {e}")))?;
+    }
+    Ok(())
+}
+
+fn print_eval(e: &eval::Evaluation, json: bool) -> Result<(), Error> {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(e).map_err(|e| Error(e.to_string()))?
+        );
+        return Ok(());
+    }
+    let line = |name: &str, f: &eval::Figures| {
+        println!(
+            "{name:>6}: bad-0.5 {:.4}  bad-1 {:.4}  bad-2 {:.4}  density {:.4}  mae {:.3} px  ({} px)",
+            f.bad_0_5, f.bad_1, f.bad_2, f.density, f.mae, f.pixels
+        )
+    };
+    line("all", &e.all);
+    if let Some(m) = &e.masked {
+        line("mask", m);
+    }
+    Ok(())
+}
+
+fn run_eval(a: &EvalArgs) -> Result<(), Error> {
+    let disp = pfm::read(&a.disp)?;
+    let gt = pfm::read(&a.gt)?;
+    let mask = match &a.mask {
+        Some(p) => {
+            let m = image_io::read_grey(p)?;
+            if (m.width, m.height) != (gt.width, gt.height) {
+                return Err(Error::file(
+                    p,
+                    format!(
+                        "mask is {}x{}, ground truth is {}x{}",
+                        m.width, m.height, gt.width, gt.height
+                    ),
+                ));
+            }
+            Some(m.pixels.iter().map(|&v| v != 0).collect::<Vec<_>>())
+        }
+        None => None,
+    };
+    if (disp.width, disp.height) != (gt.width, gt.height) {
+        return Err(Error(format!(
+            "{} is {}x{} but {} is {}x{}",
+            a.disp.display(),
+            disp.width,
+            disp.height,
+            a.gt.display(),
+            gt.width,
+            gt.height
+        )));
+    }
+    let e = eval::evaluate(&disp, &gt, mask.as_deref())?;
+    print_eval(&e, a.json)
+}
+
+fn create_dir(p: &Path) -> Result<(), Error> {
+    std::fs::create_dir_all(p).map_err(|e| Error::file(p, format!("cannot create folder: {e}")))
+}
+
+fn demo(a: &DemoArgs) -> Result<(), Error> {
+    if a.width < 64 || a.height < 16 {
+        return Err(Error(
+            "--width must be at least 64 and --height at least 16".into(),
+        ));
+    }
+    create_dir(&a.out)?;
+    let pair = rds::generate(a.width, a.height, 8, 8, a.seed);
+    image_io::write_grey(&a.out.join("left.png"), &pair.left)?;
+    image_io::write_grey(&a.out.join("right.png"), &pair.right)?;
+    pfm::write(&a.out.join("gt_disp.pfm"), &pair.truth)?;
+    let cfg = StereoConfig::new(a.width, 32);
+    let mut matcher = FrameMatcher::new(cfg)?;
+    let t = Instant::now();
+    let disp = matcher.run(&pair.left, &pair.right)?;
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    pfm::write(
+        &a.out.join("disp.pfm"),
+        &frame::to_float(a.width, a.height, &disp),
+    )?;
+    let rgb = frame::preview(&disp, 0, 32);
+    image_io::write_rgb(&a.out.join("preview.png"), a.width, a.height, rgb)?;
+    let e = eval::evaluate(
+        &frame::to_float(a.width, a.height, &disp),
+        &pair.truth,
+        None,
+    )?;
+    println!(
+        "random-dot pair {}x{} (disparity 8 and 16 px) matched in {ms:.1} ms with {} bytes of working memory; outputs in {}",
+        a.width,
+        a.height,
+        matcher.working_memory_bytes(),
+        a.out.display()
+    );
+    print_eval(&e, false)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Disparity(a) => disparity(a),
+        Command::Eval(a) => run_eval(a),
+        Command::Demo(a) => demo(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("weldstereo: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

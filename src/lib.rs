@@ -1,0 +1,1 @@
+//! Workspace root package: owns the integration tests in `tests/` and benches in `benches/`.
