@@ -120,10 +120,12 @@ impl<'a> Select<'a> {
             let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
             let s = s.get(..valid).unwrap_or_default();
             let start = width - 1 - x + usize::from(self.cfg.min);
-            if let Some(right) = self.right_best.get_mut(start..start + valid) {
-                update_right(s, right);
-            }
-            let (best, disp) = self.choose(s);
+            let right = self
+                .right_best
+                .get_mut(start..start + valid)
+                .unwrap_or_default();
+            let key = winner_and_right(s, right);
+            let (best, disp) = choose(&self.cfg, s, key);
             *o = disp;
             if let Some(b) = self.left_best.get_mut(x) {
                 *b = best;
@@ -132,25 +134,6 @@ impl<'a> Select<'a> {
         if let Some(max_diff) = self.cfg.lr_max_diff {
             self.check_consistency(max_diff, out);
         }
-    }
-
-    /// Winner index and output disparity of one pixel.
-    fn choose(&self, s: &[u16]) -> (u16, u16) {
-        let Some((best, cost)) = winner(s) else {
-            return (u16::MAX, INVALID);
-        };
-        if !unique(s, best, cost, self.cfg.uniqueness_percent) {
-            return (u16::MAX, INVALID);
-        }
-        let around = |i: Option<usize>| i.and_then(|i| s.get(i)).copied();
-        let offset = match (around(best.checked_sub(1)), around(Some(best + 1))) {
-            (Some(m), Some(p)) => self.cfg.subpixel.offset(m, cost, p),
-            _ => 0,
-        };
-        let scale = i32::from(SUBPIXEL_SCALE);
-        let whole = (i32::from(self.cfg.min) + best as i32) * scale;
-        let disp = (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16;
-        (best as u16, disp)
     }
 
     fn check_consistency(&self, max_diff: u16, out: &mut [u16]) {
@@ -173,6 +156,26 @@ impl<'a> Select<'a> {
     }
 }
 
+/// Winner index and output disparity of one pixel from its costs and winner key.
+fn choose(cfg: &Selection, s: &[u16], key: u32) -> (u16, u16) {
+    if key == u32::MAX {
+        return (u16::MAX, INVALID);
+    }
+    let (best, cost) = ((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16);
+    if !unique(s, best, cost, cfg.uniqueness_percent) {
+        return (u16::MAX, INVALID);
+    }
+    let around = |i: Option<usize>| i.and_then(|i| s.get(i)).copied();
+    let offset = match (around(best.checked_sub(1)), around(Some(best + 1))) {
+        (Some(m), Some(p)) => cfg.subpixel.offset(m, cost, p),
+        _ => 0,
+    };
+    let scale = i32::from(SUBPIXEL_SCALE);
+    let whole = (i32::from(cfg.min) + best as i32) * scale;
+    let disp = (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16;
+    (best as u16, disp)
+}
+
 /// Index and cost of the cheapest disparity (the smallest index among equal costs).
 ///
 /// ```
@@ -181,12 +184,29 @@ impl<'a> Select<'a> {
 /// assert_eq!(winner(&[]), None);
 /// ```
 pub fn winner(s: &[u16]) -> Option<(usize, u16)> {
-    let key = s
-        .iter()
-        .zip(0u32..)
-        .map(|(&c, d)| (u32::from(c) << INDEX_BITS) | d)
-        .min()?;
-    Some(((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16))
+    let mut scratch = [u32::MAX; 0];
+    let key = winner_and_right(s, &mut scratch);
+    (key != u32::MAX).then_some(((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16))
+}
+
+/// The packed (cost, index) key of the winner of `s`, folding each key into `right` on the way
+/// (when `right` is as long as `s`): `right[d]` belongs to the right pixel that disparity `d`
+/// points at. `u32::MAX` when `s` is empty.
+#[inline(always)]
+fn winner_and_right(s: &[u16], right: &mut [u32]) -> u32 {
+    let mut best = u32::MAX;
+    if right.len() == s.len() {
+        for (d, (r, &c)) in right.iter_mut().zip(s).enumerate() {
+            let key = (u32::from(c) << INDEX_BITS) | d as u32;
+            best = best.min(key);
+            *r = (*r).min(key);
+        }
+    } else {
+        for (d, &c) in s.iter().enumerate() {
+            best = best.min((u32::from(c) << INDEX_BITS) | d as u32);
+        }
+    }
+    best
 }
 
 /// The uniqueness test: no disparity more than one step from the winner may cost less than
@@ -201,21 +221,11 @@ pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
     if percent == 0 {
         return true;
     }
-    let rival = s
-        .iter()
-        .enumerate()
-        .map(|(d, &c)| if d.abs_diff(best) > 1 { c } else { u16::MAX })
-        .min()
-        .unwrap_or(u16::MAX);
+    let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
+    let above = s.get(best + 2..).unwrap_or_default();
+    let min = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
+    let rival = min(below).min(min(above));
     u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
-}
-
-/// Fold one left pixel's costs into the right view's best keys: `right[d]` belongs to the right
-/// pixel that the left pixel's disparity `d` points at.
-fn update_right(s: &[u16], right: &mut [u32]) {
-    for ((r, &c), d) in right.iter_mut().zip(s).zip(0u32..) {
-        *r = (*r).min((u32::from(c) << INDEX_BITS) | d);
-    }
 }
 
 /// Streaming 3x3 median on a ring of three disparity rows (edges replicated).
