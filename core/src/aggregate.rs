@@ -28,6 +28,10 @@ pub enum Aggregation {
         p1: u16,
         /// Penalty for a larger disparity change.
         p2: u16,
+        /// Intensity-adaptive P2: across an intensity step `g` the large penalty becomes
+        /// `max(p1 + 1, p2 * gamma / (gamma + g))`, so disparity may jump where the image has an
+        /// edge. 0 keeps `p2` constant.
+        gamma: u8,
     },
 }
 
@@ -60,7 +64,7 @@ impl Aggregation {
                     return Err(ConfigError::BoxTooLarge { max_sum });
                 }
             }
-            Aggregation::Sgm { p1, p2 } => {
+            Aggregation::Sgm { p1, p2, .. } => {
                 if p1 == 0 || p1 >= p2 {
                     return Err(ConfigError::PenaltyOrder { p1, p2 });
                 }
@@ -97,19 +101,22 @@ impl<'a> Aggregator<'a> {
                 width: bw,
                 height: bh,
             } => Aggregator::Local(Local::new(bw, bh, width, num, carver)?),
-            Aggregation::Sgm { p1, p2 } if u32::from(max_cost) + u32::from(p2) <= 255 => {
-                Aggregator::Sgm8(Sgm::new(p1 as u8, p2 as u8, width, num, carver)?)
+            Aggregation::Sgm { p1, p2, gamma } if u32::from(max_cost) + u32::from(p2) <= 255 => {
+                Aggregator::Sgm8(Sgm::new(p1 as u8, p2 as u8, gamma, width, num, carver)?)
             }
-            Aggregation::Sgm { p1, p2 } => Aggregator::Sgm16(Sgm::new(p1, p2, width, num, carver)?),
+            Aggregation::Sgm { p1, p2, gamma } => {
+                Aggregator::Sgm16(Sgm::new(p1, p2, gamma, width, num, carver)?)
+            }
         })
     }
 
-    /// Aggregate one cost row; returns `true` when `out` holds a new aggregated row.
-    pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+    /// Aggregate one cost row; `guide` is the left image row the costs belong to (SGM's
+    /// adaptive penalty reads it). Returns `true` when `out` holds a new aggregated row.
+    pub fn push(&mut self, costs: &[u8], guide: &[u8], out: &mut [u16]) -> bool {
         match self {
             Aggregator::Local(a) => a.push(costs, out),
-            Aggregator::Sgm8(a) => a.push(costs, out),
-            Aggregator::Sgm16(a) => a.push(costs, out),
+            Aggregator::Sgm8(a) => a.push(costs, guide, out),
+            Aggregator::Sgm16(a) => a.push(costs, guide, out),
         }
     }
 
@@ -137,6 +144,8 @@ pub trait PathCost: bytemuck::Pod + Ord + Default {
     const MAX: Self;
     /// From a matching cost.
     fn from_cost(c: u8) -> Self;
+    /// Narrowed from a value known to fit.
+    fn narrow(v: u32) -> Self;
     /// Saturating addition.
     fn sat_add(self, other: Self) -> Self;
     /// Subtraction that cannot underflow here (the recurrence keeps `self >= other`).
@@ -150,6 +159,10 @@ impl PathCost for u8 {
     #[inline(always)]
     fn from_cost(c: u8) -> Self {
         c
+    }
+    #[inline(always)]
+    fn narrow(v: u32) -> Self {
+        v.min(u32::from(u8::MAX)) as u8
     }
     #[inline(always)]
     fn sat_add(self, other: Self) -> Self {
@@ -170,6 +183,10 @@ impl PathCost for u16 {
     #[inline(always)]
     fn from_cost(c: u8) -> Self {
         u16::from(c)
+    }
+    #[inline(always)]
+    fn narrow(v: u32) -> Self {
+        v.min(u32::from(u16::MAX)) as u16
     }
     #[inline(always)]
     fn sat_add(self, other: Self) -> Self {
@@ -197,6 +214,9 @@ const ROW_PATHS: usize = 3;
 pub struct Sgm<'a, T> {
     p1: T,
     p2: T,
+    gamma: u8,
+    /// The guide row of the previous image row.
+    guide: &'a mut [u8],
     width: usize,
     num: usize,
     rows: &'a mut [T],
@@ -209,6 +229,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     fn new(
         p1: T,
         p2: T,
+        gamma: u8,
         width: usize,
         num: usize,
         carver: &mut Carver<'a>,
@@ -217,6 +238,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         let mut sgm = Self {
             p1,
             p2,
+            gamma,
+            guide: carver.take(width)?,
             width,
             num,
             rows: carver.take(2 * (width + 2) * slot)?,
@@ -249,7 +272,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     }
 
     /// Aggregate one cost row into `out` (sum of the four path costs); always produces a row.
-    pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+    /// `guide` is the left image row of the costs.
+    pub fn push(&mut self, costs: &[u8], guide: &[u8], out: &mut [u16]) -> bool {
         let (num, run) = (self.num, self.num + 2);
         let slot = ROW_PATHS * run;
         let row_len = (self.width + 2) * slot;
@@ -266,9 +290,18 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         left_prev.fill(T::default());
         reset_sentinels(left_prev);
         let mut left_min = T::default();
-        let pens = (self.p1, self.p2);
+        let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
+        let (p1, p2, gamma, above) = (self.p1, self.p2, self.gamma, &*self.guide);
+        let across = |a, b| p2_across(p1, p2, gamma, a, b);
         let pixels = costs.chunks_exact(num).zip(out.chunks_exact_mut(num));
         for (x, (c, s)) in pixels.enumerate() {
+            let g = pixel(guide, x);
+            let p2 = [
+                across(g, pixel(guide, x.wrapping_sub(1))),
+                across(g, pixel(above, x.wrapping_sub(1))),
+                across(g, pixel(above, x)),
+                across(g, pixel(above, x + 1)),
+            ];
             let ul = path(prev, x, 0, slot, run);
             let up = path(prev, x + 1, 1, slot, run);
             let ur = path(prev, x + 2, 2, slot, run);
@@ -287,7 +320,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 c,
                 [left_prev, ul, up, ur],
                 mins_prev,
-                pens,
+                (p1, p2),
                 [left_cur, o_ul, o_up, o_ur],
                 s,
             );
@@ -297,9 +330,23 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             }
             core::mem::swap(&mut left_prev, &mut left_cur);
         }
+        for (a, &g) in self.guide.iter_mut().zip(guide) {
+            *a = g;
+        }
         self.current ^= 1;
         true
     }
+}
+
+/// The large penalty across an intensity step from `a` to `b`.
+#[inline(always)]
+fn p2_across<T: PathCost>(p1: T, p2: T, gamma: u8, a: u8, b: u8) -> T {
+    if gamma == 0 {
+        return p2;
+    }
+    let g = u32::from(gamma);
+    let p = u32::from(p2.wide()) * g / (g + u32::from(a.abs_diff(b)));
+    T::narrow(p.max(u32::from(p1.wide()) + 1))
 }
 
 fn reset_sentinels<T: PathCost>(path: &mut [T]) {
@@ -329,7 +376,7 @@ fn step<T: PathCost>(
     costs: &[u8],
     prev: [&[T]; 4],
     prev_min: [T; 4],
-    (p1, p2): (T, T),
+    (p1, p2): (T, [T; 4]),
     out: [&mut [T]; 4],
     sum: &mut [u16],
 ) -> [T; 4] {
@@ -346,7 +393,7 @@ fn step<T: PathCost>(
             continue;
         };
         let base = prev_min[k];
-        let jump = base.sat_add(p2);
+        let jump = base.sat_add(p2[k]);
         let mut m = T::MAX;
         for (((((o, s), &c), &a), &b), &e) in o
             .iter_mut()

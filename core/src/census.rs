@@ -250,6 +250,17 @@ impl<'a> Census<'a> {
         None
     }
 
+    /// The left image row whose census words are current (without padding).
+    pub fn centre_row(&self) -> &[u8] {
+        let (height, hh, hw) = (
+            usize::from(self.cfg.height),
+            self.cfg.half_height(),
+            self.cfg.half_width(),
+        );
+        let slot = (self.head + height - hh) % height;
+        pixels(self.left_rows, self.stride(), slot, hw, self.width)
+    }
+
     fn emit(&mut self) -> Option<u32> {
         let centre = self.pushed.checked_sub(1 + self.cfg.half_height() as u32)?;
         if centre >= self.received {

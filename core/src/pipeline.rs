@@ -57,9 +57,13 @@ impl StereoConfig {
             min_disparity: 0,
             num_disparities,
             census: CensusConfig::new(9, 7, true),
-            aggregation: Aggregation::Sgm { p1: 10, p2: 120 },
+            aggregation: Aggregation::Sgm {
+                p1: 10,
+                p2: 120,
+                gamma: 4,
+            },
             uniqueness_percent: 5,
-            lr_max_diff: Some(1),
+            lr_max_diff: Some(2),
             subpixel: Subpixel::Equiangular,
             median: true,
         }
@@ -304,7 +308,7 @@ impl<'a> StereoMatcher<'a> {
             self.cfg.num_disparities,
             p.costs,
         );
-        if p.aggregator.push(p.costs, p.sums) {
+        if p.aggregator.push(p.costs, p.census.centre_row(), p.sums) {
             self.after_aggregation(out)
         } else {
             None

@@ -70,6 +70,9 @@ struct MatchOptions {
     /// SGM penalty for a larger disparity change.
     #[arg(long)]
     p2: Option<u16>,
+    /// SGM intensity-adaptive P2 (0 = constant P2).
+    #[arg(long)]
+    gamma: Option<u8>,
     /// Local mode box WxH.
     #[arg(long, default_value = "9x9")]
     block: String,
@@ -164,10 +167,14 @@ fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
     cfg.min_disparity = o.min_disp;
     let (cw, ch) = parse_window("census", &o.census)?;
     cfg.census = CensusConfig::new(cw, ch, !o.census_full);
-    if let Aggregation::Sgm { p1, p2 } = cfg.aggregation {
-        let (p1, p2) = (o.p1.unwrap_or(p1), o.p2.unwrap_or(p2));
+    if let Aggregation::Sgm { p1, p2, gamma } = cfg.aggregation {
+        let (p1, p2, gamma) = (
+            o.p1.unwrap_or(p1),
+            o.p2.unwrap_or(p2),
+            o.gamma.unwrap_or(gamma),
+        );
         cfg.aggregation = match o.mode {
-            Mode::Sgm => Aggregation::Sgm { p1, p2 },
+            Mode::Sgm => Aggregation::Sgm { p1, p2, gamma },
             Mode::Local => {
                 let (bw, bh) = parse_window("block", &o.block)?;
                 Aggregation::Local {
