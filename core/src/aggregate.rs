@@ -50,7 +50,7 @@ impl Aggregation {
                 width: bw,
                 height: bh,
             } => {
-                if bw % 2 == 0 || bh % 2 == 0 {
+                if bw.is_multiple_of(2) || bh.is_multiple_of(2) {
                     return Err(ConfigError::EvenWindow {
                         width: bw,
                         height: bh,
@@ -89,7 +89,8 @@ pub enum Aggregator<'a> {
 }
 
 impl<'a> Aggregator<'a> {
-    pub(crate) fn new(
+    /// Build the stage chosen by `mode` for costs up to `max_cost`, taking buffers from `carver`.
+    pub fn new(
         mode: Aggregation,
         max_cost: u8,
         width: usize,

@@ -59,7 +59,7 @@ impl CensusConfig {
     }
 
     pub(crate) fn validate(&self, image_width: usize) -> Result<(), ConfigError> {
-        if self.width % 2 == 0 || self.height % 2 == 0 {
+        if self.width.is_multiple_of(2) || self.height.is_multiple_of(2) {
             return Err(ConfigError::EvenWindow {
                 width: self.width,
                 height: self.height,
@@ -174,7 +174,8 @@ pub struct Census<'a> {
 }
 
 impl<'a> Census<'a> {
-    pub(crate) fn new(
+    /// Build the stage for `width`-pixel rows, taking its buffers from `carver`.
+    pub fn new(
         cfg: CensusConfig,
         width: usize,
         carver: &mut Carver<'a>,

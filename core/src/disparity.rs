@@ -98,11 +98,8 @@ pub struct Select<'a> {
 }
 
 impl<'a> Select<'a> {
-    pub(crate) fn new(
-        cfg: Selection,
-        width: usize,
-        carver: &mut Carver<'a>,
-    ) -> Result<Self, ConfigError> {
+    /// Build the stage for `width`-pixel rows, taking its buffers from `carver`.
+    pub fn new(cfg: Selection, width: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         Ok(Self {
             cfg,
@@ -242,7 +239,8 @@ pub struct Median<'a> {
 }
 
 impl<'a> Median<'a> {
-    pub(crate) fn new(width: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
+    /// Build the filter for `width`-pixel rows, taking its buffers from `carver`.
+    pub fn new(width: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
         Ok(Self {
             width,
             rows: carver.take(3 * width)?,

@@ -31,7 +31,7 @@
 #![forbid(unsafe_code)]
 
 mod fmt;
-mod storage;
+pub mod storage;
 
 pub mod aggregate;
 pub mod census;

@@ -8,7 +8,7 @@
 use crate::error::ConfigError;
 
 /// Hands out typed, zeroed sub-slices of one word buffer, or only counts them.
-pub(crate) struct Carver<'a> {
+pub struct Carver<'a> {
     rest: &'a mut [u64],
     counting: bool,
     used: usize,
@@ -17,7 +17,7 @@ pub(crate) struct Carver<'a> {
 
 impl<'a> Carver<'a> {
     /// A carver over real storage.
-    pub(crate) fn new(storage: &'a mut [u64]) -> Self {
+    pub fn new(storage: &'a mut [u64]) -> Self {
         let given = storage.len();
         Self {
             rest: storage,
@@ -28,7 +28,7 @@ impl<'a> Carver<'a> {
     }
 
     /// A carver that hands out empty slices and only counts words.
-    pub(crate) fn counting() -> Self {
+    pub fn counting() -> Self {
         Self {
             rest: &mut [],
             counting: true,
@@ -38,7 +38,7 @@ impl<'a> Carver<'a> {
     }
 
     /// Words handed out so far.
-    pub(crate) fn used(&self) -> usize {
+    pub fn used(&self) -> usize {
         self.used
     }
 
@@ -61,7 +61,7 @@ impl<'a> Carver<'a> {
     }
 
     /// `n` zeroed elements of a plain integer type whose size divides 8 (u8, u16, u32, u64).
-    pub(crate) fn take<T: bytemuck::Pod>(&mut self, n: usize) -> Result<&'a mut [T], ConfigError> {
+    pub fn take<T: bytemuck::Pod>(&mut self, n: usize) -> Result<&'a mut [T], ConfigError> {
         let size = core::mem::size_of::<T>().max(1);
         let head = self.words((n * size).div_ceil(8))?;
         let all: &'a mut [T] = bytemuck::try_cast_slice_mut(head).unwrap_or_default();

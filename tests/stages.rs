@@ -1,0 +1,366 @@
+//! Each stage of the streaming core against the slow full-frame references in `common`,
+//! bit-exact, on random and structured images of odd sizes.
+
+mod common;
+use common::*;
+use weldstereo_core::aggregate::{Aggregation, Aggregator};
+use weldstereo_core::census::{match_census_costs, Census, CensusConfig};
+use weldstereo_core::disparity::{Median, Select, Selection, Subpixel};
+use weldstereo_core::storage::Carver;
+use weldstereo_core::{StereoConfig, StereoMatcher};
+
+const SIZES: [(usize, usize); 3] = [(37, 23), (61, 17), (29, 31)];
+
+fn images() -> Vec<(String, Img, Img)> {
+    let mut v = Vec::new();
+    for (i, &(w, h)) in SIZES.iter().enumerate() {
+        let (l, r) = shifted_pair(w, h, 7 + i as u64);
+        v.push((format!("shifted {w}x{h}"), l, r));
+        v.push((
+            format!("random {w}x{h}"),
+            random(w, h, 100 + i as u64),
+            random(w, h, 200 + i as u64),
+        ));
+        for k in 0..4 {
+            v.push((
+                format!("structured{k} {w}x{h}"),
+                structured(w, h, k),
+                structured(w, h, (k + 1) % 4),
+            ));
+        }
+    }
+    v
+}
+
+fn words_for(build: impl Fn(&mut Carver<'_>)) -> usize {
+    let mut c = Carver::counting();
+    build(&mut c);
+    c.used()
+}
+
+/// Census words and cost rows from the streaming census stage, full frame.
+fn stream_census(
+    l: &Img,
+    r: &Img,
+    cfg: CensusConfig,
+    min: u16,
+    num: u16,
+) -> (Vec<u64>, Vec<u64>, Vec<u8>) {
+    let w = l.w;
+    let words = words_for(|c| {
+        Census::new(cfg, w, c).unwrap();
+    });
+    let mut storage = vec![0u64; words];
+    let mut carver = Carver::new(&mut storage);
+    let mut census = Census::new(cfg, w, &mut carver).unwrap();
+    let (mut wl, mut wr) = (vec![0u64; w * l.h], vec![0u64; w * l.h]);
+    let mut cost = vec![0u8; w * l.h * usize::from(num)];
+    let mut take = |y: u32, census: &Census<'_>| {
+        let y = y as usize;
+        for x in 0..w {
+            wl[y * w + x] = census.left.get(x).unwrap();
+            wr[y * w + x] = census.right_reversed.get(w - 1 - x).unwrap();
+        }
+        let n = w * usize::from(num);
+        match_census_costs(census, min, num, &mut cost[y * n..(y + 1) * n]);
+    };
+    for y in 0..l.h {
+        if let Some(row) = census.push(l.row(y), r.row(y)) {
+            take(row, &census);
+        }
+    }
+    while let Some(row) = census.flush() {
+        take(row, &census);
+    }
+    (wl, wr, cost)
+}
+
+#[test]
+fn census_and_costs_match_the_full_frame_reference() {
+    for (name, l, r) in images() {
+        for (cw, ch, sym) in [
+            (5, 5, false),
+            (7, 7, false),
+            (9, 7, false),
+            (5, 5, true),
+            (9, 7, true),
+            (7, 9, true),
+            (3, 1, false),
+        ] {
+            let cfg = CensusConfig::new(cw, ch, sym);
+            let (min, num) = (2u16, 11u16);
+            let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num);
+            let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));
+            assert_eq!(wl, rl, "{name} left census {cw}x{ch} sym={sym}");
+            assert_eq!(wr, rr, "{name} right census {cw}x{ch} sym={sym}");
+            let rc = costs(&rl, &rr, l.w, l.h, min.into(), num.into(), cfg.bits() as u8);
+            assert_eq!(cost, rc, "{name} costs {cw}x{ch} sym={sym}");
+        }
+    }
+}
+
+fn stream_aggregate(
+    mode: Aggregation,
+    c: &[u8],
+    guide: &Img,
+    num: usize,
+    max_cost: u8,
+) -> Vec<u16> {
+    let w = guide.w;
+    let words = words_for(|k| {
+        Aggregator::new(mode, max_cost, w, num, k).unwrap();
+    });
+    let mut storage = vec![0u64; words];
+    let mut carver = Carver::new(&mut storage);
+    let mut agg = Aggregator::new(mode, max_cost, w, num, &mut carver).unwrap();
+    let n = w * num;
+    let mut out = Vec::new();
+    let mut row = vec![0u16; n];
+    for y in 0..guide.h {
+        if agg.push(&c[y * n..(y + 1) * n], guide.row(y), &mut row) {
+            out.extend_from_slice(&row);
+        }
+    }
+    while agg.flush(&mut row) {
+        out.extend_from_slice(&row);
+    }
+    out
+}
+
+#[test]
+fn sgm_matches_the_naive_four_path_recurrence() {
+    for (name, l, r) in images() {
+        let cfg = CensusConfig::new(9, 7, true);
+        let (rl, rr) = (census(&l, 9, 7, true), census(&r, 9, 7, true));
+        let num = 13;
+        let c = costs(&rl, &rr, l.w, l.h, 1, num, 31);
+        // (p1, p2, gamma): 8-bit paths, 16-bit paths (31 + 300 > 255), adaptive and constant P2.
+        for (p1, p2, gamma) in [(10u16, 120u16, 4u8), (7, 60, 0), (20, 300, 8), (3, 224, 0)] {
+            let mode = Aggregation::Sgm { p1, p2, gamma };
+            let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8);
+            let want = sgm(&c, &l, num, p1.into(), p2.into(), gamma.into());
+            assert_eq!(got, want, "{name} sgm p1={p1} p2={p2} gamma={gamma}");
+        }
+    }
+}
+
+#[test]
+fn local_box_matches_the_naive_box_sum() {
+    for (name, l, r) in images() {
+        let (rl, rr) = (census(&l, 5, 5, false), census(&r, 5, 5, false));
+        let num = 9;
+        let c = costs(&rl, &rr, l.w, l.h, 0, num, 24);
+        for (bw, bh) in [(1u8, 1u8), (3, 5), (9, 9), (5, 3)] {
+            let mode = Aggregation::Local {
+                width: bw,
+                height: bh,
+            };
+            let got = stream_aggregate(mode, &c, &l, num, 24);
+            let want = boxsum(&c, l.w, l.h, num, bw.into(), bh.into());
+            assert_eq!(got, want, "{name} box {bw}x{bh}");
+        }
+    }
+}
+
+#[test]
+fn selection_matches_the_naive_winner_and_consistency_check() {
+    let mut rng = Lcg(99);
+    for &(w, _) in &SIZES {
+        for (min, num) in [(0u16, 16u16), (3, 7), (0, 1), (5, 20)] {
+            for (uniq, lr, fit) in [
+                (0u8, None, Subpixel::None),
+                (5, Some(1), Subpixel::Equiangular),
+                (15, Some(0), Subpixel::Parabolic),
+                (50, Some(3), Subpixel::Equiangular),
+            ] {
+                let sel = Selection {
+                    min,
+                    num,
+                    uniqueness_percent: uniq,
+                    lr_max_diff: lr,
+                    subpixel: fit,
+                };
+                let words = words_for(|k| {
+                    Select::new(sel, w, k).unwrap();
+                });
+                let mut storage = vec![0u64; words];
+                let mut carver = Carver::new(&mut storage);
+                let mut stage = Select::new(sel, w, &mut carver).unwrap();
+                for trial in 0..20 {
+                    // Smooth-ish random costs with ties (small range) and without.
+                    let range = if trial % 2 == 0 { 6 } else { 1000 };
+                    let s: Vec<u16> = (0..w * usize::from(num))
+                        .map(|_| (rng.next() % range) as u16)
+                        .collect();
+                    let mut got = vec![0u16; w];
+                    stage.select(&s, &mut got);
+                    let kind = match fit {
+                        Subpixel::None => 0,
+                        Subpixel::Parabolic => 1,
+                        Subpixel::Equiangular => 2,
+                    };
+                    let want = select(
+                        &s,
+                        w,
+                        min.into(),
+                        num.into(),
+                        uniq.into(),
+                        lr.map(u32::from),
+                        kind,
+                    );
+                    assert_eq!(
+                        got, want,
+                        "w={w} min={min} num={num} uniq={uniq} lr={lr:?} {fit:?} trial {trial}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn median_matches_the_naive_3x3_median() {
+    let mut rng = Lcg(5);
+    for &(w, h) in &SIZES {
+        let d: Vec<u16> = (0..w * h)
+            .map(|_| {
+                if rng.next() % 4 == 0 {
+                    INVALID
+                } else {
+                    (rng.next() % 500) as u16
+                }
+            })
+            .collect();
+        let words = words_for(|k| {
+            Median::new(w, k).unwrap();
+        });
+        let mut storage = vec![0u64; words];
+        let mut carver = Carver::new(&mut storage);
+        let mut m = Median::new(w, &mut carver).unwrap();
+        let mut out = Vec::new();
+        let mut row = vec![0u16; w];
+        for y in 0..h {
+            if m.push(&d[y * w..(y + 1) * w], &mut row) {
+                out.extend_from_slice(&row);
+            }
+        }
+        while m.flush(&mut row) {
+            out.extend_from_slice(&row);
+        }
+        assert_eq!(out, median(&d, w, h), "{w}x{h}");
+    }
+}
+
+/// The whole streaming matcher against the references chained over full frames.
+fn reference_matcher(cfg: &StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
+    let (w, h) = (l.w, l.h);
+    let cc = cfg.census;
+    let (rl, rr) = (
+        census(l, cc.width, cc.height, cc.symmetric),
+        census(r, cc.width, cc.height, cc.symmetric),
+    );
+    let (min, num) = (
+        usize::from(cfg.min_disparity),
+        usize::from(cfg.num_disparities),
+    );
+    let c = costs(&rl, &rr, w, h, min, num, cc.bits() as u8);
+    let s = match cfg.aggregation {
+        Aggregation::Sgm { p1, p2, gamma } => sgm(&c, l, num, p1.into(), p2.into(), gamma.into()),
+        Aggregation::Local { width, height } => boxsum(&c, w, h, num, width.into(), height.into()),
+    };
+    let kind = match cfg.subpixel {
+        Subpixel::None => 0,
+        Subpixel::Parabolic => 1,
+        Subpixel::Equiangular => 2,
+    };
+    let mut d = Vec::new();
+    for y in 0..h {
+        let row = &s[y * w * num..(y + 1) * w * num];
+        d.extend(select(
+            row,
+            w,
+            min,
+            num,
+            cfg.uniqueness_percent.into(),
+            cfg.lr_max_diff.map(u32::from),
+            kind,
+        ));
+    }
+    if cfg.median {
+        median(&d, w, h)
+    } else {
+        d
+    }
+}
+
+fn run_matcher(cfg: StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
+    let mut storage = vec![0u64; cfg.working_memory_words().unwrap()];
+    let mut m = StereoMatcher::new(cfg, &mut storage).unwrap();
+    let mut out = vec![INVALID; l.w * l.h];
+    let mut row = vec![0u16; l.w];
+    let mut next = 0;
+    for frame in 0..2 {
+        // Two frames through one matcher: the second must not see the first.
+        for y in 0..l.h {
+            if let Some(oy) = m.push_row(l.row(y), r.row(y), &mut row).unwrap() {
+                assert_eq!(oy as usize, next, "rows leave in order");
+                assert_eq!(y - oy as usize, cfg.latency_rows(), "documented latency");
+                out[next * l.w..(next + 1) * l.w].copy_from_slice(&row);
+                next += 1;
+            }
+        }
+        while let Some(oy) = m.finish(&mut row) {
+            assert_eq!(oy as usize, next);
+            out[next * l.w..(next + 1) * l.w].copy_from_slice(&row);
+            next += 1;
+        }
+        assert_eq!(next, l.h, "frame {frame}: every row comes out once");
+        next = 0;
+    }
+    out
+}
+
+#[test]
+fn whole_matcher_matches_the_chained_references() {
+    for (name, l, r) in images() {
+        let mut configs = Vec::new();
+        let mut cfg = StereoConfig::new(l.w, 12);
+        configs.push(cfg);
+        cfg.min_disparity = 3;
+        cfg.subpixel = Subpixel::Parabolic;
+        cfg.median = false;
+        configs.push(cfg);
+        cfg.aggregation = Aggregation::Local {
+            width: 5,
+            height: 7,
+        };
+        cfg.census = CensusConfig::new(7, 7, false);
+        cfg.median = true;
+        configs.push(cfg);
+        cfg.aggregation = Aggregation::Sgm {
+            p1: 12,
+            p2: 400,
+            gamma: 0,
+        };
+        cfg.lr_max_diff = None;
+        cfg.uniqueness_percent = 0;
+        configs.push(cfg);
+        for cfg in configs {
+            let got = run_matcher(cfg, &l, &r);
+            let want = reference_matcher(&cfg, &l, &r);
+            assert_eq!(got, want, "{name}: {cfg:?}");
+        }
+    }
+}
+
+#[test]
+fn frames_shorter_than_the_latency_still_come_out_whole() {
+    let (l, r) = shifted_pair(40, 2, 3);
+    let mut cfg = StereoConfig::new(40, 8);
+    cfg.aggregation = Aggregation::Local {
+        width: 5,
+        height: 9,
+    };
+    assert!(cfg.latency_rows() > 2);
+    assert_eq!(run_matcher(cfg, &l, &r), reference_matcher(&cfg, &l, &r));
+}
