@@ -1,1 +1,241 @@
-fn main() {}
+//! Criterion benches: each stage of the streaming core over one whole frame, and the whole
+//! matcher, on Middlebury motorcycle (741x500, 80 disparities) from `../shared/data`, or on a
+//! random-dot pair of the same size when the data is absent.
+//!
+//! `cargo bench --bench stereo`; `benches/compare_opencv.sh` puts the whole matcher beside OpenCV.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
+use std::path::Path;
+use weldstereo_core::aggregate::{Aggregation, Aggregator};
+use weldstereo_core::census::{match_costs, Census, Words};
+use weldstereo_core::disparity::{Median, Select, Selection};
+use weldstereo_core::storage::Carver;
+use weldstereo_core::StereoConfig;
+use weldstereo_host::frame::FrameMatcher;
+use weldstereo_host::image_io::{self, Grey};
+
+const NUM: u16 = 80;
+
+fn pair() -> (Grey, Grey) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/stereo/motorcycle");
+    match (
+        image_io::read_grey(&dir.join("left.png")),
+        image_io::read_grey(&dir.join("right.png")),
+    ) {
+        (Ok(l), Ok(r)) => (l, r),
+        _ => {
+            eprintln!(
+                "no motorcycle scene at {}; benchmarking a random-dot pair",
+                dir.display()
+            );
+            let s = weldstereo_host::rds::generate(741, 500, 20, 30, 1);
+            (s.left, s.right)
+        }
+    }
+}
+
+fn storage(build: impl Fn(&mut Carver<'_>)) -> Vec<u64> {
+    let mut c = Carver::counting();
+    build(&mut c);
+    vec![0u64; c.used()]
+}
+
+struct Frame {
+    w: usize,
+    h: usize,
+    left: Grey,
+    right: Grey,
+    census_l: Vec<Vec<u32>>,
+    census_r: Vec<Vec<u32>>,
+    costs: Vec<u8>,
+    sums: Vec<u16>,
+    disp: Vec<u16>,
+}
+
+/// Every stage's input, computed once through the real stages.
+fn frame() -> Frame {
+    let (left, right) = pair();
+    let (w, h, n) = (left.width, left.height, usize::from(NUM));
+    let cfg = StereoConfig::new(w, NUM);
+    let cc = cfg.census;
+    let mut st = storage(|c| {
+        Census::new(cc, w, c).unwrap();
+    });
+    let mut census = Census::new(cc, w, &mut Carver::new(&mut st)).unwrap();
+    let (mut census_l, mut census_r) = (Vec::new(), Vec::new());
+    let mut keep = |c: &Census<'_>| {
+        if let (Words::Narrow(l), Words::Narrow(r)) = (&c.left, &c.right_reversed) {
+            census_l.push(l.to_vec());
+            census_r.push(r.to_vec());
+        }
+    };
+    for y in 0..h {
+        if census.push(left.row(y), right.row(y)).is_some() {
+            keep(&census);
+        }
+    }
+    while census.flush().is_some() {
+        keep(&census);
+    }
+    let mut costs = vec![0u8; w * h * n];
+    for (y, row) in costs.chunks_exact_mut(w * n).enumerate() {
+        match_costs(&census_l[y], &census_r[y], 0, NUM, cc.bits() as u8, row);
+    }
+    let mut st = storage(|c| {
+        Aggregator::new(cfg.aggregation, 31, w, n, c).unwrap();
+    });
+    let mut agg = Aggregator::new(cfg.aggregation, 31, w, n, &mut Carver::new(&mut st)).unwrap();
+    let mut sums = vec![0u16; w * h * n];
+    for (y, (c, s)) in costs
+        .chunks_exact(w * n)
+        .zip(sums.chunks_exact_mut(w * n))
+        .enumerate()
+    {
+        agg.push(c, left.row(y), s);
+    }
+    let sel = selection(&cfg);
+    let mut st = storage(|c| {
+        Select::new(sel, w, c).unwrap();
+    });
+    let mut select = Select::new(sel, w, &mut Carver::new(&mut st)).unwrap();
+    let mut disp = vec![0u16; w * h];
+    for (s, d) in sums.chunks_exact(w * n).zip(disp.chunks_exact_mut(w)) {
+        select.select(s, d);
+    }
+    Frame {
+        w,
+        h,
+        left,
+        right,
+        census_l,
+        census_r,
+        costs,
+        sums,
+        disp,
+    }
+}
+
+fn selection(cfg: &StereoConfig) -> Selection {
+    Selection {
+        min: cfg.min_disparity,
+        num: cfg.num_disparities,
+        uniqueness_percent: cfg.uniqueness_percent,
+        lr_max_diff: cfg.lr_max_diff,
+        subpixel: cfg.subpixel,
+    }
+}
+
+fn stages(c: &mut Criterion) {
+    let f = frame();
+    let (w, h, n) = (f.w, f.h, usize::from(NUM));
+    let cfg = StereoConfig::new(w, NUM);
+    let mut g = c.benchmark_group(format!("stage {w}x{h}x{NUM} frame"));
+    g.sample_size(10);
+
+    let cc = cfg.census;
+    let mut st = storage(|k| {
+        Census::new(cc, w, k).unwrap();
+    });
+    g.bench_function("census 9x7 symmetric", |b| {
+        let mut census = Census::new(cc, w, &mut Carver::new(&mut st)).unwrap();
+        b.iter(|| {
+            for y in 0..h {
+                black_box(census.push(f.left.row(y), f.right.row(y)));
+            }
+            while census.flush().is_some() {}
+        })
+    });
+
+    let mut row = vec![0u8; w * n];
+    g.bench_function("hamming costs", |b| {
+        b.iter(|| {
+            for y in 0..h {
+                match_costs(&f.census_l[y], &f.census_r[y], 0, NUM, 31, &mut row);
+                black_box(&row);
+            }
+        })
+    });
+
+    let mut sums = vec![0u16; w * n];
+    for (name, mode) in [
+        ("sgm 4 paths", cfg.aggregation),
+        (
+            "local 9x9",
+            Aggregation::Local {
+                width: 9,
+                height: 9,
+            },
+        ),
+    ] {
+        let mut st = storage(|k| {
+            Aggregator::new(mode, 31, w, n, k).unwrap();
+        });
+        g.bench_function(name, |b| {
+            let mut agg = Aggregator::new(mode, 31, w, n, &mut Carver::new(&mut st)).unwrap();
+            b.iter(|| {
+                for (y, c) in f.costs.chunks_exact(w * n).enumerate() {
+                    black_box(agg.push(c, f.left.row(y), &mut sums));
+                }
+                while agg.flush(&mut sums) {}
+                agg.reset();
+            })
+        });
+    }
+
+    let sel = selection(&cfg);
+    let mut st = storage(|k| {
+        Select::new(sel, w, k).unwrap();
+    });
+    let mut disp = vec![0u16; w];
+    g.bench_function("select (winner, uniqueness, subpixel, left-right)", |b| {
+        let mut select = Select::new(sel, w, &mut Carver::new(&mut st)).unwrap();
+        b.iter(|| {
+            for s in f.sums.chunks_exact(w * n) {
+                select.select(s, &mut disp);
+                black_box(&disp);
+            }
+        })
+    });
+
+    let mut st = storage(|k| {
+        Median::new(w, k).unwrap();
+    });
+    g.bench_function("median 3x3", |b| {
+        let mut median = Median::new(w, &mut Carver::new(&mut st)).unwrap();
+        b.iter(|| {
+            for d in f.disp.chunks_exact(w) {
+                black_box(median.push(d, &mut disp));
+            }
+            while median.flush(&mut disp) {}
+            median.reset();
+        })
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group(format!("matcher {w}x{h}x{NUM} frame"));
+    g.sample_size(10);
+    for (name, mode) in [
+        ("sgm", cfg.aggregation),
+        (
+            "local",
+            Aggregation::Local {
+                width: 9,
+                height: 9,
+            },
+        ),
+    ] {
+        let mut m = FrameMatcher::new(StereoConfig {
+            aggregation: mode,
+            ..cfg
+        })
+        .unwrap();
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(m.run(&f.left, &f.right).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);

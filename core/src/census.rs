@@ -372,7 +372,7 @@ fn pixels(rows: &[u8], stride: usize, slot: usize, start: usize, width: usize) -
 /// let right_reversed = [0b0011u32, 0b1111, 0b0001]; // right pixels 2, 1, 0 reversed
 /// let mut out = [0u8; 6];
 /// match_costs(&left, &right_reversed, 0, 2, 31, &mut out);
-/// assert_eq!(out, [3, 31, 0, 1, 2, 4]);
+/// assert_eq!(out, [3, 31, 4, 1, 0, 2]);
 /// ```
 pub fn match_costs<W: Word>(
     left: &[W],

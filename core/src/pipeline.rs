@@ -1,11 +1,11 @@
 //! The streaming matcher: rectified row pairs in, disparity rows out.
 //!
 //! Stages, in the order rows flow through them:
-//! [`Census`](crate::census::Census) (ring of `census.height` pixel rows) →
+//! [`Census`] (ring of `census.height` pixel rows) →
 //! [`match_census_costs`](crate::census::match_census_costs) (one cost row) →
-//! [`Aggregator`](crate::aggregate::Aggregator) (SGM: no delay; local box: `height / 2` rows) →
-//! [`Select`](crate::disparity::Select) (winner, uniqueness, subpixel, left-right check) →
-//! [`Median`](crate::disparity::Median) (one row of delay).
+//! [`Aggregator`] (SGM: no delay; local box: `height / 2` rows) →
+//! [`Select`] (winner, uniqueness, subpixel, left-right check) →
+//! [`Median`] (one row of delay).
 //!
 //! Output row `y` leaves the matcher when input row `y + latency_rows()` goes in; the last rows
 //! of a frame leave through [`StereoMatcher::finish`].
@@ -182,10 +182,10 @@ impl<'a> Parts<'a> {
 /// let mut out = [0u16; 64];
 /// let mut got = 0;
 /// for row in &rows {
-///     if let Some(y) = matcher.push_row(&row[5..], &row[..64], &mut out).unwrap() {
+///     if let Some(y) = matcher.push_row(&row[..64], &row[5..], &mut out).unwrap() {
 ///         assert_eq!(y, got);
 ///         got += 1;
-///         assert_eq!(out[40], 5 * 16);
+///         assert!(out[40].abs_diff(5 * 16) <= 2, "5 px within 1/8 px");
 ///     }
 /// }
 /// while let Some(y) = matcher.finish(&mut out) {

@@ -92,3 +92,33 @@ pub fn evaluate(
         masked: mask.map(|m| figures(&disp.values, &gt.values, |i| m[i])),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn figures_count_missing_estimates_as_bad() {
+        let inf = f32::INFINITY;
+        let gt = FloatImage {
+            width: 4,
+            height: 1,
+            values: vec![10.0, 10.0, 10.0, inf],
+        };
+        let disp = FloatImage {
+            width: 4,
+            height: 1,
+            values: vec![10.4, 11.5, inf, 3.0],
+        };
+        let e = evaluate(&disp, &gt, Some(&[true, false, true, true])).unwrap();
+        assert_eq!(e.all.pixels, 3);
+        assert!((e.all.bad_0_5 - 2.0 / 3.0).abs() < 1e-9);
+        assert!((e.all.bad_1 - 2.0 / 3.0).abs() < 1e-9);
+        assert!((e.all.bad_2 - 1.0 / 3.0).abs() < 1e-9);
+        assert!((e.all.density - 2.0 / 3.0).abs() < 1e-9);
+        assert!((e.all.mae - 0.95).abs() < 1e-6);
+        let m = e.masked.unwrap();
+        assert_eq!(m.pixels, 2);
+        assert!((m.bad_2 - 0.5).abs() < 1e-9);
+    }
+}

@@ -102,3 +102,42 @@ pub fn encode(img: &FloatImage) -> Vec<u8> {
 pub fn write(path: &Path, img: &FloatImage) -> Result<(), Error> {
     std::fs::write(path, encode(img)).map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_keeps_top_row_first_and_inf() {
+        let img = FloatImage {
+            width: 3,
+            height: 2,
+            values: vec![1.0, 2.5, f32::INFINITY, 4.0, 5.0, 6.0],
+        };
+        let bytes = encode(&img);
+        // Bottom row first in the file.
+        let body = &bytes[bytes.len() - 24..];
+        assert_eq!(f32::from_le_bytes(body[0..4].try_into().unwrap()), 4.0);
+        assert_eq!(parse(&bytes, "t").unwrap(), img);
+    }
+
+    #[test]
+    fn big_endian_and_bad_headers() {
+        let mut b = b"Pf\n1 1\n1.0\n".to_vec();
+        b.extend_from_slice(&3.0f32.to_be_bytes());
+        assert_eq!(parse(&b, "t").unwrap().values, vec![3.0]);
+        assert!(parse(b"PF\n1 1\n-1\n", "t")
+            .unwrap_err()
+            .0
+            .contains("colour"));
+        assert!(parse(b"P5\n1 1\n255\n", "t")
+            .unwrap_err()
+            .0
+            .contains("not a PFM"));
+        assert!(parse(b"Pf\n0 1\n-1\n", "t")
+            .unwrap_err()
+            .0
+            .contains("bad width"));
+        assert!(parse(b"Pf\n1", "t").unwrap_err().0.contains("truncated"));
+    }
+}
