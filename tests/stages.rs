@@ -224,7 +224,7 @@ fn median_matches_the_naive_3x3_median() {
     for &(w, h) in &SIZES {
         let d: Vec<u16> = (0..w * h)
             .map(|_| {
-                if rng.next() % 4 == 0 {
+                if rng.next().is_multiple_of(4) {
                     INVALID
                 } else {
                     (rng.next() % 500) as u16
