@@ -88,13 +88,15 @@ fn census_and_costs_match_the_full_frame_reference() {
             (3, 1, false),
         ] {
             let cfg = CensusConfig::new(cw, ch, sym);
-            let (min, num) = (2u16, 11u16);
-            let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num);
-            let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));
-            assert_eq!(wl, rl, "{name} left census {cw}x{ch} sym={sym}");
-            assert_eq!(wr, rr, "{name} right census {cw}x{ch} sym={sym}");
-            let rc = costs(&rl, &rr, l.w, l.h, min.into(), num.into(), cfg.bits() as u8);
-            assert_eq!(cost, rc, "{name} costs {cw}x{ch} sym={sym}");
+            // 11: remainder loops; 16: whole-block kernels.
+            for (min, num) in [(2u16, 11u16), (0, 16), (1, 16)] {
+                let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num);
+                let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));
+                assert_eq!(wl, rl, "{name} left census {cw}x{ch} sym={sym}");
+                assert_eq!(wr, rr, "{name} right census {cw}x{ch} sym={sym}");
+                let rc = costs(&rl, &rr, l.w, l.h, min.into(), num.into(), cfg.bits() as u8);
+                assert_eq!(cost, rc, "{name} costs {cw}x{ch} sym={sym} num={num}");
+            }
         }
     }
 }
@@ -132,14 +134,18 @@ fn sgm_matches_the_naive_four_path_recurrence() {
     for (name, l, r) in images() {
         let cfg = CensusConfig::new(9, 7, true);
         let (rl, rr) = (census(&l, 9, 7, true), census(&r, 9, 7, true));
-        let num = 13;
-        let c = costs(&rl, &rr, l.w, l.h, 1, num, 31);
-        // (p1, p2, gamma): 8-bit paths, 16-bit paths (31 + 300 > 255), adaptive and constant P2.
-        for (p1, p2, gamma) in [(10u16, 120u16, 4u8), (7, 60, 0), (20, 300, 8), (3, 224, 0)] {
-            let mode = Aggregation::Sgm { p1, p2, gamma };
-            let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8);
-            let want = sgm(&c, &l, num, p1.into(), p2.into(), gamma.into());
-            assert_eq!(got, want, "{name} sgm p1={p1} p2={p2} gamma={gamma}");
+        for num in [13, 16] {
+            let c = costs(&rl, &rr, l.w, l.h, 1, num, 31);
+            // (p1, p2, gamma): 8-bit paths, 16-bit paths (31 + 300 > 255), adaptive and constant P2.
+            for (p1, p2, gamma) in [(10u16, 120u16, 4u8), (7, 60, 0), (20, 300, 8), (3, 224, 0)] {
+                let mode = Aggregation::Sgm { p1, p2, gamma };
+                let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8);
+                let want = sgm(&c, &l, num, p1.into(), p2.into(), gamma.into());
+                assert_eq!(
+                    got, want,
+                    "{name} sgm p1={p1} p2={p2} gamma={gamma} num={num}"
+                );
+            }
         }
     }
 }
@@ -166,7 +172,7 @@ fn local_box_matches_the_naive_box_sum() {
 fn selection_matches_the_naive_winner_and_consistency_check() {
     let mut rng = Lcg(99);
     for &(w, _) in &SIZES {
-        for (min, num) in [(0u16, 16u16), (3, 7), (0, 1), (5, 20)] {
+        for (min, num) in [(0u16, 16u16), (3, 7), (0, 1), (5, 20), (2, 16), (0, 32)] {
             for (uniq, lr, fit) in [
                 (0u8, None, Subpixel::None),
                 (5, Some(1), Subpixel::Equiangular),
@@ -323,7 +329,7 @@ fn run_matcher(cfg: StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
 #[test]
 fn whole_matcher_matches_the_chained_references() {
     for (name, l, r) in images() {
-        let mut configs = Vec::new();
+        let mut configs = vec![StereoConfig::new(l.w, 16)];
         let mut cfg = StereoConfig::new(l.w, 12);
         configs.push(cfg);
         cfg.min_disparity = 3;

@@ -214,8 +214,8 @@ const ROW_PATHS: usize = 3;
 /// starts a path with the plain matching cost. The left path keeps only the previous pixel.
 pub struct Sgm<'a, T> {
     p1: T,
-    p2: T,
-    gamma: u8,
+    /// The large penalty for each intensity step 0..=255 along a path.
+    p2_table: &'a mut [T],
     /// The guide row of the previous image row.
     guide: &'a mut [u8],
     width: usize,
@@ -238,8 +238,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         let slot = ROW_PATHS * (num + 2);
         let mut sgm = Self {
             p1,
-            p2,
-            gamma,
+            p2_table: carver.take(256)?,
             guide: carver.take(width)?,
             width,
             num,
@@ -248,6 +247,9 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             left: carver.take(2 * (num + 2))?,
             current: 0,
         };
+        for (step, p) in sgm.p2_table.iter_mut().enumerate() {
+            *p = p2_across(p1, p2, gamma, step as u8);
+        }
         sgm.reset();
         Ok(sgm)
     }
@@ -292,8 +294,13 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         reset_sentinels(left_prev);
         let mut left_min = T::default();
         let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
-        let (p1, p2, gamma, above) = (self.p1, self.p2, self.gamma, &*self.guide);
-        let across = |a, b| p2_across(p1, p2, gamma, a, b);
+        let (p1, above, table) = (self.p1, &*self.guide, &*self.p2_table);
+        let across = |a: u8, b: u8| {
+            table
+                .get(usize::from(a.abs_diff(b)))
+                .copied()
+                .unwrap_or(T::MAX)
+        };
         let pixels = costs.chunks_exact(num).zip(out.chunks_exact_mut(num));
         for (x, (c, s)) in pixels.enumerate() {
             let g = pixel(guide, x);
@@ -317,7 +324,12 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 .unwrap_or_default();
             let (o_ul, rest) = cur_slot.split_at_mut(run.min(cur_slot.len()));
             let (o_up, o_ur) = rest.split_at_mut(run.min(rest.len()));
-            let m = step(
+            let kernel = if num.is_multiple_of(LANES) {
+                step_blocks
+            } else {
+                step
+            };
+            let m = kernel(
                 c,
                 [left_prev, ul, up, ur],
                 mins_prev,
@@ -339,14 +351,14 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     }
 }
 
-/// The large penalty across an intensity step from `a` to `b`.
+/// The large penalty across an intensity step of `step`.
 #[inline(always)]
-fn p2_across<T: PathCost>(p1: T, p2: T, gamma: u8, a: u8, b: u8) -> T {
+fn p2_across<T: PathCost>(p1: T, p2: T, gamma: u8, step: u8) -> T {
     if gamma == 0 {
         return p2;
     }
     let g = u32::from(gamma);
-    let p = u32::from(p2.wide()) * g / (g + u32::from(a.abs_diff(b)));
+    let p = u32::from(p2.wide()) * g / (g + u32::from(step));
     T::narrow(p.max(u32::from(p1.wide()) + 1))
 }
 
@@ -368,6 +380,113 @@ fn at<T: PathCost>(v: &[T], i: usize) -> T {
 fn path<T>(row: &[T], slot_index: usize, p: usize, slot: usize, run: usize) -> &[T] {
     let start = slot_index * slot + p * run;
     row.get(start..start + run).unwrap_or_default()
+}
+
+/// Disparities per fixed-size block in the common (whole-block) case.
+const LANES: usize = 16;
+
+/// [`step`] when `num` is a multiple of [`LANES`]: all four paths per block, so the costs are
+/// loaded and the sums stored once, in whole vectors.
+#[inline(never)]
+fn step_blocks<T: PathCost>(
+    costs: &[u8],
+    prev: [&[T]; 4],
+    prev_min: [T; 4],
+    (p1, p2): (T, [T; 4]),
+    out: [&mut [T]; 4],
+    sum: &mut [u16],
+) -> [T; 4] {
+    let n = costs.len();
+    // Exact-length views: every block index below is provably in bounds.
+    let shifted = |p: &[T], by: usize| p.get(by..by + n).map(|v| v.len());
+    if prev.iter().any(|p| shifted(p, 2).is_none()) || sum.len() < n {
+        return prev_min;
+    }
+    let [o0, o1, o2, o3] = out;
+    let (Some(o0), Some(o1), Some(o2), Some(o3)) = (
+        o0.get_mut(1..n + 1),
+        o1.get_mut(1..n + 1),
+        o2.get_mut(1..n + 1),
+        o3.get_mut(1..n + 1),
+    ) else {
+        return prev_min;
+    };
+    let paths = prev.map(|p| Path::new(p, n));
+    let jump = [0, 1, 2, 3].map(|k| prev_min[k].sat_add(p2[k]));
+    let mut m = [[T::MAX; LANES]; 4];
+    for j in 0..n / LANES {
+        let Some(c) = block(costs, j) else { break };
+        let v0 = paths[0].relax(c, j, prev_min[0], jump[0], p1);
+        let v1 = paths[1].relax(c, j, prev_min[1], jump[1], p1);
+        let v2 = paths[2].relax(c, j, prev_min[2], jump[2], p1);
+        let v3 = paths[3].relax(c, j, prev_min[3], jump[3], p1);
+        let Some(s) = block_mut(sum, j) else { break };
+        for i in 0..LANES {
+            s[i] = v0[i].wide() + v1[i].wide() + v2[i].wide() + v3[i].wide();
+            m[0][i] = m[0][i].min(v0[i]);
+            m[1][i] = m[1][i].min(v1[i]);
+            m[2][i] = m[2][i].min(v2[i]);
+            m[3][i] = m[3][i].min(v3[i]);
+        }
+        for (o, v) in [
+            (&mut *o0, v0),
+            (&mut *o1, v1),
+            (&mut *o2, v2),
+            (&mut *o3, v3),
+        ] {
+            if let Some(dst) = block_mut(o, j) {
+                *dst = v;
+            }
+        }
+    }
+    m.map(|m| m.iter().copied().fold(T::MAX, T::min))
+}
+
+/// The previous path costs of one path seen three ways: at `d - 1`, `d` and `d + 1`.
+struct Path<'p, T> {
+    below: &'p [T],
+    at: &'p [T],
+    above: &'p [T],
+}
+
+impl<'p, T: PathCost> Path<'p, T> {
+    /// `prev` has the sentinel at index 0, so disparity `d` sits at `d + 1`.
+    fn new(prev: &'p [T], n: usize) -> Self {
+        let view = |by: usize| prev.get(by..by + n).unwrap_or_default();
+        Self {
+            below: view(0),
+            at: view(1),
+            above: view(2),
+        }
+    }
+
+    /// The recurrence over block `j` of disparities.
+    #[inline(always)]
+    fn relax(&self, c: &[u8; LANES], j: usize, base: T, jump: T, p1: T) -> [T; LANES] {
+        let mut v = [T::MAX; LANES];
+        let (Some(a), Some(b), Some(e)) = (
+            block(self.below, j),
+            block(self.at, j),
+            block(self.above, j),
+        ) else {
+            return v;
+        };
+        for i in 0..LANES {
+            let best = b[i].min(jump).min(a[i].sat_add(p1)).min(e[i].sat_add(p1));
+            v[i] = T::from_cost(c[i]).sat_add(best.sub(base));
+        }
+        v
+    }
+}
+
+#[inline(always)]
+fn block<T>(v: &[T], j: usize) -> Option<&[T; LANES]> {
+    v.get(j * LANES..(j + 1) * LANES)?.try_into().ok()
+}
+
+#[inline(always)]
+fn block_mut<T>(v: &mut [T], j: usize) -> Option<&mut [T; LANES]> {
+    v.get_mut(j * LANES..(j + 1) * LANES)?.try_into().ok()
 }
 
 /// One pixel of all four paths: `prev` and `out` are `num + 2` long (sentinels at both ends),

@@ -361,6 +361,9 @@ fn pixels(rows: &[u8], stride: usize, slot: usize, start: usize, width: usize) -
         .unwrap_or_default()
 }
 
+/// Disparities per fixed-size block in the common (whole-block) case.
+const LANES: usize = 16;
+
 /// Hamming cost row: `out[x * num + d]` = distance between left pixel `x` and right pixel
 /// `x - min - d`. Disparities whose right pixel lies left of the image get `max_cost`.
 ///
@@ -389,10 +392,31 @@ pub fn match_costs<W: Word>(
         let start = width - 1 - x + min;
         let (head, tail) = costs.split_at_mut(valid);
         let right = right_reversed.get(start..start + valid).unwrap_or_default();
-        for (c, &r) in head.iter_mut().zip(right) {
-            *c = l.distance(r);
+        if head.len().is_multiple_of(LANES) && right.len() == head.len() {
+            // Whole blocks: the compiler emits full vectors and no remainder loop.
+            distances_blocks(l, right, head);
+        } else {
+            for (c, &r) in head.iter_mut().zip(right) {
+                *c = l.distance(r);
+            }
         }
         tail.fill(max_cost);
+    }
+}
+
+/// Hamming distances of `l` to each of `right` (a multiple of [`LANES`] long) into `out`.
+#[inline(never)]
+fn distances_blocks<W: Word>(l: W, right: &[W], out: &mut [u8]) {
+    for (cb, rb) in out.chunks_exact_mut(LANES).zip(right.chunks_exact(LANES)) {
+        let (Ok(cb), Ok(rb)) = (
+            <&mut [u8; LANES]>::try_from(cb),
+            <&[W; LANES]>::try_from(rb),
+        ) else {
+            break;
+        };
+        for i in 0..LANES {
+            cb[i] = l.distance(rb[i]);
+        }
     }
 }
 

@@ -82,18 +82,15 @@ impl Selection {
     }
 }
 
-/// Bits of a packed (cost, disparity) key that hold the disparity index.
-const INDEX_BITS: u32 = 12;
-const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
-
 /// Selection stage: per pixel winner, uniqueness and subpixel; per row the right view's winners
 /// from the same aggregated costs for the consistency check.
 ///
-/// Memory: the right view's best packed (cost, disparity) key per pixel, in reverse pixel order
+/// Memory: the right view's best cost and disparity per pixel, in reverse pixel order
 /// (so that one left pixel updates consecutive entries), and the left integer winners.
 pub struct Select<'a> {
     cfg: Selection,
-    right_best: &'a mut [u32],
+    right_cost: &'a mut [u16],
+    right_disp: &'a mut [u16],
     left_best: &'a mut [u16],
 }
 
@@ -103,7 +100,8 @@ impl<'a> Select<'a> {
         cfg.validate()?;
         Ok(Self {
             cfg,
-            right_best: carver.take(width)?,
+            right_cost: carver.take(width)?,
+            right_disp: carver.take(width)?,
             left_best: carver.take(width)?,
         })
     }
@@ -112,17 +110,19 @@ impl<'a> Select<'a> {
     pub fn select(&mut self, sums: &[u16], out: &mut [u16]) {
         let num = usize::from(self.cfg.num);
         let width = out.len();
-        self.right_best.fill(u32::MAX);
+        self.right_cost.fill(u16::MAX);
         for (x, (s, o)) in sums.chunks_exact(num).zip(out.iter_mut()).enumerate() {
             let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
             let s = s.get(..valid).unwrap_or_default();
             let start = width - 1 - x + usize::from(self.cfg.min);
-            let right = self
-                .right_best
-                .get_mut(start..start + valid)
-                .unwrap_or_default();
-            let key = winner_and_right(s, right);
-            let (best, disp) = choose(&self.cfg, s, key);
+            let range = start..start + valid;
+            if let (Some(rc), Some(rd)) = (
+                self.right_cost.get_mut(range.clone()),
+                self.right_disp.get_mut(range),
+            ) {
+                update_right(s, rc, rd);
+            }
+            let (best, disp) = choose(&self.cfg, s);
             *o = disp;
             if let Some(b) = self.left_best.get_mut(x) {
                 *b = best;
@@ -142,23 +142,19 @@ impl<'a> Select<'a> {
             }
             // Right pixel x - min - best sits at reversed index width - 1 - x + min + best.
             let r = (width - 1 - x + min + usize::from(best)).min(width - 1);
-            let right = self
-                .right_best
-                .get(r)
-                .map_or(INDEX_MASK, |&k| k & INDEX_MASK);
-            if (right as i32 - i32::from(best)).unsigned_abs() > u32::from(max_diff) {
+            let right = self.right_disp.get(r).copied().unwrap_or(u16::MAX);
+            if (i32::from(right) - i32::from(best)).unsigned_abs() > u32::from(max_diff) {
                 *o = INVALID;
             }
         }
     }
 }
 
-/// Winner index and output disparity of one pixel from its costs and winner key.
-fn choose(cfg: &Selection, s: &[u16], key: u32) -> (u16, u16) {
-    if key == u32::MAX {
+/// Winner index and output disparity of one pixel from its costs.
+fn choose(cfg: &Selection, s: &[u16]) -> (u16, u16) {
+    let Some((best, cost)) = winner(s) else {
         return (u16::MAX, INVALID);
-    }
-    let (best, cost) = ((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16);
+    };
     if !unique(s, best, cost, cfg.uniqueness_percent) {
         return (u16::MAX, INVALID);
     }
@@ -181,29 +177,84 @@ fn choose(cfg: &Selection, s: &[u16], key: u32) -> (u16, u16) {
 /// assert_eq!(winner(&[]), None);
 /// ```
 pub fn winner(s: &[u16]) -> Option<(usize, u16)> {
-    let mut scratch = [u32::MAX; 0];
-    let key = winner_and_right(s, &mut scratch);
-    (key != u32::MAX).then_some(((key & INDEX_MASK) as usize, (key >> INDEX_BITS) as u16))
+    if s.is_empty() {
+        return None;
+    }
+    if s.len().is_multiple_of(LANES) {
+        return Some(winner_blocks(s));
+    }
+    let cost = s.iter().copied().min()?;
+    let best = s.iter().position(|&c| c == cost)?;
+    Some((best, cost))
 }
 
-/// The packed (cost, index) key of the winner of `s`, folding each key into `right` on the way
-/// (when `right` is as long as `s`): `right[d]` belongs to the right pixel that disparity `d`
-/// points at. `u32::MAX` when `s` is empty.
+/// Fold one left pixel's costs into the right view's best (cost, disparity): entry `d` belongs to
+/// the right pixel that disparity `d` points at. The smallest disparity wins ties.
 #[inline(always)]
-fn winner_and_right(s: &[u16], right: &mut [u32]) -> u32 {
-    let mut best = u32::MAX;
-    if right.len() == s.len() {
-        for (d, (r, &c)) in right.iter_mut().zip(s).enumerate() {
-            let key = (u32::from(c) << INDEX_BITS) | d as u32;
-            best = best.min(key);
-            *r = (*r).min(key);
-        }
-    } else {
-        for (d, &c) in s.iter().enumerate() {
-            best = best.min((u32::from(c) << INDEX_BITS) | d as u32);
+fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
+    if s.len().is_multiple_of(LANES) && cost.len() == s.len() && disp.len() == s.len() {
+        return update_right_blocks(s, cost, disp);
+    }
+    for (d, ((&c, rc), rd)) in s
+        .iter()
+        .zip(cost.iter_mut())
+        .zip(disp.iter_mut())
+        .enumerate()
+    {
+        if c < *rc {
+            *rc = c;
+            *rd = d as u16;
         }
     }
-    best
+}
+
+/// Lanes of the fixed-size blocks the common case runs in (whole vectors, no remainder loops).
+const LANES: usize = 16;
+
+/// [`winner`] for lengths that are a multiple of [`LANES`]: the minimum, then the first lane
+/// holding it, both in whole vectors.
+#[inline(never)]
+fn winner_blocks(s: &[u16]) -> (usize, u16) {
+    let cost = slice_min(s);
+    let mut index = lane_index(0);
+    let mut first = [u16::MAX; LANES];
+    for b in s.chunks_exact(LANES) {
+        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
+            break;
+        };
+        for i in 0..LANES {
+            let miss = !0u16.wrapping_sub(u16::from(b[i] == cost));
+            first[i] = first[i].min(index[i] | miss);
+            index[i] = index[i].wrapping_add(LANES as u16);
+        }
+    }
+    (usize::from(fold_min(&first)), cost)
+}
+
+/// [`update_right`] for lengths that are a multiple of [`LANES`], branch-free.
+#[inline(never)]
+fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
+    let mut index = lane_index(0);
+    let blocks = s
+        .chunks_exact(LANES)
+        .zip(cost.chunks_exact_mut(LANES))
+        .zip(disp.chunks_exact_mut(LANES));
+    for ((b, c), d) in blocks {
+        let (Ok(b), Ok(c), Ok(d)) = (
+            <&[u16; LANES]>::try_from(b),
+            <&mut [u16; LANES]>::try_from(c),
+            <&mut [u16; LANES]>::try_from(d),
+        ) else {
+            break;
+        };
+        for i in 0..LANES {
+            let lower = b[i].min(c[i]);
+            let keep = 0u16.wrapping_sub(u16::from(lower == c[i]));
+            d[i] = (d[i] & keep) | (index[i] & !keep);
+            c[i] = lower;
+            index[i] = index[i].wrapping_add(LANES as u16);
+        }
+    }
 }
 
 /// The uniqueness test: no disparity more than one step from the winner may cost less than
@@ -218,11 +269,69 @@ pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
     if percent == 0 {
         return true;
     }
-    let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
-    let above = s.get(best + 2..).unwrap_or_default();
-    let min = |v: &[u16]| v.iter().copied().fold(u16::MAX, u16::min);
-    let rival = min(below).min(min(above));
+    let rival = if s.len().is_multiple_of(LANES) {
+        rival_blocks(s, best)
+    } else {
+        let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
+        let above = s.get(best + 2..).unwrap_or_default();
+        slice_min(below).min(slice_min(above))
+    };
     u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
+}
+
+/// Smallest cost more than one step from `best`, for lengths that are a multiple of [`LANES`].
+#[inline(never)]
+fn rival_blocks(s: &[u16], best: usize) -> u16 {
+    let mut m = [u16::MAX; LANES];
+    // d is within one step of best exactly when d - (best - 1) wraps into 0..=2.
+    let mut near = lane_index(0).map(|i| i.wrapping_sub((best as u16).wrapping_sub(1)));
+    for b in s.chunks_exact(LANES) {
+        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
+            break;
+        };
+        for i in 0..LANES {
+            let mask = 0u16.wrapping_sub(u16::from(near[i] <= 2));
+            m[i] = m[i].min(b[i] | mask);
+            near[i] = near[i].wrapping_add(LANES as u16);
+        }
+    }
+    fold_min(&m)
+}
+
+/// `[start, start + 1, ..]` across the lanes.
+#[inline(always)]
+fn lane_index(start: u16) -> [u16; LANES] {
+    let mut v = [0u16; LANES];
+    for (i, v) in v.iter_mut().enumerate() {
+        *v = start + i as u16;
+    }
+    v
+}
+
+#[inline(always)]
+fn fold_min<T: Copy + Ord>(m: &[T; LANES]) -> T {
+    let mut r = m[0];
+    for &v in m {
+        r = r.min(v);
+    }
+    r
+}
+
+/// Smallest value of `v` (`u16::MAX` when empty), in whole blocks plus a short tail.
+#[inline(always)]
+fn slice_min(v: &[u16]) -> u16 {
+    let mut m = [u16::MAX; LANES];
+    let mut blocks = v.chunks_exact(LANES);
+    for b in &mut blocks {
+        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
+            break;
+        };
+        for i in 0..LANES {
+            m[i] = m[i].min(b[i]);
+        }
+    }
+    let tail = blocks.remainder().iter().copied().fold(u16::MAX, u16::min);
+    fold_min(&m).min(tail)
 }
 
 /// Streaming 3x3 median on a ring of three disparity rows (edges replicated).

@@ -31,8 +31,8 @@ fn fails_with(args: &[&str], needle: &str) {
 }
 
 /// A small random-dot pair written by the demo command.
-fn pair() -> PathBuf {
-    let d = tmp("pair");
+fn pair(test: &str) -> PathBuf {
+    let d = tmp(test);
     let out = exe()
         .args(["demo", "--out"])
         .arg(&d)
@@ -53,7 +53,7 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn missing_and_unreadable_inputs_are_named() {
-    let d = pair();
+    let d = pair("missing_and_unreadable_inputs_are_named");
     let (l, r) = (d.join("left.png"), d.join("right.png"));
     fails_with(
         &[
@@ -107,8 +107,8 @@ fn missing_and_unreadable_inputs_are_named() {
 
 #[test]
 fn size_mismatches_are_refused() {
-    let d = pair();
-    let other = tmp("other");
+    let d = pair("size_mismatches_are_refused");
+    let other = tmp("size_mismatches_other");
     assert!(exe()
         .args([
             "demo",
@@ -160,7 +160,7 @@ fn size_mismatches_are_refused() {
 
 #[test]
 fn impossible_parameters_are_refused() {
-    let d = pair();
+    let d = pair("impossible_parameters_are_refused");
     let (l, r) = (d.join("left.png"), d.join("right.png"));
     let base = ["disparity", "--left", s(&l), "--right", s(&r)];
     let run = |extra: &[&str], needle: &str| {
@@ -184,7 +184,7 @@ fn impossible_parameters_are_refused() {
 
 #[test]
 fn outputs_are_written_in_the_promised_formats() {
-    let d = pair();
+    let d = pair("outputs_are_written_in_the_promised_formats");
     let (pfm, png, prev, stats) = (
         d.join("o.pfm"),
         d.join("o.png"),
