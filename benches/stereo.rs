@@ -82,10 +82,11 @@ fn frame() -> Frame {
     for (y, row) in costs.chunks_exact_mut(w * n).enumerate() {
         match_costs(&census_l[y], &census_r[y], 0, NUM, cc.bits() as u8, row);
     }
+    let max = cc.bits() as u8;
     let mut st = storage(|c| {
-        Aggregator::new(cfg.aggregation, 31, w, n, c).unwrap();
+        Aggregator::new(cfg.aggregation, max, w, n, c).unwrap();
     });
-    let mut agg = Aggregator::new(cfg.aggregation, 31, w, n, &mut Carver::new(&mut st)).unwrap();
+    let mut agg = Aggregator::new(cfg.aggregation, max, w, n, &mut Carver::new(&mut st)).unwrap();
     let mut sums = vec![0u16; w * h * n];
     for (y, (c, s)) in costs
         .chunks_exact(w * n)
@@ -137,7 +138,7 @@ fn stages(c: &mut Criterion) {
     let mut st = storage(|k| {
         Census::new(cc, w, k).unwrap();
     });
-    g.bench_function("census 9x7 symmetric", |b| {
+    g.bench_function(format!("census {}x{}", cc.width, cc.height), |b| {
         let mut census = Census::new(cc, w, &mut Carver::new(&mut st)).unwrap();
         b.iter(|| {
             for y in 0..h {
@@ -147,11 +148,12 @@ fn stages(c: &mut Criterion) {
         })
     });
 
+    let max = cc.bits() as u8;
     let mut row = vec![0u8; w * n];
     g.bench_function("hamming costs", |b| {
         b.iter(|| {
             for y in 0..h {
-                match_costs(&f.census_l[y], &f.census_r[y], 0, NUM, 31, &mut row);
+                match_costs(&f.census_l[y], &f.census_r[y], 0, NUM, max, &mut row);
                 black_box(&row);
             }
         })
@@ -169,10 +171,10 @@ fn stages(c: &mut Criterion) {
         ),
     ] {
         let mut st = storage(|k| {
-            Aggregator::new(mode, 31, w, n, k).unwrap();
+            Aggregator::new(mode, max, w, n, k).unwrap();
         });
         g.bench_function(name, |b| {
-            let mut agg = Aggregator::new(mode, 31, w, n, &mut Carver::new(&mut st)).unwrap();
+            let mut agg = Aggregator::new(mode, max, w, n, &mut Carver::new(&mut st)).unwrap();
             b.iter(|| {
                 for (y, c) in f.costs.chunks_exact(w * n).enumerate() {
                     black_box(agg.push(c, f.left.row(y), &mut sums));
@@ -215,21 +217,8 @@ fn stages(c: &mut Criterion) {
 
     let mut g = c.benchmark_group(format!("matcher {w}x{h}x{NUM} frame"));
     g.sample_size(10);
-    for (name, mode) in [
-        ("sgm", cfg.aggregation),
-        (
-            "local",
-            Aggregation::Local {
-                width: 9,
-                height: 9,
-            },
-        ),
-    ] {
-        let mut m = FrameMatcher::new(StereoConfig {
-            aggregation: mode,
-            ..cfg
-        })
-        .unwrap();
+    for (name, mcfg) in [("sgm", cfg), ("local", StereoConfig::local(w, NUM))] {
+        let mut m = FrameMatcher::new(mcfg).unwrap();
         g.bench_function(name, |b| {
             b.iter(|| black_box(m.run(&f.left, &f.right).unwrap()))
         });

@@ -3,7 +3,6 @@
 //! a regression fails; OpenCV StereoSGBM 3WAY's figures are 0.050 / 0.092 / 0.201 (bad-2, all).
 
 use std::path::{Path, PathBuf};
-use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::StereoConfig;
 use weldstereo_host::{eval, frame, image_io, pfm};
 
@@ -25,13 +24,11 @@ fn bad2(scene: &str, num: u16, local: bool) -> Option<(f64, f64)> {
     let left = image_io::read_grey(&dir.join("left.png")).unwrap();
     let right = image_io::read_grey(&dir.join("right.png")).unwrap();
     let gt = pfm::read(&dir.join("gt_disp.pfm")).unwrap();
-    let mut cfg = StereoConfig::new(left.width, num);
-    if local {
-        cfg.aggregation = Aggregation::Local {
-            width: 9,
-            height: 9,
-        };
-    }
+    let cfg = if local {
+        StereoConfig::local(left.width, num)
+    } else {
+        StereoConfig::new(left.width, num)
+    };
     let disp = frame::FrameMatcher::new(cfg)
         .unwrap()
         .run(&left, &right)
@@ -58,9 +55,9 @@ macro_rules! scene_test {
     };
 }
 
-scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.073);
-scene_test!(venus_sgm, "venus", 32, false, 0.057);
-scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.158);
+scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.072);
+scene_test!(venus_sgm, "venus", 32, false, 0.055);
+scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.140);
 scene_test!(tsukuba_local, "tsukuba", 16, true, 0.110);
 scene_test!(venus_local, "venus", 32, true, 0.071);
 scene_test!(motorcycle_local, "motorcycle", 80, true, 0.166);

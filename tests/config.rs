@@ -68,6 +68,7 @@ fn each_bad_configuration_has_its_own_error() {
             StereoConfig {
                 width: 7,
                 num_disparities: 4,
+                census: CensusConfig::new(9, 7, true),
                 ..ok
             },
             ConfigError::WindowWiderThanImage {
@@ -147,7 +148,7 @@ fn each_bad_configuration_has_its_own_error() {
             },
             ConfigError::PenaltyTooLarge {
                 p2: 20000,
-                max: 16383 - 31,
+                max: 16383 - 24,
             },
         ),
         (

@@ -56,7 +56,7 @@ impl StereoConfig {
             width,
             min_disparity: 0,
             num_disparities,
-            census: CensusConfig::new(9, 7, true),
+            census: CensusConfig::new(5, 5, false),
             aggregation: Aggregation::Sgm {
                 p1: 10,
                 p2: 120,
@@ -67,6 +67,25 @@ impl StereoConfig {
             subpixel: Subpixel::Equiangular,
             median: true,
         }
+    }
+
+    /// The default configuration of the `local` (box sum) mode. A box sum spreads no information
+    /// across textureless areas, so it uses a wider census window than SGM (measured best on the
+    /// Middlebury scenes: centre-symmetric 9x7 with a 9x9 box).
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::StereoConfig;
+    /// let cfg = StereoConfig::local(640, 64);
+    /// assert_eq!(cfg.latency_rows(), 3 + 4 + 1);
+    /// ```
+    pub const fn local(width: usize, num_disparities: u16) -> Self {
+        let mut cfg = Self::new(width, num_disparities);
+        cfg.census = CensusConfig::new(9, 7, true);
+        cfg.aggregation = Aggregation::Local {
+            width: 9,
+            height: 9,
+        };
+        cfg
     }
 
     /// Check the configuration without building anything.
@@ -124,7 +143,7 @@ impl StereoConfig {
     ///
     /// ```
     /// use weldstereo_core::pipeline::StereoConfig;
-    /// assert_eq!(StereoConfig::new(64, 16).latency_rows(), 3 + 1); // 7-row census + median
+    /// assert_eq!(StereoConfig::new(64, 16).latency_rows(), 2 + 1); // 5-row census + median
     /// ```
     pub const fn latency_rows(&self) -> usize {
         self.census.half_height() + self.aggregation.latency_rows() + self.median as usize

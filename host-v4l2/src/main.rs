@@ -58,12 +58,13 @@ struct MatchOptions {
     /// Aggregation: semi-global (4 causal paths) or a local box sum.
     #[arg(long, value_enum, default_value_t = Mode::Sgm)]
     mode: Mode,
-    /// Census window WxH (odd sides), e.g. 9x7, 7x7, 5x5.
-    #[arg(long, default_value = "9x7")]
-    census: String,
-    /// Plain census (compare with the centre) instead of centre-symmetric.
+    /// Census window WxH (odd sides), e.g. 5x5, 7x7, 9x7 [default: 5x5 for sgm; 9x7
+    /// centre-symmetric for local].
     #[arg(long)]
-    census_full: bool,
+    census: Option<String>,
+    /// Centre-symmetric census (compare mirrored pixel pairs) instead of comparing with the centre.
+    #[arg(long)]
+    census_symmetric: bool,
     /// SGM penalty for a disparity change of one.
     #[arg(long)]
     p1: Option<u16>,
@@ -73,9 +74,9 @@ struct MatchOptions {
     /// SGM intensity-adaptive P2 (0 = constant P2).
     #[arg(long)]
     gamma: Option<u8>,
-    /// Local mode box WxH.
-    #[arg(long, default_value = "9x9")]
-    block: String,
+    /// Local mode box WxH [default: 9x9].
+    #[arg(long)]
+    block: Option<String>,
     /// Uniqueness ratio, percent (0 disables).
     #[arg(long)]
     uniqueness: Option<u8>,
@@ -163,27 +164,34 @@ fn parse_window(field: &str, text: &str) -> Result<(u8, u8), Error> {
 }
 
 fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
-    let mut cfg = StereoConfig::new(width, o.num_disp);
+    let mut cfg = match o.mode {
+        Mode::Sgm => StereoConfig::new(width, o.num_disp),
+        Mode::Local => StereoConfig::local(width, o.num_disp),
+    };
     cfg.min_disparity = o.min_disp;
-    let (cw, ch) = parse_window("census", &o.census)?;
-    cfg.census = CensusConfig::new(cw, ch, !o.census_full);
-    if let Aggregation::Sgm { p1, p2, gamma } = cfg.aggregation {
-        let (p1, p2, gamma) = (
-            o.p1.unwrap_or(p1),
-            o.p2.unwrap_or(p2),
-            o.gamma.unwrap_or(gamma),
-        );
-        cfg.aggregation = match o.mode {
-            Mode::Sgm => Aggregation::Sgm { p1, p2, gamma },
-            Mode::Local => {
-                let (bw, bh) = parse_window("block", &o.block)?;
+    if let Some(text) = &o.census {
+        let (cw, ch) = parse_window("census", text)?;
+        cfg.census = CensusConfig::new(cw, ch, o.census_symmetric);
+    } else if o.census_symmetric {
+        cfg.census.symmetric = true;
+    }
+    cfg.aggregation = match cfg.aggregation {
+        Aggregation::Sgm { p1, p2, gamma } => Aggregation::Sgm {
+            p1: o.p1.unwrap_or(p1),
+            p2: o.p2.unwrap_or(p2),
+            gamma: o.gamma.unwrap_or(gamma),
+        },
+        Aggregation::Local { width, height } => match &o.block {
+            Some(text) => {
+                let (bw, bh) = parse_window("block", text)?;
                 Aggregation::Local {
                     width: bw,
                     height: bh,
                 }
             }
-        };
-    }
+            None => Aggregation::Local { width, height },
+        },
+    };
     if let Some(u) = o.uniqueness {
         cfg.uniqueness_percent = u;
     }

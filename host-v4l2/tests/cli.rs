@@ -175,7 +175,7 @@ fn impossible_parameters_are_refused() {
     );
     run(&["--census", "8x7"], "window 8x7 must have odd");
     run(&["--census", "nine"], "--census: expected WxH");
-    run(&["--census", "9x9", "--census-full"], "80 bits");
+    run(&["--census", "9x9"], "80 bits");
     run(&["--p1", "50", "--p2", "20"], "0 < p1 < p2");
     run(&["--mode", "local", "--block", "6x6"], "window 6x6");
     run(&["--uniqueness", "100"], "uniqueness ratio 100%");
