@@ -116,13 +116,12 @@ impl<'a> Select<'a> {
             let s = s.get(..valid).unwrap_or_default();
             let start = width - 1 - x + usize::from(self.cfg.min);
             let range = start..start + valid;
-            if let (Some(rc), Some(rd)) = (
+            let (rc, rd) = (
                 self.right_cost.get_mut(range.clone()),
                 self.right_disp.get_mut(range),
-            ) {
-                update_right(s, rc, rd);
-            }
-            let (best, disp) = choose(&self.cfg, s);
+            );
+            let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
+            let (best, disp) = choose(&self.cfg, s, least);
             *o = disp;
             if let Some(b) = self.left_best.get_mut(x) {
                 *b = best;
@@ -150,9 +149,9 @@ impl<'a> Select<'a> {
     }
 }
 
-/// Winner index and output disparity of one pixel from its costs.
-fn choose(cfg: &Selection, s: &[u16]) -> (u16, u16) {
-    let Some((best, cost)) = winner(s) else {
+/// Winner index and output disparity of one pixel from its costs and their minimum.
+fn choose(cfg: &Selection, s: &[u16], cost: u16) -> (u16, u16) {
+    let Some(best) = first_index(s, cost) else {
         return (u16::MAX, INVALID);
     };
     if !unique(s, best, cost, cfg.uniqueness_percent) {
@@ -180,18 +179,24 @@ pub fn winner(s: &[u16]) -> Option<(usize, u16)> {
     if s.is_empty() {
         return None;
     }
+    let cost = s.iter().copied().fold(u16::MAX, u16::min);
+    Some((first_index(s, cost)?, cost))
+}
+
+/// Index of the first entry of `s` equal to `cost`.
+fn first_index(s: &[u16], cost: u16) -> Option<usize> {
     if s.len().is_multiple_of(LANES) {
-        return Some(winner_blocks(s));
+        let i = first_index_blocks(s, cost);
+        return (i < s.len()).then_some(i);
     }
-    let cost = s.iter().copied().min()?;
-    let best = s.iter().position(|&c| c == cost)?;
-    Some((best, cost))
+    s.iter().position(|&c| c == cost)
 }
 
 /// Fold one left pixel's costs into the right view's best (cost, disparity): entry `d` belongs to
 /// the right pixel that disparity `d` points at. The smallest disparity wins ties.
 #[inline(always)]
-fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
+/// Returns the smallest cost of `s` (`u16::MAX` when empty), found on the way.
+fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
     if s.len().is_multiple_of(LANES) && cost.len() == s.len() && disp.len() == s.len() {
         return update_right_blocks(s, cost, disp);
     }
@@ -206,16 +211,16 @@ fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
             *rd = d as u16;
         }
     }
+    s.iter().copied().fold(u16::MAX, u16::min)
 }
 
 /// Lanes of the fixed-size blocks the common case runs in (whole vectors, no remainder loops).
 const LANES: usize = 16;
 
-/// [`winner`] for lengths that are a multiple of [`LANES`]: the minimum, then the first lane
-/// holding it, both in whole vectors.
+/// [`first_index`] for lengths that are a multiple of [`LANES`], in whole vectors;
+/// `u16::MAX` when absent.
 #[inline(never)]
-fn winner_blocks(s: &[u16]) -> (usize, u16) {
-    let cost = slice_min(s);
+fn first_index_blocks(s: &[u16], cost: u16) -> usize {
     let mut index = lane_index(0);
     let mut first = [u16::MAX; LANES];
     for b in s.chunks_exact(LANES) {
@@ -228,12 +233,13 @@ fn winner_blocks(s: &[u16]) -> (usize, u16) {
             index[i] = index[i].wrapping_add(LANES as u16);
         }
     }
-    (usize::from(fold_min(&first)), cost)
+    usize::from(fold_min(&first))
 }
 
 /// [`update_right`] for lengths that are a multiple of [`LANES`], branch-free.
 #[inline(never)]
-fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
+fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
+    let mut least = [u16::MAX; LANES];
     let mut index = lane_index(0);
     let blocks = s
         .chunks_exact(LANES)
@@ -248,6 +254,7 @@ fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
             break;
         };
         for i in 0..LANES {
+            least[i] = least[i].min(b[i]);
             let lower = b[i].min(c[i]);
             let keep = 0u16.wrapping_sub(u16::from(lower == c[i]));
             d[i] = (d[i] & keep) | (index[i] & !keep);
@@ -255,6 +262,7 @@ fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) {
             index[i] = index[i].wrapping_add(LANES as u16);
         }
     }
+    fold_min(&least)
 }
 
 /// The uniqueness test: no disparity more than one step from the winner may cost less than
