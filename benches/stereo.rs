@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use std::path::Path;
 use weldstereo_core::aggregate::{Aggregation, Aggregator};
-use weldstereo_core::census::{match_costs, Census, Words};
+use weldstereo_core::census::{match_costs, Census, RowPixels, Words};
 use weldstereo_core::disparity::{Median, Select, Selection};
 use weldstereo_core::storage::Carver;
 use weldstereo_core::StereoConfig;
@@ -48,6 +48,7 @@ struct Frame {
     right: Grey,
     census_l: Vec<Vec<u32>>,
     census_r: Vec<Vec<u32>>,
+    right_reversed: Vec<Vec<u8>>,
     costs: Vec<u8>,
     sums: Vec<u16>,
     disp: Vec<u16>,
@@ -78,11 +79,19 @@ fn frame() -> Frame {
     while census.flush().is_some() {
         keep(&census);
     }
+    let right_reversed: Vec<Vec<u8>> = (0..h)
+        .map(|y| right.row(y).iter().rev().copied().collect())
+        .collect();
+    let max = cfg.intensity.max_cost(cc.bits()).unwrap();
     let mut costs = vec![0u8; w * h * n];
     for (y, row) in costs.chunks_exact_mut(w * n).enumerate() {
-        match_costs(&census_l[y], &census_r[y], 0, NUM, cc.bits() as u8, row);
+        let px = RowPixels {
+            left: left.row(y),
+            right_reversed: &right_reversed[y],
+            ad: cfg.intensity,
+        };
+        match_costs(&census_l[y], &census_r[y], px, 0, NUM, max, row);
     }
-    let max = cc.bits() as u8;
     let mut st = storage(|c| {
         Aggregator::new(cfg.aggregation, max, w, n, c).unwrap();
     });
@@ -111,6 +120,7 @@ fn frame() -> Frame {
         right,
         census_l,
         census_r,
+        right_reversed,
         costs,
         sums,
         disp,
@@ -148,12 +158,17 @@ fn stages(c: &mut Criterion) {
         })
     });
 
-    let max = cc.bits() as u8;
+    let max = cfg.intensity.max_cost(cc.bits()).unwrap();
     let mut row = vec![0u8; w * n];
-    g.bench_function("hamming costs", |b| {
+    g.bench_function("costs (hamming + intensity)", |b| {
         b.iter(|| {
             for y in 0..h {
-                match_costs(&f.census_l[y], &f.census_r[y], 0, NUM, max, &mut row);
+                let px = RowPixels {
+                    left: f.left.row(y),
+                    right_reversed: &f.right_reversed[y],
+                    ad: cfg.intensity,
+                };
+                match_costs(&f.census_l[y], &f.census_r[y], px, 0, NUM, max, &mut row);
                 black_box(&row);
             }
         })

@@ -2,7 +2,7 @@
 //! length are refused; memory depends on width and disparities only.
 
 use weldstereo_core::aggregate::Aggregation;
-use weldstereo_core::census::CensusConfig;
+use weldstereo_core::census::{AbsDiff, CensusConfig};
 use weldstereo_core::{ConfigError, RowError, StereoConfig, StereoMatcher};
 
 fn build(cfg: StereoConfig) -> Result<(), ConfigError> {
@@ -112,7 +112,7 @@ fn each_bad_configuration_has_its_own_error() {
                 ..ok
             },
             ConfigError::BoxTooLarge {
-                max_sum: 33 * 33 * 62,
+                max_sum: 33 * 33 * (62 + 8),
             },
         ),
         (
@@ -148,7 +148,7 @@ fn each_bad_configuration_has_its_own_error() {
             },
             ConfigError::PenaltyTooLarge {
                 p2: 20000,
-                max: 16383 - 24,
+                max: 16383 - (24 + 8),
             },
         ),
         (
@@ -157,6 +157,20 @@ fn each_bad_configuration_has_its_own_error() {
                 ..ok
             },
             ConfigError::Uniqueness { percent: 100 },
+        ),
+        (
+            StereoConfig {
+                intensity: AbsDiff { shift: 8, cap: 8 },
+                ..ok
+            },
+            ConfigError::AbsDiffShift { shift: 8 },
+        ),
+        (
+            StereoConfig {
+                intensity: AbsDiff { shift: 0, cap: 240 },
+                ..ok
+            },
+            ConfigError::CostTooLarge { max: 24 + 240 },
         ),
     ];
     for (cfg, want) in cases {
@@ -271,7 +285,7 @@ fn any_pixel_content_is_safe() {
         },
         Aggregation::Sgm {
             p1: 1,
-            p2: 16383 - 62,
+            p2: 16383 - (62 + 8),
             gamma: 1,
         },
         Aggregation::Local {

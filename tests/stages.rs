@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use weldstereo_core::aggregate::{Aggregation, Aggregator};
-use weldstereo_core::census::{match_census_costs, Census, CensusConfig};
+use weldstereo_core::census::{match_census_costs, AbsDiff, Census, CensusConfig};
 use weldstereo_core::disparity::{Median, Select, Selection, Subpixel};
 use weldstereo_core::storage::Carver;
 use weldstereo_core::{StereoConfig, StereoMatcher};
@@ -45,6 +45,7 @@ fn stream_census(
     cfg: CensusConfig,
     min: u16,
     num: u16,
+    ad: AbsDiff,
 ) -> (Vec<u64>, Vec<u64>, Vec<u8>) {
     let w = l.w;
     let words = words_for(|c| {
@@ -62,7 +63,7 @@ fn stream_census(
             wr[y * w + x] = census.right_reversed.get(w - 1 - x).unwrap();
         }
         let n = w * usize::from(num);
-        match_census_costs(census, min, num, &mut cost[y * n..(y + 1) * n]);
+        match_census_costs(census, ad, min, num, &mut cost[y * n..(y + 1) * n]);
     };
     for y in 0..l.h {
         if let Some(row) = census.push(l.row(y), r.row(y)) {
@@ -89,13 +90,33 @@ fn census_and_costs_match_the_full_frame_reference() {
         ] {
             let cfg = CensusConfig::new(cw, ch, sym);
             // 11: remainder loops; 16: whole-block kernels.
-            for (min, num) in [(2u16, 11u16), (0, 16), (1, 16)] {
-                let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num);
+            // Census only, the default intensity term, and one that saturates often.
+            let ads = [
+                AbsDiff::OFF,
+                AbsDiff { shift: 1, cap: 8 },
+                AbsDiff { shift: 0, cap: 40 },
+            ];
+            for ((min, num), ad) in [(2u16, 11u16), (0, 16), (1, 16)]
+                .into_iter()
+                .zip(ads.into_iter().cycle())
+                .chain([((0, 16), ads[2]), ((3, 5), ads[1])])
+            {
+                let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num, ad);
                 let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));
                 assert_eq!(wl, rl, "{name} left census {cw}x{ch} sym={sym}");
                 assert_eq!(wr, rr, "{name} right census {cw}x{ch} sym={sym}");
-                let rc = costs(&rl, &rr, l.w, l.h, min.into(), num.into(), cfg.bits() as u8);
-                assert_eq!(cost, rc, "{name} costs {cw}x{ch} sym={sym} num={num}");
+                let rc = costs(
+                    (&rl, &rr),
+                    (&l, &r),
+                    min.into(),
+                    num.into(),
+                    cfg.bits(),
+                    (ad.shift, ad.cap),
+                );
+                assert_eq!(
+                    cost, rc,
+                    "{name} costs {cw}x{ch} sym={sym} num={num} {ad:?}"
+                );
             }
         }
     }
@@ -135,11 +156,11 @@ fn sgm_matches_the_naive_four_path_recurrence() {
         let cfg = CensusConfig::new(9, 7, true);
         let (rl, rr) = (census(&l, 9, 7, true), census(&r, 9, 7, true));
         for num in [13, 16] {
-            let c = costs(&rl, &rr, l.w, l.h, 1, num, 31);
+            let c = costs((&rl, &rr), (&l, &r), 1, num, 31, (1, 8));
             // (p1, p2, gamma): 8-bit paths, 16-bit paths (31 + 300 > 255), adaptive and constant P2.
             for (p1, p2, gamma) in [(10u16, 120u16, 4u8), (7, 60, 0), (20, 300, 8), (3, 224, 0)] {
                 let mode = Aggregation::Sgm { p1, p2, gamma };
-                let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8);
+                let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8 + 8);
                 let want = sgm(&c, &l, num, p1.into(), p2.into(), gamma.into());
                 assert_eq!(
                     got, want,
@@ -155,7 +176,7 @@ fn local_box_matches_the_naive_box_sum() {
     for (name, l, r) in images() {
         let (rl, rr) = (census(&l, 5, 5, false), census(&r, 5, 5, false));
         let num = 9;
-        let c = costs(&rl, &rr, l.w, l.h, 0, num, 24);
+        let c = costs((&rl, &rr), (&l, &r), 0, num, 24, (0, 0));
         for (bw, bh) in [(1u8, 1u8), (3, 5), (9, 9), (5, 3)] {
             let mode = Aggregation::Local {
                 width: bw,
@@ -269,7 +290,8 @@ fn reference_matcher(cfg: &StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
         usize::from(cfg.min_disparity),
         usize::from(cfg.num_disparities),
     );
-    let c = costs(&rl, &rr, w, h, min, num, cc.bits() as u8);
+    let ad = cfg.intensity;
+    let c = costs((&rl, &rr), (l, r), min, num, cc.bits(), (ad.shift, ad.cap));
     let s = match cfg.aggregation {
         Aggregation::Sgm { p1, p2, gamma } => sgm(&c, l, num, p1.into(), p2.into(), gamma.into()),
         Aggregation::Local { width, height } => boxsum(&c, w, h, num, width.into(), height.into()),

@@ -171,6 +171,8 @@ pub struct Census<'a> {
     pub left: Words<'a>,
     /// Right census words, in reverse pixel order.
     pub right_reversed: Words<'a>,
+    /// Right image row of the current census row, in reverse pixel order.
+    right_pixels_reversed: &'a mut [u8],
 }
 
 impl<'a> Census<'a> {
@@ -194,6 +196,7 @@ impl<'a> Census<'a> {
             produced: 0,
             left: Words::new(&cfg, width, carver)?,
             right_reversed: Words::new(&cfg, width, carver)?,
+            right_pixels_reversed: carver.take(width)?,
         })
     }
 
@@ -288,6 +291,20 @@ impl<'a> Census<'a> {
             self.width,
             &mut self.right_reversed,
         );
+        let right = pixels(
+            self.right_rows,
+            stride,
+            slot(0),
+            self.cfg.half_width(),
+            self.width,
+        );
+        for (dst, &src) in self
+            .right_pixels_reversed
+            .iter_mut()
+            .zip(right.iter().rev())
+        {
+            *dst = src;
+        }
         match &mut self.right_reversed {
             Words::Narrow(w) => w.reverse(),
             Words::Wide(w) => w.reverse(),
@@ -361,25 +378,80 @@ fn pixels(rows: &[u8], stride: usize, slot: usize, start: usize, width: usize) -
         .unwrap_or_default()
 }
 
+/// The truncated absolute intensity difference added to the Hamming cost (AD-Census):
+/// `min(|left - right| >> shift, cap)`. It separates matches that census alone ties, in
+/// textureless areas and at edges. `cap = 0` switches it off.
+///
+/// ```
+/// use weldstereo_core::census::AbsDiff;
+/// let ad = AbsDiff { shift: 1, cap: 8 };
+/// assert_eq!(ad.term(100, 107), 3);
+/// assert_eq!(ad.term(0, 255), 8);
+/// assert_eq!(AbsDiff::OFF.term(0, 255), 0);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct AbsDiff {
+    /// Right shift of the absolute difference (divides it by `2^shift`), at most 7.
+    pub shift: u8,
+    /// Largest contribution to the cost.
+    pub cap: u8,
+}
+
+impl AbsDiff {
+    /// No intensity term: the cost is the Hamming distance alone.
+    pub const OFF: Self = Self { shift: 0, cap: 0 };
+
+    /// The term for one pair of pixels.
+    #[inline(always)]
+    pub fn term(self, a: u8, b: u8) -> u8 {
+        (a.abs_diff(b) >> self.shift.min(7)).min(self.cap)
+    }
+
+    /// Largest matching cost with `bits` census bits, checked to fit a byte.
+    pub fn max_cost(self, bits: u32) -> Result<u8, ConfigError> {
+        if self.shift > 7 {
+            return Err(ConfigError::AbsDiffShift { shift: self.shift });
+        }
+        u8::try_from(bits + u32::from(self.cap)).map_err(|_| ConfigError::CostTooLarge {
+            max: bits + u32::from(self.cap),
+        })
+    }
+}
+
+/// The pixels of one row pair, for the intensity term of the cost.
+#[derive(Clone, Copy)]
+pub struct RowPixels<'r> {
+    /// Left row, in pixel order.
+    pub left: &'r [u8],
+    /// Right row, in reverse pixel order (as the census stage stores the right words).
+    pub right_reversed: &'r [u8],
+    /// The intensity term.
+    pub ad: AbsDiff,
+}
+
 /// Disparities per fixed-size block in the common (whole-block) case.
 const LANES: usize = 16;
 
-/// Hamming cost row: `out[x * num + d]` = distance between left pixel `x` and right pixel
-/// `x - min - d`. Disparities whose right pixel lies left of the image get `max_cost`.
+/// Cost row: `out[x * num + d]` = Hamming distance between left pixel `x` and right pixel
+/// `x - min - d`, plus the intensity term of `pixels`. Disparities whose right pixel lies left of
+/// the image get `max_cost`.
 ///
 /// `right_reversed` holds the right words in reverse pixel order, as [`Census`] stores them.
 ///
 /// ```
-/// use weldstereo_core::census::match_costs;
+/// use weldstereo_core::census::{match_costs, AbsDiff, RowPixels};
 /// let left = [0b1111u32, 0b0000, 0b0011];
 /// let right_reversed = [0b0011u32, 0b1111, 0b0001]; // right pixels 2, 1, 0 reversed
+/// let ad = AbsDiff { shift: 1, cap: 8 };
+/// let px = RowPixels { left: &[10, 10, 10], right_reversed: &[10, 10, 14], ad };
 /// let mut out = [0u8; 6];
-/// match_costs(&left, &right_reversed, 0, 2, 31, &mut out);
-/// assert_eq!(out, [3, 31, 4, 1, 0, 2]);
+/// match_costs(&left, &right_reversed, px, 0, 2, 40, &mut out);
+/// assert_eq!(out, [3 + 2, 40, 4, 1 + 2, 0, 2]);
 /// ```
 pub fn match_costs<W: Word>(
     left: &[W],
     right_reversed: &[W],
+    pixels: RowPixels<'_>,
     min: u16,
     num: u16,
     max_cost: u8,
@@ -392,12 +464,22 @@ pub fn match_costs<W: Word>(
         let start = width - 1 - x + min;
         let (head, tail) = costs.split_at_mut(valid);
         let right = right_reversed.get(start..start + valid).unwrap_or_default();
-        if head.len().is_multiple_of(LANES) && right.len() == head.len() {
+        let right_px = pixels
+            .right_reversed
+            .get(start..start + valid)
+            .unwrap_or_default();
+        let left_px = pixels.left.get(x).copied().unwrap_or(0);
+        let whole = head.len().is_multiple_of(LANES) && right.len() == head.len();
+        match (whole, pixels.ad.cap) {
             // Whole blocks: the compiler emits full vectors and no remainder loop.
-            distances_blocks(l, right, head);
-        } else {
-            for (c, &r) in head.iter_mut().zip(right) {
-                *c = l.distance(r);
+            (true, 0) => distances_blocks(l, right, head),
+            (true, _) if right_px.len() == head.len() => {
+                ad_distances_blocks(l, right, left_px, right_px, pixels.ad, head)
+            }
+            _ => {
+                for ((c, &r), &p) in head.iter_mut().zip(right).zip(right_px) {
+                    *c = l.distance(r) + pixels.ad.term(left_px, p);
+                }
             }
         }
         tail.fill(max_cost);
@@ -420,12 +502,40 @@ fn distances_blocks<W: Word>(l: W, right: &[W], out: &mut [u8]) {
     }
 }
 
-/// [`match_costs`] on the census stage's current rows.
-pub fn match_census_costs(census: &Census<'_>, min: u16, num: u16, out: &mut [u8]) {
-    let max_cost = census.cfg.bits() as u8;
+/// [`distances_blocks`] plus the intensity term.
+#[inline(never)]
+fn ad_distances_blocks<W: Word>(l: W, right: &[W], lp: u8, rp: &[u8], ad: AbsDiff, out: &mut [u8]) {
+    let (shift, cap) = (ad.shift.min(7), ad.cap);
+    let blocks = out
+        .chunks_exact_mut(LANES)
+        .zip(right.chunks_exact(LANES))
+        .zip(rp.chunks_exact(LANES));
+    for ((cb, rb), pb) in blocks {
+        let (Ok(cb), Ok(rb), Ok(pb)) = (
+            <&mut [u8; LANES]>::try_from(cb),
+            <&[W; LANES]>::try_from(rb),
+            <&[u8; LANES]>::try_from(pb),
+        ) else {
+            break;
+        };
+        for i in 0..LANES {
+            cb[i] = l.distance(rb[i]) + (lp.abs_diff(pb[i]) >> shift).min(cap);
+        }
+    }
+}
+
+/// [`match_costs`] on the census stage's current rows, with the intensity term `ad`.
+pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, out: &mut [u8]) {
+    let bits = census.cfg.bits();
+    let max_cost = ad.max_cost(bits).unwrap_or(u8::MAX);
+    let pixels = RowPixels {
+        left: census.centre_row(),
+        right_reversed: census.right_pixels_reversed,
+        ad,
+    };
     match (&census.left, &census.right_reversed) {
-        (Words::Narrow(l), Words::Narrow(r)) => match_costs(l, r, min, num, max_cost, out),
-        (Words::Wide(l), Words::Wide(r)) => match_costs(l, r, min, num, max_cost, out),
+        (Words::Narrow(l), Words::Narrow(r)) => match_costs(l, r, pixels, min, num, max_cost, out),
+        (Words::Wide(l), Words::Wide(r)) => match_costs(l, r, pixels, min, num, max_cost, out),
         _ => out.fill(max_cost),
     }
 }

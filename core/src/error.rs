@@ -41,6 +41,16 @@ pub enum ConfigError {
         /// Comparison bits the window would need.
         bits: u32,
     },
+    /// The intensity term's shift must be at most 7.
+    AbsDiffShift {
+        /// Requested shift.
+        shift: u8,
+    },
+    /// Census bits plus the intensity cap exceed the 8-bit matching cost.
+    CostTooLarge {
+        /// Largest cost the configuration would produce.
+        max: u32,
+    },
     /// A window is wider than the image.
     WindowWiderThanImage {
         /// Window width.
@@ -105,6 +115,15 @@ impl fmt::Display for ConfigError {
             }
             Self::CensusTooLarge { bits } => {
                 write!(f, "census window needs {bits} bits, at most 64 fit")
+            }
+            Self::AbsDiffShift { shift } => {
+                write!(f, "intensity term shift {shift} must be at most 7")
+            }
+            Self::CostTooLarge { max } => {
+                write!(
+                    f,
+                    "matching cost can reach {max}, above the 8-bit range (255)"
+                )
             }
             Self::WindowWiderThanImage { window, width } => {
                 write!(f, "window width {window} exceeds the image width {width}")

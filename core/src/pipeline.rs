@@ -11,7 +11,7 @@
 //! of a frame leave through [`StereoMatcher::finish`].
 
 use crate::aggregate::{Aggregation, Aggregator};
-use crate::census::{self, Census, CensusConfig};
+use crate::census::{self, AbsDiff, Census, CensusConfig};
 use crate::disparity::{Median, Select, Selection, Subpixel, MAX_DISPARITY};
 use crate::error::{ConfigError, RowError};
 use crate::fmt::debug;
@@ -31,6 +31,8 @@ pub struct StereoConfig {
     pub num_disparities: u16,
     /// Census window.
     pub census: CensusConfig,
+    /// Truncated absolute intensity difference added to the Hamming cost.
+    pub intensity: AbsDiff,
     /// Aggregation mode.
     pub aggregation: Aggregation,
     /// Uniqueness ratio in percent (0 disables).
@@ -57,6 +59,7 @@ impl StereoConfig {
             min_disparity: 0,
             num_disparities,
             census: CensusConfig::new(5, 5, false),
+            intensity: AbsDiff { shift: 1, cap: 8 },
             aggregation: Aggregation::Sgm {
                 p1: 10,
                 p2: 120,
@@ -112,7 +115,8 @@ impl StereoConfig {
             });
         }
         self.census.validate(self.width)?;
-        self.aggregation.validate(self.census.bits(), self.width)?;
+        let max_cost = self.intensity.max_cost(self.census.bits())?;
+        self.aggregation.validate(u32::from(max_cost), self.width)?;
         self.selection().validate()
     }
 
@@ -165,7 +169,7 @@ impl<'a> Parts<'a> {
     fn new(cfg: &StereoConfig, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let (w, n) = (cfg.width, usize::from(cfg.num_disparities));
-        let max_cost = cfg.census.bits() as u8;
+        let max_cost = cfg.intensity.max_cost(cfg.census.bits())?;
         Ok(Self {
             census: Census::new(cfg.census, w, carver)?,
             costs: carver.take(w * n)?,
@@ -323,6 +327,7 @@ impl<'a> StereoMatcher<'a> {
         let p = &mut self.parts;
         census::match_census_costs(
             &p.census,
+            self.cfg.intensity,
             self.cfg.min_disparity,
             self.cfg.num_disparities,
             p.costs,

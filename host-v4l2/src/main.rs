@@ -65,6 +65,13 @@ struct MatchOptions {
     /// Centre-symmetric census (compare mirrored pixel pairs) instead of comparing with the centre.
     #[arg(long)]
     census_symmetric: bool,
+    /// Intensity term of the cost: min(|left - right| >> SHIFT, CAP) is added to the Hamming
+    /// distance [default: shift 1].
+    #[arg(long)]
+    ad_shift: Option<u8>,
+    /// Cap of the intensity term; 0 = census only [default: 8].
+    #[arg(long)]
+    ad_cap: Option<u8>,
     /// SGM penalty for a disparity change of one.
     #[arg(long)]
     p1: Option<u16>,
@@ -174,6 +181,12 @@ fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
         cfg.census = CensusConfig::new(cw, ch, o.census_symmetric);
     } else if o.census_symmetric {
         cfg.census.symmetric = true;
+    }
+    if let Some(shift) = o.ad_shift {
+        cfg.intensity.shift = shift;
+    }
+    if let Some(cap) = o.ad_cap {
+        cfg.intensity.cap = cap;
     }
     cfg.aggregation = match cfg.aggregation {
         Aggregation::Sgm { p1, p2, gamma } => Aggregation::Sgm {

@@ -124,24 +124,27 @@ pub fn census(img: &Img, cw: u8, ch: u8, symmetric: bool) -> Vec<u64> {
     out
 }
 
-/// Full cost volume [y][x][d].
+/// Full cost volume [y][x][d]: Hamming distance plus min(|L - R| >> shift, cap); where the
+/// right pixel is off the image, census bits + cap.
 pub fn costs(
-    l: &[u64],
-    r: &[u64],
-    w: usize,
-    h: usize,
+    (l, r): (&[u64], &[u64]),
+    (li, ri): (&Img, &Img),
     min: usize,
     num: usize,
-    max_cost: u8,
+    bits: u32,
+    (shift, cap): (u8, u8),
 ) -> Vec<u8> {
+    let (w, h) = (li.w, li.h);
     let mut out = vec![0u8; w * h * num];
     for y in 0..h {
         for x in 0..w {
             for d in 0..num {
                 let c = if x >= min + d {
-                    (l[y * w + x] ^ r[y * w + x - min - d]).count_ones() as u8
+                    let ham = (l[y * w + x] ^ r[y * w + x - min - d]).count_ones();
+                    let diff = u32::from(li.px[y * w + x].abs_diff(ri.px[y * w + x - min - d]));
+                    (ham + (diff >> shift).min(u32::from(cap))) as u8
                 } else {
-                    max_cost
+                    (bits + u32::from(cap)) as u8
                 };
                 out[(y * w + x) * num + d] = c;
             }
