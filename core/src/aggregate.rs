@@ -382,6 +382,16 @@ fn path<T>(row: &[T], slot_index: usize, p: usize, slot: usize, run: usize) -> &
     row.get(start..start + run).unwrap_or_default()
 }
 
+/// The SGM recurrence for one path, pixel and disparity: the matching cost `c` plus the cheapest
+/// way to arrive from the previous pixel of the path (same disparity, one step at `+ p1`, or any
+/// jump at `jump = base + p2`), minus that pixel's minimum `base`. Exact in `T` when
+/// `Cmax + P2` fits (see the module docs).
+#[inline(always)]
+fn recurrence<T: PathCost>(c: u8, (below, at, above): (T, T, T), base: T, jump: T, p1: T) -> T {
+    let best = at.min(jump).min(below.sat_add(p1)).min(above.sat_add(p1));
+    T::from_cost(c).sat_add(best.sub(base))
+}
+
 /// Disparities per fixed-size block in the common (whole-block) case.
 const LANES: usize = 16;
 
@@ -472,8 +482,7 @@ impl<'p, T: PathCost> Path<'p, T> {
             return v;
         };
         for i in 0..LANES {
-            let best = b[i].min(jump).min(a[i].sat_add(p1)).min(e[i].sat_add(p1));
-            v[i] = T::from_cost(c[i]).sat_add(best.sub(base));
+            v[i] = recurrence(c[i], (a[i], b[i], e[i]), base, jump, p1);
         }
         v
     }
@@ -523,8 +532,7 @@ fn step<T: PathCost>(
             .zip(p0)
             .zip(pp)
         {
-            let best = b.min(jump).min(a.sat_add(p1)).min(e.sat_add(p1));
-            let v = T::from_cost(c).sat_add(best.sub(base));
+            let v = recurrence(c, (a, b, e), base, jump, p1);
             *o = v;
             m = m.min(v);
             *s += v.wide();
