@@ -349,6 +349,9 @@ fn slice_min(v: &[u16]) -> u16 {
 pub struct Median<'a> {
     width: usize,
     rows: &'a mut [u16],
+    /// Each column of the three rows sorted (low, middle, high), with one replicated column at
+    /// each end.
+    sorted: &'a mut [u16],
     head: usize,
     pushed: u32,
     received: u32,
@@ -361,6 +364,7 @@ impl<'a> Median<'a> {
         Ok(Self {
             width,
             rows: carver.take(3 * width)?,
+            sorted: carver.take(3 * (width + 2))?,
             head: 0,
             pushed: 0,
             received: 0,
@@ -419,7 +423,8 @@ impl<'a> Median<'a> {
                 .nth((self.head + k) % 3)
                 .unwrap_or_default()
         };
-        median_rows([row(1), row(2), row(0)], out);
+        let (top, middle, bottom) = (row(1), row(2), row(0));
+        median_rows([top, middle, bottom], self.sorted, out);
         self.produced += 1;
         true
     }
@@ -434,22 +439,48 @@ fn sort3(a: u16, b: u16, c: u16) -> (u16, u16, u16) {
 /// 3x3 median of three rows (top, middle, bottom) into `out`, columns replicated at the edges.
 ///
 /// Sorting each column first, the median of nine is the median of (largest low, median mid,
-/// smallest high) over the three columns.
-fn median_rows(rows: [&[u16]; 3], out: &mut [u16]) {
+/// smallest high) over the three columns. Both steps are lane-wise over the row, so they
+/// vectorise; `sorted` holds `3 * (width + 2)` values.
+fn median_rows(rows: [&[u16]; 3], sorted: &mut [u16], out: &mut [u16]) {
     let w = out.len();
-    let column = |x: usize| {
-        let v = |r: &[u16]| r.get(x).copied().unwrap_or(INVALID);
-        sort3(v(rows[0]), v(rows[1]), v(rows[2]))
-    };
-    let mut left = column(0);
-    let mut centre = left;
-    for (x, o) in out.iter_mut().enumerate() {
-        let right = column((x + 1).min(w - 1));
-        let lo = left.0.max(centre.0).max(right.0);
-        let mid = sort3(left.1, centre.1, right.1).1;
-        let hi = left.2.min(centre.2).min(right.2);
-        *o = sort3(lo, mid, hi).1;
-        left = centre;
-        centre = right;
+    let (lo, rest) = sorted.split_at_mut((w + 2).min(sorted.len()));
+    let (mid, hi) = rest.split_at_mut((w + 2).min(rest.len()));
+    let columns = rows[0].iter().zip(rows[1]).zip(rows[2]);
+    let inner = lo
+        .iter_mut()
+        .skip(1)
+        .zip(mid.iter_mut().skip(1))
+        .zip(hi.iter_mut().skip(1));
+    for (((l, m), h), ((&a, &b), &c)) in inner.zip(columns) {
+        (*l, *m, *h) = sort3(a, b, c);
+    }
+    for v in [&mut *lo, &mut *mid, &mut *hi] {
+        replicate_ends(v);
+    }
+    let (l0, l1, l2) = (shifted(lo, 0, w), shifted(lo, 1, w), shifted(lo, 2, w));
+    let (m0, m1, m2) = (shifted(mid, 0, w), shifted(mid, 1, w), shifted(mid, 2, w));
+    let (h0, h1, h2) = (shifted(hi, 0, w), shifted(hi, 1, w), shifted(hi, 2, w));
+    let lows = l0.iter().zip(l1).zip(l2);
+    let mids = m0.iter().zip(m1).zip(m2);
+    let highs = h0.iter().zip(h1).zip(h2);
+    for (o, ((l, m), h)) in out.iter_mut().zip(lows.zip(mids).zip(highs)) {
+        let low = (*l.0 .0).max(*l.0 .1).max(*l.1);
+        let middle = sort3(*m.0 .0, *m.0 .1, *m.1).1;
+        let high = (*h.0 .0).min(*h.0 .1).min(*h.1);
+        *o = sort3(low, middle, high).1;
+    }
+}
+
+/// `v[k..k + w]`, or empty.
+fn shifted(v: &[u16], k: usize, w: usize) -> &[u16] {
+    v.get(k..k + w).unwrap_or_default()
+}
+
+/// Copy the second and the second-to-last value to the ends.
+fn replicate_ends(v: &mut [u16]) {
+    let n = v.len();
+    if n >= 3 {
+        v[0] = v[1];
+        v[n - 1] = v[n - 2];
     }
 }
