@@ -173,6 +173,9 @@ pub struct Census<'a> {
     pub right_reversed: Words<'a>,
     /// Right image row of the current census row, in reverse pixel order.
     right_pixels_reversed: &'a mut [u8],
+    /// Narrow right words split into byte planes (plane `k` holds bits `8k..8k + 8`), reverse
+    /// pixel order: byte-wise Hamming distances vectorise far better than 32-bit ones.
+    right_planes: &'a mut [u8],
 }
 
 impl<'a> Census<'a> {
@@ -197,6 +200,11 @@ impl<'a> Census<'a> {
             left: Words::new(&cfg, width, carver)?,
             right_reversed: Words::new(&cfg, width, carver)?,
             right_pixels_reversed: carver.take(width)?,
+            right_planes: carver.take(if cfg.bits() <= 32 {
+                planes(cfg.bits()) * width
+            } else {
+                0
+            })?,
         })
     }
 
@@ -306,7 +314,10 @@ impl<'a> Census<'a> {
             *dst = src;
         }
         match &mut self.right_reversed {
-            Words::Narrow(w) => w.reverse(),
+            Words::Narrow(w) => {
+                w.reverse();
+                split_planes(w, self.right_planes);
+            }
             Words::Wide(w) => w.reverse(),
         }
         self.produced += 1;
@@ -429,6 +440,24 @@ pub struct RowPixels<'r> {
     pub ad: AbsDiff,
 }
 
+/// Byte planes needed for `bits` comparison bits.
+const fn planes(bits: u32) -> usize {
+    bits.div_ceil(8) as usize
+}
+
+/// Split words into byte planes: plane `k` of `out` (each `words.len()` long) holds byte `k`.
+fn split_planes(words: &[u32], out: &mut [u8]) {
+    let width = words.len();
+    if width == 0 {
+        return;
+    }
+    for (k, plane) in out.chunks_exact_mut(width).enumerate() {
+        for (p, &w) in plane.iter_mut().zip(words) {
+            *p = (w >> (8 * k)) as u8;
+        }
+    }
+}
+
 /// Disparities per fixed-size block in the common (whole-block) case.
 const LANES: usize = 16;
 
@@ -524,6 +553,157 @@ fn ad_distances_blocks<W: Word>(l: W, right: &[W], lp: u8, rp: &[u8], ad: AbsDif
     }
 }
 
+/// [`match_costs`] for narrow words whose right row is also given as byte planes
+/// (`right_planes`: `ceil(bits / 8)` planes of `width` bytes, reverse pixel order, plane `k`
+/// holding bits `8k..8k + 8`). Same result, computed byte-wise.
+///
+/// ```
+/// use weldstereo_core::census::{match_costs, match_costs_planes, AbsDiff, RowPixels};
+/// let left = [0x00_12_34u32, 0x00_ff_00, 0x00_00_01];
+/// let right_reversed = [0x00_0f_f0u32, 0x00_12_30, 0x00_00_00];
+/// let planes = [0xf0, 0x30, 0x00, 0x0f, 0x12, 0x00]; // two planes of three bytes
+/// let px = RowPixels { left: &[9, 9, 9], right_reversed: &[1, 9, 30], ad: AbsDiff { shift: 1, cap: 8 } };
+/// let (mut a, mut b) = ([0u8; 6], [0u8; 6]);
+/// match_costs(&left, &right_reversed, px, 0, 2, 24, &mut a);
+/// match_costs_planes(&left, &right_reversed, &planes, px, 0, 2, 24, &mut b);
+/// assert_eq!(a, b);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn match_costs_planes(
+    left: &[u32],
+    right_reversed: &[u32],
+    right_planes: &[u8],
+    pixels: RowPixels<'_>,
+    min: u16,
+    num: u16,
+    max_cost: u8,
+    out: &mut [u8],
+) {
+    let width = left.len();
+    let count = if width == 0 {
+        0
+    } else {
+        right_planes.len() / width
+    };
+    let plane = |k: usize| {
+        right_planes
+            .get(k * width..(k + 1) * width)
+            .unwrap_or_default()
+    };
+    match count {
+        1 => planes_row(
+            [plane(0)],
+            left,
+            right_reversed,
+            pixels,
+            min,
+            num,
+            max_cost,
+            out,
+        ),
+        2 => planes_row(
+            [plane(0), plane(1)],
+            left,
+            right_reversed,
+            pixels,
+            min,
+            num,
+            max_cost,
+            out,
+        ),
+        3 => planes_row(
+            [plane(0), plane(1), plane(2)],
+            left,
+            right_reversed,
+            pixels,
+            min,
+            num,
+            max_cost,
+            out,
+        ),
+        4 => planes_row(
+            [plane(0), plane(1), plane(2), plane(3)],
+            left,
+            right_reversed,
+            pixels,
+            min,
+            num,
+            max_cost,
+            out,
+        ),
+        _ => match_costs(left, right_reversed, pixels, min, num, max_cost, out),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn planes_row<const P: usize>(
+    planes: [&[u8]; P],
+    left: &[u32],
+    right_reversed: &[u32],
+    pixels: RowPixels<'_>,
+    min: u16,
+    num: u16,
+    max_cost: u8,
+    out: &mut [u8],
+) {
+    let (min, num) = (usize::from(min), usize::from(num));
+    let width = left.len();
+    for (x, (costs, &l)) in out.chunks_exact_mut(num).zip(left).enumerate() {
+        let valid = (x + 1).saturating_sub(min).min(num);
+        let start = width - 1 - x + min;
+        let (head, tail) = costs.split_at_mut(valid);
+        let right_px = pixels
+            .right_reversed
+            .get(start..start + valid)
+            .unwrap_or_default();
+        let left_px = pixels.left.get(x).copied().unwrap_or(0);
+        let slices = planes.map(|p| p.get(start..start + valid).unwrap_or_default());
+        if head.len().is_multiple_of(LANES) && right_px.len() == head.len() {
+            let bytes = core::array::from_fn(|k| (l >> (8 * k)) as u8);
+            plane_distances_blocks(bytes, slices, left_px, right_px, pixels.ad, head);
+        } else {
+            let right = right_reversed.get(start..start + valid).unwrap_or_default();
+            for ((c, &r), &p) in head.iter_mut().zip(right).zip(right_px) {
+                *c = l.distance(r) + pixels.ad.term(left_px, p);
+            }
+        }
+        tail.fill(max_cost);
+    }
+}
+
+/// Byte-plane Hamming distances plus the intensity term over whole blocks; every slice is
+/// `out.len()` long.
+#[inline(never)]
+fn plane_distances_blocks<const P: usize>(
+    l: [u8; P],
+    planes: [&[u8]; P],
+    lp: u8,
+    rp: &[u8],
+    ad: AbsDiff,
+    out: &mut [u8],
+) {
+    let (shift, cap) = (ad.shift.min(7), ad.cap);
+    let mut n = out.len().min(rp.len());
+    for p in planes {
+        n = n.min(p.len());
+    }
+    let (o, _) = out.split_at_mut(n).0.as_chunks_mut::<LANES>();
+    let (r, _) = rp.split_at(n).0.as_chunks::<LANES>();
+    let p = planes.map(|p| p.split_at(n).0.as_chunks::<LANES>().0);
+    for (j, (o, r)) in o.iter_mut().zip(r).enumerate() {
+        let mut h = [0u8; LANES];
+        for (k, plane) in p.iter().enumerate() {
+            let Some(b) = plane.get(j) else { return };
+            for i in 0..LANES {
+                h[i] += (l[k] ^ b[i]).count_ones() as u8;
+            }
+        }
+        for i in 0..LANES {
+            o[i] = h[i] + ((lp.max(r[i]) - lp.min(r[i])) >> shift).min(cap);
+        }
+    }
+}
+
 /// [`match_costs`] on the census stage's current rows, with the intensity term `ad`.
 pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, out: &mut [u8]) {
     let bits = census.cfg.bits();
@@ -534,7 +714,10 @@ pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, 
         ad,
     };
     match (&census.left, &census.right_reversed) {
-        (Words::Narrow(l), Words::Narrow(r)) => match_costs(l, r, pixels, min, num, max_cost, out),
+        (Words::Narrow(l), Words::Narrow(r)) => {
+            let planes = &*census.right_planes;
+            match_costs_planes(l, r, planes, pixels, min, num, max_cost, out)
+        }
         (Words::Wide(l), Words::Wide(r)) => match_costs(l, r, pixels, min, num, max_cost, out),
         _ => out.fill(max_cost),
     }
