@@ -580,11 +580,7 @@ pub fn match_costs_planes(
     out: &mut [u8],
 ) {
     let width = left.len();
-    let count = if width == 0 {
-        0
-    } else {
-        right_planes.len() / width
-    };
+    let count = right_planes.len().checked_div(width).unwrap_or(0);
     let plane = |k: usize| {
         right_planes
             .get(k * width..(k + 1) * width)
