@@ -36,6 +36,7 @@ impl Subpixel {
     /// assert_eq!(Subpixel::Equiangular.offset(12, 4, 8), 4); // minimum lies right of d
     /// assert_eq!(Subpixel::None.offset(12, 4, 8), 0);
     /// ```
+    #[inline(always)]
     pub fn offset(self, before: u16, at: u16, after: u16) -> i32 {
         let (m, c, p) = (i32::from(before), i32::from(at), i32::from(after));
         let scale = i32::from(SUBPIXEL_SCALE);
@@ -47,10 +48,14 @@ impl Subpixel {
         if denom <= 0 {
             return 0;
         }
-        // Rounded to the nearest 1/16, halves upwards; floor division is the same on every target.
-        ((m - p) * scale + denom)
-            .div_euclid(2 * denom)
-            .clamp(-scale / 2, scale / 2)
+        // Rounded to the nearest 1/16, halves upwards: floor((16 (m - p) + denom) / (2 denom))
+        // clamped to +-8, found by counting the steps k*2*denom it reaches (no division).
+        let (n, step) = ((m - p) * scale + denom, 2 * denom);
+        let mut reached = 0;
+        for k in -7..=8 {
+            reached += i32::from(n >= k * step);
+        }
+        reached - scale / 2
     }
 }
 
@@ -89,6 +94,8 @@ impl Selection {
 /// (so that one left pixel updates consecutive entries), and the left integer winners.
 pub struct Select<'a> {
     cfg: Selection,
+    /// Divides by `100 - uniqueness_percent`, see [`rival_multiplier`].
+    multiplier: u64,
     right_cost: &'a mut [u16],
     right_disp: &'a mut [u16],
     left_best: &'a mut [u16],
@@ -100,6 +107,7 @@ impl<'a> Select<'a> {
         cfg.validate()?;
         Ok(Self {
             cfg,
+            multiplier: rival_multiplier(cfg.uniqueness_percent),
             right_cost: carver.take(width)?,
             right_disp: carver.take(width)?,
             left_best: carver.take(width)?,
@@ -121,7 +129,7 @@ impl<'a> Select<'a> {
                 self.right_disp.get_mut(range),
             );
             let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
-            let (best, disp) = choose(&self.cfg, s, least);
+            let (best, disp) = choose(&self.cfg, self.multiplier, s, least);
             *o = disp;
             if let Some(b) = self.left_best.get_mut(x) {
                 *b = best;
@@ -150,11 +158,20 @@ impl<'a> Select<'a> {
 }
 
 /// Winner index and output disparity of one pixel from its costs and their minimum.
-fn choose(cfg: &Selection, s: &[u16], cost: u16) -> (u16, u16) {
-    let Some(best) = first_index(s, cost) else {
-        return (u16::MAX, INVALID);
+fn choose(cfg: &Selection, multiplier: u64, s: &[u16], cost: u16) -> (u16, u16) {
+    let percent = cfg.uniqueness_percent;
+    let (best, is_unique) = if s.len().is_multiple_of(LANES) && percent > 0 && cost > 0 {
+        // One pass: the winner's index and the span of every cost a rival may not undercut.
+        let limit = rival_limit(cost, multiplier);
+        let (best, first_low, last_low) = scan_blocks(s, cost, limit);
+        (best, first_low + 1 >= best && last_low <= best + 1)
+    } else {
+        match first_index(s, cost) {
+            Some(best) => (best, unique(s, best, cost, percent)),
+            None => (usize::MAX, false),
+        }
     };
-    if !unique(s, best, cost, cfg.uniqueness_percent) {
+    if !is_unique || best >= s.len() {
         return (u16::MAX, INVALID);
     }
     let around = |i: Option<usize>| i.and_then(|i| s.get(i)).copied();
@@ -285,6 +302,51 @@ pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
         slice_min(below).min(slice_min(above))
     };
     u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
+}
+
+/// Largest cost a rival may have and still break the uniqueness test with `percent` against
+/// the winner's `cost` (> 0): rival `r` breaks it when `r * (100 - percent) < cost * 100`.
+///
+/// That is `floor((cost * 100 - 1) / keep)` with `keep = 100 - percent`, computed with the
+/// multiplier from [`rival_multiplier`]; exact for every `u16` cost and `keep` in 1..=100.
+#[inline(always)]
+fn rival_limit(cost: u16, multiplier: u64) -> u16 {
+    let n = (u64::from(cost) * 100).saturating_sub(1);
+    ((n * multiplier) >> 40).min(u64::from(u16::MAX)) as u16
+}
+
+/// `ceil(2^40 / keep)` for `keep = 100 - percent`: multiplying by it and shifting by 40 divides
+/// exactly by `keep` for numerators below `2^40 / keep^2` (more than the 6.6 million needed).
+fn rival_multiplier(percent: u8) -> u64 {
+    (1u64 << 40).div_ceil(100 - u64::from(percent.min(99)))
+}
+
+/// In one pass over whole blocks: the first index holding `cost`, and the first and last index
+/// of the costs at or below `limit` (`usize::MAX`, 0 when there are none).
+#[inline(never)]
+fn scan_blocks(s: &[u16], cost: u16, limit: u16) -> (usize, usize, usize) {
+    let mut index = lane_index(0);
+    let (mut first, mut low_first, mut low_last) =
+        ([u16::MAX; LANES], [u16::MAX; LANES], [0u16; LANES]);
+    for b in s.chunks_exact(LANES) {
+        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
+            break;
+        };
+        for i in 0..LANES {
+            let hit = 0u16.wrapping_sub(u16::from(b[i] == cost));
+            let low = 0u16.wrapping_sub(u16::from(b[i] <= limit));
+            first[i] = first[i].min(index[i] | !hit);
+            low_first[i] = low_first[i].min(index[i] | !low);
+            low_last[i] = low_last[i].max(index[i] & low);
+            index[i] = index[i].wrapping_add(LANES as u16);
+        }
+    }
+    let last = low_last.iter().copied().fold(0, u16::max);
+    (
+        usize::from(fold_min(&first)),
+        usize::from(fold_min(&low_first)),
+        usize::from(last),
+    )
 }
 
 /// Smallest cost more than one step from `best`, for lengths that are a multiple of [`LANES`].
@@ -482,5 +544,56 @@ fn replicate_ends(v: &mut [u16]) {
     if n >= 3 {
         v[0] = v[1];
         v[n - 1] = v[n - 2];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rival_limit_is_exact_division() {
+        for percent in 0..100u8 {
+            let (keep, m) = (100 - u64::from(percent), rival_multiplier(percent));
+            let check = |cost: u16| {
+                let want = ((u64::from(cost) * 100).saturating_sub(1) / keep).min(65535) as u16;
+                assert_eq!(rival_limit(cost, m), want, "cost {cost} percent {percent}");
+            };
+            // Every cost whose numerator sits next to a multiple of keep, plus the ends.
+            for cost in (0..=u16::MAX)
+                .step_by(97)
+                .chain([1, 2, u16::MAX - 1, u16::MAX])
+            {
+                check(cost);
+            }
+            for q in (1..6_553_500 / keep).step_by(331) {
+                for n in [q * keep, q * keep + 1] {
+                    check(u16::try_from(n.div_ceil(100)).unwrap_or(u16::MAX));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn subpixel_offset_is_rounded_floor_division() {
+        for fit in [Subpixel::Parabolic, Subpixel::Equiangular] {
+            for m in 0..60u16 {
+                for c in 0..20u16 {
+                    for p in 0..60u16 {
+                        let (mi, ci, pi) = (i32::from(m), i32::from(c), i32::from(p));
+                        let den = match fit {
+                            Subpixel::Parabolic => mi + pi - 2 * ci,
+                            _ => mi.max(pi) - ci,
+                        };
+                        let want = if den <= 0 {
+                            0
+                        } else {
+                            ((mi - pi) * 16 + den).div_euclid(2 * den).clamp(-8, 8)
+                        };
+                        assert_eq!(fit.offset(m, c, p), want, "{fit:?} {m} {c} {p}");
+                    }
+                }
+            }
+        }
     }
 }
