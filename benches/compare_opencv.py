@@ -2,7 +2,9 @@
 """Side-by-side timing and accuracy: weldstereo vs OpenCV StereoSGBM 3WAY and StereoBM(15).
 
 Run through compare_opencv.sh (it makes a throwaway venv). Times are medians of --repeat runs of
-the matcher only (no file I/O), one thread, all in the same run on the same machine.
+the matcher only (no file I/O), one thread, on the same machine. The machines are shared and
+their load drifts, so each scene is measured in --rounds interleaved rounds (OpenCV, then
+weldstereo); the ratio printed is the median of the per-round ratios, with its range.
 """
 import argparse, json, os, subprocess, sys, tempfile, time
 import numpy as np
@@ -60,21 +62,30 @@ def main():
     ap.add_argument("--exe", required=True)
     ap.add_argument("--data", required=True)
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--rounds", type=int, default=5)
     a = ap.parse_args()
     cv2.setNumThreads(1)
-    print(f"OpenCV {cv2.__version__}, one thread, median of {a.repeat}")
-    print(f"{'scene':<11}{'method':<16}{'ms':>9}{'bad-2':>8}{'ratio':>8}")
+    print(f"OpenCV {cv2.__version__}, one thread; {a.rounds} rounds of median-of-{a.repeat}")
+    print(f"{'scene':<11}{'method':<18}{'ms':>8}{'bad-2':>8}{'ratio':>8}  ratio range")
     with tempfile.TemporaryDirectory() as tmp:
         for scene, num in SCENES.items():
             gt = read_pfm(f"{a.data}/{scene}/gt_disp.pfm")
             left = cv2.imread(f"{a.data}/{scene}/left.png", cv2.IMREAD_GRAYSCALE)
             right = cv2.imread(f"{a.data}/{scene}/right.png", cv2.IMREAD_GRAYSCALE)
-            cv = opencv(left, right, num, a.repeat)
-            for mode, ref in (("sgm", "sgbm3way"), ("local", "bm15")):
-                ms, d = ours(a.exe, a.data, scene, num, mode, a.repeat, tmp)
-                ref_ms, ref_d = cv[ref]
-                print(f"{scene:<11}{'opencv ' + ref:<16}{ref_ms:9.2f}{bad2(ref_d, gt):8.3f}")
-                print(f"{scene:<11}{'weldstereo ' + mode:<16}{ms:9.2f}{bad2(d, gt):8.3f}{ms / ref_ms:8.2f}")
+            rows = {("sgm", "sgbm3way"): [], ("local", "bm15"): []}
+            for _ in range(a.rounds):
+                cv = opencv(left, right, num, a.repeat)
+                for (mode, ref), got in rows.items():
+                    ms, d = ours(a.exe, a.data, scene, num, mode, a.repeat, tmp)
+                    got.append((ms, d, cv[ref][0], cv[ref][1]))
+            for (mode, ref), got in rows.items():
+                ratios = sorted(ms / ref_ms for ms, _, ref_ms, _ in got)
+                ms = float(np.median([g[0] for g in got]))
+                ref_ms = float(np.median([g[2] for g in got]))
+                d, ref_d = got[-1][1], got[-1][3]
+                print(f"{scene:<11}{'opencv ' + ref:<18}{ref_ms:8.2f}{bad2(ref_d, gt):8.3f}")
+                print(f"{scene:<11}{'weldstereo ' + mode:<18}{ms:8.2f}{bad2(d, gt):8.3f}"
+                      f"{float(np.median(ratios)):8.2f}  {ratios[0]:.2f}-{ratios[-1]:.2f}")
 
 
 if __name__ == "__main__":
