@@ -49,13 +49,15 @@ impl Subpixel {
             return 0;
         }
         // Rounded to the nearest 1/16, halves upwards: floor((16 (m - p) + denom) / (2 denom))
-        // clamped to +-8, found by counting the steps k*2*denom it reaches (no division).
+        // clamped to +-8. Binary lifting finds the largest q in -8..=8 with q * 2 denom <= n,
+        // without a division.
         let (n, step) = ((m - p) * scale + denom, 2 * denom);
-        let mut reached = 0;
-        for k in -7..=8 {
-            reached += i32::from(n >= k * step);
+        let mut q = -scale / 2;
+        for lift in [8, 4, 2, 1, 1] {
+            let t = q + lift;
+            q = if t * step <= n { t } else { q };
         }
-        reached - scale / 2
+        q
     }
 }
 
