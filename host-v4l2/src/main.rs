@@ -443,7 +443,21 @@ fn demo(a: &DemoArgs) -> Result<(), Error> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first line names the argument and what is wrong.
+            let text = e.to_string();
+            let line = text.lines().next().unwrap_or("invalid arguments");
+            eprintln!("weldstereo: {line} (see --help)");
+            return ExitCode::from(2);
+        }
+    };
     let result = match &cli.command {
         Command::Disparity(a) => disparity(a),
         Command::Eval(a) => run_eval(a),

@@ -180,6 +180,16 @@ fn impossible_parameters_are_refused() {
     run(&["--mode", "local", "--block", "6x6"], "window 6x6");
     run(&["--uniqueness", "100"], "uniqueness ratio 100%");
     run(&["--repeat", "0"], "--repeat");
+    run(
+        &["--num-disp", "many"],
+        "invalid value 'many' for '--num-disp",
+    );
+    run(&["--mode", "fast"], "invalid value 'fast' for '--mode");
+    fails_with(
+        &["disparity", "--left", "x.png"],
+        "required arguments were not provided",
+    );
+    fails_with(&["frobnicate"], "unrecognized subcommand 'frobnicate'");
 }
 
 #[test]
