@@ -129,6 +129,29 @@ impl<'a> Aggregator<'a> {
         }
     }
 
+    /// [`push`](Self::push), handing each pixel's `num` aggregated costs to `each(x, costs)` in
+    /// pixel order instead of storing the row (they never leave the cache).
+    pub fn push_each(
+        &mut self,
+        costs: &[u8],
+        guide: &[u8],
+        each: impl FnMut(usize, &[u16]),
+    ) -> bool {
+        match self {
+            Aggregator::Local(a) => a.push_each(costs, each),
+            Aggregator::Sgm8(a) => a.push_each(costs, guide, each),
+            Aggregator::Sgm16(a) => a.push_each(costs, guide, each),
+        }
+    }
+
+    /// [`flush`](Self::flush), handing each pixel's aggregated costs to `each(x, costs)`.
+    pub fn flush_each(&mut self, each: impl FnMut(usize, &[u16])) -> bool {
+        match self {
+            Aggregator::Local(a) => a.flush_each(each),
+            Aggregator::Sgm8(_) | Aggregator::Sgm16(_) => false,
+        }
+    }
+
     /// Forget the frame in progress.
     pub fn reset(&mut self) {
         match self {
@@ -223,6 +246,8 @@ pub struct Sgm<'a, T> {
     rows: &'a mut [T],
     mins: &'a mut [T],
     left: &'a mut [T],
+    /// The four path costs summed for the pixel in hand.
+    sum: &'a mut [u16],
     current: usize,
 }
 
@@ -245,6 +270,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             rows: carver.take(2 * (width + 2) * slot)?,
             mins: carver.take(2 * (width + 2) * ROW_PATHS)?,
             left: carver.take(2 * (num + 2))?,
+            sum: carver.take(num)?,
             current: 0,
         };
         for (step, p) in sgm.p2_table.iter_mut().enumerate() {
@@ -277,6 +303,22 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     /// Aggregate one cost row into `out` (sum of the four path costs); always produces a row.
     /// `guide` is the left image row of the costs.
     pub fn push(&mut self, costs: &[u8], guide: &[u8], out: &mut [u16]) -> bool {
+        let mut rows = out.chunks_exact_mut(self.num);
+        self.push_each(costs, guide, |_, s| {
+            if let Some(row) = rows.next() {
+                row.copy_from_slice(s);
+            }
+        })
+    }
+
+    /// [`push`](Self::push), handing each pixel's `num` sums to `each(x, sums)` in pixel order
+    /// instead of storing the row.
+    pub fn push_each(
+        &mut self,
+        costs: &[u8],
+        guide: &[u8],
+        mut each: impl FnMut(usize, &[u16]),
+    ) -> bool {
         let (num, run) = (self.num, self.num + 2);
         let slot = ROW_PATHS * run;
         let row_len = (self.width + 2) * slot;
@@ -301,8 +343,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 .copied()
                 .unwrap_or(T::MAX)
         };
-        let pixels = costs.chunks_exact(num).zip(out.chunks_exact_mut(num));
-        for (x, (c, s)) in pixels.enumerate() {
+        let s = &mut *self.sum;
+        for (x, c) in costs.chunks_exact(num).enumerate() {
             let g = pixel(guide, x);
             let p2 = [
                 across(g, pixel(guide, x.wrapping_sub(1))),
@@ -341,6 +383,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             if let Some(dst) = cur_min.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
                 dst.copy_from_slice(&m[1..]);
             }
+            each(x, s);
             core::mem::swap(&mut left_prev, &mut left_cur);
         }
         for (a, &g) in self.guide.iter_mut().zip(guide) {
@@ -550,6 +593,8 @@ pub struct Local<'a> {
     num: usize,
     ring: &'a mut [u8],
     columns: &'a mut [u16],
+    /// The running horizontal box sum at the pixel in hand.
+    sum: &'a mut [u16],
     head: usize,
     pushed: u32,
     received: u32,
@@ -571,6 +616,7 @@ impl<'a> Local<'a> {
             num,
             ring: carver.take(usize::from(bh) * width * num)?,
             columns: carver.take(width * num)?,
+            sum: carver.take(num)?,
             head: 0,
             pushed: 0,
             received: 0,
@@ -592,6 +638,28 @@ impl<'a> Local<'a> {
 
     /// Push one cost row; returns `true` when `out` holds the box sums of a delayed row.
     pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+        let num = self.num;
+        let mut rows = out.chunks_exact_mut(num);
+        self.push_each(costs, |_, s| {
+            if let Some(row) = rows.next() {
+                row.copy_from_slice(s);
+            }
+        })
+    }
+
+    /// At the end of a frame: replicate the last cost row until one more row is produced.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+        let num = self.num;
+        let mut rows = out.chunks_exact_mut(num);
+        self.flush_each(|_, s| {
+            if let Some(row) = rows.next() {
+                row.copy_from_slice(s);
+            }
+        })
+    }
+
+    /// [`push`](Self::push), handing each pixel's box sums to `each(x, sums)` in pixel order.
+    pub fn push_each(&mut self, costs: &[u8], each: impl FnMut(usize, &[u16])) -> bool {
         let n = self.row_len();
         if self.pushed == 0 {
             // Top border: the ring starts as copies of the first row.
@@ -616,11 +684,11 @@ impl<'a> Local<'a> {
         }
         self.pushed += 1;
         self.received += 1;
-        self.emit(out)
+        self.emit(each)
     }
 
-    /// At the end of a frame: replicate the last cost row until one more row is produced.
-    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+    /// [`flush`](Self::flush), handing each pixel's box sums to `each(x, sums)`.
+    pub fn flush_each(&mut self, mut each: impl FnMut(usize, &[u16])) -> bool {
         let n = self.row_len();
         while self.received > self.produced {
             let newest = self.head;
@@ -636,48 +704,53 @@ impl<'a> Local<'a> {
                 *old = c;
             }
             self.pushed += 1;
-            if self.emit(out) {
+            if self.emit(&mut each) {
                 return true;
             }
         }
         false
     }
 
-    fn emit(&mut self, out: &mut [u16]) -> bool {
+    fn emit(&mut self, each: impl FnMut(usize, &[u16])) -> bool {
         let Some(centre) = self.pushed.checked_sub(1 + self.box_height as u32 / 2) else {
             return false;
         };
         if centre >= self.received {
             return false;
         }
-        box_rows(self.columns, self.num, self.box_width / 2, out);
+        box_each(self.columns, self.num, self.box_width / 2, self.sum, each);
         self.produced += 1;
         true
     }
 }
 
-/// Horizontal running sum of `radius` columns each side (edges replicated).
-fn box_rows(columns: &[u16], num: usize, radius: usize, out: &mut [u16]) {
+/// Horizontal running sum of `radius` columns each side (edges replicated), handed to `each`
+/// pixel by pixel; `acc` (`num` long) carries the sum from one pixel to the next.
+fn box_each(
+    columns: &[u16],
+    num: usize,
+    radius: usize,
+    acc: &mut [u16],
+    mut each: impl FnMut(usize, &[u16]),
+) {
     let width = columns.len() / num.max(1);
     let col = |x: usize| columns.get(x * num..(x + 1) * num).unwrap_or_default();
-    let Some(first) = out.get_mut(..num) else {
-        return;
-    };
-    first.fill(0);
+    acc.fill(0);
     for j in 0..=2 * radius {
-        let x = j.saturating_sub(radius).min(width - 1);
-        for (o, &c) in first.iter_mut().zip(col(x)) {
+        let x = j.saturating_sub(radius).min(width.saturating_sub(1));
+        for (o, &c) in acc.iter_mut().zip(col(x)) {
             *o += c;
         }
     }
+    if width > 0 {
+        each(0, acc);
+    }
     for x in 1..width {
-        let (done, rest) = out.split_at_mut(x * num);
-        let prev = done.get((x - 1) * num..).unwrap_or_default();
         let add = col((x + radius).min(width - 1));
         let sub = col(x.saturating_sub(radius + 1));
-        let cur = rest.get_mut(..num).unwrap_or_default();
-        for ((((o, &p), &a), &s), _) in cur.iter_mut().zip(prev).zip(add).zip(sub).zip(0..num) {
-            *o = p + a - s;
+        for ((o, &a), &s) in acc.iter_mut().zip(add).zip(sub) {
+            *o = *o + a - s;
         }
+        each(x, acc);
     }
 }

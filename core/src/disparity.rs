@@ -119,24 +119,41 @@ impl<'a> Select<'a> {
     /// Choose the disparity of every pixel of one aggregated row (`width * num` costs).
     pub fn select(&mut self, sums: &[u16], out: &mut [u16]) {
         let num = usize::from(self.cfg.num);
-        let width = out.len();
-        self.right_cost.fill(u16::MAX);
+        self.begin_row();
         for (x, (s, o)) in sums.chunks_exact(num).zip(out.iter_mut()).enumerate() {
-            let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
-            let s = s.get(..valid).unwrap_or_default();
-            let start = width - 1 - x + usize::from(self.cfg.min);
-            let range = start..start + valid;
-            let (rc, rd) = (
-                self.right_cost.get_mut(range.clone()),
-                self.right_disp.get_mut(range),
-            );
-            let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
-            let (best, disp) = choose(&self.cfg, self.multiplier, s, least);
-            *o = disp;
-            if let Some(b) = self.left_best.get_mut(x) {
-                *b = best;
-            }
+            *o = self.pixel(x, s);
         }
+        self.end_row(out);
+    }
+
+    /// Start a row: [`pixel`](Self::pixel) for every `x` in order, then
+    /// [`end_row`](Self::end_row).
+    pub fn begin_row(&mut self) {
+        self.right_cost.fill(u16::MAX);
+    }
+
+    /// The disparity of pixel `x` from its `num` aggregated costs, before the left-right check.
+    pub fn pixel(&mut self, x: usize, sums: &[u16]) -> u16 {
+        let width = self.left_best.len();
+        let num = usize::from(self.cfg.num);
+        let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
+        let s = sums.get(..valid).unwrap_or_default();
+        let start = (width - 1).saturating_sub(x) + usize::from(self.cfg.min);
+        let range = start..start + valid;
+        let (rc, rd) = (
+            self.right_cost.get_mut(range.clone()),
+            self.right_disp.get_mut(range),
+        );
+        let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
+        let (best, disp) = choose(&self.cfg, self.multiplier, s, least);
+        if let Some(b) = self.left_best.get_mut(x) {
+            *b = best;
+        }
+        disp
+    }
+
+    /// Finish a row: the left-right check over the row's disparities.
+    pub fn end_row(&mut self, out: &mut [u16]) {
         if let Some(max_diff) = self.cfg.lr_max_diff {
             self.check_consistency(max_diff, out);
         }

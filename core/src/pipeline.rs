@@ -3,8 +3,9 @@
 //! Stages, in the order rows flow through them:
 //! [`Census`] (ring of `census.height` pixel rows) →
 //! [`match_census_costs`](crate::census::match_census_costs) (one cost row) →
-//! [`Aggregator`] (SGM: no delay; local box: `height / 2` rows) →
-//! [`Select`] (winner, uniqueness, subpixel, left-right check) →
+//! [`Aggregator`] (SGM: no delay; local box: `height / 2` rows), which hands each pixel's
+//! aggregated costs to →
+//! [`Select`] (winner, uniqueness, subpixel; left-right check at the end of the row) →
 //! [`Median`] (one row of delay).
 //!
 //! Output row `y` leaves the matcher when input row `y + latency_rows()` goes in; the last rows
@@ -159,7 +160,6 @@ struct Parts<'a> {
     census: Census<'a>,
     costs: &'a mut [u8],
     aggregator: Aggregator<'a>,
-    sums: &'a mut [u16],
     select: Select<'a>,
     raw: &'a mut [u16],
     median: Option<Median<'a>>,
@@ -174,7 +174,6 @@ impl<'a> Parts<'a> {
             census: Census::new(cfg.census, w, carver)?,
             costs: carver.take(w * n)?,
             aggregator: Aggregator::new(cfg.aggregation, max_cost, w, n, carver)?,
-            sums: carver.take(w * n)?,
             select: Select::new(cfg.selection(), w, carver)?,
             raw: carver.take(w)?,
             median: if cfg.median {
@@ -294,8 +293,8 @@ impl<'a> StereoMatcher<'a> {
         loop {
             let row = if self.parts.census.flush().is_some() {
                 self.after_census(out)
-            } else if self.parts.aggregator.flush(self.parts.sums) {
-                self.after_aggregation(out)
+            } else if self.flush_aggregator() {
+                self.after_selection(out)
             } else if let Some(median) = self.parts.median.as_mut() {
                 if median.flush(out) {
                     Some(self.take_row())
@@ -332,18 +331,41 @@ impl<'a> StereoMatcher<'a> {
             self.cfg.num_disparities,
             p.costs,
         );
-        if p.aggregator.push(p.costs, p.census.centre_row(), p.sums) {
-            self.after_aggregation(out)
+        // Each pixel's aggregated costs go straight to selection, so the row of sums is never
+        // stored.
+        let (select, raw) = (&mut p.select, &mut *p.raw);
+        select.begin_row();
+        let row = p
+            .aggregator
+            .push_each(p.costs, p.census.centre_row(), |x, sums| {
+                if let Some(d) = raw.get_mut(x) {
+                    *d = select.pixel(x, sums);
+                }
+            });
+        if row {
+            self.after_selection(out)
         } else {
             None
         }
     }
 
-    fn after_aggregation(&mut self, out: &mut [u16]) -> Option<u32> {
+    /// At the end of a frame: the next delayed row of the aggregator, selected into `raw`.
+    fn flush_aggregator(&mut self) -> bool {
         let p = &mut self.parts;
+        let (select, raw) = (&mut p.select, &mut *p.raw);
+        select.begin_row();
+        p.aggregator.flush_each(|x, sums| {
+            if let Some(d) = raw.get_mut(x) {
+                *d = select.pixel(x, sums);
+            }
+        })
+    }
+
+    fn after_selection(&mut self, out: &mut [u16]) -> Option<u32> {
+        let p = &mut self.parts;
+        p.select.end_row(p.raw);
         match p.median.as_mut() {
             Some(median) => {
-                p.select.select(p.sums, p.raw);
                 if median.push(p.raw, out) {
                     Some(self.take_row())
                 } else {
@@ -351,7 +373,7 @@ impl<'a> StereoMatcher<'a> {
                 }
             }
             None => {
-                p.select.select(p.sums, out);
+                out.copy_from_slice(p.raw);
                 Some(self.take_row())
             }
         }
