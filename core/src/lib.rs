@@ -12,7 +12,7 @@
 //! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
 //! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
-//! | [`pipeline`] | joins the stages | one cost row and one aggregated row |
+//! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! All memory is one caller-provided `&mut [u64]` whose exact size
 //! [`StereoConfig::working_memory_words`](pipeline::StereoConfig::working_memory_words) gives
