@@ -486,29 +486,72 @@ pub fn match_costs<W: Word>(
     max_cost: u8,
     out: &mut [u8],
 ) {
+    let ad = pixels.ad;
+    cost_row(
+        left,
+        right_reversed,
+        pixels,
+        (min, num, max_cost),
+        out,
+        |l, span, head| {
+            let right = right_reversed
+                .get(span.start..span.start + head.len())
+                .unwrap_or_default();
+            if right.len() != head.len() {
+                return false;
+            }
+            if ad.cap == 0 {
+                distances_blocks(l, right, head);
+            } else {
+                ad_distances_blocks(l, right, span.left_px, span.right_px, ad, head);
+            }
+            true
+        },
+    );
+}
+
+/// Where one left pixel's valid disparities find their right pixels.
+struct Span<'r> {
+    /// Index of disparity 0 in the reversed right rows.
+    start: usize,
+    /// The left pixel's intensity.
+    left_px: u8,
+    /// The right intensities of the valid disparities.
+    right_px: &'r [u8],
+}
+
+/// The per-pixel frame shared by the cost kernels: the valid disparities of each left pixel,
+/// `whole_blocks` for lengths that are a multiple of [`LANES`] (it returns `false` to decline),
+/// a scalar fallback otherwise, and `max_cost` where the right pixel is off the image.
+fn cost_row<W: Word>(
+    left: &[W],
+    right_reversed: &[W],
+    pixels: RowPixels<'_>,
+    (min, num, max_cost): (u16, u16, u8),
+    out: &mut [u8],
+    mut whole_blocks: impl FnMut(W, &Span<'_>, &mut [u8]) -> bool,
+) {
     let (min, num) = (usize::from(min), usize::from(num));
     let width = left.len();
     for (x, (costs, &l)) in out.chunks_exact_mut(num).zip(left).enumerate() {
         let valid = (x + 1).saturating_sub(min).min(num);
         let start = width - 1 - x + min;
         let (head, tail) = costs.split_at_mut(valid);
-        let right = right_reversed.get(start..start + valid).unwrap_or_default();
-        let right_px = pixels
-            .right_reversed
-            .get(start..start + valid)
-            .unwrap_or_default();
-        let left_px = pixels.left.get(x).copied().unwrap_or(0);
-        let whole = head.len().is_multiple_of(LANES) && right.len() == head.len();
-        match (whole, pixels.ad.cap) {
-            // Whole blocks: the compiler emits full vectors and no remainder loop.
-            (true, 0) => distances_blocks(l, right, head),
-            (true, _) if right_px.len() == head.len() => {
-                ad_distances_blocks(l, right, left_px, right_px, pixels.ad, head)
-            }
-            _ => {
-                for ((c, &r), &p) in head.iter_mut().zip(right).zip(right_px) {
-                    *c = l.distance(r) + pixels.ad.term(left_px, p);
-                }
+        let span = Span {
+            start,
+            left_px: pixels.left.get(x).copied().unwrap_or(0),
+            right_px: pixels
+                .right_reversed
+                .get(start..start + valid)
+                .unwrap_or_default(),
+        };
+        let done = head.len().is_multiple_of(LANES)
+            && span.right_px.len() == head.len()
+            && whole_blocks(l, &span, head);
+        if !done {
+            let right = right_reversed.get(start..start + valid).unwrap_or_default();
+            for ((c, &r), &p) in head.iter_mut().zip(right).zip(span.right_px) {
+                *c = l.distance(r) + pixels.ad.term(span.left_px, p);
             }
         }
         tail.fill(max_cost);
@@ -642,29 +685,26 @@ fn planes_row<const P: usize>(
     max_cost: u8,
     out: &mut [u8],
 ) {
-    let (min, num) = (usize::from(min), usize::from(num));
-    let width = left.len();
-    for (x, (costs, &l)) in out.chunks_exact_mut(num).zip(left).enumerate() {
-        let valid = (x + 1).saturating_sub(min).min(num);
-        let start = width - 1 - x + min;
-        let (head, tail) = costs.split_at_mut(valid);
-        let right_px = pixels
-            .right_reversed
-            .get(start..start + valid)
-            .unwrap_or_default();
-        let left_px = pixels.left.get(x).copied().unwrap_or(0);
-        let slices = planes.map(|p| p.get(start..start + valid).unwrap_or_default());
-        if head.len().is_multiple_of(LANES) && right_px.len() == head.len() {
-            let bytes = core::array::from_fn(|k| (l >> (8 * k)) as u8);
-            plane_distances_blocks(bytes, slices, left_px, right_px, pixels.ad, head);
-        } else {
-            let right = right_reversed.get(start..start + valid).unwrap_or_default();
-            for ((c, &r), &p) in head.iter_mut().zip(right).zip(right_px) {
-                *c = l.distance(r) + pixels.ad.term(left_px, p);
+    let ad = pixels.ad;
+    cost_row(
+        left,
+        right_reversed,
+        pixels,
+        (min, num, max_cost),
+        out,
+        |l, span, head| {
+            let slices = planes.map(|p| {
+                p.get(span.start..span.start + head.len())
+                    .unwrap_or_default()
+            });
+            if slices.iter().any(|p| p.len() != head.len()) {
+                return false;
             }
-        }
-        tail.fill(max_cost);
-    }
+            let bytes = core::array::from_fn(|k| (l >> (8 * k)) as u8);
+            plane_distances_blocks(bytes, slices, span.left_px, span.right_px, ad, head);
+            true
+        },
+    );
 }
 
 /// Byte-plane Hamming distances plus the intensity term over whole blocks; every slice is
