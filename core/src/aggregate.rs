@@ -11,6 +11,7 @@
 
 use crate::error::ConfigError;
 use crate::storage::Carver;
+use crate::LANES;
 
 /// Aggregation mode and its parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -434,9 +435,6 @@ fn recurrence<T: PathCost>(c: u8, (below, at, above): (T, T, T), base: T, jump: 
     let best = at.min(jump).min(below.sat_add(p1)).min(above.sat_add(p1));
     T::from_cost(c).sat_add(best.sub(base))
 }
-
-/// Disparities per fixed-size block in the common (whole-block) case.
-const LANES: usize = 16;
 
 /// [`step`] when `num` is a multiple of [`LANES`]: all four paths per block, so the costs are
 /// loaded and the sums stored once, in whole vectors.

@@ -10,6 +10,7 @@
 
 use crate::error::ConfigError;
 use crate::storage::Carver;
+use crate::LANES;
 
 /// Census window shape.
 ///
@@ -457,9 +458,6 @@ fn split_planes(words: &[u32], out: &mut [u8]) {
         }
     }
 }
-
-/// Disparities per fixed-size block in the common (whole-block) case.
-const LANES: usize = 16;
 
 /// Cost row: `out[x * num + d]` = Hamming distance between left pixel `x` and right pixel
 /// `x - min - d`, plus the intensity term of `pixels`. Disparities whose right pixel lies left of

@@ -6,6 +6,7 @@
 
 use crate::error::ConfigError;
 use crate::storage::Carver;
+use crate::LANES;
 
 /// The one value that marks a pixel without a disparity estimate.
 pub const INVALID: u16 = u16::MAX;
@@ -250,9 +251,6 @@ fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
     s.iter().copied().fold(u16::MAX, u16::min)
 }
 
-/// Lanes of the fixed-size blocks the common case runs in (whole vectors, no remainder loops).
-const LANES: usize = 16;
-
 /// [`first_index`] for lengths that are a multiple of [`LANES`], in whole vectors;
 /// `u16::MAX` when absent.
 #[inline(never)]
@@ -313,13 +311,9 @@ pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
     if percent == 0 {
         return true;
     }
-    let rival = if s.len().is_multiple_of(LANES) {
-        rival_blocks(s, best)
-    } else {
-        let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
-        let above = s.get(best + 2..).unwrap_or_default();
-        slice_min(below).min(slice_min(above))
-    };
+    let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
+    let above = s.get(best + 2..).unwrap_or_default();
+    let rival = slice_min(below).min(slice_min(above));
     u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
 }
 
@@ -366,25 +360,6 @@ fn scan_blocks(s: &[u16], cost: u16, limit: u16) -> (usize, usize, usize) {
         usize::from(fold_min(&low_first)),
         usize::from(last),
     )
-}
-
-/// Smallest cost more than one step from `best`, for lengths that are a multiple of [`LANES`].
-#[inline(never)]
-fn rival_blocks(s: &[u16], best: usize) -> u16 {
-    let mut m = [u16::MAX; LANES];
-    // d is within one step of best exactly when d - (best - 1) wraps into 0..=2.
-    let mut near = lane_index(0).map(|i| i.wrapping_sub((best as u16).wrapping_sub(1)));
-    for b in s.chunks_exact(LANES) {
-        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
-            break;
-        };
-        for i in 0..LANES {
-            let mask = 0u16.wrapping_sub(u16::from(near[i] <= 2));
-            m[i] = m[i].min(b[i] | mask);
-            near[i] = near[i].wrapping_add(LANES as u16);
-        }
-    }
-    fold_min(&m)
 }
 
 /// `[start, start + 1, ..]` across the lanes.

@@ -40,4 +40,8 @@ pub mod error;
 pub mod pipeline;
 
 pub use error::{ConfigError, RowError};
+
+/// Disparities per fixed-size block in the hot loops: whole blocks compile to full vector
+/// operations with no remainder loop; other lengths take an exact scalar path.
+pub(crate) const LANES: usize = 16;
 pub use pipeline::{StereoConfig, StereoMatcher};

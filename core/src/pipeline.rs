@@ -337,11 +337,7 @@ impl<'a> StereoMatcher<'a> {
         select.begin_row();
         let row = p
             .aggregator
-            .push_each(p.costs, p.census.centre_row(), |x, sums| {
-                if let Some(d) = raw.get_mut(x) {
-                    *d = select.pixel(x, sums);
-                }
-            });
+            .push_each(p.costs, p.census.centre_row(), select_into(select, raw));
         if row {
             self.after_selection(out)
         } else {
@@ -354,11 +350,7 @@ impl<'a> StereoMatcher<'a> {
         let p = &mut self.parts;
         let (select, raw) = (&mut p.select, &mut *p.raw);
         select.begin_row();
-        p.aggregator.flush_each(|x, sums| {
-            if let Some(d) = raw.get_mut(x) {
-                *d = select.pixel(x, sums);
-            }
-        })
+        p.aggregator.flush_each(select_into(select, raw))
     }
 
     fn after_selection(&mut self, out: &mut [u16]) -> Option<u32> {
@@ -383,5 +375,17 @@ impl<'a> StereoMatcher<'a> {
         let row = self.next_out;
         self.next_out += 1;
         row
+    }
+}
+
+/// The per-pixel hand-over from aggregation to selection: pixel `x`'s disparity into `raw[x]`.
+fn select_into<'s, 'a: 's>(
+    select: &'s mut Select<'a>,
+    raw: &'s mut [u16],
+) -> impl FnMut(usize, &[u16]) + use<'s, 'a> {
+    move |x, sums| {
+        if let Some(d) = raw.get_mut(x) {
+            *d = select.pixel(x, sums);
+        }
     }
 }
