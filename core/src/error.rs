@@ -90,6 +90,42 @@ pub enum ConfigError {
         /// Words given.
         given: usize,
     },
+    /// An image (raw or rectified) is smaller than 2x2 pixels.
+    ImageTooSmall {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+    },
+    /// The remap grid step is outside `2^MIN_STEP_LOG2 ..= 2^MAX_STEP_LOG2`
+    /// (see [`rectify`](crate::rectify)).
+    TableStep {
+        /// Requested `log2` of the step.
+        step_log2: u8,
+    },
+    /// The remap table slice does not have `2 * cols * rows` entries for its shape.
+    TableLength {
+        /// Entries the shape needs.
+        expected: usize,
+        /// Entries given.
+        got: usize,
+    },
+    /// Image size and grid step together overflow the 32-bit fixed-point source coordinates.
+    TableRange {
+        /// Rectified width in pixels.
+        width: usize,
+        /// Rectified height in pixels.
+        height: usize,
+    },
+    /// Left and right remap tables have different rectified sizes.
+    TableMismatch,
+    /// The remap table needs more raw rows in the ring buffer than the configured maximum.
+    RingTooDeep {
+        /// Raw rows the table needs.
+        needed: usize,
+        /// Configured maximum.
+        max: usize,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -146,6 +182,27 @@ impl fmt::Display for ConfigError {
             Self::Uniqueness { percent } => {
                 write!(f, "uniqueness ratio {percent}% must be below 100")
             }
+            Self::ImageTooSmall { width, height } => {
+                write!(f, "image {width}x{height} is smaller than 2x2")
+            }
+            Self::TableStep { step_log2 } => write!(
+                f,
+                "remap grid step 2^{step_log2} is outside 2^{}..=2^{}",
+                crate::rectify::MIN_STEP_LOG2,
+                crate::rectify::MAX_STEP_LOG2
+            ),
+            Self::TableLength { expected, got } => {
+                write!(f, "remap table has {got} entries, its shape needs {expected}")
+            }
+            Self::TableRange { width, height } => write!(
+                f,
+                "rectified size {width}x{height} overflows the fixed-point coordinates at this grid step"
+            ),
+            Self::TableMismatch => write!(f, "left and right remap tables differ in size"),
+            Self::RingTooDeep { needed, max } => write!(
+                f,
+                "remap table needs {needed} raw rows in the ring, the maximum is {max}"
+            ),
             Self::StorageTooSmall { needed, given } => {
                 write!(
                     f,
@@ -168,6 +225,11 @@ pub enum RowError {
         /// Length given.
         got: usize,
     },
+    /// A raw row beyond the configured frame height; call `finish` to start the next frame.
+    FrameFull {
+        /// Rows per frame.
+        rows: usize,
+    },
 }
 
 impl fmt::Display for RowError {
@@ -178,6 +240,9 @@ impl fmt::Display for RowError {
                 expected,
                 got,
             } => write!(f, "{which} row has {got} pixels, expected {expected}"),
+            Self::FrameFull { rows } => {
+                write!(f, "frame already has all {rows} rows; finish it first")
+            }
         }
     }
 }

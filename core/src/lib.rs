@@ -9,6 +9,7 @@
 //!
 //! | module | stage | memory it holds |
 //! |---|---|---|
+//! | [`rectify`] | raw rows to rectified rows through a coarse remap table | ring of raw rows per camera |
 //! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
 //! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
@@ -38,6 +39,7 @@ pub mod census;
 pub mod disparity;
 pub mod error;
 pub mod pipeline;
+pub mod rectify;
 
 pub use error::{ConfigError, RowError};
 

@@ -13,7 +13,9 @@
 
 use crate::aggregate::{Aggregation, Aggregator};
 use crate::census::{self, AbsDiff, Census, CensusConfig};
-use crate::disparity::{Median, Select, Selection, Subpixel, MAX_DISPARITY};
+use crate::disparity::{
+    Median, Select, Selection, Subpixel, INVALID, MAX_DISPARITY, SUBPIXEL_SCALE,
+};
 use crate::error::{ConfigError, RowError};
 use crate::fmt::debug;
 use crate::storage::Carver;
@@ -44,6 +46,11 @@ pub struct StereoConfig {
     pub subpixel: Subpixel,
     /// Streaming 3x3 median on the output.
     pub median: bool,
+    /// Hold per-pixel validity masks (from [`rectify`](crate::rectify)) for
+    /// [`StereoMatcher::push_row_masked`]: a pixel whose left source is invalid, or whose match
+    /// lands on an invalid right pixel, comes out [`INVALID`](crate::disparity::INVALID).
+    /// Costs `2 * width * (latency_rows() + 1)` bytes.
+    pub validity: bool,
 }
 
 impl StereoConfig {
@@ -70,6 +77,7 @@ impl StereoConfig {
             lr_max_diff: Some(2),
             subpixel: Subpixel::Equiangular,
             median: true,
+            validity: false,
         }
     }
 
@@ -163,6 +171,7 @@ struct Parts<'a> {
     select: Select<'a>,
     raw: &'a mut [u16],
     median: Option<Median<'a>>,
+    masks: Option<Masks<'a>>,
 }
 
 impl<'a> Parts<'a> {
@@ -178,6 +187,11 @@ impl<'a> Parts<'a> {
             raw: carver.take(w)?,
             median: if cfg.median {
                 Some(Median::new(w, carver)?)
+            } else {
+                None
+            },
+            masks: if cfg.validity {
+                Some(Masks::new(w, cfg.latency_rows() + 1, carver)?)
             } else {
                 None
             },
@@ -221,6 +235,8 @@ pub struct StereoMatcher<'a> {
     parts: Parts<'a>,
     /// Next output row number.
     next_out: u32,
+    /// Next input row number.
+    next_in: u32,
 }
 
 impl<'a> StereoMatcher<'a> {
@@ -245,6 +261,7 @@ impl<'a> StereoMatcher<'a> {
             cfg,
             parts,
             next_out: 0,
+            next_in: 0,
         })
     }
 
@@ -262,6 +279,68 @@ impl<'a> StereoMatcher<'a> {
         right: &[u8],
         out: &mut [u16],
     ) -> Result<Option<u32>, RowError> {
+        self.push(left, right, None, out)
+    }
+
+    /// [`push_row`](Self::push_row) with the rows' validity (`0` = invalid), as
+    /// [`rectify`](crate::rectify) gives it. Needs [`StereoConfig::validity`]; without it the
+    /// masks are ignored.
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::{StereoConfig, StereoMatcher};
+    /// use weldstereo_core::disparity::INVALID;
+    ///
+    /// let mut cfg = StereoConfig::new(48, 8);
+    /// cfg.validity = true;
+    /// let mut storage = vec![0u64; cfg.working_memory_words().unwrap()];
+    /// let mut matcher = StereoMatcher::new(cfg, &mut storage).unwrap();
+    /// let row: Vec<u8> = (0..52u32).map(|x| (x * x * 37 % 251) as u8).collect();
+    /// let mut valid = [1u8; 48];
+    /// valid[10] = 0;
+    /// let mut out = [0u16; 48];
+    /// let mut rows = Vec::new();
+    /// for _ in 0..8 {
+    ///     if let Some(y) = matcher.push_row_masked(&row[..48], &row[2..50], &valid, &[1; 48], &mut out).unwrap() {
+    ///         rows.push((y, out[10]));
+    ///     }
+    /// }
+    /// while let Some(y) = matcher.finish(&mut out) {
+    ///     rows.push((y, out[10]));
+    /// }
+    /// assert!(rows.iter().all(|&(_, d)| d == INVALID));
+    /// assert_eq!(rows.len(), 8);
+    /// ```
+    pub fn push_row_masked(
+        &mut self,
+        left: &[u8],
+        right: &[u8],
+        left_valid: &[u8],
+        right_valid: &[u8],
+        out: &mut [u16],
+    ) -> Result<Option<u32>, RowError> {
+        let width = self.cfg.width;
+        for (which, got) in [
+            ("left validity", left_valid.len()),
+            ("right validity", right_valid.len()),
+        ] {
+            if got != width {
+                return Err(RowError::Length {
+                    which,
+                    expected: width,
+                    got,
+                });
+            }
+        }
+        self.push(left, right, Some((left_valid, right_valid)), out)
+    }
+
+    fn push(
+        &mut self,
+        left: &[u8],
+        right: &[u8],
+        valid: Option<(&[u8], &[u8])>,
+        out: &mut [u16],
+    ) -> Result<Option<u32>, RowError> {
         let width = self.cfg.width;
         for (which, got) in [
             ("left", left.len()),
@@ -276,6 +355,10 @@ impl<'a> StereoMatcher<'a> {
                 });
             }
         }
+        if let Some(masks) = self.parts.masks.as_mut() {
+            masks.store(self.next_in, valid);
+        }
+        self.next_in += 1;
         Ok(match self.parts.census.push(left, right) {
             Some(_) => self.after_census(out),
             None => None,
@@ -297,7 +380,7 @@ impl<'a> StereoMatcher<'a> {
                 self.after_selection(out)
             } else if let Some(median) = self.parts.median.as_mut() {
                 if median.flush(out) {
-                    Some(self.take_row())
+                    Some(self.take_row(out))
                 } else {
                     self.reset();
                     return None;
@@ -320,6 +403,7 @@ impl<'a> StereoMatcher<'a> {
             m.reset();
         }
         self.next_out = 0;
+        self.next_in = 0;
     }
 
     fn after_census(&mut self, out: &mut [u16]) -> Option<u32> {
@@ -359,20 +443,23 @@ impl<'a> StereoMatcher<'a> {
         match p.median.as_mut() {
             Some(median) => {
                 if median.push(p.raw, out) {
-                    Some(self.take_row())
+                    Some(self.take_row(out))
                 } else {
                     None
                 }
             }
             None => {
                 out.copy_from_slice(p.raw);
-                Some(self.take_row())
+                Some(self.take_row(out))
             }
         }
     }
 
-    fn take_row(&mut self) -> u32 {
+    fn take_row(&mut self, out: &mut [u16]) -> u32 {
         let row = self.next_out;
+        if let Some(masks) = self.parts.masks.as_ref() {
+            masks.apply(row, out);
+        }
         self.next_out += 1;
         row
     }
@@ -386,6 +473,64 @@ fn select_into<'s, 'a: 's>(
     move |x, sums| {
         if let Some(d) = raw.get_mut(x) {
             *d = select.pixel(x, sums);
+        }
+    }
+}
+
+/// Validity rows of the inputs still inside the matcher, applied to their disparity rows.
+struct Masks<'a> {
+    width: usize,
+    slots: usize,
+    /// `slots` rows of left validity then right validity, `width` bytes each.
+    rows: &'a mut [u8],
+}
+
+impl<'a> Masks<'a> {
+    fn new(width: usize, slots: usize, carver: &mut Carver<'a>) -> Result<Self, ConfigError> {
+        Ok(Self {
+            width,
+            slots,
+            rows: carver.take(2 * width * slots)?,
+        })
+    }
+
+    fn slot(&self, row: u32) -> usize {
+        2 * self.width * (row as usize % self.slots)
+    }
+
+    /// Remember input `row`'s validity; `None` means all valid.
+    fn store(&mut self, row: u32, valid: Option<(&[u8], &[u8])>) {
+        let at = self.slot(row);
+        let w = self.width;
+        if let Some(dst) = self.rows.get_mut(at..at + 2 * w) {
+            let (l, r) = dst.split_at_mut(w);
+            match valid {
+                Some((left, right)) => {
+                    l.copy_from_slice(left);
+                    r.copy_from_slice(right);
+                }
+                None => dst.fill(1),
+            }
+        }
+    }
+
+    /// Invalidate the disparities of output `row` that start or land on an invalid pixel.
+    fn apply(&self, row: u32, out: &mut [u16]) {
+        let at = self.slot(row);
+        let w = self.width;
+        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
+            return;
+        };
+        for (x, (d, &ok)) in out.iter_mut().zip(left).enumerate() {
+            if *d == INVALID {
+                continue;
+            }
+            let scale = u32::from(SUBPIXEL_SCALE);
+            let shift = ((u32::from(*d) + scale / 2) / scale) as usize;
+            let lands = x.checked_sub(shift).and_then(|xr| right.get(xr)).copied();
+            if ok == 0 || !matches!(lands, Some(v) if v != 0) {
+                *d = INVALID;
+            }
         }
     }
 }

@@ -1,0 +1,574 @@
+//! Streaming rectification: raw sensor rows in, rectified rows with a validity mask out.
+//!
+//! The map from a rectified pixel to its raw source pixel is held as a coarse [`RemapTable`]:
+//! source offsets on a grid every `2^step_log2` px, in 1/64 px, bilinearly interpolated per
+//! pixel in integer arithmetic, as FPGA rectifiers do. Each rectified pixel is then sampled
+//! bilinearly from the raw rows with 1/256 px weights.
+//!
+//! Raw rows go into a ring. A rectified row leaves as soon as every raw row it reads has arrived;
+//! the ring depth that guarantees this is computed from the tables at construction and refused
+//! ([`ConfigError::RingTooDeep`]) above the configured maximum.
+//!
+//! A rectified pixel whose source lies outside the raw image is marked invalid (`0` in its
+//! validity row) and filled with the nearest edge pixel rather than black, so it adds no false
+//! texture to the census windows of its valid neighbours.
+
+use crate::error::{ConfigError, RowError};
+use crate::storage::Carver;
+
+/// Fractional bits of the table's node offsets (1/64 px).
+pub const NODE_FRAC_BITS: u32 = 6;
+/// Fractional bits of the source coordinates the sampler applies (1/256 px).
+pub const COORD_FRAC_BITS: u32 = 8;
+/// Smallest grid step, as `log2` (4 px).
+pub const MIN_STEP_LOG2: u8 = 2;
+/// Largest grid step, as `log2` (64 px).
+pub const MAX_STEP_LOG2: u8 = 6;
+
+/// Size of the rectified image and the grid step of its remap table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TableShape {
+    /// Rectified width in pixels.
+    pub width: usize,
+    /// Rectified height in pixels.
+    pub height: usize,
+    /// Grid step as `log2` of pixels.
+    pub step_log2: u8,
+}
+
+impl TableShape {
+    /// Grid step in pixels.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::TableShape;
+    /// assert_eq!(TableShape { width: 640, height: 480, step_log2: 4 }.step(), 16);
+    /// ```
+    pub const fn step(&self) -> usize {
+        1 << self.step_log2
+    }
+
+    /// Grid columns: nodes at `u = 0, step, ...`, one past the last pixel.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::TableShape;
+    /// assert_eq!(TableShape { width: 640, height: 480, step_log2: 4 }.cols(), 41);
+    /// ```
+    pub const fn cols(&self) -> usize {
+        (self.width.saturating_sub(1) >> self.step_log2) + 2
+    }
+
+    /// Grid rows, as [`cols`](Self::cols).
+    pub const fn rows(&self) -> usize {
+        (self.height.saturating_sub(1) >> self.step_log2) + 2
+    }
+
+    /// Entries (`i16`) of a table of this shape: an `(dx, dy)` pair per node.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::TableShape;
+    /// let shape = TableShape { width: 640, height: 480, step_log2: 4 };
+    /// assert_eq!(shape.entries(), 2 * 41 * 31);
+    /// ```
+    pub const fn entries(&self) -> usize {
+        2 * self.cols() * self.rows()
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.width < 2 || self.height < 2 {
+            return Err(ConfigError::ImageTooSmall {
+                width: self.width,
+                height: self.height,
+            });
+        }
+        if !(MIN_STEP_LOG2..=MAX_STEP_LOG2).contains(&self.step_log2) {
+            return Err(ConfigError::TableStep {
+                step_log2: self.step_log2,
+            });
+        }
+        // Node offsets reach 2^15 / 64 = 512 px; positions plus offsets must fit i32 at the
+        // interpolation's fixed point.
+        let bits = NODE_FRAC_BITS + 2 * u32::from(self.step_log2);
+        let reach = self.width.max(self.height) as u64 + 1024;
+        if reach << bits >= 1 << 31 {
+            return Err(ConfigError::TableRange {
+                width: self.width,
+                height: self.height,
+            });
+        }
+        Ok(())
+    }
+
+    /// Fixed-point bits of the interpolated (not yet rounded) coordinates.
+    const fn interp_bits(&self) -> u32 {
+        NODE_FRAC_BITS + 2 * self.step_log2 as u32
+    }
+}
+
+/// One camera's remap table: for each grid node `(col, row)`, the raw source of rectified pixel
+/// `(col * step, row * step)` as an offset `(dx, dy)` from that pixel, in 1/64 px. Entries are
+/// row-major, `dx` then `dy`; the slice may live in flash.
+#[derive(Clone, Copy, Debug)]
+pub struct RemapTable<'t> {
+    shape: TableShape,
+    nodes: &'t [i16],
+}
+
+impl<'t> RemapTable<'t> {
+    /// Wrap `nodes`; the length must be [`TableShape::entries`].
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RemapTable, TableShape};
+    /// let shape = TableShape { width: 8, height: 8, step_log2: 2 };
+    /// let nodes = [0i16; 2 * 3 * 3];
+    /// let table = RemapTable::new(shape, &nodes).unwrap();
+    /// assert_eq!(table.bytes(), 36);
+    /// assert!(RemapTable::new(shape, &nodes[1..]).is_err());
+    /// ```
+    pub fn new(shape: TableShape, nodes: &'t [i16]) -> Result<Self, ConfigError> {
+        shape.validate()?;
+        if nodes.len() != shape.entries() {
+            return Err(ConfigError::TableLength {
+                expected: shape.entries(),
+                got: nodes.len(),
+            });
+        }
+        Ok(Self { shape, nodes })
+    }
+
+    /// The table's shape.
+    pub fn shape(&self) -> TableShape {
+        self.shape
+    }
+
+    /// Size of the node data in bytes.
+    pub fn bytes(&self) -> usize {
+        self.nodes.len() * 2
+    }
+
+    /// Raw source of rectified pixel `(u, v)` in 1/256 px, exactly as the sampler applies it;
+    /// `None` outside the rectified image.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RemapTable, TableShape};
+    /// let shape = TableShape { width: 8, height: 8, step_log2: 2 };
+    /// // Every node shifted by (+1.5, -0.25) px.
+    /// let nodes: Vec<i16> = (0..9).flat_map(|_| [96, -16]).collect();
+    /// let table = RemapTable::new(shape, &nodes).unwrap();
+    /// assert_eq!(table.source(3, 5), Some((4 * 256 + 128, 4 * 256 + 192)));
+    /// ```
+    pub fn source(&self, u: usize, v: usize) -> Option<(i32, i32)> {
+        if u >= self.shape.width || v >= self.shape.height {
+            return None;
+        }
+        let s = self.shape.step_log2;
+        let k = u >> s;
+        let n0 = self.row_node(k, v);
+        let n1 = self.row_node(k + 1, v);
+        Some(self.pixel(u, v, n0, n1))
+    }
+
+    /// Node `(col, row)` as `(dx, dy)`; zero outside the grid (never reached for valid shapes).
+    fn node(&self, col: usize, row: usize) -> (i32, i32) {
+        let i = 2 * (row * self.shape.cols() + col);
+        let dx = self.nodes.get(i).copied().unwrap_or(0);
+        let dy = self.nodes.get(i + 1).copied().unwrap_or(0);
+        (i32::from(dx), i32::from(dy))
+    }
+
+    /// Column `k`'s node interpolated down to row `v`, in `NODE_FRAC_BITS + step_log2` bits.
+    fn row_node(&self, k: usize, v: usize) -> (i32, i32) {
+        let s = self.shape.step_log2;
+        let (j, fy) = (v >> s, (v & ((1 << s) - 1)) as i32);
+        let (ax, ay) = self.node(k, j);
+        let (bx, by) = self.node(k, j + 1);
+        ((ax << s) + (bx - ax) * fy, (ay << s) + (by - ay) * fy)
+    }
+
+    /// Pixel `u` of row `v` between its row nodes `n0` and `n1`, in 1/256 px.
+    fn pixel(&self, u: usize, v: usize, n0: (i32, i32), n1: (i32, i32)) -> (i32, i32) {
+        let s = self.shape.step_log2;
+        let fx = (u & ((1 << s) - 1)) as i32;
+        let bits = self.shape.interp_bits();
+        let x = (n0.0 << s) + (n1.0 - n0.0) * fx + ((u as i32) << bits);
+        let y = (n0.1 << s) + (n1.1 - n0.1) * fx + ((v as i32) << bits);
+        let drop = bits - COORD_FRAC_BITS;
+        (x >> drop, y >> drop)
+    }
+
+    /// Lowest and highest source `y` (1/256 px) over rectified row `v`. Pixels interpolate
+    /// between adjacent row nodes, so the nodes bound the row exactly up to the last cell.
+    fn row_span(&self, v: usize) -> (i32, i32) {
+        let s = self.shape.step_log2;
+        let drop = self.shape.interp_bits() - COORD_FRAC_BITS;
+        let base = (v as i32) << self.shape.interp_bits();
+        let (mut lo, mut hi) = (i32::MAX, i32::MIN);
+        for k in 0..self.shape.cols() {
+            let y = ((self.row_node(k, v).1 << s) + base) >> drop;
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+        (lo, hi)
+    }
+
+    /// First and last raw row rectified row `v` reads, within a raw image `raw_height` tall.
+    fn raw_rows(&self, v: usize, raw_height: usize) -> (usize, usize) {
+        let (lo, hi) = self.row_span(v);
+        let last = raw_height.saturating_sub(1) as i32;
+        let first = (lo >> COORD_FRAC_BITS).clamp(0, last);
+        let end = ((hi >> COORD_FRAC_BITS) + 1).clamp(0, last);
+        (first as usize, end as usize)
+    }
+}
+
+/// Sizes of the raw images and the ring limit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RectifyConfig {
+    /// Raw sensor width in pixels.
+    pub raw_width: usize,
+    /// Raw sensor height in pixels.
+    pub raw_height: usize,
+    /// Most raw rows either camera's ring may hold.
+    pub max_ring_rows: usize,
+}
+
+impl RectifyConfig {
+    /// Raw rows each camera's ring needs for these tables: `(left, right)`.
+    ///
+    /// Rectified row `v` is emitted when both cameras have every raw row it reads, so after the
+    /// last raw row either camera needs; the ring must reach back from there to the first row
+    /// `v` reads.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, TableShape};
+    /// let shape = TableShape { width: 8, height: 8, step_log2: 2 };
+    /// let identity = [0i16; 18];
+    /// let table = RemapTable::new(shape, &identity).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 8, raw_height: 8, max_ring_rows: 64 };
+    /// assert_eq!(cfg.ring_rows(&table, &table), Ok((2, 2)));
+    /// ```
+    pub fn ring_rows(
+        &self,
+        left: &RemapTable<'_>,
+        right: &RemapTable<'_>,
+    ) -> Result<(usize, usize), ConfigError> {
+        self.validate(left, right)?;
+        let (mut need_l, mut need_r, mut arrived) = (1, 1, 0);
+        for v in 0..left.shape.height {
+            let (lo_l, hi_l) = left.raw_rows(v, self.raw_height);
+            let (lo_r, hi_r) = right.raw_rows(v, self.raw_height);
+            arrived = arrived.max(hi_l).max(hi_r);
+            need_l = need_l.max(arrived + 1 - lo_l.min(arrived));
+            need_r = need_r.max(arrived + 1 - lo_r.min(arrived));
+        }
+        let needed = need_l.max(need_r);
+        if needed > self.max_ring_rows {
+            return Err(ConfigError::RingTooDeep {
+                needed,
+                max: self.max_ring_rows,
+            });
+        }
+        Ok((need_l, need_r))
+    }
+
+    /// Exact storage [`StereoRectifier::new`] needs for these tables, in `u64` words.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, TableShape};
+    /// let shape = TableShape { width: 8, height: 8, step_log2: 2 };
+    /// let identity = [0i16; 18];
+    /// let table = RemapTable::new(shape, &identity).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 8, raw_height: 8, max_ring_rows: 64 };
+    /// // Two 2-row rings, two output rows, two validity rows, all 8 bytes wide.
+    /// assert_eq!(cfg.working_memory_words(&table, &table), Ok(8));
+    /// ```
+    pub fn working_memory_words(
+        &self,
+        left: &RemapTable<'_>,
+        right: &RemapTable<'_>,
+    ) -> Result<usize, ConfigError> {
+        let mut carver = Carver::counting();
+        Buffers::new(self, left, right, &mut carver)?;
+        Ok(carver.used())
+    }
+
+    fn validate(&self, left: &RemapTable<'_>, right: &RemapTable<'_>) -> Result<(), ConfigError> {
+        if self.raw_width < 2 || self.raw_height < 2 {
+            return Err(ConfigError::ImageTooSmall {
+                width: self.raw_width,
+                height: self.raw_height,
+            });
+        }
+        let (l, r) = (left.shape, right.shape);
+        if (l.width, l.height) != (r.width, r.height) {
+            return Err(ConfigError::TableMismatch);
+        }
+        Ok(())
+    }
+}
+
+/// The buffers of both cameras, carved in a fixed order.
+struct Buffers<'a> {
+    left: Camera<'a>,
+    right: Camera<'a>,
+}
+
+impl<'a> Buffers<'a> {
+    fn new(
+        cfg: &RectifyConfig,
+        left: &RemapTable<'_>,
+        right: &RemapTable<'_>,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        let (ring_l, ring_r) = cfg.ring_rows(left, right)?;
+        let w = left.shape.width;
+        Ok(Self {
+            left: Camera::new(cfg, ring_l, w, carver)?,
+            right: Camera::new(cfg, ring_r, w, carver)?,
+        })
+    }
+}
+
+/// One camera's ring of raw rows and its rectified output row.
+struct Camera<'a> {
+    raw_width: usize,
+    raw_height: usize,
+    ring: &'a mut [u8],
+    ring_rows: usize,
+    out: &'a mut [u8],
+    valid: &'a mut [u8],
+}
+
+impl<'a> Camera<'a> {
+    fn new(
+        cfg: &RectifyConfig,
+        ring_rows: usize,
+        width: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        Ok(Self {
+            raw_width: cfg.raw_width,
+            raw_height: cfg.raw_height,
+            ring: carver.take(ring_rows * cfg.raw_width)?,
+            ring_rows,
+            out: carver.take(width)?,
+            valid: carver.take(width)?,
+        })
+    }
+
+    fn store(&mut self, y: usize, row: &[u8]) {
+        let start = (y % self.ring_rows) * self.raw_width;
+        if let Some(dst) = self.ring.get_mut(start..start + self.raw_width) {
+            dst.copy_from_slice(row);
+        }
+    }
+
+    fn raw_row(&self, y: usize) -> &[u8] {
+        let start = (y % self.ring_rows) * self.raw_width;
+        self.ring.get(start..start + self.raw_width).unwrap_or(&[])
+    }
+
+    /// Rectify row `v` into `out` and `valid`; `arrived` raw rows of the frame are present.
+    fn rectify(&mut self, table: &RemapTable<'_>, v: usize, arrived: usize) {
+        let last_x = ((self.raw_width - 1) as i32) << COORD_FRAC_BITS;
+        let rows = arrived.min(self.raw_height);
+        let last_y = (rows.saturating_sub(1) as i32) << COORD_FRAC_BITS;
+        let s = table.shape.step_log2;
+        let mut n1 = table.row_node(0, v);
+        for k in 0..table.shape.cols() - 1 {
+            let n0 = n1;
+            n1 = table.row_node(k + 1, v);
+            let start = k << s;
+            let end = ((k + 1) << s).min(table.shape.width);
+            for u in start..end {
+                let (x, y) = table.pixel(u, v, n0, n1);
+                let inside = (0..=last_x).contains(&x) && (0..=last_y).contains(&y);
+                let value = self.sample(x.clamp(0, last_x), y.clamp(0, last_y), rows);
+                if let (Some(o), Some(m)) = (self.out.get_mut(u), self.valid.get_mut(u)) {
+                    *o = value;
+                    *m = u8::from(inside);
+                }
+            }
+        }
+    }
+
+    /// Bilinear sample at an in-image `(x, y)` in 1/256 px; `rows` raw rows are present.
+    fn sample(&self, x: i32, y: i32, rows: usize) -> u8 {
+        let one = 1 << COORD_FRAC_BITS;
+        let x0 = ((x >> COORD_FRAC_BITS) as usize).min(self.raw_width - 2);
+        let y0 = ((y >> COORD_FRAC_BITS) as usize).min(rows.saturating_sub(2));
+        let fx = x - ((x0 as i32) << COORD_FRAC_BITS);
+        let fy = (y - ((y0 as i32) << COORD_FRAC_BITS)).clamp(0, one);
+        let y1 = (y0 + 1).min(rows.saturating_sub(1));
+        let blend = |row: &[u8]| {
+            let a = i32::from(row.get(x0).copied().unwrap_or(0));
+            let b = i32::from(row.get(x0 + 1).copied().unwrap_or(0));
+            a * (one - fx) + b * fx
+        };
+        let top = blend(self.raw_row(y0));
+        let bottom = blend(self.raw_row(y1));
+        let value = (top * (one - fy) + bottom * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
+            >> (2 * COORD_FRAC_BITS);
+        value.clamp(0, 255) as u8
+    }
+}
+
+/// One rectified row pair, lent to the caller's sink.
+#[derive(Debug)]
+pub struct RectifiedRow<'r> {
+    /// Rectified row number.
+    pub y: u32,
+    /// Left pixels.
+    pub left: &'r [u8],
+    /// Right pixels.
+    pub right: &'r [u8],
+    /// `1` where the left pixel's source lies inside the raw image, else `0`.
+    pub left_valid: &'r [u8],
+    /// As `left_valid`, for the right image.
+    pub right_valid: &'r [u8],
+}
+
+/// Rectifies a raw stereo pair row by row.
+///
+/// ```
+/// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+///
+/// // A table that shifts the image left by 2 px.
+/// let shape = TableShape { width: 16, height: 8, step_log2: 2 };
+/// let nodes: Vec<i16> = (0..shape.entries() / 2).flat_map(|_| [2 * 64, 0]).collect();
+/// let table = RemapTable::new(shape, &nodes).unwrap();
+/// let cfg = RectifyConfig { raw_width: 16, raw_height: 8, max_ring_rows: 16 };
+/// let mut storage = vec![0u64; cfg.working_memory_words(&table, &table).unwrap()];
+/// let mut rect = StereoRectifier::new(cfg, table, table, &mut storage).unwrap();
+///
+/// let raw: Vec<u8> = (0..16).map(|x| 10 * x).collect();
+/// let mut rows = 0;
+/// for _ in 0..8 {
+///     rect.push_row(&raw, &raw, |row| {
+///         assert_eq!(row.left[0], 20);
+///         assert_eq!(&row.left_valid[13..], &[1, 0, 0]); // sources 15, 16, 17
+///         rows += 1;
+///     }).unwrap();
+/// }
+/// rect.finish(|_| rows += 1);
+/// assert_eq!(rows, 8);
+/// ```
+pub struct StereoRectifier<'a> {
+    cfg: RectifyConfig,
+    left_table: RemapTable<'a>,
+    right_table: RemapTable<'a>,
+    parts: Buffers<'a>,
+    /// Raw rows of the current frame received so far.
+    arrived: usize,
+    /// Next rectified row.
+    next_out: usize,
+}
+
+impl<'a> StereoRectifier<'a> {
+    /// Build the rectifier in `storage` (at least [`RectifyConfig::working_memory_words`]).
+    pub fn new(
+        cfg: RectifyConfig,
+        left: RemapTable<'a>,
+        right: RemapTable<'a>,
+        storage: &'a mut [u64],
+    ) -> Result<Self, ConfigError> {
+        let needed = cfg.working_memory_words(&left, &right)?;
+        if storage.len() < needed {
+            return Err(ConfigError::StorageTooSmall {
+                needed,
+                given: storage.len(),
+            });
+        }
+        let mut carver = Carver::new(storage);
+        let parts = Buffers::new(&cfg, &left, &right, &mut carver)?;
+        Ok(Self {
+            cfg,
+            left_table: left,
+            right_table: right,
+            parts,
+            arrived: 0,
+            next_out: 0,
+        })
+    }
+
+    /// Raw rows held by the left and right rings.
+    pub fn ring_rows(&self) -> (usize, usize) {
+        (self.parts.left.ring_rows, self.parts.right.ring_rows)
+    }
+
+    /// Push the next raw row pair; every rectified row that becomes ready goes to `sink`, in
+    /// order. Returns how many did. Rows must be `raw_width` long; a wrong length, or a row past
+    /// `raw_height`, is refused and nothing is consumed.
+    pub fn push_row(
+        &mut self,
+        left: &[u8],
+        right: &[u8],
+        mut sink: impl FnMut(RectifiedRow<'_>),
+    ) -> Result<usize, RowError> {
+        let width = self.cfg.raw_width;
+        for (which, got) in [("left", left.len()), ("right", right.len())] {
+            if got != width {
+                return Err(RowError::Length {
+                    which,
+                    expected: width,
+                    got,
+                });
+            }
+        }
+        if self.arrived >= self.cfg.raw_height {
+            return Err(RowError::FrameFull {
+                rows: self.cfg.raw_height,
+            });
+        }
+        self.parts.left.store(self.arrived, left);
+        self.parts.right.store(self.arrived, right);
+        self.arrived += 1;
+        Ok(self.emit_ready(&mut sink, false))
+    }
+
+    /// End the frame: the remaining rectified rows go to `sink` (pixels whose raw rows never
+    /// arrived are marked invalid). The rectifier is then ready for the next frame.
+    pub fn finish(&mut self, mut sink: impl FnMut(RectifiedRow<'_>)) -> usize {
+        let n = if self.arrived > 0 {
+            self.emit_ready(&mut sink, true)
+        } else {
+            0
+        };
+        self.reset();
+        n
+    }
+
+    /// Drop the frame in progress.
+    pub fn reset(&mut self) {
+        self.arrived = 0;
+        self.next_out = 0;
+    }
+
+    fn emit_ready(&mut self, sink: &mut impl FnMut(RectifiedRow<'_>), all: bool) -> usize {
+        let mut emitted = 0;
+        while self.next_out < self.left_table.shape.height {
+            let v = self.next_out;
+            let h = self.cfg.raw_height;
+            let need = self
+                .left_table
+                .raw_rows(v, h)
+                .1
+                .max(self.right_table.raw_rows(v, h).1);
+            if !all && need >= self.arrived {
+                break;
+            }
+            let p = &mut self.parts;
+            p.left.rectify(&self.left_table, v, self.arrived);
+            p.right.rectify(&self.right_table, v, self.arrived);
+            sink(RectifiedRow {
+                y: v as u32,
+                left: &*p.left.out,
+                right: &*p.right.out,
+                left_valid: &*p.left.valid,
+                right_valid: &*p.right.valid,
+            });
+            self.next_out += 1;
+            emitted += 1;
+        }
+        emitted
+    }
+}
