@@ -6,6 +6,7 @@
 //! Every fallible function returns [`Error`], a one-line message that names the file or field and
 //! what is wrong; the CLI prints it and exits non-zero.
 
+pub mod calib;
 pub mod error;
 pub mod eval;
 pub mod frame;

@@ -1,0 +1,162 @@
+//! Fitting the core's coarse remap grid to the exact map.
+//!
+//! The core interpolates node offsets bilinearly; sampling the exact map at the nodes leaves all
+//! the curvature error on one side of each cell. A least-squares fit of the nodes over every
+//! pixel halves the worst error for the same table size.
+
+use crate::Error;
+use nalgebra::Vector2;
+use weldstereo_core::rectify::TableShape;
+
+/// Raw pixels of margin around the raw image inside which the fit counts a pixel.
+const MARGIN: f64 = 2.0;
+/// Reweighting rounds after the least-squares fit.
+const LAWSON_ROUNDS: usize = 6;
+/// Conjugate-gradient iterations; the normal matrix is a well-conditioned bilinear mass matrix.
+const ITERATIONS: usize = 40;
+
+/// Node offsets `(dx, dy)` interleaved, in px, for `shape` over a raw image `raw` in size;
+/// `source(u, v)` is the exact raw source of rectified pixel `(u, v)`.
+pub fn fit(
+    shape: TableShape,
+    raw: (usize, usize),
+    source: impl Fn(usize, usize) -> Result<Vector2<f64>, Error>,
+) -> Result<Vec<f64>, Error> {
+    let grid = Grid::new(shape);
+    let mut targets = [Vec::new(), Vec::new()];
+    let mut weights = Vec::with_capacity(shape.width * shape.height);
+    let (rw, rh) = (raw.0 as f64 - 1.0, raw.1 as f64 - 1.0);
+    for v in 0..shape.height {
+        for u in 0..shape.width {
+            let s = source(u, v)?;
+            let near =
+                (-MARGIN..=rw + MARGIN).contains(&s.x) && (-MARGIN..=rh + MARGIN).contains(&s.y);
+            weights.push(if near { 1.0 } else { 0.0 });
+            targets[0].push(s.x - u as f64);
+            targets[1].push(s.y - v as f64);
+        }
+    }
+    let mut out = vec![0.0; shape.entries()];
+    for (axis, target) in targets.iter().enumerate() {
+        let mut nodes = Vec::with_capacity(grid.len());
+        for row in 0..shape.rows() {
+            for col in 0..shape.cols() {
+                let (u, v) = (col * shape.step(), row * shape.step());
+                let s = source(u, v)?;
+                nodes.push(if axis == 0 {
+                    s.x - u as f64
+                } else {
+                    s.y - v as f64
+                });
+            }
+        }
+        grid.solve(&mut nodes, target, &weights, ITERATIONS);
+        // Lawson's reweighting turns the least-squares fit towards the smallest worst error.
+        let mut w = weights.clone();
+        for _ in 0..LAWSON_ROUNDS {
+            let mut total = 0.0;
+            for (i, wi) in w.iter_mut().enumerate() {
+                let e = (grid.at(&nodes, i) - target[i]).abs();
+                *wi *= e;
+                total += *wi;
+            }
+            if total <= 0.0 {
+                break;
+            }
+            let norm = w.iter().filter(|x| **x > 0.0).count() as f64 / total;
+            w.iter_mut().for_each(|x| *x *= norm);
+            grid.solve(&mut nodes, target, &w, ITERATIONS / 4);
+        }
+        for (i, n) in nodes.into_iter().enumerate() {
+            out[2 * i + axis] = n;
+        }
+    }
+    Ok(out)
+}
+
+/// The bilinear interpolation operator of a table shape.
+struct Grid {
+    shape: TableShape,
+}
+
+impl Grid {
+    fn new(shape: TableShape) -> Self {
+        Self { shape }
+    }
+
+    fn len(&self) -> usize {
+        self.shape.cols() * self.shape.rows()
+    }
+
+    /// The four nodes and weights of pixel `(u, v)`.
+    fn stencil(&self, u: usize, v: usize) -> [(usize, f64); 4] {
+        let s = self.shape.step_log2;
+        let step = self.shape.step() as f64;
+        let (k, j) = (u >> s, v >> s);
+        let fx = (u & (self.shape.step() - 1)) as f64 / step;
+        let fy = (v & (self.shape.step() - 1)) as f64 / step;
+        let cols = self.shape.cols();
+        let at = |c: usize, r: usize| r * cols + c;
+        [
+            (at(k, j), (1.0 - fx) * (1.0 - fy)),
+            (at(k + 1, j), fx * (1.0 - fy)),
+            (at(k, j + 1), (1.0 - fx) * fy),
+            (at(k + 1, j + 1), fx * fy),
+        ]
+    }
+
+    /// The interpolated value of pixel `i` (row-major).
+    fn at(&self, x: &[f64], i: usize) -> f64 {
+        let w = self.shape.width;
+        self.stencil(i % w, i / w)
+            .iter()
+            .map(|&(n, a)| a * x[n])
+            .sum()
+    }
+
+    /// `A^T W (A x)` for the normal equations, or `A^T W b` with `x = None`.
+    fn normal(&self, x: Option<&[f64]>, b: &[f64], w: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.len()];
+        let width = self.shape.width;
+        for (i, (&bi, &wi)) in b.iter().zip(w).enumerate() {
+            if wi == 0.0 {
+                continue;
+            }
+            let st = self.stencil(i % width, i / width);
+            let value = match x {
+                Some(x) => st.iter().map(|&(n, a)| a * x[n]).sum(),
+                None => bi,
+            };
+            for (n, a) in st {
+                out[n] += a * wi * value;
+            }
+        }
+        out
+    }
+
+    /// Least-squares nodes by conjugate gradients on the normal equations, from `x`.
+    fn solve(&self, x: &mut [f64], b: &[f64], w: &[f64], iterations: usize) {
+        let dot = |a: &[f64], c: &[f64]| a.iter().zip(c).map(|(p, q)| p * q).sum::<f64>();
+        let rhs = self.normal(None, b, w);
+        let ax = self.normal(Some(x), b, w);
+        let mut r: Vec<f64> = rhs.iter().zip(&ax).map(|(p, q)| p - q).collect();
+        let mut p = r.clone();
+        let mut rr = dot(&r, &r);
+        for _ in 0..iterations {
+            if rr < 1e-20 {
+                break;
+            }
+            let ap = self.normal(Some(&p), b, w);
+            let alpha = rr / dot(&p, &ap);
+            for i in 0..x.len() {
+                x[i] += alpha * p[i];
+                r[i] -= alpha * ap[i];
+            }
+            let next = dot(&r, &r);
+            for i in 0..p.len() {
+                p[i] = r[i] + next / rr * p[i];
+            }
+            rr = next;
+        }
+    }
+}
