@@ -133,13 +133,15 @@ fn computed_rectification_matches_opencv() {
     let df = p[(0, 0)] / q[(0, 0)] - 1.0;
     let db = ours.rect.baseline() / theirs.rect.baseline() - 1.0;
     eprintln!(
-        "R1 {dr1:.2e} R2 {dr2:.2e} principal point {dc:.2e} px, focal {df:+.4}, baseline {db:+.1e}"
+        "R1 {dr1:.2e} R2 {dr2:.2e} principal point {dc:.2e} px, focal {df:+.1e}, baseline {db:+.1e}"
     );
     assert!(dr1 <= 1e-4 && dr2 <= 1e-4, "R1 {dr1:e}, R2 {dr2:e}");
     assert!(dc <= 1e-3, "principal point off by {dc} px");
     assert!(db.abs() <= 1e-6, "baseline {db}");
-    // The alpha=0 zoom comes out 0.41% above OpenCV 5.1's (see README); a regression moves it.
-    assert!(df.abs() <= 0.005, "focal {df}");
+    assert!(df.abs() <= 1e-6, "focal {df}");
+    let dp = (ours.rect.p2 - theirs.rect.p2).abs().max();
+    let dq = (ours.rect.q - theirs.rect.q).abs().max();
+    assert!(dp <= 1e-3 && dq <= 1e-3, "P2 {dp}, Q {dq}");
 }
 
 /// Mean and max |row difference| of corresponding chessboard corners after rectification.

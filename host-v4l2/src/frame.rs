@@ -3,6 +3,7 @@
 use crate::error::Error;
 use crate::image_io::Grey;
 use crate::pfm::FloatImage;
+use crate::rectify::FrameRectifier;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::{StereoConfig, StereoMatcher};
 
@@ -61,6 +62,42 @@ impl FrameMatcher {
         }
         while let Some(out_y) = matcher.finish(&mut row) {
             store(out_y, &row);
+        }
+        Ok(disp)
+    }
+}
+
+impl FrameMatcher {
+    /// Match a raw pair: rows go through the core rectifier and straight on into the matcher,
+    /// with their validity; no rectified frame is held. The matcher must be configured with
+    /// `validity` on and the rectified width.
+    pub fn run_raw(
+        &mut self,
+        rect: &mut FrameRectifier,
+        left: &Grey,
+        right: &Grey,
+    ) -> Result<Vec<u16>, Error> {
+        let mut matcher = StereoMatcher::new(self.cfg, &mut self.storage)?;
+        let w = self.cfg.width;
+        let mut disp = Vec::new();
+        let mut row = vec![0u16; w];
+        let mut failed = None;
+        rect.run(left, right, |r| {
+            match matcher.push_row_masked(r.left, r.right, r.left_valid, r.right_valid, &mut row) {
+                Ok(Some(_)) => disp.extend_from_slice(&row),
+                Ok(None) => {}
+                Err(e) => {
+                    if failed.is_none() {
+                        failed = Some(Error(format!("rectified row {}: {e}", r.y)));
+                    }
+                }
+            }
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        while matcher.finish(&mut row).is_some() {
+            disp.extend_from_slice(&row);
         }
         Ok(disp)
     }

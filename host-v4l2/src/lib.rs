@@ -13,5 +13,6 @@ pub mod frame;
 pub mod image_io;
 pub mod pfm;
 pub mod rds;
+pub mod rectify;
 
 pub use error::Error;

@@ -1,5 +1,7 @@
 //! `weldstereo`: the command-line front end of the weldstereo host.
 
+mod cli_calib;
+
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -32,6 +34,11 @@ enum Command {
     Eval(EvalArgs),
     /// Generate a random-dot stereo pair with known disparity, match it and score it.
     Demo(DemoArgs),
+    /// Stereo calibration: show the rectification, export the remap table.
+    #[command(subcommand)]
+    Calib(cli_calib::CalibCommand),
+    /// Rectify a raw stereo pair through the streaming core.
+    Rectify(cli_calib::RectifyArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -108,6 +115,9 @@ struct DisparityArgs {
     right: PathBuf,
     #[command(flatten)]
     opts: MatchOptions,
+    /// With --calib the images are raw camera frames, rectified row by row on the way in.
+    #[command(flatten)]
+    calib: cli_calib::CalibOptions,
     /// Disparity as PFM (float px, bottom row first, inf = invalid), as Middlebury writes it.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -237,6 +247,9 @@ struct Stats {
     working_memory_bytes: usize,
     latency_rows: usize,
     density: f64,
+    /// With `--calib`: the rectifier's memory; `compute_ms_*` then include rectification.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rectifier: Option<weldstereo_host::rectify::RectifierMemory>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -287,13 +300,25 @@ fn disparity(a: &DisparityArgs) -> Result<(), Error> {
             right.height
         )));
     }
-    let cfg = config(left.width, &a.opts)?;
+    let mut rectifier = if a.calib.given() {
+        let (_, rect) = a.calib.rectifier()?;
+        rect.check(&a.left, &left)?;
+        rect.check(&a.right, &right)?;
+        Some(rect)
+    } else {
+        None
+    };
+    let mut cfg = config(left.width, &a.opts)?;
+    cfg.validity = rectifier.is_some();
     let mut matcher = FrameMatcher::new(cfg)?;
     let mut times = Vec::new();
     let mut disp = Vec::new();
     for _ in 0..a.repeat {
         let t = Instant::now();
-        disp = matcher.run(&left, &right)?;
+        disp = match rectifier.as_mut() {
+            Some(rect) => matcher.run_raw(rect, &left, &right)?,
+            None => matcher.run(&left, &right)?,
+        };
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     write_outputs(a, &cfg, &left, &disp)?;
@@ -326,6 +351,7 @@ fn disparity(a: &DisparityArgs) -> Result<(), Error> {
         working_memory_bytes: matcher.working_memory_bytes(),
         latency_rows: cfg.latency_rows(),
         density: valid as f64 / disp.len().max(1) as f64,
+        rectifier: rectifier.as_ref().map(|r| r.memory()),
     };
     println!(
         "{}x{} disparities {}..{} {}: {:.2} ms median of {}, working memory {} bytes, density {:.3}",
@@ -462,6 +488,8 @@ fn main() -> ExitCode {
         Command::Disparity(a) => disparity(a),
         Command::Eval(a) => run_eval(a),
         Command::Demo(a) => demo(a),
+        Command::Calib(c) => cli_calib::run(c),
+        Command::Rectify(a) => cli_calib::rectify(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -519,7 +519,7 @@ pub fn stereo_rectify(
 type Rect = [f64; 4];
 
 /// Inscribed and bounding rectangles of the image border after rectification (OpenCV's
-/// `getRectangles`: a 9x9 grid of points).
+/// `getUndistortRectangles`: the border of a 9x9 grid of points, corners excluded).
 fn rectangles(
     cam: &Camera,
     r: &Matrix3<f64>,
@@ -532,6 +532,13 @@ fn rectangles(
     let mut outer = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
     for y in 0..N {
         for x in 0..N {
+            let border = x == 0 || x == N - 1 || y == 0 || y == N - 1;
+            let corner = (x == 0 || x == N - 1) && (y == 0 || y == N - 1);
+            // Only the border counts; OpenCV 4.6+ also skips the corners, where undistortion
+            // is least reliable.
+            if !border || corner {
+                continue;
+            }
             let raw = Vector2::new(x as f64 * w / (N - 1) as f64, y as f64 * h / (N - 1) as f64);
             let n = cam.undistort(raw, 5);
             let q = p.fixed_view::<3, 3>(0, 0) * r * Vector3::new(n.x, n.y, 1.0);
@@ -565,8 +572,8 @@ fn zoom(c: Vector2<f64>, size: (usize, usize), rect: &Rect, pick: fn(f64, f64) -
     [
         c.x / (c.x - rect[0]),
         c.y / (c.y - rect[1]),
-        (w - 1.0 - c.x) / (rect[2] - c.x - 1.0),
-        (h - 1.0 - c.y) / (rect[3] - c.y - 1.0),
+        (w - 1.0 - c.x) / (rect[2] - c.x),
+        (h - 1.0 - c.y) / (rect[3] - c.y),
     ]
     .into_iter()
     .reduce(pick)

@@ -1,0 +1,305 @@
+//! The calibration commands: `calib show`, `calib map`, `rectify`, and the calibration options
+//! `disparity` shares.
+
+use clap::{Args, Subcommand};
+use serde::Serialize;
+use std::io::Write;
+use std::path::PathBuf;
+use weldstereo_core::rectify::COORD_FRAC_BITS;
+use weldstereo_host::calib::{Calibration, LoadOptions, DEFAULT_GRID_LOG2};
+use weldstereo_host::image_io;
+use weldstereo_host::rectify::{FrameRectifier, RectifierMemory, DEFAULT_MAX_RING_ROWS};
+use weldstereo_host::Error;
+
+#[derive(Args, Clone)]
+pub struct CalibOptions {
+    /// Stereo calibration, OpenCV FileStorage YAML (K1 D1 K2 D2 R T, or M1 D1 M2 D2 and
+    /// R T [R1 R2 P1 P2 Q]); repeat to merge files, e.g. intrinsics.yml and extrinsics.yml.
+    #[arg(long = "calib", value_name = "FILE")]
+    pub calib: Vec<PathBuf>,
+    /// Raw image size WxH, when the calibration does not give it.
+    #[arg(long, value_name = "WxH")]
+    pub image_size: Option<String>,
+    /// Free scaling of the computed rectification: 0 keeps only valid pixels, 1 keeps every
+    /// raw pixel (ignored when the files give R1 R2 P1 P2).
+    #[arg(long, default_value_t = 0.0)]
+    pub alpha: f64,
+    /// Remap grid step in px: a power of two from 4 to 64.
+    #[arg(long, default_value_t = 1 << DEFAULT_GRID_LOG2)]
+    pub grid_step: usize,
+    /// Most raw rows one camera's ring buffer may hold.
+    #[arg(long, default_value_t = DEFAULT_MAX_RING_ROWS)]
+    pub max_ring_rows: usize,
+}
+
+impl CalibOptions {
+    /// Whether any calibration file was given.
+    pub fn given(&self) -> bool {
+        !self.calib.is_empty()
+    }
+
+    /// Load the calibration; `--calib` is required.
+    pub fn load(&self) -> Result<Calibration, Error> {
+        if self.calib.is_empty() {
+            return Err(Error("--calib: give at least one calibration file".into()));
+        }
+        if !(0.0..=1.0).contains(&self.alpha) {
+            return Err(Error(format!("--alpha: {} is not within 0..1", self.alpha)));
+        }
+        let image_size = match &self.image_size {
+            Some(text) => Some(parse_size(text)?),
+            None => None,
+        };
+        Calibration::load(
+            &self.calib,
+            LoadOptions {
+                image_size,
+                alpha: self.alpha,
+            },
+        )
+    }
+
+    /// The grid step as `log2`.
+    pub fn grid_log2(&self) -> Result<u8, Error> {
+        let s = self.grid_step;
+        if !s.is_power_of_two() || !(4..=64).contains(&s) {
+            return Err(Error(format!(
+                "--grid-step: {s} is not a power of two from 4 to 64"
+            )));
+        }
+        Ok(s.trailing_zeros() as u8)
+    }
+
+    /// Load the calibration and build its rectifier.
+    pub fn rectifier(&self) -> Result<(Calibration, FrameRectifier), Error> {
+        let cal = self.load()?;
+        let rect = FrameRectifier::new(&cal, self.grid_log2()?, self.max_ring_rows)?;
+        Ok((cal, rect))
+    }
+}
+
+fn parse_size(text: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error(format!("--image-size: `{text}` is not WxH, e.g. 640x480"));
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    let (w, h) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if w < 2 || h < 2 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+#[derive(Subcommand)]
+pub enum CalibCommand {
+    /// Print the rectification and the numbers derived from it.
+    Show(ShowArgs),
+    /// Write the remap table as the core applies it: rectified pixel -> raw source pixel.
+    Map(MapArgs),
+}
+
+#[derive(Args)]
+pub struct ShowArgs {
+    #[command(flatten)]
+    calib: CalibOptions,
+    /// Working distance (calibration unit, usually mm) to give the expected disparity for.
+    #[arg(long)]
+    distance: Option<f64>,
+    /// Print JSON (R1 R2 P1 P2 Q as row-major nested arrays).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct MapArgs {
+    #[command(flatten)]
+    calib: CalibOptions,
+    /// Sample every STEP px.
+    #[arg(long, default_value_t = 16)]
+    step: usize,
+    /// CSV output: u,v,left_src_x,left_src_y,right_src_x,right_src_y.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct RectifyArgs {
+    #[command(flatten)]
+    calib: CalibOptions,
+    /// Raw left image.
+    #[arg(long)]
+    left: PathBuf,
+    /// Raw right image.
+    #[arg(long)]
+    right: PathBuf,
+    /// Rectified left image (PNG).
+    #[arg(long)]
+    out_left: PathBuf,
+    /// Rectified right image (PNG).
+    #[arg(long)]
+    out_right: PathBuf,
+}
+
+#[derive(Serialize)]
+struct Show {
+    files: Vec<String>,
+    rectification: &'static str,
+    image_width: usize,
+    image_height: usize,
+    baseline: f64,
+    focal_px: f64,
+    vertical_fov_deg: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    distance: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    disparity_at_distance_px: Option<f64>,
+    remap: RectifierMemory,
+    #[serde(rename = "R1")]
+    r1: Vec<Vec<f64>>,
+    #[serde(rename = "R2")]
+    r2: Vec<Vec<f64>>,
+    #[serde(rename = "P1")]
+    p1: Vec<Vec<f64>>,
+    #[serde(rename = "P2")]
+    p2: Vec<Vec<f64>>,
+    #[serde(rename = "Q")]
+    q: Vec<Vec<f64>>,
+}
+
+fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec<Vec<f64>> {
+    (0..R)
+        .map(|r| (0..C).map(|c| m[(r, c)]).collect())
+        .collect()
+}
+
+pub fn run(cmd: &CalibCommand) -> Result<(), Error> {
+    match cmd {
+        CalibCommand::Show(a) => show(a),
+        CalibCommand::Map(a) => map(a),
+    }
+}
+
+fn show(a: &ShowArgs) -> Result<(), Error> {
+    if let Some(z) = a.distance {
+        if !(z.is_finite() && z > 0.0) {
+            return Err(Error(format!("--distance: {z} is not a positive distance")));
+        }
+    }
+    let (cal, rect) = a.calib.rectifier()?;
+    let r = &cal.rect;
+    let s = Show {
+        files: cal.files.iter().map(|p| p.display().to_string()).collect(),
+        rectification: if cal.rect_given {
+            "from file"
+        } else {
+            "computed (Bouguet)"
+        },
+        image_width: cal.width,
+        image_height: cal.height,
+        baseline: r.baseline(),
+        focal_px: r.focal(),
+        vertical_fov_deg: r.vertical_fov_deg(cal.height),
+        distance: a.distance,
+        disparity_at_distance_px: a.distance.map(|z| r.disparity_at(z)),
+        remap: rect.memory(),
+        r1: rows(&r.r1),
+        r2: rows(&r.r2),
+        p1: rows(&r.p1),
+        p2: rows(&r.p2),
+        q: rows(&r.q),
+    };
+    if a.json {
+        let text = serde_json::to_string_pretty(&s).map_err(|e| Error(e.to_string()))?;
+        println!("{text}");
+        return Ok(());
+    }
+    println!(
+        "calibration: {} (rectification {})",
+        s.files.join(" + "),
+        s.rectification
+    );
+    println!("raw image: {}x{} px", s.image_width, s.image_height);
+    println!("baseline: {:.4} (calibration unit, usually mm)", s.baseline);
+    println!("rectified focal length: {:.3} px", s.focal_px);
+    println!("vertical field of view: {:.2} deg", s.vertical_fov_deg);
+    if let (Some(z), Some(d)) = (s.distance, s.disparity_at_distance_px) {
+        println!("disparity at distance {z}: {d:.2} px");
+    }
+    let m = &s.remap;
+    println!(
+        "remap: grid {} px, table {} B per camera; rings {} + {} raw rows ({} B); rectifier {} B working memory, {} B with tables",
+        m.grid_step, m.table_bytes, m.ring_rows_left, m.ring_rows_right, m.ring_bytes,
+        m.working_memory_bytes, m.total_bytes
+    );
+    for (name, m) in [
+        ("R1", &s.r1),
+        ("R2", &s.r2),
+        ("P1", &s.p1),
+        ("P2", &s.p2),
+        ("Q", &s.q),
+    ] {
+        println!("{name}:");
+        for row in m {
+            let cells: Vec<String> = row.iter().map(|v| format!("{v:>16.9}")).collect();
+            println!("  {}", cells.join(" "));
+        }
+    }
+    Ok(())
+}
+
+fn map(a: &MapArgs) -> Result<(), Error> {
+    if a.step == 0 {
+        return Err(Error("--step: must be at least 1".into()));
+    }
+    let (cal, rect) = a.calib.rectifier()?;
+    let tables = [rect.table(0)?, rect.table(1)?];
+    let scale = f64::from(1u32 << COORD_FRAC_BITS);
+    let file = std::fs::File::create(&a.out)
+        .map_err(|e| Error::file(&a.out, format!("cannot create: {e}")))?;
+    let mut out = std::io::BufWriter::new(file);
+    let mut text = String::from("u,v,left_src_x,left_src_y,right_src_x,right_src_y\n");
+    for v in (0..cal.height).step_by(a.step) {
+        for u in (0..cal.width).step_by(a.step) {
+            text.push_str(&format!("{u},{v}"));
+            for t in &tables {
+                let (x, y) = t.source(u, v).unwrap_or((0, 0));
+                text.push_str(&format!(
+                    ",{:.4},{:.4}",
+                    f64::from(x) / scale,
+                    f64::from(y) / scale
+                ));
+            }
+            text.push('\n');
+        }
+    }
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .map_err(|e| Error::file(&a.out, format!("cannot write: {e}")))?;
+    println!(
+        "remap table (grid {} px) sampled every {} px: {}",
+        rect.memory().grid_step,
+        a.step,
+        a.out.display()
+    );
+    Ok(())
+}
+
+pub fn rectify(a: &RectifyArgs) -> Result<(), Error> {
+    let (_, mut rect) = a.calib.rectifier()?;
+    let left = image_io::read_grey(&a.left)?;
+    let right = image_io::read_grey(&a.right)?;
+    rect.check(&a.left, &left)?;
+    rect.check(&a.right, &right)?;
+    let out = rect.rectify(&left, &right)?;
+    image_io::write_grey(&a.out_left, &out.left)?;
+    image_io::write_grey(&a.out_right, &out.right)?;
+    let n = out.left_valid.len().max(1) as f64;
+    let valid = |v: &[u8]| v.iter().filter(|x| **x != 0).count() as f64 / n;
+    println!(
+        "rectified {}x{}: valid pixels left {:.3}, right {:.3}; {} B rectifier memory with tables",
+        out.left.width,
+        out.left.height,
+        valid(&out.left_valid),
+        valid(&out.right_valid),
+        rect.memory().total_bytes
+    );
+    Ok(())
+}
