@@ -237,6 +237,8 @@ pub struct StereoMatcher<'a> {
     next_out: u32,
     /// Next input row number.
     next_in: u32,
+    /// Next row to leave the census stage.
+    next_centre: u32,
 }
 
 impl<'a> StereoMatcher<'a> {
@@ -262,6 +264,7 @@ impl<'a> StereoMatcher<'a> {
             parts,
             next_out: 0,
             next_in: 0,
+            next_centre: 0,
         })
     }
 
@@ -404,6 +407,7 @@ impl<'a> StereoMatcher<'a> {
         }
         self.next_out = 0;
         self.next_in = 0;
+        self.next_centre = 0;
     }
 
     fn after_census(&mut self, out: &mut [u16]) -> Option<u32> {
@@ -415,6 +419,16 @@ impl<'a> StereoMatcher<'a> {
             self.cfg.num_disparities,
             p.costs,
         );
+        if let Some(masks) = p.masks.as_ref() {
+            let max_cost = self
+                .cfg
+                .intensity
+                .max_cost(self.cfg.census.bits())
+                .unwrap_or(u8::MAX);
+            let range = (self.cfg.min_disparity, self.cfg.num_disparities);
+            masks.invalidate_costs(self.next_centre, p.costs, range, max_cost);
+        }
+        self.next_centre += 1;
         // Each pixel's aggregated costs go straight to selection, so the row of sums is never
         // stored.
         let (select, raw) = (&mut p.select, &mut *p.raw);
@@ -510,6 +524,38 @@ impl<'a> Masks<'a> {
                     r.copy_from_slice(right);
                 }
                 None => dst.fill(1),
+            }
+        }
+    }
+
+    /// Give the matching costs of census row `row` that involve an invalid pixel the cost of an
+    /// off-image match, so aggregation carries no information from them: all of an invalid
+    /// left pixel's, and those of disparities landing on an invalid right pixel.
+    fn invalidate_costs(&self, row: u32, costs: &mut [u8], (min, num): (u16, u16), max_cost: u8) {
+        let at = self.slot(row);
+        let w = self.width;
+        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
+            return;
+        };
+        let (min, num) = (usize::from(min), usize::from(num));
+        // Invalid right pixels among x - min - num + 1 ..= x - min, kept as x advances.
+        let mut invalid = 0usize;
+        let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
+        for (x, (c, &ok)) in costs.chunks_exact_mut(num).zip(left).enumerate() {
+            if let Some(enter) = x.checked_sub(min) {
+                invalid += usize::from(is_invalid(enter));
+            }
+            if let Some(leave) = x.checked_sub(min + num) {
+                invalid -= usize::from(is_invalid(leave));
+            }
+            if ok == 0 {
+                c.fill(max_cost);
+            } else if invalid > 0 {
+                for (d, cost) in c.iter_mut().enumerate() {
+                    if x.checked_sub(min + d).is_some_and(is_invalid) {
+                        *cost = max_cost;
+                    }
+                }
             }
         }
     }
