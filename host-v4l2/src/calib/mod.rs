@@ -17,6 +17,9 @@ use weldstereo_core::rectify::{TableShape, NODE_FRAC_BITS};
 /// within 0.05 px of the exact map on OpenCV's sample rig (see `tests/calib.rs`).
 pub const DEFAULT_GRID_LOG2: u8 = 4;
 
+/// Shortest baseline accepted, in calibration units: below it depth is meaningless.
+pub const MIN_BASELINE: f64 = 1e-6;
+
 /// One camera's intrinsics.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
@@ -175,8 +178,11 @@ impl Calibration {
         let r = rotation(&keys, &["R"], &what)?;
         let (tfile, t) = matrix(&keys, &["T"], &[(3, 1), (1, 3)], &what)?;
         let t = Vector3::new(t[0], t[1], t[2]);
-        if t.norm() < 1e-9 {
-            return Err(Error::file(&tfile, "T: baseline is zero"));
+        if t.norm() < MIN_BASELINE {
+            return Err(Error::file(
+                &tfile,
+                format!("T: baseline is zero or near zero (|T| = {:.1e})", t.norm()),
+            ));
         }
         let (rect, rect_given) = match given_rectification(&keys, &what)? {
             Some(rect) => (rect, true),
@@ -422,6 +428,12 @@ fn check_rectification(rect: &Rectification, what: &str) -> Result<(), Error> {
             "{what}: P2: not a horizontal baseline (P2[0][3] = {}, P2[1][3] = {}); vertical stereo is not supported",
             p2[(0, 3)],
             p2[(1, 3)]
+        )));
+    }
+    let f = p1[(1, 1)];
+    if (p2[(1, 1)] - f).abs() > 1e-6 * f || (p2[(1, 2)] - p1[(1, 2)]).abs() > 1e-6 * f {
+        return Err(Error(format!(
+            "{what}: P1/P2: different vertical focal length or principal point; rectified rows would not align"
         )));
     }
     if rect.baseline() < 0.0 {

@@ -82,16 +82,22 @@ pub fn parse(text: &str) -> Result<Vec<(String, Value)>, String> {
     Ok(out)
 }
 
-/// OpenCV 3/4 write `%YAML:1.0`, which is not a YAML directive; make it one.
+/// OpenCV 3/4 write `%YAML:1.0`, which is not a YAML directive, and a directive needs `---`
+/// after it, which hand-edited files often lack: give the parser one well-formed header.
 fn normalise_header(text: &str) -> String {
     let text = text.trim_start_matches('\u{feff}');
-    match text.strip_prefix("%YAML:") {
-        Some(rest) => {
-            let body = rest.split_once('\n').map_or("", |(_, b)| b);
-            format!("%YAML 1.1\n{body}")
-        }
-        None => text.to_string(),
+    if !text.starts_with("%YAML") {
+        return text.to_string();
     }
+    let body = text.split_once('\n').map_or("", |(_, b)| b);
+    let body = match body.trim_start().strip_prefix("---") {
+        Some(rest) => rest,
+        None => body,
+    };
+    format!(
+        "%YAML 1.1\n---{}{body}",
+        if body.starts_with('\n') { "" } else { "\n" }
+    )
 }
 
 fn matrix(node: &Yaml) -> Result<Matrix, String> {
@@ -162,6 +168,24 @@ mod tests {
         };
         assert_eq!(keys[1], ("M1".into(), Value::Matrix(m)));
         assert_eq!(keys.len(), 2, "the string key is skipped");
+    }
+
+    #[test]
+    fn headers_with_and_without_document_start() {
+        for header in [
+            "%YAML:1.0\n---\n",
+            "%YAML:1.0\n",
+            "%YAML 1.2\n---\n",
+            "%YAML 1.2\n",
+            "",
+        ] {
+            let text = format!("{header}a: 1\n");
+            assert_eq!(
+                parse(&text).unwrap(),
+                vec![("a".into(), Value::Scalar(1.0))],
+                "{header:?}"
+            );
+        }
     }
 
     #[test]
