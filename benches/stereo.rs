@@ -2,6 +2,8 @@
 //! matcher, on Middlebury motorcycle (741x500, 80 disparities) from `../shared/data`, or on a
 //! random-dot pair of the same size when the data is absent.
 //!
+//! The rectifier is benched on OpenCV's sample rig (`calib/opencv_chessboard`).
+//!
 //! `cargo bench --bench stereo`; `benches/compare_opencv.sh` puts the whole matcher beside OpenCV.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -12,8 +14,10 @@ use weldstereo_core::census::{match_costs, Census, RowPixels, Words};
 use weldstereo_core::disparity::{Median, Select, Selection};
 use weldstereo_core::storage::Carver;
 use weldstereo_core::StereoConfig;
+use weldstereo_host::calib::{Calibration, LoadOptions, DEFAULT_GRID_LOG2};
 use weldstereo_host::frame::FrameMatcher;
 use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::rectify::FrameRectifier;
 
 const NUM: u16 = 80;
 
@@ -241,5 +245,47 @@ fn stages(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages);
+/// The streaming rectifier on OpenCV's sample rig (640x480, real calibration and raw frames),
+/// alone and feeding the matcher, beside the matcher on the already rectified pair.
+fn rectify(c: &mut Criterion) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/calib/opencv_chessboard");
+    let Ok(cal) = Calibration::load(&[dir.join("stereo.yml")], LoadOptions::default()) else {
+        eprintln!(
+            "no calibration at {}; rectifier benches skipped",
+            dir.display()
+        );
+        return;
+    };
+    let (Ok(left), Ok(right)) = (
+        image_io::read_grey(&dir.join("left01.jpg")),
+        image_io::read_grey(&dir.join("right01.jpg")),
+    ) else {
+        return;
+    };
+    let mut rect = FrameRectifier::new(&cal, DEFAULT_GRID_LOG2, 128).unwrap();
+    let rectified = rect.rectify(&left, &right).unwrap();
+    let mut g = c.benchmark_group("rectify 640x480 pair");
+    g.sample_size(20);
+    g.bench_function("rectifier", |b| {
+        b.iter(|| {
+            rect.run(&left, &right, |row| {
+                black_box(row.left);
+            })
+            .unwrap()
+        })
+    });
+    let mut cfg = StereoConfig::new(640, 64);
+    let mut plain = FrameMatcher::new(cfg).unwrap();
+    g.bench_function("matcher on rectified pair (64 disparities)", |b| {
+        b.iter(|| black_box(plain.run(&rectified.left, &rectified.right).unwrap()))
+    });
+    cfg.validity = true;
+    let mut masked = FrameMatcher::new(cfg).unwrap();
+    g.bench_function("rectifier into matcher (64 disparities)", |b| {
+        b.iter(|| black_box(masked.run_raw(&mut rect, &left, &right).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, stages, rectify);
 criterion_main!(benches);

@@ -362,53 +362,95 @@ impl<'a> Camera<'a> {
         }
     }
 
-    fn raw_row(&self, y: usize) -> &[u8] {
-        let start = (y % self.ring_rows) * self.raw_width;
-        self.ring.get(start..start + self.raw_width).unwrap_or(&[])
-    }
-
     /// Rectify row `v` into `out` and `valid`; `arrived` raw rows of the frame are present.
     fn rectify(&mut self, table: &RemapTable<'_>, v: usize, arrived: usize) {
-        let last_x = ((self.raw_width - 1) as i32) << COORD_FRAC_BITS;
         let rows = arrived.min(self.raw_height);
-        let last_y = (rows.saturating_sub(1) as i32) << COORD_FRAC_BITS;
-        let s = table.shape.step_log2;
+        let first = table.raw_rows(v, self.raw_height).0;
+        let sampler = Sampler {
+            ring: &*self.ring,
+            width: self.raw_width,
+            rows,
+            first,
+            first_slot: first % self.ring_rows,
+            ring_rows: self.ring_rows,
+            last_x: ((self.raw_width - 1) as i32) << COORD_FRAC_BITS,
+            last_y: (rows.saturating_sub(1) as i32) << COORD_FRAC_BITS,
+        };
+        let (s, bits) = (table.shape.step_log2, table.shape.interp_bits());
+        let drop = bits - COORD_FRAC_BITS;
         let mut n1 = table.row_node(0, v);
         for k in 0..table.shape.cols() - 1 {
             let n0 = n1;
             n1 = table.row_node(k + 1, v);
             let start = k << s;
             let end = ((k + 1) << s).min(table.shape.width);
-            for u in start..end {
-                let (x, y) = table.pixel(u, v, n0, n1);
-                let inside = (0..=last_x).contains(&x) && (0..=last_y).contains(&y);
-                let value = self.sample(x.clamp(0, last_x), y.clamp(0, last_y), rows);
-                if let (Some(o), Some(m)) = (self.out.get_mut(u), self.valid.get_mut(u)) {
-                    *o = value;
-                    *m = u8::from(inside);
-                }
+            let (Some(out), Some(valid)) =
+                (self.out.get_mut(start..end), self.valid.get_mut(start..end))
+            else {
+                break;
+            };
+            // Exactly `RemapTable::pixel`, stepped one pixel at a time.
+            let mut x = (n0.0 << s) + ((start as i32) << bits);
+            let mut y = (n0.1 << s) + ((v as i32) << bits);
+            let (step_x, step_y) = (n1.0 - n0.0 + (1 << bits), n1.1 - n0.1);
+            for (o, m) in out.iter_mut().zip(valid) {
+                (*o, *m) = sampler.sample(x >> drop, y >> drop);
+                x += step_x;
+                y += step_y;
             }
         }
     }
+}
 
-    /// Bilinear sample at an in-image `(x, y)` in 1/256 px; `rows` raw rows are present.
-    fn sample(&self, x: i32, y: i32, rows: usize) -> u8 {
+/// Bilinear sampling from the ring for one rectified row.
+struct Sampler<'r> {
+    ring: &'r [u8],
+    width: usize,
+    /// Raw rows present.
+    rows: usize,
+    /// First raw row the rectified row reads, and its ring slot.
+    first: usize,
+    first_slot: usize,
+    ring_rows: usize,
+    /// Largest in-image coordinates, 1/256 px.
+    last_x: i32,
+    last_y: i32,
+}
+
+impl Sampler<'_> {
+    /// Raw row `y` (at or after `first`) in the ring.
+    fn row(&self, y: usize) -> &[u8] {
+        let mut slot = self.first_slot + y.saturating_sub(self.first);
+        if slot >= self.ring_rows {
+            slot -= self.ring_rows;
+        }
+        let start = slot * self.width;
+        self.ring.get(start..start + self.width).unwrap_or(&[])
+    }
+
+    /// The pixel at `(x, y)` in 1/256 px and whether it lies inside the raw image; outside,
+    /// the nearest edge pixel.
+    fn sample(&self, x: i32, y: i32) -> (u8, u8) {
+        let inside = (0..=self.last_x).contains(&x) && (0..=self.last_y).contains(&y);
+        let (x, y) = (x.clamp(0, self.last_x), y.clamp(0, self.last_y));
         let one = 1 << COORD_FRAC_BITS;
-        let x0 = ((x >> COORD_FRAC_BITS) as usize).min(self.raw_width - 2);
-        let y0 = ((y >> COORD_FRAC_BITS) as usize).min(rows.saturating_sub(2));
+        let x0 = ((x >> COORD_FRAC_BITS) as usize).min(self.width - 2);
+        let y0 = ((y >> COORD_FRAC_BITS) as usize).min(self.rows.saturating_sub(2));
         let fx = x - ((x0 as i32) << COORD_FRAC_BITS);
+        // A rectified row on the last raw row has fy = one: the row above (which the ring may
+        // no longer hold) gets no weight.
         let fy = (y - ((y0 as i32) << COORD_FRAC_BITS)).clamp(0, one);
-        let y1 = (y0 + 1).min(rows.saturating_sub(1));
+        let y1 = (y0 + 1).min(self.rows.saturating_sub(1));
         let blend = |row: &[u8]| {
             let a = i32::from(row.get(x0).copied().unwrap_or(0));
             let b = i32::from(row.get(x0 + 1).copied().unwrap_or(0));
-            a * (one - fx) + b * fx
+            (a << COORD_FRAC_BITS) + (b - a) * fx
         };
-        let top = blend(self.raw_row(y0));
-        let bottom = blend(self.raw_row(y1));
-        let value = (top * (one - fy) + bottom * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
-            >> (2 * COORD_FRAC_BITS);
-        value.clamp(0, 255) as u8
+        let (top, bottom) = (blend(self.row(y0)), blend(self.row(y1)));
+        let value =
+            ((top << COORD_FRAC_BITS) + (bottom - top) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
+                >> (2 * COORD_FRAC_BITS);
+        (value.clamp(0, 255) as u8, u8::from(inside))
     }
 }
 
