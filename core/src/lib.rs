@@ -1,7 +1,8 @@
 //! # weldstereo-core
 //!
-//! The `no_std`, heap-free core of weldstereo: a streaming census stereo matcher that takes
-//! rectified image rows one pair at a time, in sensor order, and gives disparity rows after a
+//! The `no_std`, heap-free core of weldstereo: a streaming rectifier that turns raw sensor rows
+//! into rectified rows through a coarse remap table, and a streaming census stereo matcher that
+//! takes rectified rows one pair at a time, in sensor order, and gives disparity rows after a
 //! fixed latency. The same code runs on a microcontroller, a smart-camera SoC and a Linux host.
 //!
 //! ## Architecture
@@ -14,6 +15,11 @@
 //! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
+//!
+//! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
+//! validity, to a sink; feeding it to
+//! [`StereoMatcher::push_row_masked`](pipeline::StereoMatcher::push_row_masked) makes pixels
+//! without a raw source invalid rather than black texture.
 //!
 //! All memory is one caller-provided `&mut [u64]` whose exact size
 //! [`StereoConfig::working_memory_words`](pipeline::StereoConfig::working_memory_words) gives

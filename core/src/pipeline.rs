@@ -48,7 +48,7 @@ pub struct StereoConfig {
     pub median: bool,
     /// Hold per-pixel validity masks (from [`rectify`](crate::rectify)) for
     /// [`StereoMatcher::push_row_masked`]: a pixel whose left source is invalid, or whose match
-    /// lands on an invalid right pixel, comes out [`INVALID`](crate::disparity::INVALID).
+    /// lands on an invalid right pixel, comes out [`INVALID`].
     /// Costs `2 * width * (latency_rows() + 1)` bytes.
     pub validity: bool,
 }
