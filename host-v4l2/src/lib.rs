@@ -14,5 +14,6 @@ pub mod image_io;
 pub mod pfm;
 pub mod rds;
 pub mod rectify;
+pub mod synth;
 
 pub use error::Error;

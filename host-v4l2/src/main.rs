@@ -39,6 +39,24 @@ enum Command {
     Calib(cli_calib::CalibCommand),
     /// Rectify a raw stereo pair through the streaming core.
     Rectify(cli_calib::RectifyArgs),
+    /// Render a synthetic weld session (raw stereo frames, calibration, ground truth).
+    Synth(SynthArgs),
+}
+
+#[derive(Args)]
+struct SynthArgs {
+    /// Scene: a preset (bead-on-plate, fillet-lap, undercut, undersize-run) or a TOML file.
+    #[arg(long, default_value = "bead-on-plate")]
+    scene: String,
+    /// Frames to render.
+    #[arg(long, default_value_t = 30)]
+    frames: usize,
+    /// Output folder (left/, right/, calib.yml, timestamps.csv, truth.csv, scene.toml).
+    #[arg(long)]
+    out: PathBuf,
+    /// Override the scene's random seed.
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -468,6 +486,26 @@ fn demo(a: &DemoArgs) -> Result<(), Error> {
     print_eval(&e, false)
 }
 
+fn synth(a: &SynthArgs) -> Result<(), Error> {
+    if a.frames == 0 {
+        return Err(Error("--frames: must be at least 1".into()));
+    }
+    let mut scene = weldstereo_host::synth::scene::Scene::load(&a.scene)?;
+    if let Some(seed) = a.seed {
+        scene.seed = seed;
+    }
+    create_dir(&a.out)?;
+    let s = weldstereo_host::synth::write_session(&scene, a.frames, &a.out)?;
+    println!(
+        "{} synthetic frames of `{}` in {} ({:.0} ms per frame)",
+        s.frames,
+        a.scene,
+        a.out.display(),
+        s.render_ms / s.frames as f64
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -490,6 +528,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => demo(a),
         Command::Calib(c) => cli_calib::run(c),
         Command::Rectify(a) => cli_calib::rectify(a),
+        Command::Synth(a) => synth(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,266 @@
+//! Ray casting the weld's height field through two calibrated pinhole cameras.
+
+use super::scene::Scene;
+use super::world::{lattice, Material, World};
+use crate::calib::Camera;
+use crate::image_io::Grey;
+use nalgebra::{Matrix3, Vector2, Vector3};
+
+/// One camera placed in the torch frame.
+#[derive(Clone, Debug)]
+pub struct View {
+    /// Intrinsics and distortion.
+    pub camera: Camera,
+    /// World-to-camera rotation (rows: image right, image down, forward).
+    pub r_wc: Matrix3<f64>,
+    /// Centre of projection, torch frame, mm.
+    pub centre: Vector3<f64>,
+    /// Image size.
+    pub width: usize,
+    /// Image size.
+    pub height: usize,
+}
+
+impl View {
+    /// A camera at `centre` looking at `target`, image rows along the travel direction.
+    pub fn looking_at(
+        camera: Camera,
+        centre: Vector3<f64>,
+        target: Vector3<f64>,
+        size: (usize, usize),
+    ) -> Self {
+        let forward = (target - centre).normalize();
+        let right = forward.cross(&Vector3::z()).normalize();
+        let down = forward.cross(&right);
+        let r_wc = Matrix3::from_rows(&[right.transpose(), down.transpose(), forward.transpose()]);
+        Self {
+            camera,
+            r_wc,
+            centre,
+            width: size.0,
+            height: size.1,
+        }
+    }
+
+    /// Unit direction (torch frame) of raw pixel `(u, v)`.
+    pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
+        let n = self.camera.undistort(Vector2::new(u, v), 10);
+        (self.r_wc.transpose() * Vector3::new(n.x, n.y, 1.0)).normalize()
+    }
+
+    /// Raw pixel of a torch-frame point, `None` behind the camera.
+    pub fn project(&self, p: Vector3<f64>) -> Option<Vector2<f64>> {
+        let c = self.r_wc * (p - self.centre);
+        (c.z > 0.0).then(|| self.camera.distort(Vector2::new(c.x / c.z, c.y / c.z)))
+    }
+
+    /// The point in camera coordinates.
+    pub fn to_camera(&self, p: Vector3<f64>) -> Vector3<f64> {
+        self.r_wc * (p - self.centre)
+    }
+}
+
+/// Heights on a regular grid over the visible part of the plate, for fast ray marching.
+struct Grid {
+    x0: f64,
+    y0: f64,
+    step: f64,
+    nx: usize,
+    ny: usize,
+    z: Vec<f32>,
+}
+
+impl Grid {
+    fn new(world: &World<'_>, (x0, x1, y0, y1): (f64, f64, f64, f64), step: f64) -> Self {
+        let nx = ((x1 - x0) / step).ceil() as usize + 1;
+        let ny = ((y1 - y0) / step).ceil() as usize + 1;
+        let mut z = vec![0f32; nx * ny];
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(8);
+        let rows_per = ny.div_ceil(threads).max(1);
+        std::thread::scope(|scope| {
+            for (t, chunk) in z.chunks_mut(rows_per * nx).enumerate() {
+                scope.spawn(move || {
+                    for (i, cell) in chunk.iter_mut().enumerate() {
+                        let (ix, iy) = (i % nx, t * rows_per + i / nx);
+                        let (x, y) = (x0 + ix as f64 * step, y0 + iy as f64 * step);
+                        *cell = world.surface(x, y).0 as f32;
+                    }
+                });
+            }
+        });
+        Self {
+            x0,
+            y0,
+            step,
+            nx,
+            ny,
+            z,
+        }
+    }
+
+    fn height(&self, x: f64, y: f64) -> f64 {
+        let gx = ((x - self.x0) / self.step).clamp(0.0, (self.nx - 1) as f64 - 1e-9);
+        let gy = ((y - self.y0) / self.step).clamp(0.0, (self.ny - 1) as f64 - 1e-9);
+        let (ix, iy) = (gx as usize, gy as usize);
+        let (fx, fy) = (gx - ix as f64, gy - iy as f64);
+        let at = |dx: usize, dy: usize| {
+            let i = (iy + dy).min(self.ny - 1) * self.nx + (ix + dx).min(self.nx - 1);
+            f64::from(self.z[i])
+        };
+        let top = at(0, 0) + (at(1, 0) - at(0, 0)) * fx;
+        let bottom = at(0, 1) + (at(1, 1) - at(0, 1)) * fx;
+        top + (bottom - top) * fy
+    }
+}
+
+/// March step along a ray, mm; then bisection to 1/64 of it.
+const MARCH_MM: f64 = 0.08;
+/// Height grid spacing, mm.
+const GRID_MM: f64 = 0.04;
+
+/// Render one camera's raw frame of `world` at `time` s; `frame` seeds the sensor noise.
+pub fn render(
+    scene: &Scene,
+    world: &World<'_>,
+    view: &View,
+    time: f64,
+    frame: u64,
+    cam: u64,
+) -> Grey {
+    let (zmin, zmax) = world.height_range();
+    let bounds = footprint(view, zmin);
+    let grid = Grid::new(world, bounds, GRID_MM);
+    let arc = Vector3::new(0.65 * scene.pool.length_mm, scene.bead.offset_mm, 6.0);
+    let glare_at = view.project(arc);
+    let (w, h) = (view.width, view.height);
+    let mut pixels = vec![0u8; w * h];
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(8);
+    let rows_per = h.div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        for (t, chunk) in pixels.chunks_mut(rows_per * w).enumerate() {
+            let grid = &grid;
+            scope.spawn(move || {
+                for (i, px) in chunk.iter_mut().enumerate() {
+                    let (u, v) = ((i % w) as f64, (t * rows_per + i / w) as f64);
+                    let dir = view.ray(u, v);
+                    let mut value = match hit(view.centre, dir, grid, (zmin, zmax)) {
+                        Some(p) => shade(world, view, p, arc, time),
+                        None => 0.0,
+                    };
+                    if let Some(g) = glare_at {
+                        let r2 = ((u - g.x).powi(2) + (v - g.y).powi(2))
+                            / scene.pool.glare_radius_px.powi(2);
+                        value += scene.pool.glare * ((-r2).exp() + 0.15 / (1.0 + r2 / 9.0));
+                    }
+                    let index = (t * rows_per * w + i) as u64;
+                    value += scene.look.noise * gaussian(scene.seed, frame, cam, index);
+                    *px = value.round().clamp(0.0, 255.0) as u8;
+                }
+            });
+        }
+    });
+    Grey {
+        width: w,
+        height: h,
+        pixels,
+    }
+}
+
+/// The torch-frame rectangle the camera sees on the plane `z`, with a margin.
+fn footprint(view: &View, z: f64) -> (f64, f64, f64, f64) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let (w, h) = ((view.width - 1) as f64, (view.height - 1) as f64);
+    for i in 0..=8 {
+        let f = f64::from(i) / 8.0;
+        for (u, v) in [(f * w, 0.0), (f * w, h), (0.0, f * h), (w, f * h)] {
+            let d = view.ray(u, v);
+            let t = if d.z < -1e-6 {
+                (z - view.centre.z) / d.z
+            } else {
+                1000.0
+            };
+            let p = view.centre + d * t.min(1000.0);
+            x0 = x0.min(p.x);
+            x1 = x1.max(p.x);
+            y0 = y0.min(p.y);
+            y1 = y1.max(p.y);
+        }
+    }
+    let clamp = |v: f64| v.clamp(-200.0, 200.0);
+    (
+        clamp(x0 - 2.0),
+        clamp(x1 + 2.0),
+        clamp(y0 - 2.0),
+        clamp(y1 + 2.0),
+    )
+}
+
+/// First point where the ray from `origin` along `dir` meets the height field.
+fn hit(
+    origin: Vector3<f64>,
+    dir: Vector3<f64>,
+    grid: &Grid,
+    (zmin, zmax): (f64, f64),
+) -> Option<Vector3<f64>> {
+    if dir.z >= -1e-6 {
+        return None;
+    }
+    let t0 = ((zmax - origin.z) / dir.z).max(0.0);
+    let t1 = (zmin - origin.z) / dir.z;
+    let below = |t: f64| {
+        let p = origin + dir * t;
+        p.z <= grid.height(p.x, p.y)
+    };
+    let mut t = t0;
+    while t < t1 {
+        let next = (t + MARCH_MM).min(t1);
+        if below(next) {
+            let (mut lo, mut hi) = (t, next);
+            for _ in 0..6 {
+                let mid = 0.5 * (lo + hi);
+                if below(mid) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return Some(origin + dir * hi);
+        }
+        t = next;
+    }
+    Some(origin + dir * t1)
+}
+
+/// Grey level of the surface at `p` lit by the arc.
+fn shade(world: &World<'_>, view: &View, p: Vector3<f64>, arc: Vector3<f64>, time: f64) -> f64 {
+    let (_, material) = world.surface(p.x, p.y);
+    let e = 0.02;
+    let dzdx = (world.surface(p.x + e, p.y).0 - world.surface(p.x - e, p.y).0) / (2.0 * e);
+    let dzdy = (world.surface(p.x, p.y + e).0 - world.surface(p.x, p.y - e).0) / (2.0 * e);
+    let n = Vector3::new(-dzdx, -dzdy, 1.0).normalize();
+    let to_light = arc - p;
+    let l = to_light.normalize();
+    let lambert = n.dot(&l).max(0.0);
+    let falloff = 1.0 / (1.0 + to_light.norm_squared() / 2500.0);
+    let albedo = world.albedo(p.x, p.y, material, time);
+    match material {
+        Material::Pool => {
+            let view_dir = (view.centre - p).normalize();
+            let half = (l + view_dir).normalize();
+            albedo + 120.0 * n.dot(&half).max(0.0).powi(40)
+        }
+        _ => albedo * (0.5 + 0.5 * lambert) * (0.75 + 0.5 * falloff),
+    }
+}
+
+/// Standard normal sample for one pixel of one frame (Box-Muller on two lattice values).
+fn gaussian(seed: u64, frame: u64, cam: u64, index: u64) -> f64 {
+    let key = seed ^ (frame << 40) ^ (cam << 38);
+    let a = lattice(index as i64, 0, key).max(1e-12);
+    let b = lattice(index as i64, 1, key);
+    (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+}
