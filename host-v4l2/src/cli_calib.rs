@@ -24,6 +24,10 @@ pub struct CalibOptions {
     /// raw pixel (ignored when the files give R1 R2 P1 P2).
     #[arg(long, default_value_t = 0.0)]
     pub alpha: f64,
+    /// Give each rectified view its own horizontal principal point instead of OpenCV's
+    /// CALIB_ZERO_DISPARITY (keeps a toed-in rig's views centred).
+    #[arg(long)]
+    pub no_zero_disparity: bool,
     /// Remap grid step in px: a power of two from 4 to 64.
     #[arg(long, default_value_t = 1 << DEFAULT_GRID_LOG2)]
     pub grid_step: usize,
@@ -55,6 +59,7 @@ impl CalibOptions {
             LoadOptions {
                 image_size,
                 alpha: self.alpha,
+                zero_disparity: !self.no_zero_disparity,
             },
         )
     }

@@ -174,3 +174,35 @@ fn bad_scenes_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn toed_in_rig_rectifies_with_separate_principal_points() {
+    let d = tmp("rig");
+    let scene = small_scene(&d, "");
+    let out = d.join("s");
+    assert!(synth(&scene, 1, &out).status.success());
+    let show = |extra: &[&str]| {
+        let o = exe()
+            .args(["calib", "show", "--json", "--distance", "175", "--calib"])
+            .arg(out.join("calib.yml"))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let own = show(&["--no-zero-disparity"]);
+    // The views stay centred and unzoomed: the point the rig converges on (175 mm away) has a
+    // disparity near zero, and a rectified row reads few raw rows.
+    let f = own["focal_px"].as_f64().unwrap();
+    assert!((f / 437.5 - 1.0).abs() < 0.05, "focal {f}");
+    let disp = own["disparity_at_distance_px"].as_f64().unwrap();
+    assert!(
+        disp.abs() < 0.05 * f * 40.0 / 175.0,
+        "disparity at the convergence point {disp}"
+    );
+    assert!(own["remap"]["ring_rows_left"].as_u64().unwrap() < 12);
+    // OpenCV's CALIB_ZERO_DISPARITY must zoom far in to keep only valid pixels of both views.
+    let shared = show(&[]);
+    assert!(shared["focal_px"].as_f64().unwrap() > 2.0 * f);
+}

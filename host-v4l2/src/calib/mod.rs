@@ -95,9 +95,9 @@ impl Rectification {
         -self.p2[(0, 3)] / self.p2[(0, 0)]
     }
 
-    /// Disparity (px) of a point at depth `z` (calibration unit).
+    /// Disparity (px) of a point at depth `z` (calibration unit): `f B / z + cx1 - cx2`.
     pub fn disparity_at(&self, z: f64) -> f64 {
-        self.focal() * self.baseline() / z + (self.p2[(0, 2)] - self.p1[(0, 2)])
+        self.focal() * self.baseline() / z + (self.p1[(0, 2)] - self.p2[(0, 2)])
     }
 
     /// Vertical field of view of the rectified image, degrees.
@@ -152,6 +152,9 @@ pub struct LoadOptions {
     pub image_size: Option<(usize, usize)>,
     /// `stereoRectify`'s free scaling: 0 keeps only valid pixels, 1 keeps every source pixel.
     pub alpha: f64,
+    /// Share one principal point between the views (`CALIB_ZERO_DISPARITY`); off keeps each
+    /// view's own, as toed-in rigs need.
+    pub zero_disparity: bool,
 }
 
 impl Default for LoadOptions {
@@ -159,6 +162,7 @@ impl Default for LoadOptions {
         Self {
             image_size: None,
             alpha: 0.0,
+            zero_disparity: true,
         }
     }
 }
@@ -187,7 +191,14 @@ impl Calibration {
         let (rect, rect_given) = match given_rectification(&keys, &what)? {
             Some(rect) => (rect, true),
             None => (
-                stereo_rectify(&left, &right, &r, &t, (width, height), opts.alpha)?,
+                stereo_rectify(
+                    &left,
+                    &right,
+                    &r,
+                    &t,
+                    (width, height),
+                    (opts.alpha, opts.zero_disparity),
+                )?,
                 false,
             ),
         };
@@ -444,14 +455,17 @@ fn check_rectification(rect: &Rectification, what: &str) -> Result<(), Error> {
     Ok(())
 }
 
-/// Bouguet's rectification as OpenCV's `stereoRectify` with `CALIB_ZERO_DISPARITY`.
+/// Bouguet's rectification as OpenCV's `stereoRectify`: with `zero_disparity`
+/// (`CALIB_ZERO_DISPARITY`) both views share one principal point, so points at infinity have
+/// disparity 0; without it each view keeps its own horizontal principal point, which keeps a
+/// toed-in rig's views centred (a point at the convergence distance then has disparity near 0).
 pub fn stereo_rectify(
     left: &Camera,
     right: &Camera,
     r: &Matrix3<f64>,
     t: &Vector3<f64>,
     size: (usize, usize),
-    alpha: f64,
+    (alpha, zero_disparity): (f64, bool),
 ) -> Result<Rectification, Error> {
     // Split the rotation in half, then turn both views so the baseline lies along x.
     let om = Rotation3::from_matrix_unchecked(*r).scaled_axis();
@@ -501,28 +515,37 @@ pub fn stereo_rectify(
         cc[k] = Vector2::new((nx - 1.0) / 2.0, (ny - 1.0) / 2.0) - sum / 4.0;
     }
     let c_mid = (cc[0] + cc[1]) / 2.0;
-    let projection = |f: f64, tx: f64| {
+    if zero_disparity {
+        cc = [c_mid; 2];
+    } else {
+        cc[0].y = c_mid.y;
+        cc[1].y = c_mid.y;
+    }
+    let projection = |f: f64, c: Vector2<f64>, tx: f64| {
         #[rustfmt::skip]
         let p = Matrix3x4::new(
-            f, 0.0, c_mid.x, tx * f,
-            0.0, f, c_mid.y, 0.0,
+            f, 0.0, c.x, tx * f,
+            0.0, f, c.y, 0.0,
             0.0, 0.0, 1.0, 0.0,
         );
         p
     };
-    let (p1, p2) = (projection(fc0, 0.0), projection(fc0, t_rect.x));
+    let (p1, p2) = (
+        projection(fc0, cc[0], 0.0),
+        projection(fc0, cc[1], t_rect.x),
+    );
     let scale = if alpha >= 0.0 {
         let alpha = alpha.min(1.0);
         let (in1, out1) = rectangles(left, &r1, &p1, size);
         let (in2, out2) = rectangles(right, &r2, &p2, size);
-        let s0 = zoom(c_mid, size, &in1, f64::max).max(zoom(c_mid, size, &in2, f64::max));
-        let s1 = zoom(c_mid, size, &out1, f64::min).min(zoom(c_mid, size, &out2, f64::min));
+        let s0 = zoom(cc[0], size, &in1, f64::max).max(zoom(cc[1], size, &in2, f64::max));
+        let s1 = zoom(cc[0], size, &out1, f64::min).min(zoom(cc[1], size, &out2, f64::min));
         s0 * (1.0 - alpha) + s1 * alpha
     } else {
         1.0
     };
     let f = fc0 * scale;
-    let (p1, p2) = (projection(f, 0.0), projection(f, t_rect.x));
+    let (p1, p2) = (projection(f, cc[0], 0.0), projection(f, cc[1], t_rect.x));
     let q = Rectification::q_from(&p1, &p2);
     Ok(Rectification { r1, r2, p1, p2, q })
 }

@@ -41,6 +41,10 @@ impl Rig {
         let view_dir = Vector3::new(el.cos() * az.cos(), el.cos() * az.sin(), -el.sin());
         let centre = target - view_dir * r.distance_mm;
         let right_dir = view_dir.cross(&Vector3::z()).normalize();
+        // The cameras sit on a bar across the view; toe-in turns them about the bar's normal,
+        // so the two views differ by a rotation about their own vertical axis, as on a real
+        // stereo head.
+        let up = right_dir.cross(&view_dir);
         let (left, right) = if r.calib.is_empty() {
             let k = Matrix3::new(
                 r.focal_px,
@@ -59,15 +63,15 @@ impl Rig {
             };
             let half = right_dir * (r.baseline_mm / 2.0);
             let size = (r.width, r.height);
-            let left = View::looking_at(camera.clone(), centre - half, target, size);
-            let right = View::looking_at(camera, centre + half, target, size);
+            let left = View::looking_at(camera.clone(), centre - half, target, up, size);
+            let right = View::looking_at(camera, centre + half, target, up, size);
             (left, right)
         } else {
             let file = PathBuf::from(&r.calib);
             let cal = Calibration::load(std::slice::from_ref(&file), LoadOptions::default())?;
             let size = (cal.width, cal.height);
             let half = right_dir * (cal.t.norm() / 2.0);
-            let left = View::looking_at(cal.left.clone(), centre - half, target, size);
+            let left = View::looking_at(cal.left.clone(), centre - half, target, up, size);
             // The right camera where the calibration puts it: X_r = R X_l + T.
             let r_wc = cal.r * left.r_wc;
             let right_centre = left.centre - r_wc.transpose() * cal.t;

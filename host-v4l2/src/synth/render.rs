@@ -22,15 +22,16 @@ pub struct View {
 }
 
 impl View {
-    /// A camera at `centre` looking at `target`, image rows along the travel direction.
+    /// A camera at `centre` looking at `target`, its image's up as close to `up` as it can be.
     pub fn looking_at(
         camera: Camera,
         centre: Vector3<f64>,
         target: Vector3<f64>,
+        up: Vector3<f64>,
         size: (usize, usize),
     ) -> Self {
         let forward = (target - centre).normalize();
-        let right = forward.cross(&Vector3::z()).normalize();
+        let right = forward.cross(&up).normalize();
         let down = forward.cross(&right);
         let r_wc = Matrix3::from_rows(&[right.transpose(), down.transpose(), forward.transpose()]);
         Self {
