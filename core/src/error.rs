@@ -119,6 +119,8 @@ pub enum ConfigError {
     },
     /// Left and right remap tables have different rectified sizes.
     TableMismatch,
+    /// A `Q` matrix with non-finite entries or without a baseline.
+    Reprojection,
     /// The remap table needs more raw rows in the ring buffer than the configured maximum.
     RingTooDeep {
         /// Raw rows the table needs.
@@ -198,6 +200,9 @@ impl fmt::Display for ConfigError {
                 f,
                 "rectified size {width}x{height} overflows the fixed-point coordinates at this grid step"
             ),
+            Self::Reprojection => {
+                write!(f, "Q matrix has non-finite entries or no baseline")
+            }
             Self::TableMismatch => write!(f, "left and right remap tables differ in size"),
             Self::RingTooDeep { needed, max } => write!(
                 f,

@@ -14,6 +14,7 @@
 //! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
 //! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
+//! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -44,6 +45,7 @@ pub mod aggregate;
 pub mod census;
 pub mod disparity;
 pub mod error;
+pub mod geometry;
 pub mod pipeline;
 pub mod rectify;
 
