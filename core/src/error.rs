@@ -121,6 +121,11 @@ pub enum ConfigError {
     TableMismatch,
     /// A `Q` matrix with non-finite entries or without a baseline.
     Reprojection,
+    /// The lock-on reduction factor must be 1 to 16.
+    LockOnFactor {
+        /// Requested factor.
+        factor: usize,
+    },
     /// The remap table needs more raw rows in the ring buffer than the configured maximum.
     RingTooDeep {
         /// Raw rows the table needs.
@@ -200,6 +205,9 @@ impl fmt::Display for ConfigError {
                 f,
                 "rectified size {width}x{height} overflows the fixed-point coordinates at this grid step"
             ),
+            Self::LockOnFactor { factor } => {
+                write!(f, "lock-on reduction factor {factor} is outside 1..=16")
+            }
             Self::Reprojection => {
                 write!(f, "Q matrix has non-finite entries or no baseline")
             }

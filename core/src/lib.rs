@@ -15,6 +15,7 @@
 //! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
+//! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -46,6 +47,7 @@ pub mod census;
 pub mod disparity;
 pub mod error;
 pub mod geometry;
+pub mod lockon;
 pub mod pipeline;
 pub mod rectify;
 

@@ -15,5 +15,6 @@ pub mod pfm;
 pub mod rds;
 pub mod rectify;
 pub mod synth;
+pub mod weld;
 
 pub use error::Error;

@@ -1,0 +1,83 @@
+//! Plate lock-on on synthetic weld sessions: the plane found without any disparity range set
+//! must match the true plate disparity, anywhere in the 80-400 mm working range.
+
+use nalgebra::Vector3;
+use std::path::PathBuf;
+use weldstereo_host::calib::{Calibration, LoadOptions};
+use weldstereo_host::image_io;
+use weldstereo_host::rectify::FrameRectifier;
+use weldstereo_host::synth::{scene::Scene, write_session, Rig};
+use weldstereo_host::weld::lock_on;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("weldstereo-lockon-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The true plate disparity at rectified left pixel `(u, v)`.
+fn plate_disparity(rig: &Rig, cal: &Calibration, u: f64, v: f64) -> Option<f64> {
+    let r = &cal.rect;
+    let m1 = r.p1.fixed_view::<3, 3>(0, 0) * r.r1;
+    let ray = rig.left.r_wc.transpose() * (m1.try_inverse()? * Vector3::new(u, v, 1.0));
+    let t = -rig.left.centre.z / ray.z;
+    let world = rig.left.centre + ray * t;
+    let c = rig.right.to_camera(world);
+    let q = r.p2.fixed_view::<3, 3>(0, 0) * r.r2 * (c / c.z);
+    Some(u - q.x / q.z)
+}
+
+fn check(preset: &str, distance: f64) {
+    let dir = tmp(&format!("{preset}-{distance}"));
+    let mut scene = Scene::preset(preset).unwrap();
+    scene.rig.distance_mm = distance;
+    (scene.rig.width, scene.rig.height, scene.rig.focal_px) = (320, 240, 875.0);
+    write_session(&scene, 1, &dir).unwrap();
+    let rig = Rig::new(&scene, &dir).unwrap();
+    let opts = LoadOptions {
+        zero_disparity: false,
+        ..LoadOptions::default()
+    };
+    let cal = Calibration::load(&[dir.join("calib.yml")], opts).unwrap();
+    let mut rect = FrameRectifier::new(&cal, 4, 128).unwrap();
+    let left = image_io::read_grey(&dir.join("left/000000.png")).unwrap();
+    let right = image_io::read_grey(&dir.join("right/000000.png")).unwrap();
+    let lock = lock_on(&cal, &mut rect, &left, &right)
+        .unwrap()
+        .expect("no lock");
+    let mut worst: f64 = 0.0;
+    // Plate pixels away from the bead and the pool: the image's left and right quarters.
+    for (u, v) in [
+        (40.0, 40.0),
+        (280.0, 40.0),
+        (40.0, 200.0),
+        (280.0, 200.0),
+        (60.0, 120.0),
+    ] {
+        let truth = plate_disparity(&rig, &cal, u, v).unwrap();
+        let found = f64::from(lock.plane.at(u as f32, v as f32));
+        if std::env::var_os("WELDSTEREO_DEBUG").is_some() {
+            eprintln!("  ({u}, {v}): truth {truth:.2} found {found:.2}");
+        }
+        worst = worst.max((found - truth).abs());
+    }
+    eprintln!(
+        "{preset} at {distance} mm: support {}, worst plane error {worst:.2} px",
+        lock.support
+    );
+    // Lock-on only places the search band (margins of several px); the band pass refines.
+    assert!(
+        worst < 4.0,
+        "{preset} at {distance} mm: plane off by {worst} px"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn locks_on_across_the_working_range() {
+    for d in [175.0, 80.0, 400.0] {
+        check("bead-on-plate", d);
+    }
+    check("fillet-lap", 175.0);
+}
