@@ -81,3 +81,76 @@ fn locks_on_across_the_working_range() {
     }
     check("fillet-lap", 175.0);
 }
+
+/// Height errors (mm) of band-matched 3D points against the true surface, behind the freeze
+/// line: plate and bead points separately.
+fn reconstruction_errors(preset: &str) -> (Vec<f64>, Vec<f64>, f64) {
+    use weldstereo_core::geometry::Reprojection;
+    use weldstereo_host::synth::world::{Material, World};
+    use weldstereo_host::weld::{band, band_disparities, q_rows, Band};
+    let dir = tmp(&format!("band-{preset}"));
+    let scene = Scene::preset(preset).unwrap();
+    write_session(&scene, 1, &dir).unwrap();
+    let rig = Rig::new(&scene, &dir).unwrap();
+    let opts = LoadOptions {
+        zero_disparity: false,
+        ..LoadOptions::default()
+    };
+    let cal = Calibration::load(&[dir.join("calib.yml")], opts).unwrap();
+    let mut rect = FrameRectifier::new(&cal, 4, 128).unwrap();
+    let left = image_io::read_grey(&dir.join("left/000000.png")).unwrap();
+    let right = image_io::read_grey(&dir.join("right/000000.png")).unwrap();
+    let lock = lock_on(&cal, &mut rect, &left, &right).unwrap().unwrap();
+    let setup = band(&cal, &lock, Band::default()).unwrap();
+    let disp = band_disparities(&cal, &setup, &left, &right).unwrap();
+    let reproject = Reprojection::new(q_rows(&cal)).unwrap();
+    let world = World::new(&scene, 0.0);
+    let (mut plate, mut bead, mut valid) = (Vec::new(), Vec::new(), 0usize);
+    let w = cal.width;
+    for (i, d) in disp.iter().enumerate() {
+        let Some(p) = reproject.point((i % w) as f32, (i / w) as f32, *d) else {
+            continue;
+        };
+        valid += 1;
+        let cam =
+            cal.rect.r1.transpose() * Vector3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
+        let x = rig.left.r_wc.transpose() * cam + rig.left.centre;
+        if !(-20.0..-1.5).contains(&x.x) {
+            continue;
+        }
+        let (z, m) = world.surface(x.x, x.y);
+        let err = x.z - z;
+        match m {
+            Material::Plate => plate.push(err),
+            Material::Bead => bead.push(err),
+            Material::Pool => {}
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    (plate, bead, valid as f64 / disp.len() as f64)
+}
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(|a, b| a.abs().total_cmp(&b.abs()));
+    v[((v.len() - 1) as f64 * p) as usize].abs()
+}
+
+#[test]
+fn band_matching_reconstructs_the_surface() {
+    for preset in ["bead-on-plate", "undercut"] {
+        let (mut plate, mut bead, valid) = reconstruction_errors(preset);
+        let (p50, p95) = (percentile(&mut plate, 0.5), percentile(&mut plate, 0.95));
+        let (b50, b95) = (percentile(&mut bead, 0.5), percentile(&mut bead, 0.95));
+        eprintln!(
+            "{preset}: valid {valid:.3}; |height error| plate median {p50:.3} p95 {p95:.3} mm ({} pts), bead median {b50:.3} p95 {b95:.3} mm ({} pts)",
+            plate.len(),
+            bead.len()
+        );
+        assert!(plate.len() > 10_000 && bead.len() > 5_000);
+        // Just above the figures reached (0.12-0.13 mm p95), so a regression fails.
+        assert!(
+            p95 < 0.14 && b95 < 0.15,
+            "{preset}: plate p95 {p95}, bead p95 {b95}"
+        );
+    }
+}

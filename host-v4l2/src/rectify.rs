@@ -45,8 +45,19 @@ pub struct FrameRectifier {
 impl FrameRectifier {
     /// Build the tables of `cal` on a `2^grid_log2` px grid and size the rectifier.
     pub fn new(cal: &Calibration, grid_log2: u8, max_ring_rows: usize) -> Result<Self, Error> {
+        Self::shifted(cal, grid_log2, max_ring_rows, &|_, _| 0.0)
+    }
+
+    /// [`new`](Self::new) with the right view shifted by `shift(u, v)` px (see
+    /// [`Calibration::remap_table_shifted`]): the matcher then sees `d - shift(u, v)`.
+    pub fn shifted(
+        cal: &Calibration,
+        grid_log2: u8,
+        max_ring_rows: usize,
+        shift: &dyn Fn(f64, f64) -> f64,
+    ) -> Result<Self, Error> {
         let (shape, left) = cal.remap_table(0, grid_log2)?;
-        let (_, right) = cal.remap_table(1, grid_log2)?;
+        let (_, right) = cal.remap_table_shifted(1, grid_log2, shift)?;
         let cfg = RectifyConfig {
             raw_width: cal.width,
             raw_height: cal.height,

@@ -248,6 +248,19 @@ impl Calibration {
     /// `2^step_log2`: `(dx, dy)` per node in 1/64 px, fitted (least squares) to the exact map
     /// over every pixel whose source lies in or near the raw image.
     pub fn remap_table(&self, cam: usize, step_log2: u8) -> Result<(TableShape, Vec<i16>), Error> {
+        self.remap_table_shifted(cam, step_log2, &|_, _| 0.0)
+    }
+
+    /// [`remap_table`](Self::remap_table) with rectified pixel `(u, v)` taken from
+    /// `(u - shift(u, v), v)`: a disparity `d` then reads `d - shift(u, v)`. With the plate's
+    /// disparity plane as `shift`, the plate lands at disparity zero everywhere (the plane's
+    /// homography folded into the table).
+    pub fn remap_table_shifted(
+        &self,
+        cam: usize,
+        step_log2: u8,
+        shift: &dyn Fn(f64, f64) -> f64,
+    ) -> Result<(TableShape, Vec<i16>), Error> {
         let shape = TableShape {
             width: self.width,
             height: self.height,
@@ -255,7 +268,8 @@ impl Calibration {
         };
         let name = if cam == 0 { "left" } else { "right" };
         let source = |u: usize, v: usize| {
-            self.source(cam, u as f64, v as f64).ok_or_else(|| {
+            let (u, v) = (u as f64, v as f64);
+            self.source(cam, u - shift(u, v), v).ok_or_else(|| {
                 Error(format!(
                     "calibration: {name} rectified pixel ({u}, {v}) looks behind the camera"
                 ))
