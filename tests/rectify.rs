@@ -224,3 +224,57 @@ fn construction_and_row_errors() {
         Err(RowError::FrameFull { rows: 30 })
     );
 }
+
+#[test]
+fn glare_gives_invalid_not_matches() {
+    use weldstereo_core::disparity::INVALID;
+    use weldstereo_core::{StereoConfig, StereoMatcher};
+    let (w, h) = (64, 24);
+    let tex = random(w + 8, h, 9);
+    let mut left = Vec::new();
+    let mut right = Vec::new();
+    for y in 0..h {
+        let row = tex.row(y);
+        let mut l = row[..w].to_vec();
+        let mut r = row[6..6 + w].to_vec();
+        if (8..16).contains(&y) {
+            // A saturated blob, seen by both cameras (6 px apart).
+            l[30..40].fill(255);
+            r[24..34].fill(255);
+        }
+        left.push(l);
+        right.push(r);
+    }
+    let run = |glare: Option<u8>| {
+        let mut cfg = StereoConfig::new(w, 16);
+        cfg.validity = true;
+        cfg.glare = glare;
+        let mut storage = vec![0u64; cfg.working_memory_words().unwrap()];
+        let mut m = StereoMatcher::new(cfg, &mut storage).unwrap();
+        let mut out = vec![0u16; w];
+        let mut disp = Vec::new();
+        for y in 0..h {
+            if m.push_row(&left[y], &right[y], &mut out).unwrap().is_some() {
+                disp.extend_from_slice(&out);
+            }
+        }
+        while m.finish(&mut out).is_some() {
+            disp.extend_from_slice(&out);
+        }
+        disp
+    };
+    let masked = run(Some(250));
+    for y in 8..16 {
+        for x in 30..40 {
+            assert_eq!(masked[y * w + x], INVALID, "glare pixel ({x}, {y})");
+        }
+    }
+    // Textured pixels well away from the blob still match (6 px = 96/16).
+    assert!(
+        masked[2 * w + 50].abs_diff(96) <= 2,
+        "{}",
+        masked[2 * w + 50]
+    );
+    let plain = run(None);
+    assert!((8..16).any(|y| (30..40).any(|x| plain[y * w + x] != INVALID)));
+}

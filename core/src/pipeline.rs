@@ -51,6 +51,10 @@ pub struct StereoConfig {
     /// lands on an invalid right pixel, comes out [`INVALID`].
     /// Costs `2 * width * (latency_rows() + 1)` bytes.
     pub validity: bool,
+    /// With [`validity`](Self::validity): pixels at or above this grey level (the arc, the
+    /// pool's specular glare) are invalid too, so saturation gives `INVALID`, never a
+    /// confident match. `None` disables.
+    pub glare: Option<u8>,
 }
 
 impl StereoConfig {
@@ -78,6 +82,7 @@ impl StereoConfig {
             subpixel: Subpixel::Equiangular,
             median: true,
             validity: false,
+            glare: None,
         }
     }
 
@@ -359,7 +364,7 @@ impl<'a> StereoMatcher<'a> {
             }
         }
         if let Some(masks) = self.parts.masks.as_mut() {
-            masks.store(self.next_in, valid);
+            masks.store(self.next_in, valid, (left, right), self.cfg.glare);
         }
         self.next_in += 1;
         Ok(match self.parts.census.push(left, right) {
@@ -513,7 +518,13 @@ impl<'a> Masks<'a> {
     }
 
     /// Remember input `row`'s validity; `None` means all valid.
-    fn store(&mut self, row: u32, valid: Option<(&[u8], &[u8])>) {
+    fn store(
+        &mut self,
+        row: u32,
+        valid: Option<(&[u8], &[u8])>,
+        pixels: (&[u8], &[u8]),
+        glare: Option<u8>,
+    ) {
         let at = self.slot(row);
         let w = self.width;
         if let Some(dst) = self.rows.get_mut(at..at + 2 * w) {
@@ -523,7 +534,17 @@ impl<'a> Masks<'a> {
                     l.copy_from_slice(left);
                     r.copy_from_slice(right);
                 }
-                None => dst.fill(1),
+                None => {
+                    l.fill(1);
+                    r.fill(1);
+                }
+            }
+            if let Some(g) = glare {
+                for (m, &p) in l.iter_mut().zip(pixels.0).chain(r.iter_mut().zip(pixels.1)) {
+                    if p >= g {
+                        *m = 0;
+                    }
+                }
             }
         }
     }

@@ -73,6 +73,9 @@ fn log_window(offset: i32, lock: &Lock) {
     }
 }
 
+/// Grey level from which a rectified pixel counts as glare and is not matched.
+pub const GLARE: u8 = 250;
+
 /// Heights around the plate that band matching searches, mm.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Band {
@@ -168,6 +171,7 @@ pub fn band_disparities(
     })?;
     let mut cfg = StereoConfig::new(cal.width, setup.num);
     cfg.validity = true;
+    cfg.glare = Some(GLARE);
     let mut matcher = FrameMatcher::new(cfg)?;
     let raw = matcher.run_raw(&mut rect, left, right)?;
     let w = cal.width;
