@@ -16,6 +16,7 @@
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
 //! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
+//! | [`profile`] | pool and freeze line per row; cross-section resampling and measures | counters, the caller's bins |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -49,6 +50,7 @@ pub mod error;
 pub mod geometry;
 pub mod lockon;
 pub mod pipeline;
+pub mod profile;
 pub mod rectify;
 
 pub use error::{ConfigError, RowError};

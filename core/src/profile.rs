@@ -1,0 +1,508 @@
+//! The freeze line and the bead's cross-section, row by row.
+//!
+//! [`PoolTracker`] watches each rectified left row for the bright pool and reports, at the end
+//! of a frame, the pool's rows and on which side of it the bead lies (the side whose rows stand
+//! above the plate), so the freeze line is the pool's edge on that side. [`Section`] turns one
+//! row of 3D points into a cross-section: heights above the plate plane against lateral
+//! position, resampled to a fixed spacing in a caller-sized buffer. [`measure`] finds the plate
+//! line, the toes, and the bead's measures.
+
+use crate::geometry::{Line, LineFit, PlaneFit, Point};
+
+/// Where the bead lies relative to the pool in the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Travel {
+    /// The bead is below the pool (rows after it): the freeze line is the pool's last row.
+    BeadBelow,
+    /// The bead is above the pool: the freeze line is the pool's first row.
+    BeadAbove,
+}
+
+/// The pool seen in one frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pool {
+    /// First and last rows with pool pixels.
+    pub rows: (u32, u32),
+    /// Most pool pixels in one row (the pool's visible width), px.
+    pub width_px: u32,
+    /// Mean column of the pool pixels.
+    pub column: f32,
+    /// The bead's side.
+    pub travel: Travel,
+}
+
+impl Pool {
+    /// The freeze-line row: the pool's edge on the bead's side.
+    pub fn freeze_row(&self) -> u32 {
+        match self.travel {
+            Travel::BeadBelow => self.rows.1,
+            Travel::BeadAbove => self.rows.0,
+        }
+    }
+
+    /// The pool's visible length in rows.
+    pub fn length_px(&self) -> u32 {
+        self.rows.1 - self.rows.0 + 1
+    }
+}
+
+/// Rows on each side of the pool whose raised pixels decide the bead's side.
+const SIDE_ROWS: usize = 8;
+
+/// Finds the pool and the bead's side from per-row counts; memory is a few counters.
+#[derive(Clone, Debug, Default)]
+pub struct PoolTracker {
+    row: u32,
+    first: Option<u32>,
+    last: u32,
+    width: u32,
+    column_sum: f64,
+    count: f64,
+    /// Raised pixels of the last rows before the pool started (a ring), and after it ended.
+    before: [u32; SIDE_ROWS],
+    after: u32,
+    after_rows: usize,
+}
+
+impl PoolTracker {
+    /// Forget the frame.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// One row: how many pixels are pool-bright and their column sum, and how many pixels stand
+    /// clearly above the plate.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::{PoolTracker, Travel};
+    /// let mut t = PoolTracker::default();
+    /// for y in 0..40 {
+    ///     let pool = (10..20).contains(&y);
+    ///     let raised = if y >= 20 { 30 } else { 0 }; // the bead below the pool
+    ///     t.push_row(if pool { 25 } else { 0 }, if pool { 25.0 * 100.0 } else { 0.0 }, raised, 8);
+    /// }
+    /// let p = t.finish().unwrap();
+    /// assert_eq!((p.rows, p.travel, p.freeze_row()), ((10, 19), Travel::BeadBelow, 19));
+    /// assert_eq!(p.column, 100.0);
+    /// ```
+    pub fn push_row(&mut self, bright: u32, column_sum: f64, raised: u32, min_bright: u32) {
+        let y = self.row;
+        self.row += 1;
+        if bright >= min_bright {
+            if self.first.is_none() {
+                self.first = Some(y);
+            }
+            self.last = y;
+            self.width = self.width.max(bright);
+            self.column_sum += column_sum;
+            self.count += f64::from(bright);
+            self.after = 0;
+            self.after_rows = 0;
+            return;
+        }
+        match self.first {
+            None => {
+                if let Some(slot) = self.before.get_mut(y as usize % SIDE_ROWS) {
+                    *slot = raised;
+                }
+            }
+            Some(_) if self.after_rows < SIDE_ROWS => {
+                self.after += raised;
+                self.after_rows += 1;
+            }
+            Some(_) => {}
+        }
+    }
+
+    /// The frame's pool, `None` when no row had enough pool pixels.
+    pub fn finish(&self) -> Option<Pool> {
+        let first = self.first?;
+        let before: u32 = self.before.iter().sum();
+        let travel = if self.after >= before {
+            Travel::BeadBelow
+        } else {
+            Travel::BeadAbove
+        };
+        Some(Pool {
+            rows: (first, self.last),
+            width_px: self.width,
+            column: (self.column_sum / self.count.max(1.0)) as f32,
+            travel,
+        })
+    }
+}
+
+/// The plate plane in the rectified left camera frame: `normal . p = offset`, unit normal
+/// pointing towards the camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlatePlane {
+    /// Unit normal.
+    pub normal: [f32; 3],
+    /// Offset.
+    pub offset: f32,
+}
+
+impl PlatePlane {
+    /// The plane through three points, normal turned towards the camera; `None` if they are
+    /// collinear.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Point;
+    /// use weldstereo_core::profile::PlatePlane;
+    /// let p = |x, y, z| Point { x, y, z };
+    /// let plane = PlatePlane::through(p(0.0, 0.0, 100.0), p(1.0, 0.0, 100.0), p(0.0, 1.0, 100.0)).unwrap();
+    /// assert_eq!(plane.height(p(5.0, 5.0, 98.0)), 2.0);
+    /// ```
+    pub fn through(a: Point, b: Point, c: Point) -> Option<Self> {
+        let (u, v) = (sub(b, a), sub(c, a));
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        let len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if len.is_nan() || len <= 0.0 {
+            return None;
+        }
+        let mut n = [n[0] / len, n[1] / len, n[2] / len];
+        let mut offset = dot(n, [a.x, a.y, a.z]);
+        // The camera (origin) is on the positive side.
+        if offset > 0.0 {
+            n = [-n[0], -n[1], -n[2]];
+            offset = -offset;
+        }
+        Some(Self { normal: n, offset })
+    }
+
+    /// Signed height of `p` above the plate, towards the camera.
+    pub fn height(&self, p: Point) -> f32 {
+        dot(self.normal, [p.x, p.y, p.z]) - self.offset
+    }
+
+    /// The unit lateral direction: the camera's x axis laid on the plate.
+    pub fn lateral(&self) -> [f32; 3] {
+        let n = self.normal;
+        let e = [1.0 - n[0] * n[0], -n[0] * n[1], -n[0] * n[2]];
+        let len = sqrt(dot(e, e)).max(f32::MIN_POSITIVE);
+        [e[0] / len, e[1] / len, e[2] / len]
+    }
+}
+
+fn sub(a: Point, b: Point) -> [f32; 3] {
+    [a.x - b.x, a.y - b.y, a.z - b.z]
+}
+
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn sqrt(x: f32) -> f32 {
+    libm::sqrtf(x)
+}
+
+/// A cross-section resampled at a fixed lateral spacing: mean height per bin, NaN where no
+/// point fell. The caller provides the bins.
+pub struct Section<'a> {
+    /// Lateral position of bin 0's centre, mm.
+    pub start: f32,
+    /// Bin spacing, mm.
+    pub spacing: f32,
+    heights: &'a mut [f32],
+    counts: &'a mut [u16],
+    used: usize,
+}
+
+impl<'a> Section<'a> {
+    /// A section over `heights.len()` bins of `spacing` mm from `start` mm; `counts` must be as
+    /// long as `heights`.
+    pub fn new(start: f32, spacing: f32, heights: &'a mut [f32], counts: &'a mut [u16]) -> Self {
+        let n = heights.len().min(counts.len());
+        heights.iter_mut().for_each(|h| *h = 0.0);
+        counts.iter_mut().for_each(|c| *c = 0);
+        Self {
+            start,
+            spacing,
+            heights: &mut heights[..n],
+            counts: &mut counts[..n],
+            used: 0,
+        }
+    }
+
+    /// Add a point at lateral position `s` with height `h`; points outside the bins are
+    /// dropped and `false` returned.
+    pub fn add(&mut self, s: f32, h: f32) -> bool {
+        let i = libm::floorf((s - self.start) / self.spacing + 0.5);
+        if i.is_nan() || i < 0.0 || i as usize >= self.heights.len() || !h.is_finite() {
+            return false;
+        }
+        let i = i as usize;
+        if let (Some(sum), Some(c)) = (self.heights.get_mut(i), self.counts.get_mut(i)) {
+            *sum += h;
+            *c = c.saturating_add(1);
+            self.used += 1;
+        }
+        true
+    }
+
+    /// Turn sums into means (NaN for empty bins); returns the bins.
+    pub fn finish(self) -> &'a [f32] {
+        for (h, c) in self.heights.iter_mut().zip(self.counts.iter()) {
+            *h = if *c > 0 { *h / f32::from(*c) } else { f32::NAN };
+        }
+        self.heights
+    }
+}
+
+/// The measures of a bead-on-plate cross-section. Lengths mm, angles degrees; lateral
+/// positions along the section (larger = image right).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measures {
+    /// Toe positions, image left and right.
+    pub toes: (f32, f32),
+    /// Width toe to toe.
+    pub width: f32,
+    /// Reinforcement height above the plate line.
+    pub height: f32,
+    /// Toe angles (ISO 5817: 180 = flush), left and right; NaN when the face is too short.
+    pub toe_angles: (f32, f32),
+    /// Area above the plate line between the toes, mm².
+    pub area: f32,
+    /// Undercut depth below the plate line beside each toe (0 = none), left and right.
+    pub undercut: (f32, f32),
+    /// The plate line the measures refer to (height against lateral position).
+    pub plate: Line,
+}
+
+/// Settings of [`measure`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasureConfig {
+    /// Height above the plate line that counts as bead, mm (above the noise).
+    pub toe_level: f32,
+    /// Plate inlier band for the plate line, mm.
+    pub plate_band: f32,
+    /// How far beside a toe undercut is looked for, mm.
+    pub undercut_reach: f32,
+    /// Smallest height that is a bead, mm.
+    pub min_height: f32,
+}
+
+impl Default for MeasureConfig {
+    fn default() -> Self {
+        Self {
+            toe_level: 0.08,
+            plate_band: 0.12,
+            undercut_reach: 1.5,
+            min_height: 0.3,
+        }
+    }
+}
+
+/// Measure a resampled section `bins` (heights above the plate plane, NaN = empty) whose bin `i`
+/// lies at `start + i * spacing`. `None` when no bead stands out of the plate.
+///
+/// ```
+/// use weldstereo_core::profile::{measure, MeasureConfig};
+/// // A parabolic bead 6 mm wide, 1.5 mm high, on a flat plate, 0.1 mm bins from -10 mm.
+/// let bins: Vec<f32> = (0..200).map(|i| {
+///     let s = -10.0 + i as f32 * 0.1;
+///     if s.abs() < 3.0 { 1.5 * (1.0 - (s / 3.0) * (s / 3.0)) } else { 0.0 }
+/// }).collect();
+/// let m = measure(&bins, -10.0, 0.1, &MeasureConfig::default()).unwrap();
+/// assert!((m.width - 6.0).abs() < 0.1 && (m.height - 1.5).abs() < 0.01);
+/// assert!((m.area - 6.0).abs() < 0.1); // 2/3 w h
+/// let toe = 180.0 - (2.0f32 * 1.5 / 3.0).atan().to_degrees(); // slope 2h/(w/2) at the toe
+/// assert!((m.toe_angles.0 - toe).abs() < 1.0 && (m.toe_angles.1 - toe).abs() < 1.0);
+/// ```
+pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> Option<Measures> {
+    let at = |i: usize| start + i as f32 * spacing;
+    let plate = plate_line(bins, start, spacing, cfg.plate_band)?;
+    let h = |i: usize| bins.get(i).map_or(f32::NAN, |v| v - plate.at(at(i)));
+    // The crest: the highest bin.
+    let (crest, top) = (0..bins.len())
+        .map(|i| (i, h(i)))
+        .filter(|(_, v)| v.is_finite())
+        .fold((0, f32::MIN), |b, c| if c.1 > b.1 { c } else { b });
+    if top < cfg.min_height {
+        return None;
+    }
+    let toe_left = walk(&h, crest, -1, cfg.toe_level, bins.len())?;
+    let toe_right = walk(&h, crest, 1, cfg.toe_level, bins.len())?;
+    let (sl, sr) = (
+        toe_position(&h, toe_left, 1, cfg.toe_level, at),
+        toe_position(&h, toe_right, -1, cfg.toe_level, at),
+    );
+    let area: f32 = (toe_left..=toe_right)
+        .map(&h)
+        .filter(|v| v.is_finite())
+        .map(|v| v.max(0.0) * spacing)
+        .sum();
+    let face = |toe: usize, dir: isize| face_angle(&h, toe, dir, top, at);
+    let reach = (cfg.undercut_reach / spacing) as usize;
+    let under = |toe: usize, dir: isize| {
+        let mut low: f32 = 0.0;
+        for k in 1..=reach {
+            let i = toe as isize + dir * k as isize;
+            if i < 0 {
+                break;
+            }
+            let v = h(i as usize);
+            if v.is_finite() {
+                low = low.min(v);
+            }
+        }
+        -low
+    };
+    Some(Measures {
+        toes: (sl, sr),
+        width: sr - sl,
+        height: top,
+        toe_angles: (face(toe_left, 1), face(toe_right, -1)),
+        area,
+        undercut: (under(toe_left, -1), under(toe_right, 1)),
+        plate,
+    })
+}
+
+/// From the crest, step in `dir` until the height falls below `level`; the last bin above it.
+fn walk(
+    h: &impl Fn(usize) -> f32,
+    crest: usize,
+    dir: isize,
+    level: f32,
+    n: usize,
+) -> Option<usize> {
+    let mut i = crest as isize;
+    let mut last = crest;
+    let mut gap = 0;
+    loop {
+        i += dir;
+        if i < 0 || i as usize >= n {
+            return None;
+        }
+        let v = h(i as usize);
+        if !v.is_finite() {
+            gap += 1;
+            if gap > 5 {
+                return Some(last);
+            }
+            continue;
+        }
+        gap = 0;
+        if v < level {
+            return Some(last);
+        }
+        last = i as usize;
+    }
+}
+
+/// Where the face crosses the plate line (height 0), interpolated from the toe bin towards the
+/// bead (`inward`) along the face's first two bins.
+fn toe_position(
+    h: &impl Fn(usize) -> f32,
+    toe: usize,
+    inward: isize,
+    level: f32,
+    at: impl Fn(usize) -> f32,
+) -> f32 {
+    let next = (toe as isize + inward).max(0) as usize;
+    let (h0, h1) = (h(toe), h(next));
+    let slope = (h1 - h0) / (at(next) - at(toe));
+    if h0.is_finite() && slope.is_finite() && slope.abs() > 1e-3 && h0 >= level * 0.5 {
+        // Extend the face down to the plate line.
+        at(toe) - h0 / slope
+    } else {
+        at(toe)
+    }
+}
+
+/// The toe angle: the slope at the toe of a parabola fitted to the face up to 40% of the
+/// bead's height (a straight fit would flatten a curved face).
+fn face_angle(
+    h: &impl Fn(usize) -> f32,
+    toe: usize,
+    inward: isize,
+    top: f32,
+    at: impl Fn(usize) -> f32,
+) -> f32 {
+    let mut fit = PlaneFit::default();
+    let origin = at(toe);
+    let mut i = toe as isize;
+    for _ in 0..400 {
+        let v = h(i as usize);
+        if v.is_finite() {
+            if v > 0.4 * top {
+                break;
+            }
+            let s = at(i as usize) - origin;
+            fit.add(s, s * s, v);
+        }
+        i += inward;
+        if i < 0 {
+            break;
+        }
+    }
+    match fit.solve() {
+        Some(q) if fit.count() >= 4 => 180.0 - libm::atanf(q.a.abs()).to_degrees(),
+        _ => f32::NAN,
+    }
+}
+
+/// The plate's trace in the section: the line with the most bins within `band` among lines
+/// through bins near both ends, refined by least squares over its inliers.
+fn plate_line(bins: &[f32], start: f32, spacing: f32, band: f32) -> Option<Line> {
+    let at = |i: usize| start + i as f32 * spacing;
+    let finite: usize = bins.iter().filter(|v| v.is_finite()).count();
+    if finite < 10 {
+        return None;
+    }
+    let n = bins.len();
+    let pick = |k: usize, from_end: bool| {
+        // The k-th finite bin from one end.
+        let mut seen = 0;
+        for j in 0..n {
+            let i = if from_end { n - 1 - j } else { j };
+            if bins[i].is_finite() {
+                if seen == k {
+                    return Some(i);
+                }
+                seen += 1;
+            }
+        }
+        None
+    };
+    let inliers = |l: &Line| {
+        bins.iter()
+            .enumerate()
+            .filter(|(i, v)| (**v - l.at(at(*i))).abs() <= band)
+            .count()
+    };
+    let mut best: Option<(usize, Line)> = None;
+    let step = (finite / 64).max(1);
+    for a in (0..finite / 3).step_by(step) {
+        for b in (0..finite / 3).step_by(step * 4) {
+            let (Some(i), Some(j)) = (pick(a, false), pick(b, true)) else {
+                continue;
+            };
+            let mut fit = LineFit::default();
+            fit.add(at(i), bins[i]);
+            fit.add(at(j), bins[j]);
+            if let Some(l) = fit.solve() {
+                let c = inliers(&l);
+                if best.is_none_or(|(k, _)| c > k) {
+                    best = Some((c, l));
+                }
+            }
+        }
+    }
+    let (_, mut line) = best?;
+    for _ in 0..3 {
+        let mut fit = LineFit::default();
+        for (i, v) in bins.iter().enumerate() {
+            if (v - line.at(at(i))).abs() <= band {
+                fit.add(at(i), *v);
+            }
+        }
+        line = fit.solve()?;
+    }
+    Some(line)
+}
