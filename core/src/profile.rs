@@ -327,16 +327,15 @@ pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> O
     }
     let toe_left = walk(&h, crest, -1, cfg.toe_level, bins.len())?;
     let toe_right = walk(&h, crest, 1, cfg.toe_level, bins.len())?;
-    let (sl, sr) = (
-        toe_position(&h, toe_left, 1, cfg.toe_level, at),
-        toe_position(&h, toe_right, -1, cfg.toe_level, at),
-    );
+    let left = face_fit(&h, toe_left, 1, top, at);
+    let right = face_fit(&h, toe_right, -1, top, at);
+    let sl = left.map_or(at(toe_left), |f| f.0);
+    let sr = right.map_or(at(toe_right), |f| f.0);
     let area: f32 = (toe_left..=toe_right)
         .map(&h)
         .filter(|v| v.is_finite())
         .map(|v| v.max(0.0) * spacing)
         .sum();
-    let face = |toe: usize, dir: isize| face_angle(&h, toe, dir, top, at);
     let reach = (cfg.undercut_reach / spacing) as usize;
     let under = |toe: usize, dir: isize| {
         let mut low: f32 = 0.0;
@@ -356,7 +355,10 @@ pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> O
         toes: (sl, sr),
         width: sr - sl,
         height: top,
-        toe_angles: (face(toe_left, 1), face(toe_right, -1)),
+        toe_angles: (
+            left.map_or(f32::NAN, |f| f.1),
+            right.map_or(f32::NAN, |f| f.1),
+        ),
         area,
         undercut: (under(toe_left, -1), under(toe_right, 1)),
         plate,
@@ -395,42 +397,27 @@ fn walk(
     }
 }
 
-/// Where the face crosses the plate line (height 0), interpolated from the toe bin towards the
-/// bead (`inward`) along the face's first two bins.
-fn toe_position(
-    h: &impl Fn(usize) -> f32,
-    toe: usize,
-    inward: isize,
-    level: f32,
-    at: impl Fn(usize) -> f32,
-) -> f32 {
-    let next = (toe as isize + inward).max(0) as usize;
-    let (h0, h1) = (h(toe), h(next));
-    let slope = (h1 - h0) / (at(next) - at(toe));
-    if h0.is_finite() && slope.is_finite() && slope.abs() > 1e-3 && h0 >= level * 0.5 {
-        // Extend the face down to the plate line.
-        at(toe) - h0 / slope
-    } else {
-        at(toe)
-    }
-}
+/// Highest part of the face (fraction of the bead's height) the toe's parabola is fitted to:
+/// a curved face flattens a straight fit, and the crest would bend a parabola.
+const FACE_TOP: f32 = 0.9;
 
-/// The toe angle: the slope at the toe of a parabola fitted to the face up to 40% of the
-/// bead's height (a straight fit would flatten a curved face).
-fn face_angle(
+/// The toe from the face: a parabola fitted to the face from the toe bin up to [`FACE_TOP`] of
+/// the bead's height gives where the face meets the plate line and its slope there. Returns
+/// `(toe position, toe angle)`; `None` when the face has too few points.
+fn face_fit(
     h: &impl Fn(usize) -> f32,
     toe: usize,
     inward: isize,
     top: f32,
     at: impl Fn(usize) -> f32,
-) -> f32 {
+) -> Option<(f32, f32)> {
     let mut fit = PlaneFit::default();
     let origin = at(toe);
     let mut i = toe as isize;
     for _ in 0..400 {
         let v = h(i as usize);
         if v.is_finite() {
-            if v > 0.4 * top {
+            if v > FACE_TOP * top {
                 break;
             }
             let s = at(i as usize) - origin;
@@ -441,10 +428,33 @@ fn face_angle(
             break;
         }
     }
-    match fit.solve() {
-        Some(q) if fit.count() >= 4 => 180.0 - libm::atanf(q.a.abs()).to_degrees(),
-        _ => f32::NAN,
-    }
+    let q = fit.solve().filter(|_| fit.count() >= 4)?;
+    // Root of c + a s + b s^2 nearest the toe bin.
+    let (a, b, c) = (q.a, q.b, q.c);
+    let root = if b.abs() < 1e-6 {
+        -c / a
+    } else {
+        let disc = a * a - 4.0 * b * c;
+        if disc < 0.0 {
+            -c / a
+        } else {
+            let r = libm::sqrtf(disc);
+            let (r1, r2) = ((-a + r) / (2.0 * b), (-a - r) / (2.0 * b));
+            if r1.abs() < r2.abs() {
+                r1
+            } else {
+                r2
+            }
+        }
+    };
+    // Trust the root only near the toe bin; else keep the bin.
+    let root = if root.is_finite() && root.abs() < 1.0 {
+        root
+    } else {
+        0.0
+    };
+    let slope = a + 2.0 * b * root;
+    Some((origin + root, 180.0 - libm::atanf(slope.abs()).to_degrees()))
 }
 
 /// The plate's trace in the section: the line with the most bins within `band` among lines

@@ -1,6 +1,7 @@
 //! `weldstereo`: the command-line front end of the weldstereo host.
 
 mod cli_calib;
+mod cli_run;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
@@ -41,6 +42,11 @@ enum Command {
     Rectify(cli_calib::RectifyArgs),
     /// Render a synthetic weld session (raw stereo frames, calibration, ground truth).
     Synth(SynthArgs),
+    /// Measure the weld bead over a session: lock on to the plate, match in its band, find the
+    /// freeze line, measure the cross-section behind it.
+    Run(cli_run::RunArgs),
+    /// Compare a run's profiles.csv with a synthetic session's truth.csv.
+    EvalProfiles(cli_run::EvalProfilesArgs),
 }
 
 #[derive(Args)]
@@ -529,6 +535,8 @@ fn main() -> ExitCode {
         Command::Calib(c) => cli_calib::run(c),
         Command::Rectify(a) => cli_calib::rectify(a),
         Command::Synth(a) => synth(a),
+        Command::Run(a) => cli_run::run(a),
+        Command::EvalProfiles(a) => cli_run::eval_profiles(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,8 +8,11 @@ use crate::image_io::Grey;
 use crate::rectify::FrameRectifier;
 use crate::Error;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
-use weldstereo_core::geometry::{Plane, Reprojection};
+use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
+use weldstereo_core::profile::{
+    measure, MeasureConfig, Measures, PlatePlane, Pool, PoolTracker, Section, Travel,
+};
 use weldstereo_core::StereoConfig;
 
 /// Working distances lock-on must find the plate within, mm.
@@ -187,4 +190,282 @@ pub fn band_disparities(
             }
         })
         .collect())
+}
+
+/// Settings of the profile stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileSettings {
+    /// Distance of the cross-section behind the freeze line, mm.
+    pub behind_mm: f32,
+    /// Lateral spacing of the resampled profile, mm.
+    pub spacing_mm: f32,
+    /// Grey level from which a rectified pixel belongs to the pool.
+    pub pool_level: u8,
+    /// Pool pixels a row needs to count as a pool row.
+    pub pool_min_px: u32,
+    /// Height above the plate that marks a pixel as bead when finding the bead's side, mm.
+    pub raised_mm: f32,
+}
+
+impl Default for ProfileSettings {
+    fn default() -> Self {
+        Self {
+            behind_mm: 1.0,
+            spacing_mm: 0.1,
+            pool_level: 200,
+            pool_min_px: 6,
+            raised_mm: 0.3,
+        }
+    }
+}
+
+/// One frame's result.
+#[derive(Clone, Debug, Default)]
+pub struct FrameResult {
+    /// The pool, when found.
+    pub pool: Option<Pool>,
+    /// Row of the measured cross-section.
+    pub profile_row: Option<u32>,
+    /// The measures.
+    pub measures: Option<Measures>,
+    /// Bead centre from the image centre column, mm, positive to the image's right.
+    pub center_offset_mm: Option<f32>,
+    /// Valid 3D points on the profile rows.
+    pub valid_fraction: f32,
+    /// What went wrong, if anything.
+    pub flags: Vec<&'static str>,
+    /// The resampled profile: lateral position and height above the plate line, mm.
+    pub points: Vec<(f32, f32)>,
+}
+
+/// The weld pipeline on whole frames: band matching around the locked plate, plate refinement,
+/// pool and freeze line, the cross-section and its measures.
+pub struct WeldPipeline {
+    cal: Calibration,
+    /// The band in use.
+    pub setup: BandSetup,
+    /// The plate's disparity plane (full-resolution px).
+    pub plate_disparity: Plane,
+    rect: FrameRectifier,
+    matcher: FrameMatcher,
+    reproject: Reprojection,
+    plate: PlatePlane,
+    settings: ProfileSettings,
+}
+
+impl WeldPipeline {
+    /// Lock on to the plate with the first frame and set up band matching.
+    pub fn new(
+        cal: Calibration,
+        left: &Grey,
+        right: &Grey,
+        settings: ProfileSettings,
+    ) -> Result<Self, Error> {
+        let mut plain = FrameRectifier::new(&cal, DEFAULT_GRID_LOG2, 128)?;
+        let lock = lock_on(&cal, &mut plain, left, right)?
+            .ok_or_else(|| Error("lock-on: no plate found between 80 and 400 mm".into()))?;
+        let setup = band(&cal, &lock, Band::default())?;
+        let shift = setup.shift;
+        let rect = FrameRectifier::shifted(&cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
+            f64::from(shift.at(u as f32, v as f32))
+        })?;
+        let mut cfg = StereoConfig::new(cal.width, setup.num);
+        cfg.validity = true;
+        cfg.glare = Some(GLARE);
+        let matcher = FrameMatcher::new(cfg)?;
+        let reproject = Reprojection::new(q_rows(&cal))?;
+        let plate = plate_plane(&reproject, &lock.plane, &cal)
+            .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
+        Ok(Self {
+            cal,
+            setup,
+            plate_disparity: lock.plane,
+            rect,
+            matcher,
+            reproject,
+            plate,
+            settings,
+        })
+    }
+
+    /// Working memory of the core stages (rectifier with tables, matcher), bytes.
+    pub fn working_memory_bytes(&self) -> usize {
+        self.rect.memory().total_bytes + self.matcher.working_memory_bytes()
+    }
+
+    /// Process one raw frame pair.
+    pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
+        let (w, h) = (self.cal.width, self.cal.height);
+        let raw = self.matcher.run_raw(&mut self.rect, left, right)?;
+        let shift = self.setup.shift;
+        let disp: Vec<f32> = raw
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| {
+                if d == INVALID {
+                    f32::NAN
+                } else {
+                    f32::from(d) / f32::from(SUBPIXEL_SCALE)
+                        + shift.at((i % w) as f32, (i / w) as f32)
+                }
+            })
+            .collect();
+        self.refine_plate(&disp);
+        let rectified = self.rect.rectify(left, right)?;
+        let mut tracker = PoolTracker::default();
+        for v in 0..h {
+            let row = &rectified.left.pixels[v * w..(v + 1) * w];
+            let (mut bright, mut sum, mut raised) = (0u32, 0f64, 0u32);
+            for (u, &p) in row.iter().enumerate() {
+                if p >= self.settings.pool_level {
+                    bright += 1;
+                    sum += u as f64;
+                } else if let Some(pt) = self.reproject.point(u as f32, v as f32, disp[v * w + u]) {
+                    if self.plate.height(pt) > self.settings.raised_mm {
+                        raised += 1;
+                    }
+                }
+            }
+            tracker.push_row(bright, sum, raised, self.settings.pool_min_px);
+        }
+        let mut out = FrameResult {
+            pool: tracker.finish(),
+            ..FrameResult::default()
+        };
+        let Some(pool) = out.pool else {
+            out.flags.push("no-pool");
+            return Ok(out);
+        };
+        let Some(row) = self.profile_row(&pool) else {
+            out.flags.push("no-profile-row");
+            return Ok(out);
+        };
+        out.profile_row = Some(row);
+        self.measure_row(row as usize, &disp, &mut out);
+        Ok(out)
+    }
+
+    /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel).
+    fn refine_plate(&mut self, disp: &[f32]) {
+        let w = self.cal.width;
+        let samples: Vec<[f32; 3]> = disp
+            .iter()
+            .enumerate()
+            .filter(|(i, d)| {
+                d.is_finite() && (i % w).is_multiple_of(4) && (i / w).is_multiple_of(4)
+            })
+            .map(|(i, d)| [(i % w) as f32, (i / w) as f32, *d])
+            .collect();
+        let threshold = (0.15 * self.setup.px_per_mm).max(0.5) as f32;
+        if let Some(p) = fit_plane_robust(&samples, 3, threshold) {
+            if let Some(plate) = plate_plane(&self.reproject, &p, &self.cal) {
+                self.plate_disparity = p;
+                self.plate = plate;
+            }
+        }
+    }
+
+    /// Where the ray through rectified left pixel `(u, v)` meets the plate.
+    fn on_plate(&self, u: f32, v: f32) -> Option<[f32; 3]> {
+        let p1 = &self.cal.rect.p1;
+        let (f, cx, cy) = (p1[(0, 0)] as f32, p1[(0, 2)] as f32, p1[(1, 2)] as f32);
+        let dir = [(u - cx) / f, (v - cy) / f, 1.0];
+        let n = self.plate.normal;
+        let along = n[0] * dir[0] + n[1] * dir[1] + n[2] * dir[2];
+        if along.abs() < 1e-9 {
+            return None;
+        }
+        let t = self.plate.offset / along;
+        (t > 0.0).then(|| [dir[0] * t, dir[1] * t, dir[2] * t])
+    }
+
+    /// The first row `behind_mm` behind the freeze line, on the bead's side.
+    fn profile_row(&self, pool: &Pool) -> Option<u32> {
+        let freeze = pool.freeze_row();
+        let origin = self.on_plate(pool.column, freeze as f32)?;
+        let step: i64 = match pool.travel {
+            Travel::BeadBelow => 1,
+            Travel::BeadAbove => -1,
+        };
+        let mut r = i64::from(freeze);
+        loop {
+            r += step;
+            if r < 1 || r >= self.cal.height as i64 - 1 {
+                return None;
+            }
+            let p = self.on_plate(pool.column, r as f32)?;
+            let d = ((p[0] - origin[0]).powi(2)
+                + (p[1] - origin[1]).powi(2)
+                + (p[2] - origin[2]).powi(2))
+            .sqrt();
+            if d >= self.settings.behind_mm {
+                return Some(r as u32);
+            }
+        }
+    }
+
+    /// Section and measures of rectified row `row` (with its neighbours).
+    fn measure_row(&self, row: usize, disp: &[f32], out: &mut FrameResult) {
+        let w = self.cal.width;
+        let lateral = self.plate.lateral();
+        let mut pts = Vec::new();
+        let mut valid = 0usize;
+        for r in row.saturating_sub(1)..=(row + 1).min(self.cal.height - 1) {
+            for u in 0..w {
+                if let Some(p) = self.reproject.point(u as f32, r as f32, disp[r * w + u]) {
+                    let s = lateral[0] * p.x + lateral[1] * p.y + lateral[2] * p.z;
+                    pts.push((s, self.plate.height(p)));
+                    if r == row {
+                        valid += 1;
+                    }
+                }
+            }
+        }
+        out.valid_fraction = valid as f32 / w as f32;
+        if pts.len() < 20 {
+            out.flags.push("too-few-points");
+            return;
+        }
+        let spacing = self.settings.spacing_mm;
+        let lo = pts.iter().map(|p| p.0).fold(f32::INFINITY, f32::min);
+        let hi = pts.iter().map(|p| p.0).fold(f32::NEG_INFINITY, f32::max);
+        let n = (((hi - lo) / spacing).ceil() as usize + 1).min(8192);
+        let (mut heights, mut counts) = (vec![0f32; n], vec![0u16; n]);
+        let mut section = Section::new(lo, spacing, &mut heights, &mut counts);
+        for (s, h) in &pts {
+            section.add(*s, *h);
+        }
+        let bins = section.finish();
+        match measure(bins, lo, spacing, &MeasureConfig::default()) {
+            Some(m) => {
+                let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
+                out.center_offset_mm = centre.map(|c| {
+                    let sc = lateral[0] * c[0] + lateral[1] * c[1] + lateral[2] * c[2];
+                    (m.toes.0 + m.toes.1) / 2.0 - sc
+                });
+                out.points = bins
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(i, v)| {
+                        let s = lo + i as f32 * spacing;
+                        (s, v - m.plate.at(s))
+                    })
+                    .collect();
+                out.measures = Some(m);
+            }
+            None => out.flags.push("no-bead"),
+        }
+    }
+}
+
+/// The plate's 3D plane from its disparity plane, through three well-spread image points.
+fn plate_plane(reproject: &Reprojection, plane: &Plane, cal: &Calibration) -> Option<PlatePlane> {
+    let (w, h) = (cal.width as f32, cal.height as f32);
+    let at = |u: f32, v: f32| reproject.point(u, v, plane.at(u, v));
+    PlatePlane::through(
+        at(0.1 * w, 0.1 * h)?,
+        at(0.9 * w, 0.1 * h)?,
+        at(0.5 * w, 0.9 * h)?,
+    )
 }

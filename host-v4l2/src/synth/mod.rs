@@ -88,7 +88,13 @@ impl Rig {
         let path = dir.join("calib.yml");
         std::fs::write(&path, &yaml)
             .map_err(|e| Error::file(&path, format!("cannot write: {e}")))?;
-        let calib = Calibration::load(&[path], LoadOptions::default())?;
+        // The rectification `run` uses (each view its own principal point), so the truth rows
+        // are rows of the same rectified images.
+        let opts = LoadOptions {
+            zero_disparity: false,
+            ..LoadOptions::default()
+        };
+        let calib = Calibration::load(&[path], opts)?;
         Ok(Self {
             left,
             right,

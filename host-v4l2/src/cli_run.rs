@@ -1,0 +1,461 @@
+//! `run`: the weld pipeline over a recorded or synthetic session; `eval-profiles`: its measures
+//! against the truth.
+
+use clap::Args;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use weldstereo_host::calib::{Calibration, LoadOptions};
+use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
+use weldstereo_host::weld::{FrameResult, ProfileSettings, WeldPipeline};
+use weldstereo_host::Error;
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// `frames:DIR` (DIR/left/*.png, DIR/right/*.png, DIR/calib.yml, optional
+    /// DIR/timestamps.csv) or `mock[:PRESET]`, the synthetic weld camera.
+    #[arg(long, default_value = "mock")]
+    source: String,
+    /// Calibration (default: DIR/calib.yml for frames; the mock's own rig).
+    #[arg(long)]
+    calib: Option<PathBuf>,
+    /// Output folder: profiles.csv, profiles.jsonl, summary.json.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frames the mock renders (recorded sessions: at most this many, default all).
+    #[arg(long)]
+    frames: Option<usize>,
+}
+
+enum Source {
+    Frames {
+        pairs: Vec<(PathBuf, PathBuf)>,
+        stamps: Vec<Option<u64>>,
+    },
+    Mock {
+        scene: Box<Scene>,
+        rig: Box<Rig>,
+        frames: usize,
+    },
+}
+
+const MOCK_FRAMES: usize = 20;
+
+impl Source {
+    fn open(a: &RunArgs) -> Result<(Self, Calibration), Error> {
+        let opts = LoadOptions {
+            zero_disparity: false,
+            ..LoadOptions::default()
+        };
+        if let Some(rest) = a.source.strip_prefix("frames:") {
+            let dir = PathBuf::from(rest);
+            let list = |side: &str| -> Result<Vec<PathBuf>, Error> {
+                let d = dir.join(side);
+                let mut v: Vec<PathBuf> = std::fs::read_dir(&d)
+                    .map_err(|e| Error::file(&d, e))?
+                    .filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.extension().is_some_and(|x| x.eq_ignore_ascii_case("png")))
+                    .collect();
+                v.sort();
+                Ok(v)
+            };
+            let (l, r) = (list("left")?, list("right")?);
+            if l.len() != r.len() || l.is_empty() {
+                return Err(Error(format!(
+                    "{}: {} left and {} right PNG frames; they must pair up",
+                    dir.display(),
+                    l.len(),
+                    r.len()
+                )));
+            }
+            let mut pairs: Vec<_> = l.into_iter().zip(r).collect();
+            if let Some(n) = a.frames {
+                pairs.truncate(n);
+            }
+            let stamps = read_stamps(&dir.join("timestamps.csv"), pairs.len())?;
+            let calib = a.calib.clone().unwrap_or_else(|| dir.join("calib.yml"));
+            let cal = Calibration::load(&[calib], opts)?;
+            return Ok((Source::Frames { pairs, stamps }, cal));
+        }
+        let preset = match a.source.as_str() {
+            "mock" => "bead-on-plate",
+            s => s.strip_prefix("mock:").ok_or_else(|| {
+                Error(format!(
+                    "--source: `{s}` is not frames:DIR, mock or mock:PRESET"
+                ))
+            })?,
+        };
+        let mut scene = Scene::load(preset)?;
+        if let Some(c) = &a.calib {
+            scene.rig.calib = c.display().to_string();
+        }
+        let rig = Rig::new(&scene, &a.out)?;
+        let cal = Calibration::load(&[a.out.join("calib.yml")], opts)?;
+        let frames = a.frames.unwrap_or(MOCK_FRAMES);
+        Ok((
+            Source::Mock {
+                scene: Box::new(scene),
+                rig: Box::new(rig),
+                frames,
+            },
+            cal,
+        ))
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Source::Frames { pairs, .. } => pairs.len(),
+            Source::Mock { frames, .. } => *frames,
+        }
+    }
+
+    /// Frame `f`: the pair, its time stamp, and (mock) its truth row.
+    fn frame(&self, f: usize) -> Result<(Grey, Grey, Option<u64>, Option<String>), Error> {
+        match self {
+            Source::Frames { pairs, stamps } => {
+                let (l, r) = &pairs[f];
+                Ok((
+                    image_io::read_grey(l)?,
+                    image_io::read_grey(r)?,
+                    stamps[f],
+                    None,
+                ))
+            }
+            Source::Mock { scene, rig, .. } => {
+                let time = f as f64 / scene.fps;
+                let world = World::new(scene, scene.travel_mm_s * time);
+                let l = render::render(scene, &world, &rig.left, time, f as u64, 0);
+                let r = render::render(scene, &world, &rig.right, time, f as u64, 1);
+                let us = (time * 1e6).round() as u64;
+                let t = truth::row(scene, &world, rig, f, us).csv();
+                Ok((l, r, Some(us), Some(t)))
+            }
+        }
+    }
+}
+
+fn read_stamps(path: &Path, n: usize) -> Result<Vec<Option<u64>>, Error> {
+    let mut out = vec![None; n];
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(out);
+    };
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let mut it = line.split(',');
+        let (Some(f), Some(t)) = (it.next(), it.next()) else {
+            return Err(Error::file(
+                path,
+                format!("line {}: expected frame,timestamp_us", i + 1),
+            ));
+        };
+        let f: usize = f
+            .trim()
+            .parse()
+            .map_err(|_| Error::file(path, format!("line {}: bad frame `{f}`", i + 1)))?;
+        let t: u64 = t
+            .trim()
+            .parse()
+            .map_err(|_| Error::file(path, format!("line {}: bad timestamp `{t}`", i + 1)))?;
+        if let Some(slot) = out.get_mut(f) {
+            *slot = Some(t);
+        }
+    }
+    Ok(out)
+}
+
+fn opt(v: Option<f32>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        _ => String::new(),
+    }
+}
+
+fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult) -> String {
+    let m = r.measures.as_ref();
+    let flags = r.flags.join("|");
+    [
+        frame.to_string(),
+        us.map_or(String::new(), |t| t.to_string()),
+        r.pool.map_or(String::new(), |p| p.freeze_row().to_string()),
+        r.profile_row.map_or(String::new(), |v| v.to_string()),
+        opt(m.map(|m| m.width), 4),
+        opt(m.map(|m| m.height), 4),
+        opt(m.map(|m| m.toe_angles.0), 3),
+        opt(m.map(|m| m.toe_angles.1), 3),
+        opt(m.map(|m| m.area), 4),
+        opt(m.map(|m| m.undercut.0), 4),
+        opt(m.map(|m| m.undercut.1), 4),
+        opt(r.center_offset_mm, 4),
+        format!("{:.4}", r.valid_fraction),
+        String::new(),
+        flags,
+    ]
+    .join(",")
+}
+
+#[derive(Serialize)]
+struct Summary {
+    frames: usize,
+    measured: usize,
+    flagged: usize,
+    width_mm_mean: Option<f64>,
+    height_mm_mean: Option<f64>,
+    band_disparities: u16,
+    plate_disparity_plane: [f32; 3],
+    working_memory_bytes: usize,
+    process_ms_median: f64,
+}
+
+fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, Error> {
+    let f = std::fs::File::create(path)
+        .map_err(|e| Error::file(path, format!("cannot create: {e}")))?;
+    Ok(std::io::BufWriter::new(f))
+}
+
+fn put(w: &mut impl std::io::Write, path: &Path, text: &str) -> Result<(), Error> {
+    w.write_all(text.as_bytes())
+        .and_then(|_| w.flush())
+        .map_err(|e| Error::file(path, format!("cannot write: {e}")))
+}
+
+pub fn run(a: &RunArgs) -> Result<(), Error> {
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| Error::file(&a.out, format!("cannot create folder: {e}")))?;
+    let (source, cal) = Source::open(a)?;
+    let n = source.len();
+    let (first_l, first_r, _, _) = source.frame(0)?;
+    let mut pipeline = WeldPipeline::new(cal, &first_l, &first_r, ProfileSettings::default())?;
+    let csv_path = a.out.join("profiles.csv");
+    let jsonl_path = a.out.join("profiles.jsonl");
+    let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);
+    put(&mut csv, &csv_path, &format!("{}\n", truth::HEADER))?;
+    let mut truth_text = format!("{}\n", truth::HEADER);
+    let bar = indicatif::ProgressBar::new(n as u64);
+    let (mut measured, mut flagged, mut widths, mut heights, mut times) =
+        (0, 0, Vec::new(), Vec::new(), Vec::new());
+    for f in 0..n {
+        let (result, us) = match source.frame(f) {
+            Ok((l, r, us, t)) => {
+                if let Some(t) = t {
+                    truth_text.push_str(&t);
+                    truth_text.push('\n');
+                }
+                let start = Instant::now();
+                let res = pipeline.process(&l, &r);
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+                match res {
+                    Ok(res) => (res, us),
+                    Err(e) => {
+                        bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
+                        (
+                            FrameResult {
+                                flags: vec!["bad-frame"],
+                                ..FrameResult::default()
+                            },
+                            us,
+                        )
+                    }
+                }
+            }
+            Err(e) => {
+                bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
+                (
+                    FrameResult {
+                        flags: vec!["unreadable"],
+                        ..FrameResult::default()
+                    },
+                    None,
+                )
+            }
+        };
+        if let Some(m) = &result.measures {
+            measured += 1;
+            widths.push(f64::from(m.width));
+            heights.push(f64::from(m.height));
+        }
+        if !result.flags.is_empty() {
+            flagged += 1;
+        }
+        put(
+            &mut csv,
+            &csv_path,
+            &format!("{}\n", csv_row(f, us, &result)),
+        )?;
+        let mut line = format!(
+            "{{\"frame\":{f},\"profile_row\":{},\"points\":[",
+            result.profile_row.map_or("null".into(), |r| r.to_string())
+        );
+        for (i, (s, h)) in result.points.iter().enumerate() {
+            let _ = write!(line, "{}[{s:.3},{h:.4}]", if i > 0 { "," } else { "" });
+        }
+        line.push_str("]}\n");
+        put(&mut jsonl, &jsonl_path, &line)?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if matches!(source, Source::Mock { .. }) {
+        std::fs::write(a.out.join("truth.csv"), &truth_text)
+            .map_err(|e| Error::file(&a.out.join("truth.csv"), e))?;
+    }
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    times.sort_by(f64::total_cmp);
+    let p = pipeline.plate_disparity;
+    let summary = Summary {
+        frames: n,
+        measured,
+        flagged,
+        width_mm_mean: mean(&widths),
+        height_mm_mean: mean(&heights),
+        band_disparities: pipeline.setup.num,
+        plate_disparity_plane: [p.a, p.b, p.c],
+        working_memory_bytes: pipeline.working_memory_bytes(),
+        process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),
+    };
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
+    let sp = a.out.join("summary.json");
+    std::fs::write(&sp, text + "\n").map_err(|e| Error::file(&sp, format!("cannot write: {e}")))?;
+    println!(
+        "{n} frames, {measured} measured, {flagged} flagged; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); outputs in {}",
+        summary.width_mm_mean.map_or("-".into(), |v| format!("{v:.2}")),
+        summary.height_mm_mean.map_or("-".into(), |v| format!("{v:.2}")),
+        summary.process_ms_median,
+        a.out.display()
+    );
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct EvalProfilesArgs {
+    /// Truth (truth.csv of a synthetic session).
+    #[arg(long)]
+    truth: PathBuf,
+    /// Measures (profiles.csv of a run).
+    #[arg(long)]
+    profiles: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+type Table = Vec<std::collections::HashMap<String, String>>;
+
+fn read_table(path: &Path) -> Result<Table, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::file(path, e))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| Error::file(path, "empty file"))?
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    if !header.iter().any(|h| h == "frame") {
+        return Err(Error::file(path, "no `frame` column"));
+    }
+    Ok(lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_string))
+                .collect()
+        })
+        .collect())
+}
+
+#[derive(Serialize)]
+struct MetricReport {
+    metric: &'static str,
+    tolerance: f64,
+    frames: usize,
+    measured: usize,
+    within: f64,
+    median_abs_error: Option<f64>,
+    p95_abs_error: Option<f64>,
+    max_abs_error: Option<f64>,
+}
+
+pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
+    let truth = read_table(&a.truth)?;
+    let got = read_table(&a.profiles)?;
+    let by_frame: std::collections::HashMap<&str, &std::collections::HashMap<String, String>> = got
+        .iter()
+        .filter_map(|r| r.get("frame").map(|f| (f.as_str(), r)))
+        .collect();
+    let metrics: [(&str, &str, f64); 7] = [
+        ("width_mm", "width_mm", 0.3),
+        ("height_mm", "height_mm", 0.15),
+        ("toe_left_deg", "toe_left_deg", 5.0),
+        ("toe_right_deg", "toe_right_deg", 5.0),
+        ("undercut_left_mm", "undercut_left_mm", 0.15),
+        ("undercut_right_mm", "undercut_right_mm", 0.15),
+        ("area_mm2", "area_mm2", f64::INFINITY),
+    ];
+    let num = |r: &std::collections::HashMap<String, String>, k: &str| {
+        r.get(k).and_then(|v| v.parse::<f64>().ok())
+    };
+    let mut reports = Vec::new();
+    for (metric, col, tol) in metrics {
+        let mut errs = Vec::new();
+        let mut frames = 0;
+        for t in &truth {
+            let Some(tv) = num(t, col) else { continue };
+            frames += 1;
+            let Some(frame) = t.get("frame") else {
+                continue;
+            };
+            if let Some(v) = by_frame.get(frame.as_str()).and_then(|r| num(r, col)) {
+                errs.push((v - tv).abs());
+            }
+        }
+        errs.sort_by(f64::total_cmp);
+        let pick = |q: f64| {
+            (!errs.is_empty()).then(|| errs[((errs.len() - 1) as f64 * q).round() as usize])
+        };
+        let within = errs.iter().filter(|e| **e <= tol).count() as f64 / frames.max(1) as f64;
+        reports.push(MetricReport {
+            metric,
+            tolerance: tol,
+            frames,
+            measured: errs.len(),
+            within,
+            median_abs_error: pick(0.5),
+            p95_abs_error: pick(0.95),
+            max_abs_error: pick(1.0),
+        });
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&reports).map_err(|e| Error(e.to_string()))?
+        );
+        return Ok(());
+    }
+    let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(
+        out,
+        "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "metric", "frames", "measured", "median", "p95", "max", "within"
+    );
+    for r in &reports {
+        let tol = if r.tolerance.is_finite() {
+            format!("{:.0}%", r.within * 100.0)
+        } else {
+            "-".into()
+        };
+        let _ = writeln!(
+            out,
+            "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}",
+            r.metric,
+            r.frames,
+            r.measured,
+            f(r.median_abs_error),
+            f(r.p95_abs_error),
+            f(r.max_abs_error),
+            tol
+        );
+    }
+    Ok(())
+}
