@@ -28,6 +28,9 @@ pub struct RunArgs {
     /// Frames the mock renders (recorded sessions: at most this many, default all).
     #[arg(long)]
     frames: Option<usize>,
+    /// The mock's random seed (default: the preset's).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 enum Source {
@@ -89,12 +92,18 @@ impl Source {
             })?,
         };
         let mut scene = Scene::load(preset)?;
+        if let Some(seed) = a.seed {
+            scene.seed = seed;
+        }
         if let Some(c) = &a.calib {
             scene.rig.calib = c.display().to_string();
         }
         let rig = Rig::new(&scene, &a.out)?;
         let cal = Calibration::load(&[a.out.join("calib.yml")], opts)?;
         let frames = a.frames.unwrap_or(MOCK_FRAMES);
+        if frames == 0 {
+            return Err(Error("--frames: must be at least 1".into()));
+        }
         Ok((
             Source::Mock {
                 scene: Box::new(scene),

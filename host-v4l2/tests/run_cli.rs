@@ -1,0 +1,159 @@
+//! `run` and `eval-profiles` end to end on the synthetic weld camera.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn exe() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_weldstereo"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("weldstereo-run-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    exe().args(args).output().unwrap()
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+const HEADER: &str = "frame,timestamp_us,freeze_row,profile_row,width_mm,height_mm,toe_left_deg,toe_right_deg,area_mm2,undercut_left_mm,undercut_right_mm,center_offset_mm,valid_fraction,verdict,flags";
+
+/// Fraction of frames within tolerance per metric, from `eval-profiles --json`.
+fn within(dir: &Path) -> std::collections::HashMap<String, f64> {
+    let o = run(&[
+        "eval-profiles",
+        "--json",
+        "--truth",
+        s(&dir.join("truth.csv")),
+        "--profiles",
+        s(&dir.join("profiles.csv")),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|m| {
+            (
+                m["metric"].as_str().unwrap().to_string(),
+                m["within"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn mock_run_measures_the_bead() {
+    for (preset, seed) in [("bead-on-plate", "202"), ("undercut", "101")] {
+        let d = tmp(&format!("mock-{preset}"));
+        let o = run(&[
+            "run",
+            "--source",
+            &format!("mock:{preset}"),
+            "--seed",
+            seed,
+            "--frames",
+            "6",
+            "--out",
+            s(&d),
+        ]);
+        ok(&o);
+        let csv = std::fs::read_to_string(d.join("profiles.csv")).unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(lines.next(), Some(HEADER));
+        assert_eq!(lines.count(), 6);
+        assert_eq!(
+            std::fs::read_to_string(d.join("profiles.jsonl"))
+                .unwrap()
+                .lines()
+                .count(),
+            6
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["frames"], 6);
+        let w = within(&d);
+        eprintln!("{preset} seed {seed}: within tolerance {w:?}");
+        // Bounds at the figures reached on these unseen seeds (see README), so a regression fails.
+        assert_eq!(w["height_mm"], 1.0, "{preset}");
+        assert!(w["width_mm"] >= 0.99, "{preset}");
+        assert!(
+            w["undercut_left_mm"] >= 0.99 && w["undercut_right_mm"] >= 0.99,
+            "{preset}"
+        );
+        assert!(
+            w["toe_left_deg"] >= 0.5 && w["toe_right_deg"] >= 0.5,
+            "{preset}"
+        );
+    }
+}
+
+#[test]
+fn recorded_session_goes_on_past_a_bad_frame() {
+    let d = tmp("frames");
+    let session = d.join("session");
+    ok(&run(&["synth", "--frames", "3", "--out", s(&session)]));
+    std::fs::write(session.join("right/000001.png"), b"not a png").unwrap();
+    let out = d.join("out");
+    let o = run(&[
+        "run",
+        "--source",
+        &format!("frames:{}", s(&session)),
+        "--out",
+        s(&out),
+    ]);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("000001.png"), "the bad frame is named: {err}");
+    let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 3);
+    assert!(rows[1].ends_with("unreadable"), "{}", rows[1]);
+    assert!(rows[1].starts_with("1,,,,,,"), "{}", rows[1]);
+    for r in [rows[0], rows[2]] {
+        let width: f64 = r.split(',').nth(4).unwrap().parse().unwrap();
+        assert!((width - 8.0).abs() < 1.0, "{r}");
+    }
+    // Time stamps come from timestamps.csv.
+    assert!(rows[2].starts_with("2,66667,"), "{}", rows[2]);
+}
+
+#[test]
+fn bad_sources_are_named() {
+    let d = tmp("bad");
+    for (args, needle) in [
+        (
+            vec!["run", "--source", "camera0", "--out", s(&d)],
+            "camera0",
+        ),
+        (
+            vec![
+                "run",
+                "--source",
+                "frames:/nonexistent/session",
+                "--out",
+                s(&d),
+            ],
+            "/nonexistent/session",
+        ),
+        (vec!["run", "--source", "mock:nope", "--out", s(&d)], "nope"),
+        (vec!["run", "--frames", "0", "--out", s(&d)], "--frames"),
+    ] {
+        let o = run(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+}
