@@ -284,6 +284,31 @@ pub struct MeasureConfig {
     pub undercut_reach: f32,
     /// Smallest height that is a bead, mm.
     pub min_height: f32,
+    /// Plate a bead needs on each side, mm (inlier bins of the plate line).
+    pub plate_beside: f32,
+}
+
+/// Why a section gave no measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unmeasured {
+    /// No plate line could be fitted.
+    NoPlate,
+    /// Nothing stands out of the plate.
+    NoBead,
+    /// The raised part has no plate on one side (a fillet's upper plate, or the section's
+    /// end): fillet joints are not measured by this bead-on-plate measure.
+    OpenSide,
+}
+
+impl Unmeasured {
+    /// A short name for flags.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::NoPlate => "no-plate",
+            Self::NoBead => "no-bead",
+            Self::OpenSide => "open-side",
+        }
+    }
 }
 
 impl Default for MeasureConfig {
@@ -293,12 +318,13 @@ impl Default for MeasureConfig {
             plate_band: 0.12,
             undercut_reach: 1.5,
             min_height: 0.3,
+            plate_beside: 1.5,
         }
     }
 }
 
 /// Measure a resampled section `bins` (heights above the plate plane, NaN = empty) whose bin `i`
-/// lies at `start + i * spacing`. `None` when no bead stands out of the plate.
+/// lies at `start + i * spacing`, or why it cannot be measured.
 ///
 /// ```
 /// use weldstereo_core::profile::{measure, MeasureConfig};
@@ -313,9 +339,14 @@ impl Default for MeasureConfig {
 /// let toe = 180.0 - (2.0f32 * 1.5 / 3.0).atan().to_degrees(); // slope 2h/(w/2) at the toe
 /// assert!((m.toe_angles.0 - toe).abs() < 1.0 && (m.toe_angles.1 - toe).abs() < 1.0);
 /// ```
-pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> Option<Measures> {
+pub fn measure(
+    bins: &[f32],
+    start: f32,
+    spacing: f32,
+    cfg: &MeasureConfig,
+) -> Result<Measures, Unmeasured> {
     let at = |i: usize| start + i as f32 * spacing;
-    let plate = plate_line(bins, start, spacing, cfg.plate_band)?;
+    let plate = plate_line(bins, start, spacing, cfg.plate_band).ok_or(Unmeasured::NoPlate)?;
     let h = |i: usize| bins.get(i).map_or(f32::NAN, |v| v - plate.at(at(i)));
     // The crest: the highest bin.
     let (crest, top) = (0..bins.len())
@@ -323,10 +354,19 @@ pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> O
         .filter(|(_, v)| v.is_finite())
         .fold((0, f32::MIN), |b, c| if c.1 > b.1 { c } else { b });
     if top < cfg.min_height {
-        return None;
+        return Err(Unmeasured::NoBead);
     }
-    let toe_left = walk(&h, crest, -1, cfg.toe_level, bins.len())?;
-    let toe_right = walk(&h, crest, 1, cfg.toe_level, bins.len())?;
+    let toe_left = walk(&h, crest, -1, cfg.toe_level, bins.len()).ok_or(Unmeasured::OpenSide)?;
+    let toe_right = walk(&h, crest, 1, cfg.toe_level, bins.len()).ok_or(Unmeasured::OpenSide)?;
+    // A bead on a plate has plate on both sides; a fillet's upper plate on one side does not.
+    let plate_beside = |range: core::ops::Range<usize>| {
+        range.filter(|&i| h(i).abs() <= cfg.plate_band).count() as f32 * spacing
+    };
+    if plate_beside(0..toe_left) < cfg.plate_beside
+        || plate_beside(toe_right + 1..bins.len()) < cfg.plate_beside
+    {
+        return Err(Unmeasured::OpenSide);
+    }
     let left = face_fit(&h, toe_left, 1, top, at);
     let right = face_fit(&h, toe_right, -1, top, at);
     let sl = left.map_or(at(toe_left), |f| f.0);
@@ -351,7 +391,7 @@ pub fn measure(bins: &[f32], start: f32, spacing: f32, cfg: &MeasureConfig) -> O
         }
         -low
     };
-    Some(Measures {
+    Ok(Measures {
         toes: (sl, sr),
         width: sr - sl,
         height: top,

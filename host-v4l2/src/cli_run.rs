@@ -92,6 +92,11 @@ impl Source {
             })?,
         };
         let mut scene = Scene::load(preset)?;
+        if scene.bead.kind == weldstereo_host::synth::scene::WeldKind::FilletLap {
+            return Err(Error(format!(
+                "--source: `{preset}` is a fillet weld; `run` measures bead-on-plate welds only so far (fillet legs and throat are not implemented)"
+            )));
+        }
         if let Some(seed) = a.seed {
             scene.seed = seed;
         }

@@ -437,7 +437,7 @@ impl WeldPipeline {
         }
         let bins = section.finish();
         match measure(bins, lo, spacing, &MeasureConfig::default()) {
-            Some(m) => {
+            Ok(m) => {
                 let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
                 out.center_offset_mm = centre.map(|c| {
                     let sc = lateral[0] * c[0] + lateral[1] * c[1] + lateral[2] * c[2];
@@ -454,7 +454,7 @@ impl WeldPipeline {
                     .collect();
                 out.measures = Some(m);
             }
-            None => out.flags.push("no-bead"),
+            Err(why) => out.flags.push(why.name()),
         }
     }
 }
