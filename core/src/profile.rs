@@ -23,6 +23,9 @@ pub enum Travel {
 pub struct Pool {
     /// First and last rows with pool pixels.
     pub rows: (u32, u32),
+    /// First and last rows where the pool covers its own centre column (the freeze line on the
+    /// bead's centre line, which a slanted or curved trailing edge would otherwise hide).
+    pub centre_rows: (u32, u32),
     /// Most pool pixels in one row (the pool's visible width), px.
     pub width_px: u32,
     /// Mean column of the pool pixels.
@@ -35,8 +38,8 @@ impl Pool {
     /// The freeze-line row: the pool's edge on the bead's side.
     pub fn freeze_row(&self) -> u32 {
         match self.travel {
-            Travel::BeadBelow => self.rows.1,
-            Travel::BeadAbove => self.rows.0,
+            Travel::BeadBelow => self.centre_rows.1,
+            Travel::BeadAbove => self.centre_rows.0,
         }
     }
 
@@ -55,6 +58,8 @@ pub struct PoolTracker {
     row: u32,
     first: Option<u32>,
     last: u32,
+    centre_first: Option<u32>,
+    centre_last: u32,
     width: u32,
     column_sum: f64,
     count: f64,
@@ -70,8 +75,20 @@ impl PoolTracker {
         *self = Self::default();
     }
 
+    /// Mean column of the pool pixels so far (test a row's pixel there for `on_centre`).
+    pub fn centre(&self) -> Option<f32> {
+        (self.count > 0.0).then(|| (self.column_sum / self.count) as f32)
+    }
+
+    /// A row whose pixel at [`centre`](Self::centre) is pool-bright.
+    pub fn on_centre(&mut self) {
+        let y = self.row;
+        self.centre_first.get_or_insert(y);
+        self.centre_last = y;
+    }
+
     /// One row: how many pixels are pool-bright and their column sum, and how many pixels stand
-    /// clearly above the plate.
+    /// clearly above the plate. Call [`on_centre`](Self::on_centre) first when it applies.
     ///
     /// ```
     /// use weldstereo_core::profile::{PoolTracker, Travel};
@@ -123,8 +140,15 @@ impl PoolTracker {
         } else {
             Travel::BeadAbove
         };
+        let centre_first = self.centre_first.unwrap_or(first);
+        let centre_last = if self.centre_first.is_some() {
+            self.centre_last
+        } else {
+            self.last
+        };
         Some(Pool {
             rows: (first, self.last),
+            centre_rows: (centre_first, centre_last),
             width_px: self.width,
             column: (self.column_sum / self.count.max(1.0)) as f32,
             travel,
@@ -286,6 +310,8 @@ pub struct MeasureConfig {
     pub min_height: f32,
     /// Plate a bead needs on each side, mm (inlier bins of the plate line).
     pub plate_beside: f32,
+    /// Half-width around each toe where 80% of the bins must hold points, mm.
+    pub toe_support: f32,
 }
 
 /// Why a section gave no measures.
@@ -298,6 +324,8 @@ pub enum Unmeasured {
     /// The raised part has no plate on one side (a fillet's upper plate, or the section's
     /// end): fillet joints are not measured by this bead-on-plate measure.
     OpenSide,
+    /// Too few points around a toe (glare, the pool's halo, occlusion).
+    ToeHidden,
 }
 
 impl Unmeasured {
@@ -307,6 +335,7 @@ impl Unmeasured {
             Self::NoPlate => "no-plate",
             Self::NoBead => "no-bead",
             Self::OpenSide => "open-side",
+            Self::ToeHidden => "toe-hidden",
         }
     }
 }
@@ -319,6 +348,7 @@ impl Default for MeasureConfig {
             undercut_reach: 1.5,
             min_height: 0.3,
             plate_beside: 1.5,
+            toe_support: 0.6,
         }
     }
 }
@@ -366,6 +396,21 @@ pub fn measure(
         || plate_beside(toe_right + 1..bins.len()) < cfg.plate_beside
     {
         return Err(Unmeasured::OpenSide);
+    }
+    // Each toe needs most bins around it: a gap means the face or the plate beside it is unseen.
+    let seen = |toe: usize| {
+        let reach = (cfg.toe_support / spacing) as isize;
+        let range =
+            (toe as isize - reach).max(0) as usize..(toe as isize + reach + 1).max(0) as usize;
+        let n = range.len().max(1);
+        range
+            .filter(|&i| bins.get(i).is_some_and(|v| v.is_finite()))
+            .count()
+            * 10
+            >= n * 8
+    };
+    if !seen(toe_left) || !seen(toe_right) {
+        return Err(Unmeasured::ToeHidden);
     }
     let left = face_fit(&h, toe_left, 1, top, at);
     let right = face_fit(&h, toe_right, -1, top, at);

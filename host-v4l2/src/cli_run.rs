@@ -31,6 +31,10 @@ pub struct RunArgs {
     /// The mock's random seed (default: the preset's).
     #[arg(long)]
     seed: Option<u64>,
+    /// Distance of the cross-section behind the freeze line, mm. 2 by default: nearer, the
+    /// pool's glare halo still spoils the toes and undercut on the mock (see README).
+    #[arg(long, default_value_t = 2.0)]
+    behind: f32,
 }
 
 enum Source {
@@ -127,7 +131,11 @@ impl Source {
     }
 
     /// Frame `f`: the pair, its time stamp, and (mock) its truth row.
-    fn frame(&self, f: usize) -> Result<(Grey, Grey, Option<u64>, Option<String>), Error> {
+    fn frame(
+        &self,
+        f: usize,
+        behind: f32,
+    ) -> Result<(Grey, Grey, Option<u64>, Option<String>), Error> {
         match self {
             Source::Frames { pairs, stamps } => {
                 let (l, r) = &pairs[f];
@@ -144,7 +152,7 @@ impl Source {
                 let l = render::render(scene, &world, &rig.left, time, f as u64, 0);
                 let r = render::render(scene, &world, &rig.right, time, f as u64, 1);
                 let us = (time * 1e6).round() as u64;
-                let t = truth::row(scene, &world, rig, f, us).csv();
+                let t = truth::row(scene, &world, rig, f, us, f64::from(behind)).csv();
                 Ok((l, r, Some(us), Some(t)))
             }
         }
@@ -239,8 +247,15 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         .map_err(|e| Error::file(&a.out, format!("cannot create folder: {e}")))?;
     let (source, cal) = Source::open(a)?;
     let n = source.len();
-    let (first_l, first_r, _, _) = source.frame(0)?;
-    let mut pipeline = WeldPipeline::new(cal, &first_l, &first_r, ProfileSettings::default())?;
+    if !(a.behind.is_finite() && (0.0..=20.0).contains(&a.behind)) {
+        return Err(Error(format!("--behind: {} mm is outside 0..20", a.behind)));
+    }
+    let (first_l, first_r, _, _) = source.frame(0, a.behind)?;
+    let settings = ProfileSettings {
+        behind_mm: a.behind,
+        ..ProfileSettings::default()
+    };
+    let mut pipeline = WeldPipeline::new(cal, &first_l, &first_r, settings)?;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
     let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);
@@ -250,7 +265,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
     for f in 0..n {
-        let (result, us) = match source.frame(f) {
+        let (result, us) = match source.frame(f, a.behind) {
             Ok((l, r, us, t)) => {
                 if let Some(t) = t {
                     truth_text.push_str(&t);

@@ -11,7 +11,7 @@ use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::{
-    measure, MeasureConfig, Measures, PlatePlane, Pool, PoolTracker, Section, Travel,
+    measure, MeasureConfig, Measures, PlatePlane, Pool, PoolTracker, Section, Travel, Unmeasured,
 };
 use weldstereo_core::StereoConfig;
 
@@ -192,6 +192,11 @@ pub fn band_disparities(
         .collect())
 }
 
+/// How far the section may step back from its set distance, in steps of [`STEP_BACK_MM`].
+const STEPS_BACK: usize = 8;
+/// Step of the section's retreat when a toe is hidden, mm.
+const STEP_BACK_MM: f32 = 0.25;
+
 /// Settings of the profile stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileSettings {
@@ -210,7 +215,7 @@ pub struct ProfileSettings {
 impl Default for ProfileSettings {
     fn default() -> Self {
         Self {
-            behind_mm: 1.0,
+            behind_mm: 2.0,
             spacing_mm: 0.1,
             pool_level: 200,
             pool_min_px: 6,
@@ -315,6 +320,17 @@ impl WeldPipeline {
         let mut tracker = PoolTracker::default();
         for v in 0..h {
             let row = &rectified.left.pixels[v * w..(v + 1) * w];
+            if let Some(c) = tracker.centre() {
+                let at = (c.round() as usize).min(w - 1);
+                // A pool pixel at the centre column, or next to it (noise).
+                let lo = at.saturating_sub(1);
+                if row[lo..=(at + 1).min(w - 1)]
+                    .iter()
+                    .any(|&p| p >= self.settings.pool_level)
+                {
+                    tracker.on_centre();
+                }
+            }
             let (mut bright, mut sum, mut raised) = (0u32, 0f64, 0u32);
             for (u, &p) in row.iter().enumerate() {
                 if p >= self.settings.pool_level {
@@ -336,12 +352,29 @@ impl WeldPipeline {
             out.flags.push("no-pool");
             return Ok(out);
         };
-        let Some(row) = self.profile_row(&pool) else {
-            out.flags.push("no-profile-row");
-            return Ok(out);
-        };
-        out.profile_row = Some(row);
-        self.measure_row(row as usize, &disp, &mut out);
+        // The section `behind_mm` behind the freeze line; where glare or the pool's halo hides a
+        // toe there, step back over solid metal until both toes are seen.
+        for k in 0..=STEPS_BACK {
+            let behind = self.settings.behind_mm + k as f32 * STEP_BACK_MM;
+            let Some(row) = self.profile_row(&pool, behind) else {
+                break;
+            };
+            let mut attempt = FrameResult {
+                pool: out.pool,
+                flags: Vec::new(),
+                ..FrameResult::default()
+            };
+            attempt.profile_row = Some(row);
+            self.measure_row(row as usize, &disp, &mut attempt);
+            let hidden = attempt.flags.contains(&Unmeasured::ToeHidden.name());
+            if !hidden || k == STEPS_BACK {
+                if k > 0 && !hidden {
+                    attempt.flags.push("moved-back");
+                }
+                return Ok(attempt);
+            }
+        }
+        out.flags.push("no-profile-row");
         Ok(out)
     }
 
@@ -380,7 +413,7 @@ impl WeldPipeline {
     }
 
     /// The first row `behind_mm` behind the freeze line, on the bead's side.
-    fn profile_row(&self, pool: &Pool) -> Option<u32> {
+    fn profile_row(&self, pool: &Pool, behind_mm: f32) -> Option<u32> {
         let freeze = pool.freeze_row();
         let origin = self.on_plate(pool.column, freeze as f32)?;
         let step: i64 = match pool.travel {
@@ -398,7 +431,7 @@ impl WeldPipeline {
                 + (p[1] - origin[1]).powi(2)
                 + (p[2] - origin[2]).powi(2))
             .sqrt();
-            if d >= self.settings.behind_mm {
+            if d >= behind_mm {
                 return Some(r as u32);
             }
         }

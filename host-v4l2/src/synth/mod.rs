@@ -185,7 +185,7 @@ pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session
         }
         let us = (time * 1e6).round() as u64;
         let _ = writeln!(stamps, "{f},{us}");
-        truth.push_str(&truth::row(scene, &world, &rig, f, us).csv());
+        truth.push_str(&truth::row(scene, &world, &rig, f, us, truth::PROFILE_BEHIND_MM).csv());
         truth.push('\n');
     }
     write("timestamps.csv", &stamps)?;

@@ -3,7 +3,8 @@
 //!
 //! - `freeze_row`: rectified left row where the freeze line crosses the bead's centre line
 //!   (bead-on-plate) or the fillet face's middle.
-//! - `profile_row`: rectified left row of the cross-section [`PROFILE_BEHIND_MM`] behind it.
+//! - `profile_row`: rectified left row of the cross-section `behind` mm behind it
+//!   ([`PROFILE_BEHIND_MM`] for `synth`; `run` uses its own setting).
 //! - The cross-section is the plane across the weld at that plate position. Bead-on-plate:
 //!   width toe to toe, height above the plate, toe angles (ISO 5817: between the plate surface
 //!   and the bead face at the toe, 180 = flush), area above the plate, undercut depth below the
@@ -23,8 +24,8 @@ use nalgebra::{Vector2, Vector3};
 /// The header of `truth.csv` and `profiles.csv`.
 pub const HEADER: &str = "frame,timestamp_us,freeze_row,profile_row,width_mm,height_mm,toe_left_deg,toe_right_deg,area_mm2,undercut_left_mm,undercut_right_mm,center_offset_mm,valid_fraction,verdict,flags";
 
-/// Distance behind the freeze line of the measured cross-section, mm.
-pub const PROFILE_BEHIND_MM: f64 = 1.0;
+/// Default distance behind the freeze line of the measured cross-section, mm.
+pub const PROFILE_BEHIND_MM: f64 = 2.0;
 
 /// Lateral sampling of the true cross-section, mm.
 const DU: f64 = 0.002;
@@ -99,10 +100,17 @@ fn on_plane(rig: &Rig, u: f64, v: f64, z: f64) -> Option<Vector3<f64>> {
     (t > 0.0).then(|| rig.left.centre + dir * t)
 }
 
-/// The truth of frame `frame` at time stamp `us`.
-pub fn row(scene: &Scene, world: &World<'_>, rig: &Rig, frame: usize, us: u64) -> Truth {
+/// The truth of frame `frame` at time stamp `us`, the section `behind` mm behind the freeze line.
+pub fn row(
+    scene: &Scene,
+    world: &World<'_>,
+    rig: &Rig,
+    frame: usize,
+    us: u64,
+    behind: f64,
+) -> Truth {
     let b = &scene.bead;
-    let x = -PROFILE_BEHIND_MM;
+    let x = -behind;
     let size = world.size(world.travel + x);
     let freeze_size = world.size(world.travel);
     // Image right, projected on the plate.
