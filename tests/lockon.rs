@@ -28,13 +28,20 @@ fn plate_disparity(rig: &Rig, cal: &Calibration, u: f64, v: f64) -> Option<f64> 
     Some(u - q.x / q.z)
 }
 
-fn check(preset: &str, distance: f64) {
-    let dir = tmp(&format!("{preset}-{distance}"));
-    let mut scene = Scene::preset(preset).unwrap();
-    scene.rig.distance_mm = distance;
-    (scene.rig.width, scene.rig.height, scene.rig.focal_px) = (320, 240, 875.0);
-    write_session(&scene, 1, &dir).unwrap();
-    let rig = Rig::new(&scene, &dir).unwrap();
+/// One rendered frame of `scene` with its rig, the run's calibration and the lock on it.
+struct Session {
+    dir: PathBuf,
+    rig: Rig,
+    cal: Calibration,
+    left: weldstereo_host::image_io::Grey,
+    right: weldstereo_host::image_io::Grey,
+    lock: weldstereo_core::lockon::Lock,
+}
+
+fn session(name: &str, scene: &Scene) -> Session {
+    let dir = tmp(name);
+    write_session(scene, 1, &dir).unwrap();
+    let rig = Rig::new(scene, &dir).unwrap();
     let opts = LoadOptions {
         zero_disparity: false,
         ..LoadOptions::default()
@@ -46,6 +53,27 @@ fn check(preset: &str, distance: f64) {
     let lock = lock_on(&cal, &mut rect, &left, &right)
         .unwrap()
         .expect("no lock");
+    Session {
+        dir,
+        rig,
+        cal,
+        left,
+        right,
+        lock,
+    }
+}
+
+fn check(preset: &str, distance: f64) {
+    let mut scene = Scene::preset(preset).unwrap();
+    scene.rig.distance_mm = distance;
+    (scene.rig.width, scene.rig.height, scene.rig.focal_px) = (320, 240, 875.0);
+    let Session {
+        dir,
+        rig,
+        cal,
+        lock,
+        ..
+    } = session(&format!("{preset}-{distance}"), &scene);
     let mut worst: f64 = 0.0;
     // Plate pixels away from the bead and the pool: the image's left and right quarters.
     for (u, v) in [
@@ -88,19 +116,15 @@ fn reconstruction_errors(preset: &str) -> (Vec<f64>, Vec<f64>, f64) {
     use weldstereo_core::geometry::Reprojection;
     use weldstereo_host::synth::world::{Material, World};
     use weldstereo_host::weld::{band, band_disparities, q_rows, Band};
-    let dir = tmp(&format!("band-{preset}"));
     let scene = Scene::preset(preset).unwrap();
-    write_session(&scene, 1, &dir).unwrap();
-    let rig = Rig::new(&scene, &dir).unwrap();
-    let opts = LoadOptions {
-        zero_disparity: false,
-        ..LoadOptions::default()
-    };
-    let cal = Calibration::load(&[dir.join("calib.yml")], opts).unwrap();
-    let mut rect = FrameRectifier::new(&cal, 4, 128).unwrap();
-    let left = image_io::read_grey(&dir.join("left/000000.png")).unwrap();
-    let right = image_io::read_grey(&dir.join("right/000000.png")).unwrap();
-    let lock = lock_on(&cal, &mut rect, &left, &right).unwrap().unwrap();
+    let Session {
+        dir,
+        rig,
+        cal,
+        left,
+        right,
+        lock,
+    } = session(&format!("band-{preset}"), &scene);
     let setup = band(&cal, &lock, Band::default()).unwrap();
     let disp = band_disparities(&cal, &setup, &left, &right).unwrap();
     let reproject = Reprojection::new(q_rows(&cal)).unwrap();

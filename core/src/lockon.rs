@@ -131,13 +131,7 @@ impl<'a> LockOn<'a> {
     /// Build in `storage` (at least [`LockOnConfig::working_memory_words`]).
     pub fn new(cfg: LockOnConfig, storage: &'a mut [u64]) -> Result<Self, ConfigError> {
         let needed = cfg.working_memory_words()?;
-        if storage.len() < needed {
-            return Err(ConfigError::StorageTooSmall {
-                needed,
-                given: storage.len(),
-            });
-        }
-        let mut carver = Carver::new(storage);
+        let mut carver = Carver::with_at_least(storage, needed)?;
         let parts = Parts::new(&cfg, &mut carver)?;
         Ok(Self {
             cfg,

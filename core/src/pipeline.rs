@@ -251,13 +251,7 @@ impl<'a> StereoMatcher<'a> {
     /// [`StereoConfig::working_memory_words`] words).
     pub fn new(cfg: StereoConfig, storage: &'a mut [u64]) -> Result<Self, ConfigError> {
         let needed = cfg.working_memory_words()?;
-        if storage.len() < needed {
-            return Err(ConfigError::StorageTooSmall {
-                needed,
-                given: storage.len(),
-            });
-        }
-        let mut carver = Carver::new(storage);
+        let mut carver = Carver::with_at_least(storage, needed)?;
         let parts = Parts::new(&cfg, &mut carver)?;
         debug!(
             "stereo matcher: {} words, latency {} rows",

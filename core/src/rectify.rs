@@ -514,13 +514,7 @@ impl<'a> StereoRectifier<'a> {
         storage: &'a mut [u64],
     ) -> Result<Self, ConfigError> {
         let needed = cfg.working_memory_words(&left, &right)?;
-        if storage.len() < needed {
-            return Err(ConfigError::StorageTooSmall {
-                needed,
-                given: storage.len(),
-            });
-        }
-        let mut carver = Carver::new(storage);
+        let mut carver = Carver::with_at_least(storage, needed)?;
         let parts = Buffers::new(&cfg, &left, &right, &mut carver)?;
         Ok(Self {
             cfg,

@@ -27,6 +27,25 @@ impl<'a> Carver<'a> {
         }
     }
 
+    /// A carver over `storage`, refused when it is shorter than the `needed` words a
+    /// configuration's sizing reported.
+    ///
+    /// ```
+    /// use weldstereo_core::storage::Carver;
+    /// let mut words = [0u64; 4];
+    /// assert!(Carver::with_at_least(&mut words, 4).is_ok());
+    /// assert!(Carver::with_at_least(&mut words, 5).is_err());
+    /// ```
+    pub fn with_at_least(storage: &'a mut [u64], needed: usize) -> Result<Self, ConfigError> {
+        if storage.len() < needed {
+            return Err(ConfigError::StorageTooSmall {
+                needed,
+                given: storage.len(),
+            });
+        }
+        Ok(Self::new(storage))
+    }
+
     /// A carver that hands out empty slices and only counts words.
     pub fn counting() -> Self {
         Self {
