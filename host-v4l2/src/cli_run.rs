@@ -250,12 +250,17 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     if !(a.behind.is_finite() && (0.0..=20.0).contains(&a.behind)) {
         return Err(Error(format!("--behind: {} mm is outside 0..20", a.behind)));
     }
-    let (first_l, first_r, _, _) = source.frame(0, a.behind)?;
+    // Frame 0 locks the pipeline on, then is processed like the others (read or rendered once).
+    let mut first = Some(source.frame(0, a.behind)?);
+    let (first_l, first_r) = first
+        .as_ref()
+        .map(|f| (&f.0, &f.1))
+        .ok_or_else(|| Error("no frames".into()))?;
     let settings = ProfileSettings {
         behind_mm: a.behind,
         ..ProfileSettings::default()
     };
-    let mut pipeline = WeldPipeline::new(cal, &first_l, &first_r, settings)?;
+    let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
     let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);
@@ -265,7 +270,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
     for f in 0..n {
-        let (result, us) = match source.frame(f, a.behind) {
+        let frame = match first.take() {
+            Some(cached) => Ok(cached),
+            None => source.frame(f, a.behind),
+        };
+        let (result, us) = match frame {
             Ok((l, r, us, t)) => {
                 if let Some(t) = t {
                     truth_text.push_str(&t);

@@ -5,6 +5,7 @@ use crate::image_io::Grey;
 use crate::pfm::FloatImage;
 use crate::rectify::FrameRectifier;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
+use weldstereo_core::rectify::RectifiedRow;
 use weldstereo_core::{StereoConfig, StereoMatcher};
 
 /// A matcher with its own storage, for matching whole in-memory frames.
@@ -77,12 +78,25 @@ impl FrameMatcher {
         left: &Grey,
         right: &Grey,
     ) -> Result<Vec<u16>, Error> {
+        self.run_raw_with(rect, left, right, |_| {})
+    }
+
+    /// [`run_raw`](Self::run_raw), also lending each rectified row to `seen` on its way into
+    /// the matcher (for stages that need the rectified pixels, without rectifying twice).
+    pub fn run_raw_with(
+        &mut self,
+        rect: &mut FrameRectifier,
+        left: &Grey,
+        right: &Grey,
+        mut seen: impl FnMut(&RectifiedRow<'_>),
+    ) -> Result<Vec<u16>, Error> {
         let mut matcher = StereoMatcher::new(self.cfg, &mut self.storage)?;
         let w = self.cfg.width;
         let mut disp = Vec::new();
         let mut row = vec![0u16; w];
         let mut failed = None;
         rect.run(left, right, |r| {
+            seen(&r);
             match matcher.push_row_masked(r.left, r.right, r.left_valid, r.right_valid, &mut row) {
                 Ok(Some(_)) => disp.extend_from_slice(&row),
                 Ok(None) => {}

@@ -13,6 +13,7 @@ use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::{
     measure, MeasureConfig, Measures, PlatePlane, Pool, PoolTracker, Section, Travel, Unmeasured,
 };
+use weldstereo_core::rectify::RectifiedRow;
 use weldstereo_core::StereoConfig;
 
 /// Working distances lock-on must find the plate within, mm.
@@ -161,35 +162,72 @@ pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
     q
 }
 
-/// Match a raw pair in the band: true disparities (px, NaN = none), row-major.
+/// Band matching: the right view's table shifted by the band, and a matcher over the band.
+pub struct BandMatcher {
+    shift: Plane,
+    rect: FrameRectifier,
+    matcher: FrameMatcher,
+}
+
+impl BandMatcher {
+    /// Build the shifted tables and the matcher for `setup`.
+    pub fn new(cal: &Calibration, setup: &BandSetup) -> Result<Self, Error> {
+        let shift = setup.shift;
+        let rect = FrameRectifier::shifted(cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
+            f64::from(shift.at(u as f32, v as f32))
+        })?;
+        let mut cfg = StereoConfig::new(cal.width, setup.num);
+        cfg.validity = true;
+        cfg.glare = Some(GLARE);
+        let matcher = FrameMatcher::new(cfg)?;
+        Ok(Self {
+            shift,
+            rect,
+            matcher,
+        })
+    }
+
+    /// Working memory of the rectifier (with tables) and the matcher, bytes.
+    pub fn working_memory_bytes(&self) -> usize {
+        self.rect.memory().total_bytes + self.matcher.working_memory_bytes()
+    }
+
+    /// Match a raw pair in the band: true disparities (px, NaN = none), row-major. Each
+    /// rectified row goes to `seen` on the way.
+    pub fn run(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        seen: impl FnMut(&RectifiedRow<'_>),
+    ) -> Result<Vec<f32>, Error> {
+        let raw = self
+            .matcher
+            .run_raw_with(&mut self.rect, left, right, seen)?;
+        let w = left.width.max(1);
+        let shift = self.shift;
+        Ok(raw
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| {
+                if d == INVALID {
+                    f32::NAN
+                } else {
+                    let (u, v) = ((i % w) as f32, (i / w) as f32);
+                    f32::from(d) / f32::from(SUBPIXEL_SCALE) + shift.at(u, v)
+                }
+            })
+            .collect())
+    }
+}
+
+/// Match a raw pair in the band once: true disparities (px, NaN = none), row-major.
 pub fn band_disparities(
     cal: &Calibration,
     setup: &BandSetup,
     left: &Grey,
     right: &Grey,
 ) -> Result<Vec<f32>, Error> {
-    let shift = setup.shift;
-    let mut rect = FrameRectifier::shifted(cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
-        f64::from(shift.at(u as f32, v as f32))
-    })?;
-    let mut cfg = StereoConfig::new(cal.width, setup.num);
-    cfg.validity = true;
-    cfg.glare = Some(GLARE);
-    let mut matcher = FrameMatcher::new(cfg)?;
-    let raw = matcher.run_raw(&mut rect, left, right)?;
-    let w = cal.width;
-    Ok(raw
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            if d == INVALID {
-                f32::NAN
-            } else {
-                let (u, v) = ((i % w) as f32, (i / w) as f32);
-                f32::from(d) / f32::from(SUBPIXEL_SCALE) + shift.at(u, v)
-            }
-        })
-        .collect())
+    BandMatcher::new(cal, setup)?.run(left, right, |_| {})
 }
 
 /// How far the section may step back from its set distance, in steps of [`STEP_BACK_MM`].
@@ -251,8 +289,7 @@ pub struct WeldPipeline {
     pub setup: BandSetup,
     /// The plate's disparity plane (full-resolution px).
     pub plate_disparity: Plane,
-    rect: FrameRectifier,
-    matcher: FrameMatcher,
+    band: BandMatcher,
     reproject: Reprojection,
     plate: PlatePlane,
     settings: ProfileSettings,
@@ -270,14 +307,7 @@ impl WeldPipeline {
         let lock = lock_on(&cal, &mut plain, left, right)?
             .ok_or_else(|| Error("lock-on: no plate found between 80 and 400 mm".into()))?;
         let setup = band(&cal, &lock, Band::default())?;
-        let shift = setup.shift;
-        let rect = FrameRectifier::shifted(&cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
-            f64::from(shift.at(u as f32, v as f32))
-        })?;
-        let mut cfg = StereoConfig::new(cal.width, setup.num);
-        cfg.validity = true;
-        cfg.glare = Some(GLARE);
-        let matcher = FrameMatcher::new(cfg)?;
+        let band = BandMatcher::new(&cal, &setup)?;
         let reproject = Reprojection::new(q_rows(&cal))?;
         let plate = plate_plane(&reproject, &lock.plane, &cal)
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
@@ -285,8 +315,7 @@ impl WeldPipeline {
             cal,
             setup,
             plate_disparity: lock.plane,
-            rect,
-            matcher,
+            band,
             reproject,
             plate,
             settings,
@@ -295,31 +324,23 @@ impl WeldPipeline {
 
     /// Working memory of the core stages (rectifier with tables, matcher), bytes.
     pub fn working_memory_bytes(&self) -> usize {
-        self.rect.memory().total_bytes + self.matcher.working_memory_bytes()
+        self.band.working_memory_bytes()
     }
 
     /// Process one raw frame pair.
     pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
-        let raw = self.matcher.run_raw(&mut self.rect, left, right)?;
-        let shift = self.setup.shift;
-        let disp: Vec<f32> = raw
-            .iter()
-            .enumerate()
-            .map(|(i, &d)| {
-                if d == INVALID {
-                    f32::NAN
-                } else {
-                    f32::from(d) / f32::from(SUBPIXEL_SCALE)
-                        + shift.at((i % w) as f32, (i / w) as f32)
-                }
-            })
-            .collect();
+        // The rectified left rows are kept for the pool as they pass into the matcher.
+        let mut rectified_left = Vec::with_capacity(w * h);
+        let disp = self
+            .band
+            .run(left, right, |r| rectified_left.extend_from_slice(r.left))?;
         self.refine_plate(&disp);
-        let rectified = self.rect.rectify(left, right)?;
         let mut tracker = PoolTracker::default();
         for v in 0..h {
-            let row = &rectified.left.pixels[v * w..(v + 1) * w];
+            let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
+                break;
+            };
             if let Some(c) = tracker.centre() {
                 let at = (c.round() as usize).min(w - 1);
                 // A pool pixel at the centre column, or next to it (noise).
