@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
 use weldstereo_host::weld::{FrameResult, ProfileSettings, WeldPipeline};
 use weldstereo_host::Error;
@@ -35,6 +36,66 @@ pub struct RunArgs {
     /// pool's glare halo still spoils the toes and undercut on the mock (see README).
     #[arg(long, default_value_t = 2.0)]
     behind: f32,
+    /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
+    /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    save: Vec<Save>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Save {
+    Disparity,
+    Cloud,
+    Rectified,
+}
+
+/// Write the per-frame files `--save` asks for, from the pipeline's last frame.
+fn save_frame(a: &RunArgs, f: usize, pipeline: &WeldPipeline, w: usize) -> Result<(), Error> {
+    let last = pipeline.last();
+    let h = last.disparity.len() / w.max(1);
+    let name = format!("{f:06}");
+    let file = |sub: &str, ext: &str| -> Result<PathBuf, Error> {
+        let d = a.out.join(sub);
+        std::fs::create_dir_all(&d)
+            .map_err(|e| Error::file(&d, format!("cannot create folder: {e}")))?;
+        Ok(d.join(format!("{name}.{ext}")))
+    };
+    for what in &a.save {
+        match what {
+            Save::Disparity => {
+                let values = last
+                    .disparity
+                    .iter()
+                    .map(|d| if d.is_finite() { *d } else { f32::INFINITY })
+                    .collect();
+                let img = FloatImage {
+                    width: w,
+                    height: h,
+                    values,
+                };
+                pfm::write(&file("disparity", "pfm")?, &img)?;
+            }
+            Save::Cloud => {
+                let p = file("cloud", "ply")?;
+                std::fs::write(&p, pipeline.last_cloud_ply())
+                    .map_err(|e| Error::file(&p, format!("cannot write: {e}")))?;
+            }
+            Save::Rectified => {
+                for (sub, px) in [
+                    ("rectified/left", &last.left),
+                    ("rectified/right", &last.right),
+                ] {
+                    let img = Grey {
+                        width: w,
+                        height: h,
+                        pixels: px.clone(),
+                    };
+                    image_io::write_grey(&file(sub, "png")?, &img)?;
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 enum Source {
@@ -96,11 +157,6 @@ impl Source {
             })?,
         };
         let mut scene = Scene::load(preset)?;
-        if scene.bead.kind == weldstereo_host::synth::scene::WeldKind::FilletLap {
-            return Err(Error(format!(
-                "--source: `{preset}` is a fillet weld; `run` measures bead-on-plate welds only so far (fillet legs and throat are not implemented)"
-            )));
-        }
         if let Some(seed) = a.seed {
             scene.seed = seed;
         }
@@ -135,7 +191,7 @@ impl Source {
         &self,
         f: usize,
         behind: f32,
-    ) -> Result<(Grey, Grey, Option<u64>, Option<String>), Error> {
+    ) -> Result<(Grey, Grey, Option<u64>, Option<truth::Truth>), Error> {
         match self {
             Source::Frames { pairs, stamps } => {
                 let (l, r) = &pairs[f];
@@ -152,7 +208,7 @@ impl Source {
                 let l = render::render(scene, &world, &rig.left, time, f as u64, 0);
                 let r = render::render(scene, &world, &rig.right, time, f as u64, 1);
                 let us = (time * 1e6).round() as u64;
-                let t = truth::row(scene, &world, rig, f, us, f64::from(behind)).csv();
+                let t = truth::row(scene, &world, rig, f, us, f64::from(behind));
                 Ok((l, r, Some(us), Some(t)))
             }
         }
@@ -194,21 +250,63 @@ fn opt(v: Option<f32>, digits: usize) -> String {
     }
 }
 
+/// The measures in profiles.csv's columns: width, height, toe angles, area, undercuts. A fillet
+/// gives its lower leg as the width, its upper leg as the height, and its toe's angle and
+/// undercut on the toe's side.
+fn columns(r: &FrameResult) -> Option<[f32; 7]> {
+    if let Some(m) = &r.measures {
+        return Some([
+            m.width,
+            m.height,
+            m.toe_angles.0,
+            m.toe_angles.1,
+            m.area,
+            m.undercut.0,
+            m.undercut.1,
+        ]);
+    }
+    let m = r.fillet.as_ref()?;
+    let (toe, cut) = (m.toe_angle, m.undercut);
+    let ((tl, tr), (ul, ur)) = if m.upper_on_right() {
+        ((toe, f32::NAN), (cut, f32::NAN))
+    } else {
+        ((f32::NAN, toe), (f32::NAN, cut))
+    };
+    Some([m.leg_lower, m.leg_upper, tl, tr, m.area, ul, ur])
+}
+
+fn measures_row(frame: usize, joint: &str, r: &FrameResult) -> String {
+    let f = r.fillet.as_ref();
+    let (len, wid) = (r.pool_mm.map(|p| p.0), r.pool_mm.map(|p| p.1));
+    [
+        frame.to_string(),
+        joint.to_string(),
+        opt(f.map(|m| m.throat), 4),
+        opt(f.map(|m| m.convexity), 4),
+        r.pool.map_or(String::new(), |p| p.length_px().to_string()),
+        r.pool.map_or(String::new(), |p| p.width_px.to_string()),
+        opt(len, 3),
+        opt(wid, 3),
+    ]
+    .join(",")
+}
+
 fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult) -> String {
-    let m = r.measures.as_ref();
+    let m = columns(r);
+    let col = |k: usize, digits: usize| opt(m.and_then(|m| m.get(k).copied()), digits);
     let flags = r.flags.join("|");
     [
         frame.to_string(),
         us.map_or(String::new(), |t| t.to_string()),
         r.pool.map_or(String::new(), |p| p.freeze_row().to_string()),
         r.profile_row.map_or(String::new(), |v| v.to_string()),
-        opt(m.map(|m| m.width), 4),
-        opt(m.map(|m| m.height), 4),
-        opt(m.map(|m| m.toe_angles.0), 3),
-        opt(m.map(|m| m.toe_angles.1), 3),
-        opt(m.map(|m| m.area), 4),
-        opt(m.map(|m| m.undercut.0), 4),
-        opt(m.map(|m| m.undercut.1), 4),
+        col(0, 4),
+        col(1, 4),
+        col(2, 3),
+        col(3, 3),
+        col(4, 4),
+        col(5, 4),
+        col(6, 4),
         opt(r.center_offset_mm, 4),
         format!("{:.4}", r.valid_fraction),
         String::new(),
@@ -219,6 +317,7 @@ fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult) -> String {
 
 #[derive(Serialize)]
 struct Summary {
+    joint: &'static str,
     frames: usize,
     measured: usize,
     flagged: usize,
@@ -260,12 +359,23 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         behind_mm: a.behind,
         ..ProfileSettings::default()
     };
+    let width = cal.width;
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
+    pipeline.keep_rectified = a.save.contains(&Save::Rectified);
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
     let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);
     put(&mut csv, &csv_path, &format!("{}\n", truth::HEADER))?;
     let mut truth_text = format!("{}\n", truth::HEADER);
+    let mut truth_more = format!("{}\n", truth::MEASURES_HEADER);
+    let more_path = a.out.join("measures.csv");
+    let mut more = create(&more_path)?;
+    put(
+        &mut more,
+        &more_path,
+        &format!("{}\n", truth::MEASURES_HEADER),
+    )?;
+    let joint = pipeline.joint.name();
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
@@ -277,14 +387,19 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         let (result, us) = match frame {
             Ok((l, r, us, t)) => {
                 if let Some(t) = t {
-                    truth_text.push_str(&t);
-                    truth_text.push('\n');
+                    let _ = writeln!(truth_text, "{}", t.csv());
+                    let _ = writeln!(truth_more, "{}", t.measures_csv());
                 }
                 let start = Instant::now();
                 let res = pipeline.process(&l, &r);
                 times.push(start.elapsed().as_secs_f64() * 1e3);
                 match res {
-                    Ok(res) => (res, us),
+                    Ok(res) => {
+                        if let Err(e) = save_frame(a, f, &pipeline, width) {
+                            bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
+                        }
+                        (res, us)
+                    }
                     Err(e) => {
                         bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
                         (
@@ -308,10 +423,10 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 )
             }
         };
-        if let Some(m) = &result.measures {
+        if let Some(m) = columns(&result) {
             measured += 1;
-            widths.push(f64::from(m.width));
-            heights.push(f64::from(m.height));
+            widths.push(f64::from(m[0]));
+            heights.push(f64::from(m[1]));
         }
         if !result.flags.is_empty() {
             flagged += 1;
@@ -320,6 +435,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             &mut csv,
             &csv_path,
             &format!("{}\n", csv_row(f, us, &result)),
+        )?;
+        put(
+            &mut more,
+            &more_path,
+            &format!("{}\n", measures_row(f, joint, &result)),
         )?;
         let mut line = format!(
             "{{\"frame\":{f},\"profile_row\":{},\"points\":[",
@@ -334,13 +454,19 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     }
     bar.finish_and_clear();
     if matches!(source, Source::Mock { .. }) {
-        std::fs::write(a.out.join("truth.csv"), &truth_text)
-            .map_err(|e| Error::file(&a.out.join("truth.csv"), e))?;
+        for (name, text) in [
+            ("truth.csv", &truth_text),
+            ("truth_measures.csv", &truth_more),
+        ] {
+            std::fs::write(a.out.join(name), text)
+                .map_err(|e| Error::file(&a.out.join(name), e))?;
+        }
     }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     times.sort_by(f64::total_cmp);
     let p = pipeline.plate_disparity;
     let summary = Summary {
+        joint,
         frames: n,
         measured,
         flagged,
@@ -414,54 +540,76 @@ struct MetricReport {
     max_abs_error: Option<f64>,
 }
 
-pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
-    let truth = read_table(&a.truth)?;
-    let got = read_table(&a.profiles)?;
-    let by_frame: std::collections::HashMap<&str, &std::collections::HashMap<String, String>> = got
+type Row = std::collections::HashMap<String, String>;
+
+/// The errors of column `col` of `got` against `truth`, matched by frame.
+fn metric(truth: &Table, got: &Table, metric: &'static str, tol: f64) -> MetricReport {
+    let by_frame: std::collections::HashMap<&str, &Row> = got
         .iter()
         .filter_map(|r| r.get("frame").map(|f| (f.as_str(), r)))
         .collect();
-    let metrics: [(&str, &str, f64); 7] = [
-        ("width_mm", "width_mm", 0.3),
-        ("height_mm", "height_mm", 0.15),
-        ("toe_left_deg", "toe_left_deg", 5.0),
-        ("toe_right_deg", "toe_right_deg", 5.0),
-        ("undercut_left_mm", "undercut_left_mm", 0.15),
-        ("undercut_right_mm", "undercut_right_mm", 0.15),
-        ("area_mm2", "area_mm2", f64::INFINITY),
-    ];
-    let num = |r: &std::collections::HashMap<String, String>, k: &str| {
-        r.get(k).and_then(|v| v.parse::<f64>().ok())
-    };
-    let mut reports = Vec::new();
-    for (metric, col, tol) in metrics {
-        let mut errs = Vec::new();
-        let mut frames = 0;
-        for t in &truth {
-            let Some(tv) = num(t, col) else { continue };
-            frames += 1;
-            let Some(frame) = t.get("frame") else {
-                continue;
-            };
-            if let Some(v) = by_frame.get(frame.as_str()).and_then(|r| num(r, col)) {
-                errs.push((v - tv).abs());
+    let num = |r: &Row, k: &str| r.get(k).and_then(|v| v.parse::<f64>().ok());
+    let mut errs = Vec::new();
+    let mut frames = 0;
+    for t in truth {
+        let Some(tv) = num(t, metric) else { continue };
+        frames += 1;
+        let Some(frame) = t.get("frame") else {
+            continue;
+        };
+        if let Some(v) = by_frame.get(frame.as_str()).and_then(|r| num(r, metric)) {
+            errs.push((v - tv).abs());
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let pick =
+        |q: f64| (!errs.is_empty()).then(|| errs[((errs.len() - 1) as f64 * q).round() as usize]);
+    let within = errs.iter().filter(|e| **e <= tol).count() as f64 / frames.max(1) as f64;
+    MetricReport {
+        metric,
+        tolerance: tol,
+        frames,
+        measured: errs.len(),
+        within,
+        median_abs_error: pick(0.5),
+        p95_abs_error: pick(0.95),
+        max_abs_error: pick(1.0),
+    }
+}
+
+/// Tolerances of the measures, from the accuracy targets (throat and convexity as the
+/// height's).
+const METRICS: [(&str, f64); 7] = [
+    ("width_mm", 0.3),
+    ("height_mm", 0.15),
+    ("toe_left_deg", 5.0),
+    ("toe_right_deg", 5.0),
+    ("undercut_left_mm", 0.15),
+    ("undercut_right_mm", 0.15),
+    ("area_mm2", f64::INFINITY),
+];
+const MORE_METRICS: [(&str, f64); 2] = [("throat_mm", 0.15), ("convexity_mm", 0.15)];
+
+pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
+    let truth = read_table(&a.truth)?;
+    let got = read_table(&a.profiles)?;
+    let mut reports: Vec<MetricReport> = METRICS
+        .iter()
+        .map(|(m, tol)| metric(&truth, &got, m, *tol))
+        .collect();
+    // The extra measures, when both runs wrote them beside the tables.
+    let beside = |p: &Path, name: &str| p.parent().map(|d| d.join(name)).filter(|p| p.exists());
+    if let (Some(t), Some(g)) = (
+        beside(&a.truth, "truth_measures.csv"),
+        beside(&a.profiles, "measures.csv"),
+    ) {
+        let (truth, got) = (read_table(&t)?, read_table(&g)?);
+        for (m, tol) in MORE_METRICS {
+            let r = metric(&truth, &got, m, tol);
+            if r.frames > 0 {
+                reports.push(r);
             }
         }
-        errs.sort_by(f64::total_cmp);
-        let pick = |q: f64| {
-            (!errs.is_empty()).then(|| errs[((errs.len() - 1) as f64 * q).round() as usize])
-        };
-        let within = errs.iter().filter(|e| **e <= tol).count() as f64 / frames.max(1) as f64;
-        reports.push(MetricReport {
-            metric,
-            tolerance: tol,
-            frames,
-            measured: errs.len(),
-            within,
-            median_abs_error: pick(0.5),
-            p95_abs_error: pick(0.95),
-            max_abs_error: pick(1.0),
-        });
     }
     if a.json {
         println!(

@@ -11,7 +11,8 @@ use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::{
-    measure, MeasureConfig, Measures, PlatePlane, Pool, PoolTracker, Section, Travel, Unmeasured,
+    measure, measure_fillet, FilletMeasures, MeasureConfig, Measures, PlatePlane, Pool,
+    PoolTracker, Section, Travel, Unmeasured,
 };
 use weldstereo_core::rectify::RectifiedRow;
 use weldstereo_core::StereoConfig;
@@ -230,6 +231,118 @@ pub fn band_disparities(
     BandMatcher::new(cal, setup)?.run(left, right, |_| {})
 }
 
+/// The joint the pipeline found at lock-on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Joint {
+    /// One plate: a bead on plate (or a butt joint's flush plates).
+    Bead,
+    /// Two parallel plates one above the other: a lap joint's fillet, with the upper plate
+    /// `step_mm` above the lower one.
+    Lap {
+        /// Height of the upper plate above the lower, mm.
+        step_mm: f32,
+    },
+}
+
+impl Joint {
+    /// A short name for outputs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Bead => "bead",
+            Self::Lap { .. } => "lap-fillet",
+        }
+    }
+}
+
+/// Heights searched around the lock when looking for a lap joint's second plate, mm.
+const SURVEY_MM: f64 = 12.0;
+/// Share of the samples a second plate needs.
+const SECOND_PLATE_SHARE: f64 = 0.1;
+/// Steps between two plates a lap joint may have, mm.
+const LAP_STEP_MM: (f32, f32) = (1.0, 12.0);
+/// Largest angle between the two plates of a lap joint, degrees.
+const LAP_TILT_DEG: f32 = 5.0;
+
+/// Disparity samples (every 4th pixel of every 4th row) of a row-major disparity image.
+fn samples(disp: &[f32], w: usize) -> Vec<[f32; 3]> {
+    disp.iter()
+        .enumerate()
+        .filter(|(i, d)| d.is_finite() && (i % w).is_multiple_of(4) && (i / w).is_multiple_of(4))
+        .map(|(i, d)| [(i % w) as f32, (i / w) as f32, *d])
+        .collect()
+}
+
+/// Look around the lock for a second, parallel plate: match one frame in a wide band, fit the
+/// dominant plane, then a plane to what lies off it. Returns the lower plate's disparity plane
+/// and the joint.
+fn survey(
+    cal: &Calibration,
+    lock: &Lock,
+    reproject: &Reprojection,
+    left: &Grey,
+    right: &Grey,
+) -> Result<(Plane, Joint), Error> {
+    let wide = Band {
+        below_mm: SURVEY_MM,
+        above_mm: SURVEY_MM,
+        ..Band::default()
+    };
+    let setup = band(cal, lock, wide)?;
+    let disp = band_disparities(cal, &setup, left, right)?;
+    let all = samples(&disp, cal.width);
+    let threshold = (0.15 * setup.px_per_mm).max(0.5) as f32;
+    let Some(first) = fit_plane_robust(&all, 3, threshold) else {
+        return Ok((lock.plane, Joint::Bead));
+    };
+    let off: Vec<[f32; 3]> = all
+        .iter()
+        .filter(|s| (s[2] - first.at(s[0], s[1])).abs() > 3.0 * threshold)
+        .copied()
+        .collect();
+    let second = fit_plane_robust(&off, 3, threshold).filter(|p| {
+        let near = off
+            .iter()
+            .filter(|s| (s[2] - p.at(s[0], s[1])).abs() <= threshold)
+            .count();
+        near as f64 >= SECOND_PLATE_SHARE * all.len() as f64
+    });
+    let planes = (
+        plate_plane(reproject, &first, cal),
+        second.and_then(|p| plate_plane(reproject, &p, cal).map(|q| (p, q))),
+    );
+    let (Some(a), Some((second, b))) = planes else {
+        return Ok((first, Joint::Bead));
+    };
+    let tilt = dot3(a.normal, b.normal)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    // Height of the second plate above the first, at the image centre.
+    let (u, v) = (cal.width as f32 / 2.0, cal.height as f32 / 2.0);
+    let step = reproject
+        .point(u, v, second.at(u, v))
+        .map_or(f32::NAN, |p| a.height(p));
+    let lap = tilt <= LAP_TILT_DEG && (LAP_STEP_MM.0..=LAP_STEP_MM.1).contains(&step.abs());
+    Ok(match (lap, step > 0.0) {
+        (false, _) => (first, Joint::Bead),
+        (true, true) => (first, Joint::Lap { step_mm: step }),
+        (true, false) => (second, Joint::Lap { step_mm: -step }),
+    })
+}
+
+fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// A weld along the plate's `along` axis.
+const STRAIGHT: (f32, f32) = (0.0, 1.0);
+/// Distances beyond the section (behind the freeze line) of the two rows whose centres give the
+/// weld's direction, mm.
+const DIRECTION_MM: (f32, f32) = (1.0, 4.0);
+
+/// Heights around the current plate that the next frame's plate refit may use, mm.
+const REFINE_REACH_MM: f32 = 2.0;
+
 /// How far the section may step back from its set distance, in steps of [`STEP_BACK_MM`].
 const STEPS_BACK: usize = 8;
 /// Step of the section's retreat when a toe is hidden, mm.
@@ -269,8 +382,12 @@ pub struct FrameResult {
     pub pool: Option<Pool>,
     /// Row of the measured cross-section.
     pub profile_row: Option<u32>,
-    /// The measures.
+    /// The measures of a bead on plate.
     pub measures: Option<Measures>,
+    /// The measures of a lap fillet.
+    pub fillet: Option<FilletMeasures>,
+    /// The pool's visible length (along the image columns) and width on the plate, mm.
+    pub pool_mm: Option<(f32, f32)>,
     /// Bead centre from the image centre column, mm, positive to the image's right.
     pub center_offset_mm: Option<f32>,
     /// Valid 3D points on the profile rows.
@@ -281,15 +398,33 @@ pub struct FrameResult {
     pub points: Vec<(f32, f32)>,
 }
 
+/// What the pipeline keeps of the last frame.
+#[derive(Clone, Debug, Default)]
+pub struct LastFrame {
+    /// Band disparities, true px, NaN = none, row-major.
+    pub disparity: Vec<f32>,
+    /// Rectified left view, row-major.
+    pub left: Vec<u8>,
+    /// Rectified right view (only with `keep_rectified`), row-major.
+    pub right: Vec<u8>,
+}
+
 /// The weld pipeline on whole frames: band matching around the locked plate, plate refinement,
 /// pool and freeze line, the cross-section and its measures.
 pub struct WeldPipeline {
     cal: Calibration,
     /// The band in use.
     pub setup: BandSetup,
-    /// The plate's disparity plane (full-resolution px).
+    /// The plate's disparity plane (full-resolution px); a lap joint's lower plate.
     pub plate_disparity: Plane,
+    /// The joint found at lock-on.
+    pub joint: Joint,
+    /// The weld's direction on the plate, `(lateral, along)`, from the last frame that showed it.
+    pub weld_direction: (f32, f32),
     band: BandMatcher,
+    /// Keep the rectified right view of the last frame too (for `--save rectified`).
+    pub keep_rectified: bool,
+    last: LastFrame,
     reproject: Reprojection,
     plate: PlatePlane,
     settings: ProfileSettings,
@@ -306,16 +441,26 @@ impl WeldPipeline {
         let mut plain = FrameRectifier::new(&cal, DEFAULT_GRID_LOG2, 128)?;
         let lock = lock_on(&cal, &mut plain, left, right)?
             .ok_or_else(|| Error("lock-on: no plate found between 80 and 400 mm".into()))?;
-        let setup = band(&cal, &lock, Band::default())?;
-        let band = BandMatcher::new(&cal, &setup)?;
         let reproject = Reprojection::new(q_rows(&cal))?;
-        let plate = plate_plane(&reproject, &lock.plane, &cal)
+        let (plane, joint) = survey(&cal, &lock, &reproject, left, right)?;
+        let lower = Lock { plane, ..lock };
+        let mut heights = Band::default();
+        if let Joint::Lap { step_mm } = joint {
+            heights.above_mm = heights.above_mm.max(f64::from(step_mm) + 2.0);
+        }
+        let setup = band(&cal, &lower, heights)?;
+        let band = BandMatcher::new(&cal, &setup)?;
+        let plate = plate_plane(&reproject, &plane, &cal)
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
         Ok(Self {
             cal,
             setup,
-            plate_disparity: lock.plane,
+            plate_disparity: plane,
+            joint,
+            weld_direction: STRAIGHT,
             band,
+            keep_rectified: false,
+            last: LastFrame::default(),
             reproject,
             plate,
             settings,
@@ -331,11 +476,57 @@ impl WeldPipeline {
     pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
         // The rectified left rows are kept for the pool as they pass into the matcher.
-        let mut rectified_left = Vec::with_capacity(w * h);
-        let disp = self
-            .band
-            .run(left, right, |r| rectified_left.extend_from_slice(r.left))?;
-        self.refine_plate(&disp);
+        let mut last = std::mem::take(&mut self.last);
+        last.left.clear();
+        last.right.clear();
+        last.left.reserve(w * h);
+        let keep_right = self.keep_rectified;
+        last.disparity = self.band.run(left, right, |r| {
+            last.left.extend_from_slice(r.left);
+            if keep_right {
+                last.right.extend_from_slice(r.right);
+            }
+        })?;
+        let out = self.analyse(&last.disparity, &last.left);
+        self.last = last;
+        Ok(out)
+    }
+
+    /// The last frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's
+    /// frame, coloured by the rectified left view's grey level.
+    pub fn last_cloud_ply(&self) -> Vec<u8> {
+        let w = self.cal.width.max(1);
+        let mut body = Vec::new();
+        let mut count = 0usize;
+        for (i, d) in self.last.disparity.iter().enumerate() {
+            let Some(p) = self.reproject.point((i % w) as f32, (i / w) as f32, *d) else {
+                continue;
+            };
+            for c in [p.x, p.y, p.z] {
+                body.extend_from_slice(&c.to_le_bytes());
+            }
+            let g = self.last.left.get(i).copied().unwrap_or(0);
+            body.extend_from_slice(&[g, g, g]);
+            count += 1;
+        }
+        let mut out = format!(
+            "ply\nformat binary_little_endian 1.0\ncomment weldstereo band points, mm, rectified left camera frame\nelement vertex {count}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+        )
+        .into_bytes();
+        out.extend_from_slice(&body);
+        out
+    }
+
+    /// The last frame's band disparities and rectified views.
+    pub fn last(&self) -> &LastFrame {
+        &self.last
+    }
+
+    /// Pool, freeze line, section and measures of one frame's disparities (true px, NaN =
+    /// none) and rectified left view.
+    fn analyse(&mut self, disp: &[f32], rectified_left: &[u8]) -> FrameResult {
+        let (w, h) = (self.cal.width, self.cal.height);
+        self.refine_plate(disp);
         let mut tracker = PoolTracker::default();
         for v in 0..h {
             let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
@@ -357,7 +548,11 @@ impl WeldPipeline {
                 if p >= self.settings.pool_level {
                     bright += 1;
                     sum += u as f64;
-                } else if let Some(pt) = self.reproject.point(u as f32, v as f32, disp[v * w + u]) {
+                } else if let Some(pt) = self.reproject.point(
+                    u as f32,
+                    v as f32,
+                    disp.get(v * w + u).copied().unwrap_or(f32::NAN),
+                ) {
                     if self.plate.height(pt) > self.settings.raised_mm {
                         raised += 1;
                     }
@@ -371,8 +566,12 @@ impl WeldPipeline {
         };
         let Some(pool) = out.pool else {
             out.flags.push("no-pool");
-            return Ok(out);
+            return out;
         };
+        out.pool_mm = self.pool_size(&pool);
+        if let Some(d) = self.direction(&pool, disp) {
+            self.weld_direction = d;
+        }
         // The section `behind_mm` behind the freeze line; where glare or the pool's halo hides a
         // toe there, step back over solid metal until both toes are seen.
         for k in 0..=STEPS_BACK {
@@ -382,36 +581,38 @@ impl WeldPipeline {
             };
             let mut attempt = FrameResult {
                 pool: out.pool,
+                pool_mm: out.pool_mm,
                 flags: Vec::new(),
                 ..FrameResult::default()
             };
             attempt.profile_row = Some(row);
-            self.measure_row(row as usize, &disp, &mut attempt);
+            self.measure_row(row as usize, disp, &mut attempt, self.weld_direction);
             let hidden = attempt.flags.contains(&Unmeasured::ToeHidden.name());
             if !hidden || k == STEPS_BACK {
                 if k > 0 && !hidden {
                     attempt.flags.push("moved-back");
                 }
-                return Ok(attempt);
+                return attempt;
             }
         }
         out.flags.push("no-profile-row");
-        Ok(out)
+        out
     }
 
-    /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel).
+    /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel) near the
+    /// current plane, so a bead or a lap joint's upper plate cannot take its place.
     fn refine_plate(&mut self, disp: &[f32]) {
-        let w = self.cal.width;
-        let samples: Vec<[f32; 3]> = disp
-            .iter()
-            .enumerate()
-            .filter(|(i, d)| {
-                d.is_finite() && (i % w).is_multiple_of(4) && (i / w).is_multiple_of(4)
-            })
-            .map(|(i, d)| [(i % w) as f32, (i / w) as f32, *d])
+        let reach = match self.joint {
+            Joint::Bead => REFINE_REACH_MM,
+            Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
+        } * self.setup.px_per_mm as f32;
+        let current = self.plate_disparity;
+        let near: Vec<[f32; 3]> = samples(disp, self.cal.width)
+            .into_iter()
+            .filter(|s| (s[2] - current.at(s[0], s[1])).abs() <= reach)
             .collect();
         let threshold = (0.15 * self.setup.px_per_mm).max(0.5) as f32;
-        if let Some(p) = fit_plane_robust(&samples, 3, threshold) {
+        if let Some(p) = fit_plane_robust(&near, 3, threshold) {
             if let Some(plate) = plate_plane(&self.reproject, &p, &self.cal) {
                 self.plate_disparity = p;
                 self.plate = plate;
@@ -458,17 +659,86 @@ impl WeldPipeline {
         }
     }
 
-    /// Section and measures of rectified row `row` (with its neighbours).
-    fn measure_row(&self, row: usize, disp: &[f32], out: &mut FrameResult) {
+    /// The pool's length (first to last row, at its mean column) and width (its widest row's
+    /// pixels, at its middle row) on the plate, mm.
+    fn pool_size(&self, pool: &Pool) -> Option<(f32, f32)> {
+        let dist = |a: [f32; 3], b: [f32; 3]| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        let (first, last) = (pool.rows.0 as f32, pool.rows.1 as f32);
+        let length = dist(
+            self.on_plate(pool.column, first)?,
+            self.on_plate(pool.column, last)?,
+        );
+        let (mid, half) = ((first + last) / 2.0, pool.width_px as f32 / 2.0);
+        let width = dist(
+            self.on_plate(pool.column - half, mid)?,
+            self.on_plate(pool.column + half, mid)?,
+        );
+        Some((length, width))
+    }
+
+    /// The plate's in-plane axes: lateral (the camera's x laid on the plate) and along (normal
+    /// x lateral).
+    fn axes(&self) -> ([f32; 3], [f32; 3]) {
+        let (n, l) = (self.plate.normal, self.plate.lateral());
+        let along = [
+            n[1] * l[2] - n[2] * l[1],
+            n[2] * l[0] - n[0] * l[2],
+            n[0] * l[1] - n[1] * l[0],
+        ];
+        (l, along)
+    }
+
+    /// The weld's direction on the plate from its centre on two rows behind the freeze line, as
+    /// `(lateral, along)` components with `along > 0`; `None` when either row is unmeasured or
+    /// the weld runs more than 45 degrees off the image's columns.
+    fn direction(&self, pool: &Pool, disp: &[f32]) -> Option<(f32, f32)> {
+        let centre = |behind: f32| {
+            let row = self.profile_row(pool, behind)?;
+            let mut probe = FrameResult::default();
+            self.measure_row(row as usize, disp, &mut probe, STRAIGHT)
+        };
+        let a = centre(self.settings.behind_mm + DIRECTION_MM.0)?;
+        let b = centre(self.settings.behind_mm + DIRECTION_MM.1)?;
+        let (ds, dt) = (b.0 - a.0, b.1 - a.1);
+        let len = (ds * ds + dt * dt).sqrt();
+        if len.is_nan() || len <= 0.5 || ds.abs() > dt.abs() {
+            return None;
+        }
+        let sign = dt.signum();
+        Some((sign * ds / len, sign * dt / len))
+    }
+
+    /// Section and measures of rectified row `row` (with its neighbours), across a weld running
+    /// in `direction` (`(lateral, along)` on the plate): each point's lateral position is taken
+    /// perpendicular to the weld, so a weld slanted in the image is not measured too wide.
+    /// Returns the weld's centre line point `(lateral, along)` on the plate's axes.
+    fn measure_row(
+        &self,
+        row: usize,
+        disp: &[f32],
+        out: &mut FrameResult,
+        direction: (f32, f32),
+    ) -> Option<(f32, f32)> {
         let w = self.cal.width;
-        let lateral = self.plate.lateral();
+        let (lateral, along) = self.axes();
+        let (ws, wt) = direction;
+        let across = |p: [f32; 3]| {
+            let (s, t) = (dot3(lateral, p), dot3(along, p));
+            (wt * s - ws * t, t)
+        };
         let mut pts = Vec::new();
         let mut valid = 0usize;
         for r in row.saturating_sub(1)..=(row + 1).min(self.cal.height - 1) {
             for u in 0..w {
-                if let Some(p) = self.reproject.point(u as f32, r as f32, disp[r * w + u]) {
-                    let s = lateral[0] * p.x + lateral[1] * p.y + lateral[2] * p.z;
-                    pts.push((s, self.plate.height(p)));
+                if let Some(p) = self.reproject.point(
+                    u as f32,
+                    r as f32,
+                    disp.get(r * w + u).copied().unwrap_or(f32::NAN),
+                ) {
+                    let (q, t) = across([p.x, p.y, p.z]);
+                    pts.push((q, self.plate.height(p), t));
                     if r == row {
                         valid += 1;
                     }
@@ -478,7 +748,7 @@ impl WeldPipeline {
         out.valid_fraction = valid as f32 / w as f32;
         if pts.len() < 20 {
             out.flags.push("too-few-points");
-            return;
+            return None;
         }
         let spacing = self.settings.spacing_mm;
         let lo = pts.iter().map(|p| p.0).fold(f32::INFINITY, f32::min);
@@ -486,30 +756,53 @@ impl WeldPipeline {
         let n = (((hi - lo) / spacing).ceil() as usize + 1).min(8192);
         let (mut heights, mut counts) = (vec![0f32; n], vec![0u16; n]);
         let mut section = Section::new(lo, spacing, &mut heights, &mut counts);
-        for (s, h) in &pts {
+        for (s, h, _) in &pts {
             section.add(*s, *h);
         }
         let bins = section.finish();
-        match measure(bins, lo, spacing, &MeasureConfig::default()) {
-            Ok(m) => {
-                let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
-                out.center_offset_mm = centre.map(|c| {
-                    let sc = lateral[0] * c[0] + lateral[1] * c[1] + lateral[2] * c[2];
-                    (m.toes.0 + m.toes.1) / 2.0 - sc
-                });
-                out.points = bins
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, v)| v.is_finite())
-                    .map(|(i, v)| {
-                        let s = lo + i as f32 * spacing;
-                        (s, v - m.plate.at(s))
-                    })
-                    .collect();
-                out.measures = Some(m);
+        let cfg = MeasureConfig::default();
+        let (measured, plate) = match self.joint {
+            Joint::Bead => match measure(bins, lo, spacing, &cfg) {
+                Ok(m) => {
+                    out.measures = Some(m);
+                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate)
+                }
+                Err(why) => (Err(why), Default::default()),
+            },
+            Joint::Lap { .. } => match measure_fillet(bins, lo, spacing, &cfg) {
+                Ok(m) => {
+                    out.fillet = Some(m);
+                    (Ok(m.edge), m.lower)
+                }
+                Err(why) => (Err(why), Default::default()),
+            },
+        };
+        let line = match measured {
+            Ok(line) => line,
+            Err(why) => {
+                out.flags.push(why.name());
+                return None;
             }
-            Err(why) => out.flags.push(why.name()),
-        }
+        };
+        let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
+        out.center_offset_mm = centre.map(|c| line - across(c).0);
+        out.points = bins
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(i, v)| {
+                let s = lo + i as f32 * spacing;
+                (s, v - plate.at(s))
+            })
+            .collect();
+        // The centre line's along-weld position: the mean of the points beside it.
+        let near: Vec<f32> = pts
+            .iter()
+            .filter(|p| (p.0 - line).abs() < 0.5)
+            .map(|p| p.2)
+            .collect();
+        let t = near.iter().sum::<f32>() / near.len().max(1) as f32;
+        (!near.is_empty()).then(|| (wt * line + ws * t, -ws * line + wt * t))
     }
 }
 

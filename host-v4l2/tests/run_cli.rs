@@ -100,6 +100,90 @@ fn mock_run_measures_the_bead() {
 }
 
 #[test]
+fn mock_run_measures_the_lap_fillet() {
+    let d = tmp("mock-fillet");
+    let o = run(&[
+        "run",
+        "--source",
+        "mock:fillet-lap",
+        "--seed",
+        "404",
+        "--frames",
+        "6",
+        "--out",
+        s(&d),
+    ]);
+    ok(&o);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["joint"], "lap-fillet");
+    assert_eq!(summary["measured"], 6);
+    let more = std::fs::read_to_string(d.join("measures.csv")).unwrap();
+    assert!(more.starts_with("frame,joint,throat_mm,convexity_mm,"));
+    assert_eq!(
+        more.lines().filter(|l| l.contains(",lap-fillet,")).count(),
+        6
+    );
+    let w = within(&d);
+    eprintln!("fillet-lap seed 404: within tolerance {w:?}");
+    // Bounds at the figures reached on this unseen seed (see README), so a regression fails.
+    assert_eq!(w["height_mm"], 1.0);
+    assert!(w["throat_mm"] >= 0.8 && w["convexity_mm"] >= 0.6);
+    assert!(w["width_mm"] >= 0.5 && w["toe_right_deg"] >= 0.5);
+}
+
+#[test]
+fn save_writes_disparity_cloud_and_rectified_views() {
+    let d = tmp("save");
+    let o = run(&[
+        "run",
+        "--source",
+        "mock",
+        "--frames",
+        "1",
+        "--save",
+        "disparity,cloud,rectified",
+        "--out",
+        s(&d),
+    ]);
+    ok(&o);
+    let disp = weldstereo_host::pfm::read(&d.join("disparity/000000.pfm")).unwrap();
+    assert_eq!((disp.width, disp.height), (640, 480));
+    let finite: Vec<f32> = disp
+        .values
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    assert!(finite.len() > disp.values.len() / 2, "{}", finite.len());
+    let ply = std::fs::read(d.join("cloud/000000.ply")).unwrap();
+    let end = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let header = String::from_utf8_lossy(&ply[..end]).to_string();
+    let count: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element vertex "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    // One vertex per valid disparity: three f32 and three u8.
+    assert_eq!(count, finite.len());
+    assert_eq!(ply.len() - end, count * 15);
+    // The mock's plate is about 175 mm from the cameras.
+    let z = f32::from_le_bytes(ply[end + 8..end + 12].try_into().unwrap());
+    assert!((120.0..230.0).contains(&z), "{z}");
+    for side in ["left", "right"] {
+        let img =
+            weldstereo_host::image_io::read_grey(&d.join(format!("rectified/{side}/000000.png")))
+                .unwrap();
+        assert_eq!((img.width, img.height), (640, 480));
+    }
+    let bad = run(&["run", "--source", "mock", "--save", "depth", "--out", s(&d)]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--save") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
 fn recorded_session_goes_on_past_a_bad_frame() {
     let d = tmp("frames");
     let session = d.join("session");

@@ -152,7 +152,7 @@ pub struct Session {
 }
 
 /// Render `frames` frames of `scene` into `dir`: `left/NNNNNN.png`, `right/NNNNNN.png`,
-/// `calib.yml`, `timestamps.csv`, `truth.csv` and `scene.toml`.
+/// `calib.yml`, `timestamps.csv`, `truth.csv`, `truth_measures.csv` and `scene.toml`.
 pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session, Error> {
     for sub in ["left", "right"] {
         let d = dir.join(sub);
@@ -171,6 +171,7 @@ pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session
     let mut stamps = String::from("frame,timestamp_us\n");
     let mut truth = String::from(truth::HEADER);
     truth.push('\n');
+    let mut extra = format!("{}\n", truth::MEASURES_HEADER);
     let start = std::time::Instant::now();
     for f in 0..frames {
         let time = f as f64 / scene.fps;
@@ -185,11 +186,13 @@ pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session
         }
         let us = (time * 1e6).round() as u64;
         let _ = writeln!(stamps, "{f},{us}");
-        truth.push_str(&truth::row(scene, &world, &rig, f, us, truth::PROFILE_BEHIND_MM).csv());
-        truth.push('\n');
+        let t = truth::row(scene, &world, &rig, f, us, truth::PROFILE_BEHIND_MM);
+        let _ = writeln!(truth, "{}", t.csv());
+        let _ = writeln!(extra, "{}", t.measures_csv());
     }
     write("timestamps.csv", &stamps)?;
     write("truth.csv", &truth)?;
+    write("truth_measures.csv", &extra)?;
     Ok(Session {
         frames,
         render_ms: start.elapsed().as_secs_f64() * 1e3,

@@ -24,6 +24,13 @@ use nalgebra::{Vector2, Vector3};
 /// The header of `truth.csv` and `profiles.csv`.
 pub const HEADER: &str = "frame,timestamp_us,freeze_row,profile_row,width_mm,height_mm,toe_left_deg,toe_right_deg,area_mm2,undercut_left_mm,undercut_right_mm,center_offset_mm,valid_fraction,verdict,flags";
 
+/// The header of `truth_measures.csv` and `measures.csv`: the measures `profiles.csv`'s fixed
+/// columns do not hold. Fillets: throat and convexity as [`weldstereo_core::profile::FilletMeasures`]
+/// defines them (empty for beads).
+/// The pool columns are the pool's visible extent in the image (truth leaves them empty).
+pub const MEASURES_HEADER: &str =
+    "frame,joint,throat_mm,convexity_mm,pool_length_px,pool_width_px,pool_length_mm,pool_width_mm";
+
 /// Default distance behind the freeze line of the measured cross-section, mm.
 pub const PROFILE_BEHIND_MM: f64 = 2.0;
 
@@ -57,9 +64,29 @@ pub struct Truth {
     pub undercut_right_mm: Option<f64>,
     /// Centre-line offset, mm.
     pub center_offset_mm: f64,
+    /// Fillet throat, mm.
+    pub throat_mm: Option<f64>,
+    /// Fillet convexity, mm (negative = concave).
+    pub convexity_mm: Option<f64>,
 }
 
 impl Truth {
+    /// The `truth_measures.csv` row (no trailing newline).
+    pub fn measures_csv(&self) -> String {
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
+        let joint = if self.throat_mm.is_some() {
+            "lap-fillet"
+        } else {
+            "bead"
+        };
+        format!(
+            "{},{joint},{},{},,,,",
+            self.frame,
+            opt(self.throat_mm),
+            opt(self.convexity_mm)
+        )
+    }
+
     /// The CSV row (no trailing newline).
     pub fn csv(&self) -> String {
         let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
@@ -193,6 +220,20 @@ pub fn row(
                 .sum();
             let toe = toe_angle(-size.width, 1.0);
             let cut = undercut(-size.width, -1.0);
+            // Convexity: the face's largest perpendicular distance from the line toe to upper
+            // toe; the throat: the legs' right triangle's height, less any concavity.
+            let (a, h) = (size.width, size.height);
+            let cos = a / (a * a + h * h).sqrt();
+            let (mut hi, mut lo) = (0.0f64, 0.0f64);
+            for i in 1..n {
+                let u = -size.width + i as f64 * DU;
+                let d = (z(u) - h * (i as f64 * DU) / a) * cos;
+                hi = hi.max(d);
+                lo = lo.min(d);
+            }
+            let convexity = if hi >= -lo { hi } else { lo };
+            t.convexity_mm = Some(convexity);
+            t.throat_mm = Some(a * h / (a * a + h * h).sqrt() + convexity.min(0.0));
             // The lower plate lies at -u.
             if image_sign > 0.0 {
                 (t.toe_left_deg, t.undercut_left_mm) = (Some(toe), Some(cut));

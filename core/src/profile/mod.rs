@@ -9,6 +9,9 @@
 
 use crate::geometry::{Line, LineFit, PlaneFit, Point};
 
+mod fillet;
+pub use fillet::{measure_fillet, FilletMeasures};
+
 /// Where the bead lies relative to the pool in the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Travel {
@@ -63,6 +66,8 @@ pub struct PoolTracker {
     width: u32,
     column_sum: f64,
     count: f64,
+    /// Each pool row's mean column against its row: the pool's axis in the image.
+    axis: LineFit,
     /// Raised pixels of the last rows before the pool started (a ring), and after it ended.
     before: [u32; SIDE_ROWS],
     after: u32,
@@ -75,8 +80,15 @@ impl PoolTracker {
         *self = Self::default();
     }
 
-    /// Mean column of the pool pixels so far (test a row's pixel there for `on_centre`).
+    /// The pool's centre column at the next row: on its axis (fitted to the pool rows' mean
+    /// columns, so a weld slanted in the image is followed) once three pool rows are seen, else
+    /// the mean column. Test the next row's pixel there for [`on_centre`](Self::on_centre).
     pub fn centre(&self) -> Option<f32> {
+        if self.axis.count() >= 3 {
+            if let Some(l) = self.axis.solve() {
+                return Some(l.at(self.row as f32));
+            }
+        }
         (self.count > 0.0).then(|| (self.column_sum / self.count) as f32)
     }
 
@@ -113,6 +125,8 @@ impl PoolTracker {
             self.width = self.width.max(bright);
             self.column_sum += column_sum;
             self.count += f64::from(bright);
+            self.axis
+                .add(y as f32, (column_sum / f64::from(bright)) as f32);
             self.after = 0;
             self.after_rows = 0;
             return;
@@ -312,6 +326,9 @@ pub struct MeasureConfig {
     pub plate_beside: f32,
     /// Half-width around each toe where 80% of the bins must hold points, mm.
     pub toe_support: f32,
+    /// Fraction of a fillet's upper leg below which its face is not used for the toe's fit:
+    /// the matcher's windows round the steep corner at a fillet's toe.
+    pub fillet_face_from: f32,
 }
 
 /// Why a section gave no measures.
@@ -326,6 +343,8 @@ pub enum Unmeasured {
     OpenSide,
     /// Too few points around a toe (glare, the pool's halo, occlusion).
     ToeHidden,
+    /// A lap fillet's section shows only one of the two plates.
+    OnePlate,
 }
 
 impl Unmeasured {
@@ -336,6 +355,7 @@ impl Unmeasured {
             Self::NoBead => "no-bead",
             Self::OpenSide => "open-side",
             Self::ToeHidden => "toe-hidden",
+            Self::OnePlate => "one-plate",
         }
     }
 }
@@ -349,6 +369,7 @@ impl Default for MeasureConfig {
             min_height: 0.3,
             plate_beside: 1.5,
             toe_support: 0.6,
+            fillet_face_from: 0.3,
         }
     }
 }
@@ -397,23 +418,11 @@ pub fn measure(
     {
         return Err(Unmeasured::OpenSide);
     }
-    // Each toe needs most bins around it: a gap means the face or the plate beside it is unseen.
-    let seen = |toe: usize| {
-        let reach = (cfg.toe_support / spacing) as isize;
-        let range =
-            (toe as isize - reach).max(0) as usize..(toe as isize + reach + 1).max(0) as usize;
-        let n = range.len().max(1);
-        range
-            .filter(|&i| bins.get(i).is_some_and(|v| v.is_finite()))
-            .count()
-            * 10
-            >= n * 8
-    };
-    if !seen(toe_left) || !seen(toe_right) {
+    if !toe_seen(bins, toe_left, cfg, spacing) || !toe_seen(bins, toe_right, cfg, spacing) {
         return Err(Unmeasured::ToeHidden);
     }
-    let left = face_fit(&h, toe_left, 1, top, at);
-    let right = face_fit(&h, toe_right, -1, top, at);
+    let left = face_fit(&h, toe_left, 1, (0.0, top), at);
+    let right = face_fit(&h, toe_right, -1, (0.0, top), at);
     let sl = left.map_or(at(toe_left), |f| f.0);
     let sr = right.map_or(at(toe_right), |f| f.0);
     let area: f32 = (toe_left..=toe_right)
@@ -421,21 +430,6 @@ pub fn measure(
         .filter(|v| v.is_finite())
         .map(|v| v.max(0.0) * spacing)
         .sum();
-    let reach = (cfg.undercut_reach / spacing) as usize;
-    let under = |toe: usize, dir: isize| {
-        let mut low: f32 = 0.0;
-        for k in 1..=reach {
-            let i = toe as isize + dir * k as isize;
-            if i < 0 {
-                break;
-            }
-            let v = h(i as usize);
-            if v.is_finite() {
-                low = low.min(v);
-            }
-        }
-        -low
-    };
     Ok(Measures {
         toes: (sl, sr),
         width: sr - sl,
@@ -445,9 +439,46 @@ pub fn measure(
             right.map_or(f32::NAN, |f| f.1),
         ),
         area,
-        undercut: (under(toe_left, -1), under(toe_right, 1)),
+        undercut: (
+            undercut(&h, toe_left, -1, cfg.undercut_reach, spacing),
+            undercut(&h, toe_right, 1, cfg.undercut_reach, spacing),
+        ),
         plate,
     })
+}
+
+/// Whether most bins around a toe hold points: a gap means the face or the plate beside it is
+/// unseen.
+fn toe_seen(bins: &[f32], toe: usize, cfg: &MeasureConfig, spacing: f32) -> bool {
+    let reach = (cfg.toe_support / spacing) as isize;
+    let range = (toe as isize - reach).max(0) as usize..(toe as isize + reach + 1).max(0) as usize;
+    let n = range.len().max(1);
+    range
+        .filter(|&i| bins.get(i).is_some_and(|v| v.is_finite()))
+        .count()
+        * 10
+        >= n * 8
+}
+
+/// Undercut depth beside a toe: the lowest height below the plate line within `reach` mm of
+/// the toe bin in direction `dir` (0 = none).
+fn undercut(h: &impl Fn(usize) -> f32, toe: usize, dir: isize, reach: f32, spacing: f32) -> f32 {
+    let mut low: f32 = 0.0;
+    for k in 1..=(reach / spacing) as usize {
+        let i = toe as isize + dir * k as isize;
+        if i < 0 {
+            break;
+        }
+        let v = h(i as usize);
+        if v.is_finite() {
+            low = low.min(v);
+        }
+    }
+    if low < 0.0 {
+        -low
+    } else {
+        0.0
+    }
 }
 
 /// From the crest, step in `dir` until the height falls below `level`; the last bin above it.
@@ -486,14 +517,14 @@ fn walk(
 /// a curved face flattens a straight fit, and the crest would bend a parabola.
 const FACE_TOP: f32 = 0.9;
 
-/// The toe from the face: a parabola fitted to the face from the toe bin up to [`FACE_TOP`] of
-/// the bead's height gives where the face meets the plate line and its slope there. Returns
+/// The toe from the face: a parabola fitted to the face from `from` (a fraction of the bead's
+/// height `top`, 0 = the toe bin) up to [`FACE_TOP`] of it gives where the face meets the plate line and its slope there. Returns
 /// `(toe position, toe angle)`; `None` when the face has too few points.
 fn face_fit(
     h: &impl Fn(usize) -> f32,
     toe: usize,
     inward: isize,
-    top: f32,
+    (from, top): (f32, f32),
     at: impl Fn(usize) -> f32,
 ) -> Option<(f32, f32)> {
     let mut fit = PlaneFit::default();
@@ -506,7 +537,9 @@ fn face_fit(
                 break;
             }
             let s = at(i as usize) - origin;
-            fit.add(s, s * s, v);
+            if v >= from * top {
+                fit.add(s, s * s, v);
+            }
         }
         i += inward;
         if i < 0 {
