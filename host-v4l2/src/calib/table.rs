@@ -114,21 +114,59 @@ impl Grid {
             .sum()
     }
 
-    /// `A^T W (A x)` for the normal equations, or `A^T W b` with `x = None`.
-    fn normal(&self, x: Option<&[f64]>, b: &[f64], w: &[f64]) -> Vec<f64> {
+    /// `A^T W b`.
+    fn rhs(&self, b: &[f64], w: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.len()];
         let width = self.shape.width;
         for (i, (&bi, &wi)) in b.iter().zip(w).enumerate() {
-            if wi == 0.0 {
-                continue;
+            if wi != 0.0 {
+                for (n, a) in self.stencil(i % width, i / width) {
+                    out[n] += a * wi * bi;
+                }
             }
-            let st = self.stencil(i % width, i / width);
-            let value = match x {
-                Some(x) => st.iter().map(|&(n, a)| a * x[n]).sum(),
-                None => bi,
-            };
-            for (n, a) in st {
-                out[n] += a * wi * value;
+        }
+        out
+    }
+
+    /// `A^T W A`, assembled once per weighting: each node couples only with its 3x3
+    /// neighbourhood, so a row is nine coefficients (neighbour `(dc, dr)` at
+    /// `(dr + 1) * 3 + dc + 1`).
+    fn matrix(&self, w: &[f64]) -> Vec<[f64; 9]> {
+        // The stencil's nodes sit at these (dc, dr) from its first.
+        const AT: [(isize, isize); 4] = [(0, 0), (1, 0), (0, 1), (1, 1)];
+        let mut m = vec![[0.0; 9]; self.len()];
+        let width = self.shape.width;
+        for (v, row) in w.chunks(width.max(1)).enumerate() {
+            for (u, &wi) in row.iter().enumerate() {
+                if wi == 0.0 {
+                    continue;
+                }
+                let st = self.stencil(u, v);
+                for (&(p, a), pa) in st.iter().zip(AT) {
+                    for (&(_, c), qa) in st.iter().zip(AT) {
+                        let k = (qa.1 - pa.1 + 1) * 3 + qa.0 - pa.0 + 1;
+                        m[p][k as usize] += a * c * wi;
+                    }
+                }
+            }
+        }
+        m
+    }
+
+    /// `M x` for a matrix from [`matrix`](Self::matrix).
+    fn apply(&self, m: &[[f64; 9]], x: &[f64]) -> Vec<f64> {
+        let (cols, rows) = (self.shape.cols() as isize, self.shape.rows() as isize);
+        let mut out = vec![0.0; x.len()];
+        for (n, (o, row)) in out.iter_mut().zip(m).enumerate() {
+            let (r, c) = (n as isize / cols, n as isize % cols);
+            for dr in -1..=1 {
+                for dc in -1..=1 {
+                    let (rr, cc) = (r + dr, c + dc);
+                    if (0..rows).contains(&rr) && (0..cols).contains(&cc) {
+                        let k = ((dr + 1) * 3 + dc + 1) as usize;
+                        *o += row[k] * x[(rr * cols + cc) as usize];
+                    }
+                }
             }
         }
         out
@@ -137,8 +175,9 @@ impl Grid {
     /// Least-squares nodes by conjugate gradients on the normal equations, from `x`.
     fn solve(&self, x: &mut [f64], b: &[f64], w: &[f64], iterations: usize) {
         let dot = |a: &[f64], c: &[f64]| a.iter().zip(c).map(|(p, q)| p * q).sum::<f64>();
-        let rhs = self.normal(None, b, w);
-        let ax = self.normal(Some(x), b, w);
+        let rhs = self.rhs(b, w);
+        let m = self.matrix(w);
+        let ax = self.apply(&m, x);
         let mut r: Vec<f64> = rhs.iter().zip(&ax).map(|(p, q)| p - q).collect();
         let mut p = r.clone();
         let mut rr = dot(&r, &r);
@@ -146,7 +185,7 @@ impl Grid {
             if rr < 1e-20 {
                 break;
             }
-            let ap = self.normal(Some(&p), b, w);
+            let ap = self.apply(&m, &p);
             let alpha = rr / dot(&p, &ap);
             for i in 0..x.len() {
                 x[i] += alpha * p[i];
