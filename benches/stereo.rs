@@ -2,7 +2,9 @@
 //! matcher, on Middlebury motorcycle (741x500, 80 disparities) from `../shared/data`, or on a
 //! random-dot pair of the same size when the data is absent.
 //!
-//! The rectifier is benched on OpenCV's sample rig (`calib/opencv_chessboard`).
+//! The rectifier is benched on OpenCV's sample rig (`calib/opencv_chessboard`). The weld
+//! pipeline (rectify, band match, pool, section, measures) is benched per 640x480 frame on the
+//! synthetic weld camera's default scene, matching the row window and the whole frame.
 //!
 //! `cargo bench --bench stereo`; `benches/compare_opencv.sh` puts the whole matcher beside OpenCV.
 
@@ -287,5 +289,36 @@ fn rectify(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, stages, rectify);
+fn weld(c: &mut Criterion) {
+    use weldstereo_host::synth::{render, scene::Scene, world::World, Rig};
+    use weldstereo_host::weld::{ProfileSettings, WeldPipeline};
+    let scene = Scene::preset("bead-on-plate").unwrap();
+    let dir = std::env::temp_dir().join(format!("weldstereo-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rig = Rig::new(&scene, &dir).unwrap();
+    let frame = |f: u64| {
+        let time = f as f64 / scene.fps;
+        let world = World::new(&scene, scene.travel_mm_s * time);
+        (
+            render::render(&scene, &world, &rig.left, time, f, 0),
+            render::render(&scene, &world, &rig.right, time, f, 1),
+        )
+    };
+    let ((l0, r0), (l1, r1)) = (frame(0), frame(1));
+    let settings = ProfileSettings::default();
+    let mut g = c.benchmark_group("weld pipeline 640x480 frame");
+    g.sample_size(20);
+    for whole in [false, true] {
+        let mut p = WeldPipeline::new(rig.calib.clone(), &l0, &r0, settings).unwrap();
+        p.tracking = !whole;
+        let first = p.process(&l0, &r0).unwrap();
+        assert!(first.measures.is_some(), "{:?}", first.flags);
+        let name = if whole { "whole frame" } else { "row window" };
+        g.bench_function(name, |b| b.iter(|| black_box(p.process(&l1, &r1).unwrap())));
+    }
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, stages, rectify, weld);
 criterion_main!(benches);

@@ -503,6 +503,8 @@ pub struct StereoRectifier<'a> {
     arrived: usize,
     /// Next rectified row.
     next_out: usize,
+    /// Rectified rows whose right view is computed.
+    right_rows: core::ops::Range<usize>,
 }
 
 impl<'a> StereoRectifier<'a> {
@@ -523,7 +525,35 @@ impl<'a> StereoRectifier<'a> {
             parts,
             arrived: 0,
             next_out: 0,
+            right_rows: 0..usize::MAX,
         })
+    }
+
+    /// Compute the right view only for the rectified rows in `rows` (all rows by default), for a
+    /// matcher that looks only at a window of rows while a stage before it still needs every
+    /// left row. Outside the window the right row is not computed: its pixels are whatever the
+    /// buffer held and all are marked invalid.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+    /// let shape = TableShape { width: 32, height: 8, step_log2: 3 };
+    /// let nodes = [0i16; 2 * 5 * 2]; // identity: 5 columns x 2 rows of (dx, dy)
+    /// let table = || RemapTable::new(shape, &nodes).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 32, raw_height: 8, max_ring_rows: 8 };
+    /// let mut storage = vec![0u64; cfg.working_memory_words(&table(), &table()).unwrap()];
+    /// let mut rect = StereoRectifier::new(cfg, table(), table(), &mut storage).unwrap();
+    /// rect.set_right_rows(2..4);
+    /// let raw = [7u8; 32];
+    /// let mut seen = Vec::new();
+    /// for _ in 0..8 {
+    ///     rect.push_row(&raw, &raw, |r| seen.push((r.y, r.right_valid.iter().all(|&v| v == 1)))).unwrap();
+    /// }
+    /// rect.finish(|r| seen.push((r.y, r.right_valid.iter().all(|&v| v == 1))));
+    /// let with_right: Vec<u32> = seen.iter().filter(|s| s.1).map(|s| s.0).collect();
+    /// assert_eq!(with_right, [2, 3]);
+    /// ```
+    pub fn set_right_rows(&mut self, rows: core::ops::Range<usize>) {
+        self.right_rows = rows;
     }
 
     /// Raw rows held by the left and right rings.
@@ -594,7 +624,11 @@ impl<'a> StereoRectifier<'a> {
             }
             let p = &mut self.parts;
             p.left.rectify(&self.left_table, v, self.arrived);
-            p.right.rectify(&self.right_table, v, self.arrived);
+            if self.right_rows.contains(&v) {
+                p.right.rectify(&self.right_table, v, self.arrived);
+            } else {
+                p.right.valid.iter_mut().for_each(|m| *m = 0);
+            }
             sink(RectifiedRow {
                 y: v as u32,
                 left: &*p.left.out,

@@ -40,6 +40,9 @@ pub struct RunArgs {
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
     save: Vec<Save>,
+    /// Match every frame whole, not only the window of rows the next section needs.
+    #[arg(long)]
+    whole: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -362,6 +365,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let width = cal.width;
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
     pipeline.keep_rectified = a.save.contains(&Save::Rectified);
+    pipeline.tracking = !a.whole;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
     let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);

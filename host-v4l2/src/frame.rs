@@ -88,6 +88,20 @@ impl FrameMatcher {
         rect: &mut FrameRectifier,
         left: &Grey,
         right: &Grey,
+        seen: impl FnMut(&RectifiedRow<'_>),
+    ) -> Result<Vec<u16>, Error> {
+        self.run_raw_rows(rect, left, right, 0..usize::MAX, seen)
+    }
+
+    /// [`run_raw_with`](Self::run_raw_with) matching only the rectified rows in `rows` (every
+    /// row still goes to `seen`); rows outside are [`INVALID`]. The matcher sees the window as an
+    /// image of its own, so its first rows lack the semi-global paths from above.
+    pub fn run_raw_rows(
+        &mut self,
+        rect: &mut FrameRectifier,
+        left: &Grey,
+        right: &Grey,
+        rows: core::ops::Range<usize>,
         mut seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<u16>, Error> {
         let mut matcher = StereoMatcher::new(self.cfg, &mut self.storage)?;
@@ -95,8 +109,15 @@ impl FrameMatcher {
         let mut disp = Vec::new();
         let mut row = vec![0u16; w];
         let mut failed = None;
-        rect.run(left, right, |r| {
+        rect.run_window(left, right, rows.clone(), |r| {
             seen(&r);
+            let y = r.y as usize;
+            if !rows.contains(&y) {
+                if y < rows.start {
+                    disp.resize(disp.len() + w, INVALID);
+                }
+                return;
+            }
             match matcher.push_row_masked(r.left, r.right, r.left_valid, r.right_valid, &mut row) {
                 Ok(Some(_)) => disp.extend_from_slice(&row),
                 Ok(None) => {}
@@ -113,6 +134,7 @@ impl FrameMatcher {
         while matcher.finish(&mut row).is_some() {
             disp.extend_from_slice(&row);
         }
+        disp.resize(rect.height() * w, INVALID);
         Ok(disp)
     }
 }

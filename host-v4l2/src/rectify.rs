@@ -89,6 +89,11 @@ impl FrameRectifier {
         })
     }
 
+    /// Rectified rows per frame.
+    pub fn height(&self) -> usize {
+        self.shape.height
+    }
+
     /// Memory figures.
     pub fn memory(&self) -> RectifierMemory {
         self.memory
@@ -119,11 +124,24 @@ impl FrameRectifier {
         &mut self,
         left: &Grey,
         right: &Grey,
+        sink: impl FnMut(RectifiedRow<'_>),
+    ) -> Result<(), Error> {
+        self.run_window(left, right, 0..usize::MAX, sink)
+    }
+
+    /// [`run`](Self::run) computing the right view only for the rectified rows in `right_rows`
+    /// (see [`StereoRectifier::set_right_rows`]).
+    pub fn run_window(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        right_rows: std::ops::Range<usize>,
         mut sink: impl FnMut(RectifiedRow<'_>),
     ) -> Result<(), Error> {
         let tl = RemapTable::new(self.shape, &self.left)?;
         let tr = RemapTable::new(self.shape, &self.right)?;
         let mut rect = StereoRectifier::new(self.cfg, tl, tr, &mut self.storage)?;
+        rect.set_right_rows(right_rows);
         for y in 0..left.height.min(right.height) {
             rect.push_row(left.row(y), right.row(y), &mut sink)
                 .map_err(|e| Error(format!("raw row {y}: {e}")))?;

@@ -201,9 +201,20 @@ impl BandMatcher {
         right: &Grey,
         seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<f32>, Error> {
+        self.run_rows(left, right, 0..usize::MAX, seen)
+    }
+
+    /// [`run`](Self::run) matching only the rectified rows in `rows` (NaN elsewhere).
+    pub fn run_rows(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        rows: std::ops::Range<usize>,
+        seen: impl FnMut(&RectifiedRow<'_>),
+    ) -> Result<Vec<f32>, Error> {
         let raw = self
             .matcher
-            .run_raw_with(&mut self.rect, left, right, seen)?;
+            .run_raw_rows(&mut self.rect, left, right, rows, seen)?;
         let w = left.width.max(1);
         let shift = self.shift;
         Ok(raw
@@ -334,6 +345,14 @@ fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
+pub const WHOLE_EVERY: usize = 30;
+
+/// Rows matched above a window for the matcher's semi-global paths from above to settle.
+const WARM_ROWS: usize = 16;
+/// Rows of margin on each side of a window for the freeze line's drift between frames.
+const WINDOW_MARGIN: usize = 6;
+
 /// A weld along the plate's `along` axis.
 const STRAIGHT: (f32, f32) = (0.0, 1.0);
 /// Distances beyond the section (behind the freeze line) of the two rows whose centres give the
@@ -424,6 +443,11 @@ pub struct WeldPipeline {
     band: BandMatcher,
     /// Keep the rectified right view of the last frame too (for `--save rectified`).
     pub keep_rectified: bool,
+    /// Match only a window of rows after a measured frame (on by default).
+    pub tracking: bool,
+    window: Option<std::ops::Range<usize>>,
+    since_whole: usize,
+    travel: Travel,
     last: LastFrame,
     reproject: Reprojection,
     plate: PlatePlane,
@@ -460,6 +484,10 @@ impl WeldPipeline {
             weld_direction: STRAIGHT,
             band,
             keep_rectified: false,
+            tracking: true,
+            window: None,
+            since_whole: 0,
+            travel: Travel::BeadBelow,
             last: LastFrame::default(),
             reproject,
             plate,
@@ -472,8 +500,43 @@ impl WeldPipeline {
         self.band.working_memory_bytes()
     }
 
-    /// Process one raw frame pair.
+    /// Process one raw frame pair. After a measured frame only the rows the next section needs
+    /// are matched (a window around the rows the last freeze line gives, with the plate as the
+    /// last whole frame found it); a frame the window does not measure, and every
+    /// [`WHOLE_EVERY`]th frame, is matched whole again.
     pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
+        self.since_whole += 1;
+        if let Some(rows) = self
+            .window
+            .take()
+            .filter(|_| self.since_whole < WHOLE_EVERY)
+        {
+            let out = self.match_rows(left, right, rows, Some(self.travel))?;
+            if out.measures.is_some() || out.fillet.is_some() {
+                self.window = self.next_window(&out);
+                return Ok(out);
+            }
+        }
+        self.since_whole = 0;
+        let out = self.match_rows(left, right, 0..usize::MAX, None)?;
+        if let Some(p) = out.pool {
+            self.travel = p.travel;
+        }
+        if self.tracking {
+            self.window = self.next_window(&out);
+        }
+        Ok(out)
+    }
+
+    /// Match `rows` of a raw pair and analyse the frame; `travel` overrides the bead's side
+    /// (a window does not show the rows that decide it).
+    fn match_rows(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        rows: std::ops::Range<usize>,
+        travel: Option<Travel>,
+    ) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
         // The rectified left rows are kept for the pool as they pass into the matcher.
         let mut last = std::mem::take(&mut self.last);
@@ -481,15 +544,32 @@ impl WeldPipeline {
         last.right.clear();
         last.left.reserve(w * h);
         let keep_right = self.keep_rectified;
-        last.disparity = self.band.run(left, right, |r| {
+        last.disparity = self.band.run_rows(left, right, rows, |r| {
             last.left.extend_from_slice(r.left);
             if keep_right {
                 last.right.extend_from_slice(r.right);
             }
         })?;
-        let out = self.analyse(&last.disparity, &last.left);
+        let out = self.analyse(&last.disparity, &last.left, travel);
         self.last = last;
         Ok(out)
+    }
+
+    /// The rows the next frame's section needs, from this frame's freeze line: the section and
+    /// its step-back range, the two direction rows, a margin for the pool's drift, and
+    /// [`WARM_ROWS`] above for the matcher's semi-global paths to settle.
+    fn next_window(&self, out: &FrameResult) -> Option<std::ops::Range<usize>> {
+        let pool = out.pool?;
+        let behind = self.settings.behind_mm;
+        let far = behind + DIRECTION_MM.1.max(STEPS_BACK as f32 * STEP_BACK_MM);
+        let rows = [
+            self.profile_row(&pool, behind)?,
+            self.profile_row(&pool, far)?,
+        ];
+        let (lo, hi) = (rows[0].min(rows[1]) as usize, rows[0].max(rows[1]) as usize);
+        let start = lo.saturating_sub(WINDOW_MARGIN + WARM_ROWS);
+        let end = (hi + WINDOW_MARGIN + 1).min(self.cal.height);
+        Some(start..end)
     }
 
     /// The last frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's
@@ -524,9 +604,16 @@ impl WeldPipeline {
 
     /// Pool, freeze line, section and measures of one frame's disparities (true px, NaN =
     /// none) and rectified left view.
-    fn analyse(&mut self, disp: &[f32], rectified_left: &[u8]) -> FrameResult {
+    fn analyse(
+        &mut self,
+        disp: &[f32],
+        rectified_left: &[u8],
+        travel: Option<Travel>,
+    ) -> FrameResult {
         let (w, h) = (self.cal.width, self.cal.height);
-        self.refine_plate(disp);
+        if travel.is_none() {
+            self.refine_plate(disp);
+        }
         let mut tracker = PoolTracker::default();
         for v in 0..h {
             let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
@@ -544,10 +631,14 @@ impl WeldPipeline {
                 }
             }
             let (mut bright, mut sum, mut raised) = (0u32, 0f64, 0u32);
+            // A window's frame keeps the bead's side it is given: no raised pixels needed.
+            let side = travel.is_none();
             for (u, &p) in row.iter().enumerate() {
                 if p >= self.settings.pool_level {
                     bright += 1;
                     sum += u as f64;
+                } else if !side {
+                    continue;
                 } else if let Some(pt) = self.reproject.point(
                     u as f32,
                     v as f32,
@@ -561,7 +652,10 @@ impl WeldPipeline {
             tracker.push_row(bright, sum, raised, self.settings.pool_min_px);
         }
         let mut out = FrameResult {
-            pool: tracker.finish(),
+            pool: tracker.finish().map(|mut p| {
+                p.travel = travel.unwrap_or(p.travel);
+                p
+            }),
             ..FrameResult::default()
         };
         let Some(pool) = out.pool else {

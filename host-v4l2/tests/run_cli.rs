@@ -211,6 +211,25 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     }
     // Time stamps come from timestamps.csv.
     assert!(rows[2].starts_with("2,66667,"), "{}", rows[2]);
+    // Frame 2 is matched in a window of rows (frame 0 measured); matching it whole measures
+    // the same bead.
+    let whole = d.join("whole");
+    let src = format!("frames:{}", s(&session));
+    ok(&run(&[
+        "run",
+        "--source",
+        &src,
+        "--whole",
+        "--out",
+        s(&whole),
+    ]));
+    let csv = std::fs::read_to_string(whole.join("profiles.csv")).unwrap();
+    let whole_rows: Vec<&str> = csv.lines().skip(1).collect();
+    let col = |r: &str, k: usize| -> f64 { r.split(',').nth(k).unwrap().parse().unwrap() };
+    for k in [4, 5] {
+        let (a, b) = (col(rows[2], k), col(whole_rows[2], k));
+        assert!((a - b).abs() < 0.1, "column {k}: window {a}, whole {b}");
+    }
 }
 
 #[test]
