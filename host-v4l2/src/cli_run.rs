@@ -330,6 +330,10 @@ struct Summary {
     plate_disparity_plane: [f32; 3],
     working_memory_bytes: usize,
     process_ms_median: f64,
+    frames_matched_whole: usize,
+    frames_matched_in_window: usize,
+    window_rows_mean: Option<f64>,
+    window_misses: usize,
 }
 
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, Error> {
@@ -480,6 +484,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         plate_disparity_plane: [p.a, p.b, p.c],
         working_memory_bytes: pipeline.working_memory_bytes(),
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),
+        frames_matched_whole: pipeline.matched.whole,
+        frames_matched_in_window: pipeline.matched.windows,
+        window_rows_mean: (pipeline.matched.windows > 0)
+            .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
+        window_misses: pipeline.matched.window_misses,
     };
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");

@@ -417,6 +417,19 @@ pub struct FrameResult {
     pub points: Vec<(f32, f32)>,
 }
 
+/// How frames were matched: whole, or in a row window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Matched {
+    /// Frames matched whole (lock-on frame, periodic refresh, window misses).
+    pub whole: usize,
+    /// Frames matched in a row window.
+    pub windows: usize,
+    /// Rows matched over all windows.
+    pub window_rows: usize,
+    /// Windows that gave no measures, so the frame was matched whole again.
+    pub window_misses: usize,
+}
+
 /// What the pipeline keeps of the last frame.
 #[derive(Clone, Debug, Default)]
 pub struct LastFrame {
@@ -447,6 +460,8 @@ pub struct WeldPipeline {
     pub tracking: bool,
     window: Option<std::ops::Range<usize>>,
     since_whole: usize,
+    /// How the frames so far were matched.
+    pub matched: Matched,
     travel: Travel,
     last: LastFrame,
     reproject: Reprojection,
@@ -487,6 +502,7 @@ impl WeldPipeline {
             tracking: true,
             window: None,
             since_whole: 0,
+            matched: Matched::default(),
             travel: Travel::BeadBelow,
             last: LastFrame::default(),
             reproject,
@@ -511,13 +527,18 @@ impl WeldPipeline {
             .take()
             .filter(|_| self.since_whole < WHOLE_EVERY)
         {
+            let n = rows.len();
             let out = self.match_rows(left, right, rows, Some(self.travel))?;
+            self.matched.windows += 1;
+            self.matched.window_rows += n;
             if out.measures.is_some() || out.fillet.is_some() {
                 self.window = self.next_window(&out);
                 return Ok(out);
             }
+            self.matched.window_misses += 1;
         }
         self.since_whole = 0;
+        self.matched.whole += 1;
         let out = self.match_rows(left, right, 0..usize::MAX, None)?;
         if let Some(p) = out.pool {
             self.travel = p.travel;
