@@ -379,6 +379,7 @@ impl<'a> Camera<'a> {
         let (s, bits) = (table.shape.step_log2, table.shape.interp_bits());
         let drop = bits - COORD_FRAC_BITS;
         let mut n1 = table.row_node(0, v);
+        let mut rows = RowPair::default();
         for k in 0..table.shape.cols() - 1 {
             let n0 = n1;
             n1 = table.row_node(k + 1, v);
@@ -394,7 +395,7 @@ impl<'a> Camera<'a> {
             let mut y = (n0.1 << s) + ((v as i32) << bits);
             let (step_x, step_y) = (n1.0 - n0.0 + (1 << bits), n1.1 - n0.1);
             for (o, m) in out.iter_mut().zip(valid) {
-                (*o, *m) = sampler.sample(x >> drop, y >> drop);
+                (*o, *m) = sampler.sample(x >> drop, y >> drop, &mut rows);
                 x += step_x;
                 y += step_y;
             }
@@ -429,8 +430,9 @@ impl Sampler<'_> {
     }
 
     /// The pixel at `(x, y)` in 1/256 px and whether it lies inside the raw image; outside,
-    /// the nearest edge pixel.
-    fn sample(&self, x: i32, y: i32) -> (u8, u8) {
+    /// the nearest edge pixel. `rows` caches the two raw rows of the last call (neighbouring
+    /// pixels of a rectified row mostly read the same two).
+    fn sample<'s>(&'s self, x: i32, y: i32, rows: &mut RowPair<'s>) -> (u8, u8) {
         let inside = (0..=self.last_x).contains(&x) && (0..=self.last_y).contains(&y);
         let (x, y) = (x.clamp(0, self.last_x), y.clamp(0, self.last_y));
         let one = 1 << COORD_FRAC_BITS;
@@ -440,18 +442,39 @@ impl Sampler<'_> {
         // A rectified row on the last raw row has fy = one: the row above (which the ring may
         // no longer hold) gets no weight.
         let fy = (y - ((y0 as i32) << COORD_FRAC_BITS)).clamp(0, one);
-        let y1 = (y0 + 1).min(self.rows.saturating_sub(1));
+        if rows.y0 != Some(y0) {
+            let y1 = (y0 + 1).min(self.rows.saturating_sub(1));
+            *rows = RowPair {
+                y0: Some(y0),
+                top: self.row(y0),
+                bottom: self.row(y1),
+            };
+        }
         let blend = |row: &[u8]| {
-            let a = i32::from(row.get(x0).copied().unwrap_or(0));
-            let b = i32::from(row.get(x0 + 1).copied().unwrap_or(0));
+            let (a, b) = match row.get(x0..x0 + 2) {
+                Some(&[a, b]) => (i32::from(a), i32::from(b)),
+                _ => (
+                    i32::from(row.get(x0).copied().unwrap_or(0)),
+                    i32::from(row.get(x0 + 1).copied().unwrap_or(0)),
+                ),
+            };
             (a << COORD_FRAC_BITS) + (b - a) * fx
         };
-        let (top, bottom) = (blend(self.row(y0)), blend(self.row(y1)));
+        let (top, bottom) = (blend(rows.top), blend(rows.bottom));
         let value =
             ((top << COORD_FRAC_BITS) + (bottom - top) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
                 >> (2 * COORD_FRAC_BITS);
         (value.clamp(0, 255) as u8, u8::from(inside))
     }
+}
+
+/// The two raw rows a sample blends, cached between samples.
+#[derive(Default)]
+struct RowPair<'r> {
+    /// Upper row's number, `None` before the first sample.
+    y0: Option<usize>,
+    top: &'r [u8],
+    bottom: &'r [u8],
 }
 
 /// One rectified row pair, lent to the caller's sink.
