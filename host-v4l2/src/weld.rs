@@ -640,37 +640,14 @@ impl WeldPipeline {
             let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
                 break;
             };
-            if let Some(c) = tracker.centre() {
-                let at = (c.round() as usize).min(w - 1);
-                // A pool pixel at the centre column, or next to it (noise).
-                let lo = at.saturating_sub(1);
-                if row[lo..=(at + 1).min(w - 1)]
-                    .iter()
-                    .any(|&p| p >= self.settings.pool_level)
-                {
-                    tracker.on_centre();
-                }
-            }
-            let (mut bright, mut sum, mut raised) = (0u32, 0f64, 0u32);
+            let level = self.settings.pool_level;
             // A window's frame keeps the bead's side it is given: no raised pixels needed.
-            let side = travel.is_none();
-            for (u, &p) in row.iter().enumerate() {
-                if p >= self.settings.pool_level {
-                    bright += 1;
-                    sum += u as f64;
-                } else if !side {
-                    continue;
-                } else if let Some(pt) = self.reproject.point(
-                    u as f32,
-                    v as f32,
-                    disp.get(v * w + u).copied().unwrap_or(f32::NAN),
-                ) {
-                    if self.plate.height(pt) > self.settings.raised_mm {
-                        raised += 1;
-                    }
-                }
-            }
-            tracker.push_row(bright, sum, raised, self.settings.pool_min_px);
+            let raised = if travel.is_none() {
+                self.raised(row, v, disp)
+            } else {
+                0
+            };
+            tracker.push_pixels(row, level, raised, self.settings.pool_min_px);
         }
         let mut out = FrameResult {
             pool: tracker.finish().map(|mut p| {
@@ -772,6 +749,24 @@ impl WeldPipeline {
                 return Some(r as u32);
             }
         }
+    }
+
+    /// Pixels of rectified row `v` that are not pool-bright and stand clearly above the plate.
+    fn raised(&self, row: &[u8], v: usize, disp: &[f32]) -> u32 {
+        let w = self.cal.width;
+        let disp = disp.get(v * w..(v + 1) * w).unwrap_or(&[]);
+        let level = self.settings.pool_level;
+        row.iter()
+            .zip(disp)
+            .enumerate()
+            .filter(|(u, (&p, &d))| {
+                p < level
+                    && self
+                        .reproject
+                        .point(*u as f32, v as f32, d)
+                        .is_some_and(|pt| self.plate.height(pt) > self.settings.raised_mm)
+            })
+            .count() as u32
     }
 
     /// The pool's length (first to last row, at its mean column) and width (its widest row's

@@ -99,6 +99,44 @@ impl PoolTracker {
         self.centre_last = y;
     }
 
+    /// One rectified left row's pixels: those at or above `level` are pool-bright; the pool's
+    /// centre column (or a pixel beside it, for noise) being bright marks the row as
+    /// [`on_centre`](Self::on_centre). `raised` and `min_bright` are as in
+    /// [`push_row`](Self::push_row).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::{PoolTracker, Travel};
+    /// let mut t = PoolTracker::default();
+    /// let mut row = [40u8; 64];
+    /// for y in 0..30 {
+    ///     row.fill(40);
+    ///     if (5..15).contains(&y) {
+    ///         row[20..30].fill(230); // the pool
+    ///     }
+    ///     t.push_pixels(&row, 200, if y >= 15 { 12 } else { 0 }, 6);
+    /// }
+    /// let p = t.finish().unwrap();
+    /// assert_eq!((p.rows, p.centre_rows, p.width_px), ((5, 14), (6, 14), 10));
+    /// assert_eq!((p.column, p.travel), (24.5, Travel::BeadBelow));
+    /// ```
+    pub fn push_pixels(&mut self, row: &[u8], level: u8, raised: u32, min_bright: u32) {
+        if let Some(c) = self.centre() {
+            let at = (libm::roundf(c.max(0.0)) as usize).min(row.len().saturating_sub(1));
+            let near = row.get(at.saturating_sub(1)..(at + 2).min(row.len()));
+            if near.is_some_and(|px| px.iter().any(|&p| p >= level)) {
+                self.on_centre();
+            }
+        }
+        let (mut bright, mut sum) = (0u32, 0f64);
+        for (u, &p) in row.iter().enumerate() {
+            if p >= level {
+                bright += 1;
+                sum += u as f64;
+            }
+        }
+        self.push_row(bright, sum, raised, min_bright);
+    }
+
     /// One row: how many pixels are pool-bright and their column sum, and how many pixels stand
     /// clearly above the plate. Call [`on_centre`](Self::on_centre) first when it applies.
     ///
