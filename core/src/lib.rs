@@ -16,13 +16,15 @@
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
 //! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
-//! | [`profile`] | pool and freeze line per row; cross-section resampling and measures | counters, the caller's bins |
+//! | [`profile`] | pool and freeze line per row; cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters, the caller's bins |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
 //! validity, to a sink; feeding it to
 //! [`StereoMatcher::push_row_masked`](pipeline::StereoMatcher::push_row_masked) makes pixels
-//! without a raw source invalid rather than black texture.
+//! without a raw source invalid rather than black texture. A matcher that looks only at a window
+//! of rows can have the rectifier skip the right view elsewhere
+//! ([`StereoRectifier::set_right_rows`](rectify::StereoRectifier::set_right_rows)).
 //!
 //! All memory is one caller-provided `&mut [u64]` whose exact size
 //! [`StereoConfig::working_memory_words`](pipeline::StereoConfig::working_memory_words) gives

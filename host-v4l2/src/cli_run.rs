@@ -334,6 +334,7 @@ struct Summary {
     frames_matched_in_window: usize,
     window_rows_mean: Option<f64>,
     window_misses: usize,
+    relocks: usize,
 }
 
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, Error> {
@@ -489,6 +490,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         window_rows_mean: (pipeline.matched.windows > 0)
             .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
         window_misses: pipeline.matched.window_misses,
+        relocks: pipeline.matched.relocks,
     };
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");

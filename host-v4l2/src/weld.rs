@@ -345,6 +345,11 @@ fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// Frames in a row without measures before the plate is searched for again.
+pub const RELOCK_AFTER: usize = 5;
+/// Most frames between two plate searches while nothing is measured.
+const RELOCK_MAX: usize = 320;
+
 /// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
 pub const WHOLE_EVERY: usize = 30;
 
@@ -428,6 +433,8 @@ pub struct Matched {
     pub window_rows: usize,
     /// Windows that gave no measures, so the frame was matched whole again.
     pub window_misses: usize,
+    /// New plate searches after frames without measures.
+    pub relocks: usize,
 }
 
 /// What the pipeline keeps of the last frame.
@@ -460,6 +467,9 @@ pub struct WeldPipeline {
     pub tracking: bool,
     window: Option<std::ops::Range<usize>>,
     since_whole: usize,
+    /// Frames in a row without measures, and how many make a new plate search.
+    lost: usize,
+    relock_at: usize,
     /// How the frames so far were matched.
     pub matched: Matched,
     travel: Travel,
@@ -502,6 +512,8 @@ impl WeldPipeline {
             tracking: true,
             window: None,
             since_whole: 0,
+            lost: 0,
+            relock_at: RELOCK_AFTER,
             matched: Matched::default(),
             travel: Travel::BeadBelow,
             last: LastFrame::default(),
@@ -520,7 +532,48 @@ impl WeldPipeline {
     /// are matched (a window around the rows the last freeze line gives, with the plate as the
     /// last whole frame found it); a frame the window does not measure, and every
     /// [`WHOLE_EVERY`]th frame, is matched whole again.
+    ///
+    /// After [`RELOCK_AFTER`] frames in a row without measures the plate is searched for again
+    /// (lock-on and joint survey on this frame, flagged `relocked`): the work may have moved out
+    /// of the band. A search that brings no measures back doubles the frames before the next.
     pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
+        let mut out = self.process_locked(left, right)?;
+        if out.measures.is_some() || out.fillet.is_some() {
+            self.lost = 0;
+            self.relock_at = RELOCK_AFTER;
+            return Ok(out);
+        }
+        self.lost += 1;
+        if self.lost < self.relock_at {
+            return Ok(out);
+        }
+        self.lost = 0;
+        self.relock_at = (self.relock_at * 2).min(RELOCK_MAX);
+        self.matched.relocks += 1;
+        if let Ok(fresh) = Self::new(self.cal.clone(), left, right, self.settings) {
+            let keep = (
+                self.tracking,
+                self.keep_rectified,
+                self.matched,
+                self.relock_at,
+            );
+            *self = fresh;
+            (
+                self.tracking,
+                self.keep_rectified,
+                self.matched,
+                self.relock_at,
+            ) = keep;
+            out = self.process_locked(left, right)?;
+            out.flags.push("relocked");
+            if out.measures.is_some() || out.fillet.is_some() {
+                self.relock_at = RELOCK_AFTER;
+            }
+        }
+        Ok(out)
+    }
+
+    fn process_locked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         self.since_whole += 1;
         if let Some(rows) = self
             .window
@@ -631,10 +684,26 @@ impl WeldPipeline {
         rectified_left: &[u8],
         travel: Option<Travel>,
     ) -> FrameResult {
-        let (w, h) = (self.cal.width, self.cal.height);
+        // The plate refitted to a whole frame is kept only if the frame measures: a frame of
+        // nothing (the lens covered, the arc out) must not move the plate.
+        let kept = (self.plate_disparity, self.plate);
         if travel.is_none() {
             self.refine_plate(disp);
         }
+        let out = self.analyse_refined(disp, rectified_left, travel);
+        if out.measures.is_none() && out.fillet.is_none() {
+            (self.plate_disparity, self.plate) = kept;
+        }
+        out
+    }
+
+    fn analyse_refined(
+        &mut self,
+        disp: &[f32],
+        rectified_left: &[u8],
+        travel: Option<Travel>,
+    ) -> FrameResult {
+        let (w, h) = (self.cal.width, self.cal.height);
         let mut tracker = PoolTracker::default();
         for v in 0..h {
             let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {

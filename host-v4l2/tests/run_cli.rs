@@ -184,6 +184,48 @@ fn save_writes_disparity_cloud_and_rectified_views() {
 }
 
 #[test]
+fn searches_for_the_plate_again_after_lost_frames() {
+    let d = tmp("relock");
+    let shot = d.join("shot");
+    ok(&run(&["synth", "--frames", "1", "--out", s(&shot)]));
+    // Frame 0, five dark frames (the lens covered, the arc out), frame 0 again.
+    let session = d.join("session");
+    let dark = weldstereo_host::image_io::Grey {
+        width: 640,
+        height: 480,
+        pixels: vec![3; 640 * 480],
+    };
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(session.join(side)).unwrap();
+        for f in 0..7 {
+            let dst = session.join(side).join(format!("{f:06}.png"));
+            if f == 0 || f == 6 {
+                std::fs::copy(shot.join(side).join("000000.png"), dst).unwrap();
+            } else {
+                weldstereo_host::image_io::write_grey(&dst, &dark).unwrap();
+            }
+        }
+    }
+    std::fs::copy(shot.join("calib.yml"), session.join("calib.yml")).unwrap();
+    let out = d.join("out");
+    let src = format!("frames:{}", s(&session));
+    ok(&run(&["run", "--source", &src, "--out", s(&out)]));
+    let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    let width = |r: &str| r.split(',').nth(4).and_then(|v| v.parse::<f64>().ok());
+    for r in &rows[1..6] {
+        assert_eq!(width(r), None, "{r}");
+        assert!(r.ends_with("no-pool"), "{r}");
+    }
+    // The fifth dark frame searched again (and found no plate: the old lock stays), and the
+    // weld is measured again when it comes back.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["relocks"], 1);
+    assert_eq!(width(rows[6]), width(rows[0]), "{}", rows[6]);
+}
+
+#[test]
 fn recorded_session_goes_on_past_a_bad_frame() {
     let d = tmp("frames");
     let session = d.join("session");

@@ -437,11 +437,17 @@ pub fn measure(
     let at = |i: usize| start + i as f32 * spacing;
     let plate = plate_line(bins, start, spacing, cfg.plate_band).ok_or(Unmeasured::NoPlate)?;
     let h = |i: usize| bins.get(i).map_or(f32::NAN, |v| v - plate.at(at(i)));
-    // The crest: the highest bin.
-    let (crest, top) = (0..bins.len())
-        .map(|i| (i, h(i)))
+    // The crest: the highest bin of the 11-bin running median, so a spike a few bins wide (a
+    // mismatch at the image's edge) is not taken for the bead; its height is the highest bin
+    // beside it.
+    let (crest, _) = (0..bins.len())
+        .map(|i| (i, median11(&h, i)))
         .filter(|(_, v)| v.is_finite())
         .fold((0, f32::MIN), |b, c| if c.1 > b.1 { c } else { b });
+    let top = (crest.saturating_sub(5)..crest + 6)
+        .map(&h)
+        .filter(|v| v.is_finite())
+        .fold(f32::MIN, f32::max);
     if top < cfg.min_height {
         return Err(Unmeasured::NoBead);
     }
@@ -483,6 +489,27 @@ pub fn measure(
         ),
         plate,
     })
+}
+
+/// The median of the seen bins among the eleven around `i` (NaN when fewer than six are seen).
+fn median11(h: &impl Fn(usize) -> f32, i: usize) -> f32 {
+    let mut v = [0.0f32; 11];
+    let mut n = 0;
+    for j in i.saturating_sub(5)..i + 6 {
+        let x = h(j);
+        if x.is_finite() {
+            if let Some(slot) = v.get_mut(n) {
+                *slot = x;
+                n += 1;
+            }
+        }
+    }
+    if n < 6 {
+        return f32::NAN;
+    }
+    let seen = v.get_mut(..n).unwrap_or(&mut []);
+    seen.sort_unstable_by(f32::total_cmp);
+    seen.get(n / 2).copied().unwrap_or(f32::NAN)
 }
 
 /// Whether most bins around a toe hold points: a gap means the face or the plate beside it is
