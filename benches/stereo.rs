@@ -182,7 +182,16 @@ fn stages(c: &mut Criterion) {
 
     let mut sums = vec![0u16; w * n];
     for (name, mode) in [
-        ("sgm 4 paths", cfg.aggregation),
+        ("sgm 5 paths", cfg.aggregation),
+        (
+            "sgm 4 causal paths",
+            Aggregation::Sgm {
+                p1: 10,
+                p2: 120,
+                gamma: 4,
+                from_right: false,
+            },
+        ),
         (
             "local 9x9",
             Aggregation::Local {

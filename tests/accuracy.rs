@@ -55,9 +55,9 @@ macro_rules! scene_test {
     };
 }
 
-scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.063);
-scene_test!(venus_sgm, "venus", 32, false, 0.053);
-scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.133);
+scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.059);
+scene_test!(venus_sgm, "venus", 32, false, 0.049);
+scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.130);
 scene_test!(tsukuba_local, "tsukuba", 16, true, 0.102);
 scene_test!(venus_local, "venus", 32, true, 0.069);
 scene_test!(motorcycle_local, "motorcycle", 80, true, 0.158);

@@ -121,6 +121,7 @@ fn each_bad_configuration_has_its_own_error() {
                     p1: 0,
                     p2: 10,
                     gamma: 0,
+                    from_right: true,
                 },
                 ..ok
             },
@@ -132,6 +133,7 @@ fn each_bad_configuration_has_its_own_error() {
                     p1: 10,
                     p2: 10,
                     gamma: 0,
+                    from_right: true,
                 },
                 ..ok
             },
@@ -143,12 +145,13 @@ fn each_bad_configuration_has_its_own_error() {
                     p1: 10,
                     p2: 20000,
                     gamma: 0,
+                    from_right: true,
                 },
                 ..ok
             },
             ConfigError::PenaltyTooLarge {
                 p2: 20000,
-                max: 16383 - (24 + 8),
+                max: 13107 - (24 + 8),
             },
         ),
         (
@@ -282,11 +285,19 @@ fn any_pixel_content_is_safe() {
             p1: 1,
             p2: 2,
             gamma: 255,
+            from_right: true,
         },
         Aggregation::Sgm {
             p1: 1,
             p2: 16383 - (62 + 8),
             gamma: 1,
+            from_right: false,
+        },
+        Aggregation::Sgm {
+            p1: 1,
+            p2: 13107 - (62 + 8),
+            gamma: 1,
+            from_right: true,
         },
         Aggregation::Local {
             width: 1,

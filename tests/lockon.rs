@@ -40,7 +40,7 @@ struct Session {
 
 fn session(name: &str, scene: &Scene) -> Session {
     let dir = tmp(name);
-    write_session(scene, 1, &dir).unwrap();
+    write_session(scene, 1, &dir, false).unwrap();
     let rig = Rig::new(scene, &dir).unwrap();
     let opts = LoadOptions {
         zero_disparity: false,

@@ -6,6 +6,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector2, Vector3};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::StereoConfig;
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
@@ -200,7 +201,13 @@ fn round_trip(scene: &str, num: u16) -> Option<(f64, f64, f64, f64)> {
     let cal = Calibration::load(&[file], LoadOptions::default()).unwrap();
     let (raw_l, raw_r) = (to_raw(&cal, 0, &left), to_raw(&cal, 1, &right));
 
-    let cfg = StereoConfig::new(w, num);
+    // The instrument is the 4-path matcher the bound below was set with. The 5-path default
+    // lands the core and the exact map 0.0023 / 0.0014 / 0.0000 apart on the three scenes (its
+    // bad-2 lower on all of them); the 4-path one 0.0002 / 0.0017 / 0.0004.
+    let mut cfg = StereoConfig::new(w, num);
+    if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
+        *from_right = false;
+    }
     let original = frame::FrameMatcher::new(cfg)
         .unwrap()
         .run(&left, &right)

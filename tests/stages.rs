@@ -151,7 +151,7 @@ fn stream_aggregate(
 }
 
 #[test]
-fn sgm_matches_the_naive_four_path_recurrence() {
+fn sgm_matches_the_naive_path_recurrence() {
     for (name, l, r) in images() {
         let cfg = CensusConfig::new(9, 7, true);
         let (rl, rr) = (census(&l, 9, 7, true), census(&r, 9, 7, true));
@@ -159,13 +159,21 @@ fn sgm_matches_the_naive_four_path_recurrence() {
             let c = costs((&rl, &rr), (&l, &r), 1, num, 31, (1, 8));
             // (p1, p2, gamma): 8-bit paths, 16-bit paths (31 + 300 > 255), adaptive and constant P2.
             for (p1, p2, gamma) in [(10u16, 120u16, 4u8), (7, 60, 0), (20, 300, 8), (3, 224, 0)] {
-                let mode = Aggregation::Sgm { p1, p2, gamma };
-                let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8 + 8);
-                let want = sgm(&c, &l, num, p1.into(), p2.into(), gamma.into());
-                assert_eq!(
-                    got, want,
-                    "{name} sgm p1={p1} p2={p2} gamma={gamma} num={num}"
-                );
+                for from_right in [false, true] {
+                    let mode = Aggregation::Sgm {
+                        p1,
+                        p2,
+                        gamma,
+                        from_right,
+                    };
+                    let got = stream_aggregate(mode, &c, &l, num, cfg.bits() as u8 + 8);
+                    let penalties = (p1.into(), p2.into(), gamma.into());
+                    let want = sgm(&c, &l, num, penalties, from_right);
+                    assert_eq!(
+                        got, want,
+                        "{name} sgm p1={p1} p2={p2} gamma={gamma} num={num} from_right={from_right}"
+                    );
+                }
             }
         }
     }
@@ -293,7 +301,12 @@ fn reference_matcher(cfg: &StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
     let ad = cfg.intensity;
     let c = costs((&rl, &rr), (l, r), min, num, cc.bits(), (ad.shift, ad.cap));
     let s = match cfg.aggregation {
-        Aggregation::Sgm { p1, p2, gamma } => sgm(&c, l, num, p1.into(), p2.into(), gamma.into()),
+        Aggregation::Sgm {
+            p1,
+            p2,
+            gamma,
+            from_right,
+        } => sgm(&c, l, num, (p1.into(), p2.into(), gamma.into()), from_right),
         Aggregation::Local { width, height } => boxsum(&c, w, h, num, width.into(), height.into()),
     };
     let kind = match cfg.subpixel {
@@ -369,6 +382,7 @@ fn whole_matcher_matches_the_chained_references() {
             p1: 12,
             p2: 400,
             gamma: 0,
+            from_right: true,
         };
         cfg.lr_max_diff = None;
         cfg.uniqueness_percent = 0;

@@ -1,10 +1,13 @@
-//! Cost aggregation: a local box sum, or semi-global matching over four causal paths.
+//! Cost aggregation: a local box sum, or semi-global matching over the four causal paths and,
+//! by default, the path from the right.
 //!
 //! Both stages take one row of matching costs (`width * num` bytes, disparity fastest) and
 //! produce one row of aggregated costs (`u16`, same layout).
 //!
 //! SGM runs the paths that reach a pixel from the left, up-left, up and up-right, so one raster
-//! pass suffices and only the previous row of path costs is kept. With the Hamming cost `C <= Cmax`
+//! pass suffices and only the previous row of path costs is kept. The path from the right needs
+//! only the row in hand: it is swept backwards over each cost row before the forward pass, into
+//! one row of path costs. With the Hamming cost `C <= Cmax`
 //! every path cost stays in `0..=Cmax + P2` (the path minimum of a pixel is at most `Cmax`), so the
 //! stage stores path costs in `u8` whenever `Cmax + P2 <= 255`, the way FPGA designs do, and in
 //! `u16` otherwise. Both are exact; the choice changes memory, never the result.
@@ -23,7 +26,7 @@ pub enum Aggregation {
         /// Box height in rows (odd).
         height: u8,
     },
-    /// Semi-global matching over the 4 causal paths.
+    /// Semi-global matching over the 4 causal paths (and the path from the right).
     Sgm {
         /// Penalty for a disparity change of one.
         p1: u16,
@@ -33,6 +36,12 @@ pub enum Aggregation {
         /// `max(p1 + 1, p2 * gamma / (gamma + g))`, so disparity may jump where the image has an
         /// edge. 0 keeps `p2` constant.
         gamma: u8,
+        /// Add a fifth path, from the right: a backward sweep over each cost row before the
+        /// forward one. It needs only the row in hand, so it is still one raster pass, and it
+        /// costs a row of path costs (`width * num`). Without it every path but `up` runs
+        /// rightwards or straight down, and the left path's lag biases the disparity of a
+        /// surface slanted across the row (a bead's face) by a fraction of a pixel.
+        from_right: bool,
     },
 }
 
@@ -65,11 +74,15 @@ impl Aggregation {
                     return Err(ConfigError::BoxTooLarge { max_sum });
                 }
             }
-            Aggregation::Sgm { p1, p2, .. } => {
+            Aggregation::Sgm {
+                p1, p2, from_right, ..
+            } => {
                 if p1 == 0 || p1 >= p2 {
                     return Err(ConfigError::PenaltyOrder { p1, p2 });
                 }
-                let max = (u32::from(u16::MAX) / 4).saturating_sub(max_cost) as u16;
+                // The u16 sum of the paths must not overflow.
+                let paths = if from_right { 5 } else { 4 };
+                let max = (u32::from(u16::MAX) / paths).saturating_sub(max_cost) as u16;
                 if p2 > max {
                     return Err(ConfigError::PenaltyTooLarge { p2, max });
                 }
@@ -103,12 +116,21 @@ impl<'a> Aggregator<'a> {
                 width: bw,
                 height: bh,
             } => Aggregator::Local(Local::new(bw, bh, width, num, carver)?),
-            Aggregation::Sgm { p1, p2, gamma } if u32::from(max_cost) + u32::from(p2) <= 255 => {
-                Aggregator::Sgm8(Sgm::new(p1 as u8, p2 as u8, gamma, width, num, carver)?)
+            Aggregation::Sgm {
+                p1,
+                p2,
+                gamma,
+                from_right,
+            } if u32::from(max_cost) + u32::from(p2) <= 255 => {
+                let (p1, p2) = (p1 as u8, p2 as u8);
+                Aggregator::Sgm8(Sgm::new((p1, p2, gamma), from_right, width, num, carver)?)
             }
-            Aggregation::Sgm { p1, p2, gamma } => {
-                Aggregator::Sgm16(Sgm::new(p1, p2, gamma, width, num, carver)?)
-            }
+            Aggregation::Sgm {
+                p1,
+                p2,
+                gamma,
+                from_right,
+            } => Aggregator::Sgm16(Sgm::new((p1, p2, gamma), from_right, width, num, carver)?),
         })
     }
 
@@ -236,6 +258,8 @@ const ROW_PATHS: usize = 3;
 /// row-crossing paths with `num + 2` entries (one `MAX` sentinel at each end of the disparity
 /// range, so the `d - 1` and `d + 1` neighbours need no branch); border slots stay zero, which
 /// starts a path with the plain matching cost. The left path keeps only the previous pixel.
+/// With [`from_right`](Aggregation::Sgm::from_right), the right path's costs of the whole row
+/// (`width * num`) and two runs of `num + 2` for its sweep.
 pub struct Sgm<'a, T> {
     p1: T,
     /// The large penalty for each intensity step 0..=255 along a path.
@@ -249,19 +273,22 @@ pub struct Sgm<'a, T> {
     left: &'a mut [T],
     /// The four path costs summed for the pixel in hand.
     sum: &'a mut [u16],
+    /// The right path's costs of the row (empty without it), and its sweep's two runs.
+    right: &'a mut [T],
+    right_runs: &'a mut [T],
     current: usize,
 }
 
 impl<'a, T: PathCost> Sgm<'a, T> {
     fn new(
-        p1: T,
-        p2: T,
-        gamma: u8,
+        (p1, p2, gamma): (T, T, u8),
+        from_right: bool,
         width: usize,
         num: usize,
         carver: &mut Carver<'a>,
     ) -> Result<Self, ConfigError> {
         let slot = ROW_PATHS * (num + 2);
+        let right = usize::from(from_right);
         let mut sgm = Self {
             p1,
             p2_table: carver.take(256)?,
@@ -272,6 +299,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             mins: carver.take(2 * (width + 2) * ROW_PATHS)?,
             left: carver.take(2 * (num + 2))?,
             sum: carver.take(num)?,
+            right: carver.take(right * width * num)?,
+            right_runs: carver.take(right * 2 * (num + 2))?,
             current: 0,
         };
         for (step, p) in sgm.p2_table.iter_mut().enumerate() {
@@ -344,6 +373,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 .copied()
                 .unwrap_or(T::MAX)
         };
+        sweep_from_right(costs, guide, p1, &across, self.right, self.right_runs);
+        let mut right = self.right.chunks_exact(num);
         let s = &mut *self.sum;
         for (x, c) in costs.chunks_exact(num).enumerate() {
             let g = pixel(guide, x);
@@ -384,6 +415,11 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             if let Some(dst) = cur_min.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
                 dst.copy_from_slice(&m[1..]);
             }
+            if let Some(r) = right.next() {
+                for (s, r) in s.iter_mut().zip(r) {
+                    *s += r.wide();
+                }
+            }
             each(x, s);
             core::mem::swap(&mut left_prev, &mut left_cur);
         }
@@ -393,6 +429,77 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         self.current ^= 1;
         true
     }
+}
+
+/// The path from the right over one cost row, swept backwards into `out` (`width * num`, empty
+/// when the path is off); `runs` holds the sweep's previous and current pixel (`num + 2` each,
+/// sentinels at both ends). `across(a, b)` is the large penalty between two guide pixels.
+fn sweep_from_right<T: PathCost>(
+    costs: &[u8],
+    guide: &[u8],
+    p1: T,
+    across: &impl Fn(u8, u8) -> T,
+    out: &mut [T],
+    runs: &mut [T],
+) {
+    let run = runs.len() / 2;
+    let num = run.saturating_sub(2);
+    if out.is_empty() || num == 0 {
+        return;
+    }
+    let (mut prev, mut cur) = runs.split_at_mut(run);
+    prev.fill(T::default());
+    reset_sentinels(prev);
+    reset_sentinels(cur);
+    let mut base = T::default();
+    let pixel = |x: usize| guide.get(x).copied().unwrap_or(0);
+    let rows = costs.chunks_exact(num).zip(out.chunks_exact_mut(num));
+    for (x, (c, o)) in rows.enumerate().rev() {
+        let jump = base.sat_add(across(pixel(x), pixel(x + 1)));
+        let (Some(pm), Some(p0), Some(pp), Some(dst)) = (
+            prev.get(..num),
+            prev.get(1..num + 1),
+            prev.get(2..num + 2),
+            cur.get_mut(1..num + 1),
+        ) else {
+            return;
+        };
+        let m = if num.is_multiple_of(LANES) {
+            relax_blocks(c, Path::new(prev, num), (base, jump, p1), dst)
+        } else {
+            let mut m = T::MAX;
+            for ((((d, &c), &a), &b), &e) in dst.iter_mut().zip(c).zip(pm).zip(p0).zip(pp) {
+                let v = recurrence(c, (a, b, e), base, jump, p1);
+                *d = v;
+                m = m.min(v);
+            }
+            m
+        };
+        o.copy_from_slice(dst);
+        base = m;
+        core::mem::swap(&mut prev, &mut cur);
+    }
+}
+
+/// One path's recurrence over whole blocks of disparities into `out`; returns its minimum.
+#[inline(always)]
+fn relax_blocks<T: PathCost>(
+    costs: &[u8],
+    path: Path<'_, T>,
+    (base, jump, p1): (T, T, T),
+    out: &mut [T],
+) -> T {
+    let mut m = [T::MAX; LANES];
+    for j in 0..costs.len() / LANES {
+        let (Some(c), Some(o)) = (block(costs, j), block_mut(out, j)) else {
+            break;
+        };
+        *o = path.relax(c, j, base, jump, p1);
+        for i in 0..LANES {
+            m[i] = m[i].min(o[i]);
+        }
+    }
+    m.iter().copied().fold(T::MAX, T::min)
 }
 
 /// The large penalty across an intensity step of `step`.

@@ -9,6 +9,7 @@
 //! robustly, so a bead or a pool on the plate does not pull it. The caller sweeps windows over
 //! the working-distance range and keeps the plane with the most support.
 
+use crate::aggregate::Aggregation;
 use crate::disparity::{INVALID, SUBPIXEL_SCALE};
 use crate::error::{ConfigError, RowError};
 use crate::geometry::{fit_plane_robust, Plane};
@@ -28,11 +29,17 @@ pub struct LockOnConfig {
     pub samples: usize,
     /// Grey level from which a pixel counts as glare (arc, specular pool) and is ignored.
     pub glare: u8,
+    /// Smallest grey-level step between a coarse pixel and one of its left, right and upper
+    /// neighbours for it to count as textured. A window whose coarse image is less than a tenth
+    /// textured finds no plate: on a featureless frame (a covered lens, the arc out) every
+    /// disparity matches equally well, and the matcher's paths carry a disparity in from the
+    /// image's borders that no texture supports.
+    pub min_texture: u8,
 }
 
 impl LockOnConfig {
     /// Defaults for a `width`-px image: factor 4, 48 coarse disparities (192 px per window),
-    /// 2048 samples, glare from 250.
+    /// 2048 samples, glare from 250, texture from a step of 1 grey level.
     ///
     /// ```
     /// use weldstereo_core::lockon::LockOnConfig;
@@ -46,6 +53,7 @@ impl LockOnConfig {
             disparities: 48,
             samples: 2048,
             glare: 250,
+            min_texture: 1,
         }
     }
 
@@ -55,6 +63,11 @@ impl LockOnConfig {
 
     fn matcher(&self) -> StereoConfig {
         let mut m = StereoConfig::new(self.coarse_width(), self.disparities);
+        // Four causal paths: with the path from the right the weld profiles of the tuning
+        // seeds came out worse (bead width within 0.3 mm: 83% of frames against 87%).
+        if let Aggregation::Sgm { from_right, .. } = &mut m.aggregation {
+            *from_right = false;
+        }
         m.validity = true;
         m
     }
@@ -76,6 +89,8 @@ struct Parts<'a> {
     bad: &'a mut [u8],
     /// Coarse rows: left, right pixels, then left, right validity.
     rows: &'a mut [u8],
+    /// The coarse left row before, for the texture test.
+    above: &'a mut [u8],
     out: &'a mut [u16],
     samples: &'a mut [f32],
 }
@@ -99,6 +114,7 @@ impl<'a> Parts<'a> {
             sums: carver.take(2 * wc)?,
             bad: carver.take(2 * wc)?,
             rows: carver.take(4 * wc)?,
+            above: carver.take(wc)?,
             out: carver.take(wc)?,
             samples: carver.take(3 * cfg.samples.max(3))?,
         })
@@ -125,6 +141,9 @@ pub struct LockOn<'a> {
     stride: usize,
     seen: usize,
     support: usize,
+    /// Coarse left pixels with texture, and all coarse left pixels, this window.
+    textured: usize,
+    pixels: usize,
 }
 
 impl<'a> LockOn<'a> {
@@ -143,6 +162,8 @@ impl<'a> LockOn<'a> {
             stride: 1,
             seen: 0,
             support: 0,
+            textured: 0,
+            pixels: 0,
         })
     }
 
@@ -158,6 +179,8 @@ impl<'a> LockOn<'a> {
         self.stride = 1;
         self.seen = 0;
         self.support = 0;
+        self.textured = 0;
+        self.pixels = 0;
         self.parts.sums.fill(0);
         self.parts.bad.fill(0);
     }
@@ -250,6 +273,14 @@ impl<'a> LockOn<'a> {
         }
         p.sums.fill(0);
         p.bad.fill(0);
+        let keep =
+            |above: &mut [u8], row: &[u8]| above.iter_mut().zip(row).for_each(|(a, r)| *a = *r);
+        if self.coarse_row == 0 {
+            keep(p.above, lp);
+        }
+        self.textured += textured(lp, p.above, self.cfg.min_texture);
+        self.pixels += wc;
+        keep(p.above, lp);
         let got = p
             .matcher
             .as_mut()
@@ -320,6 +351,9 @@ impl<'a> LockOn<'a> {
         {
             self.take(y);
         }
+        if self.textured * 10 < self.pixels {
+            return None;
+        }
         let samples: &[[f32; 3]] =
             bytemuck::try_cast_slice(self.parts.samples.get(..self.kept * 3)?).ok()?;
         let threshold = 0.75 * self.cfg.factor as f32;
@@ -329,4 +363,27 @@ impl<'a> LockOn<'a> {
             support: self.support,
         })
     }
+}
+
+/// How many coarse pixels of `row` differ by at least `min` from one of their left, right and
+/// upper (`above`) neighbours.
+fn textured(row: &[u8], above: &[u8], min: u8) -> usize {
+    let at = |x: usize| row.get(x).copied();
+    let mut n = 0;
+    for (x, &p) in row.iter().enumerate() {
+        let step = [
+            x.checked_sub(1).and_then(at),
+            at(x + 1),
+            above.get(x).copied(),
+        ]
+        .into_iter()
+        .flatten()
+        .map(|q| p.abs_diff(q))
+        .max()
+        .unwrap_or(0);
+        if step >= min {
+            n += 1;
+        }
+    }
+    n
 }

@@ -76,6 +76,7 @@ impl StereoConfig {
                 p1: 10,
                 p2: 120,
                 gamma: 4,
+                from_right: true,
             },
             uniqueness_percent: 5,
             lr_max_diff: Some(2),

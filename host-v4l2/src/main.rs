@@ -63,6 +63,10 @@ struct SynthArgs {
     /// Override the scene's random seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Also write truth_disparity/NNNNNN.pfm: the true disparity of the rectified left view, px
+    /// (`inf` where no surface is seen), on the rectification `run` uses.
+    #[arg(long)]
+    truth_disparity: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -86,7 +90,7 @@ struct MatchOptions {
     /// Number of disparities searched.
     #[arg(long, default_value_t = 64)]
     num_disp: u16,
-    /// Aggregation: semi-global (4 causal paths) or a local box sum.
+    /// Aggregation: semi-global (4 causal paths and the path from the right) or a local box sum.
     #[arg(long, value_enum, default_value_t = Mode::Sgm)]
     mode: Mode,
     /// Census window WxH (odd sides), e.g. 5x5, 7x7, 9x7 [default: 5x5 for sgm; 9x7
@@ -112,6 +116,9 @@ struct MatchOptions {
     /// SGM intensity-adaptive P2 (0 = constant P2).
     #[arg(long)]
     gamma: Option<u8>,
+    /// SGM's fifth path, from the right (a backward sweep over each row): on or off.
+    #[arg(long)]
+    from_right: Option<bool>,
     /// Local mode box WxH [default: 9x9].
     #[arg(long)]
     block: Option<String>,
@@ -223,10 +230,16 @@ fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
         cfg.intensity.cap = cap;
     }
     cfg.aggregation = match cfg.aggregation {
-        Aggregation::Sgm { p1, p2, gamma } => Aggregation::Sgm {
+        Aggregation::Sgm {
+            p1,
+            p2,
+            gamma,
+            from_right,
+        } => Aggregation::Sgm {
             p1: o.p1.unwrap_or(p1),
             p2: o.p2.unwrap_or(p2),
             gamma: o.gamma.unwrap_or(gamma),
+            from_right: o.from_right.unwrap_or(from_right),
         },
         Aggregation::Local { width, height } => match &o.block {
             Some(text) => {
@@ -501,7 +514,7 @@ fn synth(a: &SynthArgs) -> Result<(), Error> {
         scene.seed = seed;
     }
     create_dir(&a.out)?;
-    let s = weldstereo_host::synth::write_session(&scene, a.frames, &a.out)?;
+    let s = weldstereo_host::synth::write_session(&scene, a.frames, &a.out, a.truth_disparity)?;
     println!(
         "{} synthetic frames of `{}` in {} ({:.0} ms per frame)",
         s.frames,

@@ -7,6 +7,7 @@ use crate::frame::FrameMatcher;
 use crate::image_io::Grey;
 use crate::rectify::FrameRectifier;
 use crate::Error;
+use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
@@ -178,6 +179,13 @@ impl BandMatcher {
             f64::from(shift.at(u as f32, v as f32))
         })?;
         let mut cfg = StereoConfig::new(cal.width, setup.num);
+        // Four causal paths here: the path from the right takes the bias off a face slanted
+        // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face, seed 1)
+        // but left the profiles' accuracy on the tuning seeds where it was (the measures were
+        // tuned on four paths), and it costs a sweep per row.
+        if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
+            *from_right = false;
+        }
         cfg.validity = true;
         cfg.glare = Some(GLARE);
         let matcher = FrameMatcher::new(cfg)?;

@@ -223,6 +223,21 @@ fn searches_for_the_plate_again_after_lost_frames() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["relocks"], 1);
     assert_eq!(width(rows[6]), width(rows[0]), "{}", rows[6]);
+
+    // A session that starts dark has no plate to lock on to: a clear error, not a plane found
+    // in a featureless frame.
+    let dark_start = d.join("dark-start");
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(dark_start.join(side)).unwrap();
+        let dst = dark_start.join(side).join("000000.png");
+        std::fs::copy(session.join(side).join("000001.png"), dst).unwrap();
+    }
+    std::fs::copy(shot.join("calib.yml"), dark_start.join("calib.yml")).unwrap();
+    let src = format!("frames:{}", s(&dark_start));
+    let o = run(&["run", "--source", &src, "--out", s(&d.join("out-dark"))]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no plate found"), "{err}");
 }
 
 #[test]
@@ -301,4 +316,55 @@ fn bad_sources_are_named() {
         assert_eq!(err.trim_end().lines().count(), 1, "{err}");
         assert!(err.contains(needle), "{needle}: {err}");
     }
+}
+
+#[test]
+fn true_disparity_agrees_with_the_matcher() {
+    let d = tmp("truth-disparity");
+    let shot = d.join("shot");
+    ok(&run(&[
+        "synth",
+        "--frames",
+        "1",
+        "--truth-disparity",
+        "--out",
+        s(&shot),
+    ]));
+    let out = d.join("out");
+    let source = format!("frames:{}", s(&shot));
+    ok(&run(&[
+        "run",
+        "--source",
+        &source,
+        "--whole",
+        "--save",
+        "disparity",
+        "--out",
+        s(&out),
+    ]));
+    let read = |p: PathBuf| weldstereo_host::pfm::read(&p).unwrap();
+    let truth = read(shot.join("truth_disparity/000000.pfm"));
+    let got = read(out.join("disparity/000000.pfm"));
+    assert_eq!((truth.width, truth.height), (got.width, got.height));
+    assert!(truth.values.iter().all(|v| !v.is_nan()), "inf, never NaN");
+    let mut err: Vec<f32> = truth
+        .values
+        .iter()
+        .zip(&got.values)
+        .filter(|(t, g)| t.is_finite() && g.is_finite())
+        .map(|(t, g)| (t - g).abs())
+        .collect();
+    // The matcher only searches the plate's band, so it covers part of the view.
+    assert!(
+        err.len() > truth.values.len() / 4,
+        "{} pixels compared",
+        err.len()
+    );
+    err.sort_by(f32::total_cmp);
+    let median = err[err.len() / 2];
+    let p90 = err[err.len() * 9 / 10];
+    assert!(
+        median < 0.2 && p90 < 0.6,
+        "median {median} px, p90 {p90} px"
+    );
 }

@@ -153,15 +153,32 @@ pub fn costs(
     out
 }
 
-/// The 4-path SGM recurrence over the whole volume, in u32, with the adaptive P2.
-pub fn sgm(c: &[u8], guide: &Img, num: usize, p1: u32, p2: u32, gamma: u32) -> Vec<u16> {
+/// The SGM recurrence over the whole volume (4 paths, 5 `from_right`), in u32, with the adaptive
+/// P2.
+pub fn sgm(
+    c: &[u8],
+    guide: &Img,
+    num: usize,
+    (p1, p2, gamma): (u32, u32, u32),
+    from_right: bool,
+) -> Vec<u16> {
     let (w, h) = (guide.w, guide.h);
     let mut sum = vec![0u32; w * h * num];
-    for (dx, dy) in [(-1i64, 0i64), (-1, -1), (0, -1), (1, -1)] {
+    let mut paths = vec![(-1i64, 0i64), (-1, -1), (0, -1), (1, -1)];
+    if from_right {
+        paths.push((1, 0));
+    }
+    for (dx, dy) in paths {
         let mut l = vec![0u32; w * h * num];
         for y in 0..h as i64 {
-            // Raster order within the path direction: left path needs x ascending.
-            for x in 0..w as i64 {
+            // Within a row, a path must visit its previous pixel first: the right path runs
+            // with x descending, the others ascending.
+            let xs: Vec<i64> = if (dx, dy) == (1, 0) {
+                (0..w as i64).rev().collect()
+            } else {
+                (0..w as i64).collect()
+            };
+            for x in xs {
                 let (px, py) = (x + dx, y + dy);
                 let here = ((y as usize) * w + x as usize) * num;
                 let inside = px >= 0 && py >= 0 && px < w as i64;

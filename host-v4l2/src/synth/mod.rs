@@ -152,9 +152,21 @@ pub struct Session {
 }
 
 /// Render `frames` frames of `scene` into `dir`: `left/NNNNNN.png`, `right/NNNNNN.png`,
-/// `calib.yml`, `timestamps.csv`, `truth.csv`, `truth_measures.csv` and `scene.toml`.
-pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session, Error> {
-    for sub in ["left", "right"] {
+/// `calib.yml`, `timestamps.csv`, `truth.csv`, `truth_measures.csv` and `scene.toml`; with
+/// `disparity`, also `truth_disparity/NNNNNN.pfm`, the true disparity of the rectified left view
+/// (px, `inf` where no surface is seen; the rectification `run` uses).
+pub fn write_session(
+    scene: &Scene,
+    frames: usize,
+    dir: &Path,
+    disparity: bool,
+) -> Result<Session, Error> {
+    let subs: &[&str] = if disparity {
+        &["left", "right", "truth_disparity"]
+    } else {
+        &["left", "right"]
+    };
+    for sub in subs {
         let d = dir.join(sub);
         std::fs::create_dir_all(&d)
             .map_err(|e| Error::file(&d, format!("cannot create folder: {e}")))?;
@@ -183,6 +195,22 @@ pub fn write_session(scene: &Scene, frames: usize, dir: &Path) -> Result<Session
         {
             let img = render::render(scene, &world, view, time, f as u64, cam as u64);
             image_io::write_grey(&dir.join(sub).join(&name), &img)?;
+        }
+        if disparity {
+            let mut values = render::true_disparity(&world, &rig.left, &rig.calib.rect);
+            values
+                .iter_mut()
+                .filter(|v| v.is_nan())
+                .for_each(|v| *v = f32::INFINITY);
+            let img = crate::pfm::FloatImage {
+                width: rig.left.width,
+                height: rig.left.height,
+                values,
+            };
+            crate::pfm::write(
+                &dir.join("truth_disparity").join(format!("{f:06}.pfm")),
+                &img,
+            )?;
         }
         let us = (time * 1e6).round() as u64;
         let _ = writeln!(stamps, "{f},{us}");

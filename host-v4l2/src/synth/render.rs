@@ -2,7 +2,7 @@
 
 use super::scene::Scene;
 use super::world::{lattice, Material, World};
-use crate::calib::Camera;
+use crate::calib::{Camera, Rectification};
 use crate::image_io::Grey;
 use nalgebra::{Matrix3, Vector2, Vector3};
 
@@ -169,6 +169,43 @@ pub fn render(
         height: h,
         pixels,
     }
+}
+
+/// The true disparity (px, NaN where a ray meets no surface) of every pixel of the rectified
+/// left image of `rect`: a ray through each rectified pixel from `left`'s centre, its hit's depth
+/// `Z` in the rectified frame, and `d = cx1 - cx2 - P2[0,3] / Z`, the disparity a perfect
+/// matcher finds on the rectified pair.
+pub fn true_disparity(world: &World<'_>, left: &View, rect: &Rectification) -> Vec<f32> {
+    let (zmin, zmax) = world.height_range();
+    let bounds = footprint(left, zmin);
+    let grid = Grid::new(world, bounds, GRID_MM);
+    let (p1, p2) = (&rect.p1, &rect.p2);
+    let (f, cx1, cy, cx2) = (p1[(0, 0)], p1[(0, 2)], p1[(1, 2)], p2[(0, 2)]);
+    // Rectified left frame -> torch frame, and back.
+    let to_world = left.r_wc.transpose() * rect.r1.transpose();
+    let to_rect = rect.r1 * left.r_wc;
+    let (w, h) = (left.width, left.height);
+    let mut out = vec![f32::NAN; w * h];
+    let rows_per = h.div_ceil(8).max(1);
+    std::thread::scope(|scope| {
+        for (t, chunk) in out.chunks_mut(rows_per * w).enumerate() {
+            let grid = &grid;
+            scope.spawn(move || {
+                for (i, d) in chunk.iter_mut().enumerate() {
+                    let (u, v) = ((i % w) as f64, (t * rows_per + i / w) as f64);
+                    let ray =
+                        (to_world * Vector3::new((u - cx1) / f, (v - cy) / f, 1.0)).normalize();
+                    if let Some(p) = hit(left.centre, ray, grid, (zmin, zmax)) {
+                        let z = (to_rect * (p - left.centre)).z;
+                        if z > 0.0 {
+                            *d = (cx1 - cx2 - p2[(0, 3)] / z) as f32;
+                        }
+                    }
+                }
+            });
+        }
+    });
+    out
 }
 
 /// The torch-frame rectangle the camera sees on the plane `z`, with a margin.
