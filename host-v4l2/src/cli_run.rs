@@ -43,6 +43,11 @@ pub struct RunArgs {
     /// Match every frame whole, not only the window of rows the next section needs.
     #[arg(long)]
     whole: bool,
+    /// Measure from these disparity maps instead of the matcher's: DIR/NNNNNN.pfm for the
+    /// session's frame NNNNNN (px on the rectification `run` uses, inf = none), such as `synth
+    /// --truth-disparity` writes, or another matcher's. Lock-on and the pool still use the views.
+    #[arg(long, value_name = "DIR")]
+    disparity: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -50,6 +55,30 @@ enum Save {
     Disparity,
     Cloud,
     Rectified,
+}
+
+/// Frame `f`'s disparities from `--disparity` (NaN = none), checked against the image size.
+fn given_disparity(
+    a: &RunArgs,
+    f: usize,
+    &(w, h): &(usize, usize),
+) -> Result<Option<Vec<f32>>, Error> {
+    let Some(dir) = &a.disparity else {
+        return Ok(None);
+    };
+    let path = dir.join(format!("{f:06}.pfm"));
+    let img = weldstereo_host::pfm::read(&path)?;
+    if (img.width, img.height) != (w, h) {
+        return Err(Error::file(
+            &path,
+            format!(
+                "{}x{} disparities for {w}x{h} rectified views",
+                img.width, img.height
+            ),
+        ));
+    }
+    let finite = |d: f32| if d.is_finite() { d } else { f32::NAN };
+    Ok(Some(img.values.into_iter().map(finite).collect()))
 }
 
 /// Write the per-frame files `--save` asks for, from the pipeline's last frame.
@@ -367,7 +396,13 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         behind_mm: a.behind,
         ..ProfileSettings::default()
     };
-    let width = cal.width;
+    if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
+        return Err(Error(format!(
+            "--disparity: {} is not a folder",
+            dir.display()
+        )));
+    }
+    let (width, cal_size) = (cal.width, (cal.width, cal.height));
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
     pipeline.keep_rectified = a.save.contains(&Save::Rectified);
     pipeline.tracking = !a.whole;
@@ -400,7 +435,9 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                     let _ = writeln!(truth_more, "{}", t.measures_csv());
                 }
                 let start = Instant::now();
-                let res = pipeline.process(&l, &r);
+                let res = given_disparity(a, f, &cal_size)
+                    .map(|d| pipeline.given_disparity = d)
+                    .and_then(|()| pipeline.process(&l, &r));
                 times.push(start.elapsed().as_secs_f64() * 1e3);
                 match res {
                     Ok(res) => {

@@ -471,6 +471,9 @@ pub struct WeldPipeline {
     band: BandMatcher,
     /// Keep the rectified right view of the last frame too (for `--save rectified`).
     pub keep_rectified: bool,
+    /// Disparities to measure instead of the matcher's for the next frames (true px, NaN =
+    /// none, row-major): recorded maps, or the synthetic camera's truth.
+    pub given_disparity: Option<Vec<f32>>,
     /// Match only a window of rows after a measured frame (on by default).
     pub tracking: bool,
     window: Option<std::ops::Range<usize>>,
@@ -517,6 +520,7 @@ impl WeldPipeline {
             weld_direction: STRAIGHT,
             band,
             keep_rectified: false,
+            given_disparity: None,
             tracking: true,
             window: None,
             since_whole: 0,
@@ -564,6 +568,7 @@ impl WeldPipeline {
                 self.keep_rectified,
                 self.matched,
                 self.relock_at,
+                self.given_disparity.take(),
             );
             *self = fresh;
             (
@@ -571,6 +576,7 @@ impl WeldPipeline {
                 self.keep_rectified,
                 self.matched,
                 self.relock_at,
+                self.given_disparity,
             ) = keep;
             out = self.process_locked(left, right)?;
             out.flags.push("relocked");
@@ -632,6 +638,9 @@ impl WeldPipeline {
                 last.right.extend_from_slice(r.right);
             }
         })?;
+        if let Some(given) = &self.given_disparity {
+            last.disparity.clone_from(given);
+        }
         let out = self.analyse(&last.disparity, &last.left, travel);
         self.last = last;
         Ok(out)

@@ -319,7 +319,7 @@ fn bad_sources_are_named() {
 }
 
 #[test]
-fn true_disparity_agrees_with_the_matcher() {
+fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
     let d = tmp("truth-disparity");
     let shot = d.join("shot");
     ok(&run(&[
@@ -330,6 +330,61 @@ fn true_disparity_agrees_with_the_matcher() {
         "--out",
         s(&shot),
     ]));
+    // Measured from the true disparity, every measure is within tolerance: what the matcher's
+    // disparity loses is the matcher's, not the profile stage's.
+    let exact = d.join("exact");
+    let truth_dir = shot.join("truth_disparity");
+    let source = format!("frames:{}", s(&shot));
+    let given = ["--disparity", s(&truth_dir)];
+    ok(&run(&[
+        &["run", "--source", &source, "--out", s(&exact)],
+        &given[..],
+    ]
+    .concat()));
+    std::fs::copy(shot.join("truth.csv"), exact.join("truth.csv")).unwrap();
+    let w = within(&exact);
+    for (metric, frac) in &w {
+        if !metric.starts_with("area") {
+            assert_eq!(*frac, 1.0, "{metric} from the true disparity: {w:?}");
+        }
+    }
+    // And a lap fillet's legs, toe, throat and convexity (the lower plate lies on the image's
+    // left here, so its toe is `toe_left`).
+    let fillet = d.join("fillet");
+    let scene = [
+        "--scene",
+        "fillet-lap",
+        "--frames",
+        "1",
+        "--truth-disparity",
+    ];
+    ok(&run(&[&["synth", "--out", s(&fillet)], &scene[..]].concat()));
+    let exact_fillet = d.join("exact-fillet");
+    let fillet_source = format!("frames:{}", s(&fillet));
+    let fillet_truth = fillet.join("truth_disparity");
+    let given = ["--disparity", s(&fillet_truth)];
+    let args = ["run", "--source", &fillet_source, "--out", s(&exact_fillet)];
+    ok(&run(&[&args[..], &given[..]].concat()));
+    std::fs::copy(fillet.join("truth.csv"), exact_fillet.join("truth.csv")).unwrap();
+    let measures = "truth_measures.csv";
+    std::fs::copy(fillet.join(measures), exact_fillet.join(measures)).unwrap();
+    let w = within(&exact_fillet);
+    for metric in ["width_mm", "height_mm", "throat_mm", "convexity_mm"] {
+        assert_eq!(w[metric], 1.0, "{metric} from the true disparity: {w:?}");
+    }
+    assert_eq!(w["toe_left_deg"].max(w["toe_right_deg"]), 1.0, "{w:?}");
+
+    let o = run(&[
+        "run",
+        "--source",
+        &source,
+        "--disparity",
+        "/nowhere",
+        "--out",
+        s(&exact),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--disparity: /nowhere is not a folder"));
     let out = d.join("out");
     let source = format!("frames:{}", s(&shot));
     ok(&run(&[
