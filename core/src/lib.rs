@@ -12,11 +12,12 @@
 //! |---|---|---|
 //! | [`rectify`] | raw rows to rectified rows through a coarse remap table | ring of raw rows per camera |
 //! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
-//! | [`aggregate`] | local box sum or 4-path SGM | box: ring of cost rows; SGM: previous row of path costs |
+//! | [`aggregate`] | local box sum or SGM (4 causal paths, and by default the path from the right) | box: ring of cost rows; SGM: previous row of path costs (and the row's right-path costs) |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
 //! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
 //! | [`profile`] | pool and freeze line per row; cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters, the caller's bins |
+//! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -53,6 +54,7 @@ pub mod geometry;
 pub mod lockon;
 pub mod pipeline;
 pub mod profile;
+pub mod quality;
 pub mod rectify;
 
 pub use error::{ConfigError, RowError};

@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use weldstereo_core::quality::{Joint, Judgement, Level, Measured, Spec, Verdict};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -48,6 +49,85 @@ pub struct RunArgs {
     /// --truth-disparity` writes, or another matcher's. Lock-on and the pool still use the views.
     #[arg(long, value_name = "DIR")]
     disparity: Option<PathBuf>,
+    /// Judge each profile against a standard for a plate thickness in mm: `iso5817:B|C|D:T`
+    /// (ISO 5817 quality level) or `aws-d1.1:T` (statically loaded, undercut). Fills the
+    /// `verdict` column (pass, fail, unmeasured) and adds each violated rule to `flags`, as
+    /// RULE+EXCESS (mm or deg beyond the limit).
+    #[arg(long)]
+    spec: Option<String>,
+}
+
+/// The `--spec` standard, before the joint is known.
+#[derive(Clone, Copy, Debug)]
+enum Standard {
+    Iso5817(Level, f32),
+    AwsD11(f32),
+}
+
+fn parse_spec(text: &str) -> Result<Standard, Error> {
+    let bad = |why: &str| Error(format!("--spec: `{text}`: {why}"));
+    let thickness = |t: &str| {
+        t.parse::<f32>()
+            .ok()
+            .filter(|t| t.is_finite() && *t > 0.0)
+            .ok_or_else(|| bad("the plate thickness must be a positive number of mm"))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    match parts.as_slice() {
+        ["iso5817", level, t] => {
+            let level = match level.to_ascii_uppercase().as_str() {
+                "B" => Level::B,
+                "C" => Level::C,
+                "D" => Level::D,
+                _ => return Err(bad("the ISO 5817 quality level is B, C or D")),
+            };
+            Ok(Standard::Iso5817(level, thickness(t)?))
+        }
+        ["aws-d1.1", t] => Ok(Standard::AwsD11(thickness(t)?)),
+        _ => Err(bad(
+            "expected iso5817:B|C|D:T or aws-d1.1:T (T the plate thickness, mm)",
+        )),
+    }
+}
+
+fn build_spec(standard: Standard, joint: Joint) -> Result<Spec, Error> {
+    let spec = match standard {
+        Standard::Iso5817(level, t) => Spec::iso5817(level, joint, t),
+        Standard::AwsD11(t) => Spec::aws_d1_1(joint, t),
+    };
+    spec.map_err(|e| Error(format!("--spec: {e}")))
+}
+
+/// A frame's measures as the quality rules take them.
+fn quality_input(r: &FrameResult) -> Measured {
+    let some = |v: f32| v.is_finite().then_some(v);
+    if let Some(m) = &r.measures {
+        return Measured {
+            width: some(m.width),
+            height: some(m.height),
+            toe_angles: (some(m.toe_angles.0), some(m.toe_angles.1)),
+            undercut: (some(m.undercut.0), some(m.undercut.1)),
+            ..Measured::default()
+        };
+    }
+    let Some(f) = &r.fillet else {
+        return Measured::default();
+    };
+    let (toe, cut) = (some(f.toe_angle), some(f.undercut));
+    let (toe_angles, undercut) = if f.upper_on_right() {
+        ((toe, None), (cut, None))
+    } else {
+        ((None, toe), (None, cut))
+    };
+    Measured {
+        toe_angles,
+        undercut,
+        legs: Some((f.leg_lower, f.leg_upper)),
+        throat: some(f.throat),
+        convexity: some(f.convexity),
+        face_width: some(f.leg_lower.hypot(f.leg_upper)),
+        ..Measured::default()
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -323,10 +403,17 @@ fn measures_row(frame: usize, joint: &str, r: &FrameResult) -> String {
     .join(",")
 }
 
-fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult) -> String {
+fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult, judged: Option<&Judgement>) -> String {
     let m = columns(r);
     let col = |k: usize, digits: usize| opt(m.and_then(|m| m.get(k).copied()), digits);
-    let flags = r.flags.join("|");
+    let mut flags: Vec<String> = r.flags.iter().map(|f| f.to_string()).collect();
+    flags.extend(
+        judged
+            .iter()
+            .flat_map(|j| j.findings.iter().map(|f| f.to_string())),
+    );
+    let flags = flags.join("|");
+    let verdict = judged.map_or("", |j| j.verdict.name());
     [
         frame.to_string(),
         us.map_or(String::new(), |t| t.to_string()),
@@ -341,7 +428,7 @@ fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult) -> String {
         col(6, 4),
         opt(r.center_offset_mm, 4),
         format!("{:.4}", r.valid_fraction),
-        String::new(),
+        verdict.to_string(),
         flags,
     ]
     .join(",")
@@ -364,6 +451,18 @@ struct Summary {
     window_rows_mean: Option<f64>,
     window_misses: usize,
     relocks: usize,
+    /// With `--spec`: the spec and how many profiles passed, failed, went unmeasured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    spec: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    verdicts: Option<Verdicts>,
+}
+
+#[derive(Serialize)]
+struct Verdicts {
+    pass: usize,
+    fail: usize,
+    unmeasured: usize,
 }
 
 fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, Error> {
@@ -396,6 +495,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         behind_mm: a.behind,
         ..ProfileSettings::default()
     };
+    let standard = a.spec.as_deref().map(parse_spec).transpose()?;
+    // Refuse a bad thickness before the lock-on, whatever the joint turns out to be.
+    if let Some(s) = standard {
+        build_spec(s, Joint::Butt)?;
+    }
     if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
         return Err(Error(format!(
             "--disparity: {} is not a folder",
@@ -420,6 +524,12 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         &format!("{}\n", truth::MEASURES_HEADER),
     )?;
     let joint = pipeline.joint.name();
+    let spec_joint = match pipeline.joint {
+        weldstereo_host::weld::Joint::Bead => Joint::Butt,
+        weldstereo_host::weld::Joint::Lap { .. } => Joint::Fillet,
+    };
+    let spec = standard.map(|s| build_spec(s, spec_joint)).transpose()?;
+    let mut verdicts = [0usize; 3];
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
@@ -469,6 +579,15 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 )
             }
         };
+        let judged = spec.as_ref().map(|s| s.judge(&quality_input(&result)));
+        if let Some(j) = &judged {
+            let k = match j.verdict {
+                Verdict::Pass => 0,
+                Verdict::Fail => 1,
+                Verdict::Unmeasured => 2,
+            };
+            verdicts[k] += 1;
+        }
         if let Some(m) = columns(&result) {
             measured += 1;
             widths.push(f64::from(m[0]));
@@ -480,7 +599,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         put(
             &mut csv,
             &csv_path,
-            &format!("{}\n", csv_row(f, us, &result)),
+            &format!("{}\n", csv_row(f, us, &result, judged.as_ref())),
         )?;
         put(
             &mut more,
@@ -528,6 +647,12 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
+        spec: a.spec.clone(),
+        verdicts: spec.map(|_| Verdicts {
+            pass: verdicts[0],
+            fail: verdicts[1],
+            unmeasured: verdicts[2],
+        }),
     };
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");

@@ -423,3 +423,61 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
         "median {median} px, p90 {p90} px"
     );
 }
+
+#[test]
+fn spec_fills_verdict_and_flags() {
+    let d = tmp("spec");
+    let args = ["run", "--source", "mock:undercut", "--frames", "2"];
+    ok(&run(&[
+        &args[..],
+        &["--spec", "iso5817:B:8", "--out", s(&d)],
+    ]
+    .concat()));
+    let csv = std::fs::read_to_string(d.join("profiles.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        // The undercut preset's toes (about 125 degrees) are below level B's 150 for butt welds.
+        assert_eq!(r[13], "fail", "{r:?}");
+        assert!(r[14].contains("505-toe-angle+"), "{r:?}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["spec"], "iso5817:B:8");
+    assert_eq!(summary["verdicts"]["fail"], 2);
+    // Level D accepts the same toes (90 degrees).
+    let d2 = d.join("level-d");
+    ok(&run(&[
+        &args[..],
+        &["--spec", "iso5817:D:8", "--out", s(&d2)],
+    ]
+    .concat()));
+    let csv = std::fs::read_to_string(d2.join("profiles.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        let verdict = line.split(',').nth(13).unwrap();
+        assert_eq!(verdict, "pass", "{line}");
+    }
+    for (bad, says) in [
+        ("iso5817:E:8", "quality level is B, C or D"),
+        ("iso5817:C:-1", "positive number of mm"),
+        ("iso5817:C:2", "t > 3 mm"),
+        ("en1090", "expected iso5817:B|C|D:T or aws-d1.1:T"),
+    ] {
+        let o = run(&[
+            "run",
+            "--frames",
+            "1",
+            "--spec",
+            bad,
+            "--out",
+            s(&d.join("bad")),
+        ]);
+        assert!(!o.status.success(), "{bad}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("--spec") && err.contains(says), "{bad}: {err}");
+    }
+}
