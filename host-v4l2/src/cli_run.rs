@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use weldstereo_core::quality::{Joint, Judgement, Level, Measured, Spec, Verdict};
+use weldstereo_core::quality::{Band, Joint, Judgement, Level, Measured, Spec, Verdict};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -50,7 +50,9 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR")]
     disparity: Option<PathBuf>,
     /// Judge each profile against a standard for a plate thickness in mm: `iso5817:B|C|D:T`
-    /// (ISO 5817 quality level) or `aws-d1.1:T` (statically loaded, undercut). Fills the
+    /// (ISO 5817 quality level) or `aws-d1.1:T` (statically loaded, undercut), or a spec file
+    /// (TOML: `standard`, `width_mm`/`height_mm`/`leg_mm`/`throat_mm` = { nominal, minus, plus },
+    /// `undercut_max_mm`, `toe_angle_min_deg`). Fills the
     /// `verdict` column (pass, fail, unmeasured) and adds each violated rule to `flags`, as
     /// RULE+EXCESS (mm or deg beyond the limit).
     #[arg(long)]
@@ -58,13 +60,99 @@ pub struct RunArgs {
 }
 
 /// The `--spec` standard, before the joint is known.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 enum Standard {
     Iso5817(Level, f32),
     AwsD11(f32),
+    File(Box<SpecFile>, PathBuf),
+}
+
+/// A spec file (TOML): an optional standard, nominal sizes with tolerances, and limits that
+/// override the standard's.
+#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct SpecFile {
+    /// `iso5817:B|C|D:T` or `aws-d1.1:T`, as on the command line.
+    standard: Option<String>,
+    width_mm: Option<Tolerance>,
+    height_mm: Option<Tolerance>,
+    leg_mm: Option<Tolerance>,
+    throat_mm: Option<Tolerance>,
+    undercut_max_mm: Option<f32>,
+    toe_angle_min_deg: Option<f32>,
+}
+
+/// A nominal size and how far below and above it may be, mm.
+#[derive(Clone, Copy, Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Tolerance {
+    nominal: f32,
+    minus: f32,
+    plus: f32,
+}
+
+impl Tolerance {
+    fn band(&self, name: &str) -> Result<Band, String> {
+        let ok = |v: f32| v.is_finite() && v >= 0.0;
+        if !(ok(self.nominal) && ok(self.minus) && ok(self.plus)) {
+            return Err(format!(
+                "{name}: nominal, minus and plus must be numbers of mm, none negative"
+            ));
+        }
+        Ok(Band {
+            min: self.nominal - self.minus,
+            max: self.nominal + self.plus,
+        })
+    }
+}
+
+fn load_spec_file(path: &Path) -> Result<Standard, Error> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+    let file: SpecFile = toml::from_str(&text).map_err(|e| {
+        let msg = e
+            .message()
+            .lines()
+            .next()
+            .unwrap_or("invalid TOML")
+            .to_string();
+        Error::file(path, msg)
+    })?;
+    if let Some(inner) = &file.standard {
+        if Path::new(inner).exists() {
+            return Err(Error::file(path, "standard: a standard, not another file"));
+        }
+        parse_spec(inner).map_err(|e| Error::file(path, format!("standard: {e}")))?;
+    }
+    for (name, v) in [
+        ("undercut_max_mm", file.undercut_max_mm),
+        ("toe_angle_min_deg", file.toe_angle_min_deg),
+    ] {
+        if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
+            return Err(Error::file(
+                path,
+                format!("{name}: must be a number, not negative"),
+            ));
+        }
+    }
+    // Bands are checked here, before the lock-on.
+    for (name, t) in [
+        ("width_mm", file.width_mm),
+        ("height_mm", file.height_mm),
+        ("leg_mm", file.leg_mm),
+        ("throat_mm", file.throat_mm),
+    ] {
+        if let Some(t) = t {
+            t.band(name).map_err(|e| Error::file(path, e))?;
+        }
+    }
+    Ok(Standard::File(Box::new(file), path.to_path_buf()))
 }
 
 fn parse_spec(text: &str) -> Result<Standard, Error> {
+    if Path::new(text).is_file() {
+        return load_spec_file(Path::new(text));
+    }
     let bad = |why: &str| Error(format!("--spec: `{text}`: {why}"));
     let thickness = |t: &str| {
         t.parse::<f32>()
@@ -85,17 +173,38 @@ fn parse_spec(text: &str) -> Result<Standard, Error> {
         }
         ["aws-d1.1", t] => Ok(Standard::AwsD11(thickness(t)?)),
         _ => Err(bad(
-            "expected iso5817:B|C|D:T or aws-d1.1:T (T the plate thickness, mm)",
+            "expected iso5817:B|C|D:T, aws-d1.1:T (T the plate thickness, mm) or a spec file",
         )),
     }
 }
 
-fn build_spec(standard: Standard, joint: Joint) -> Result<Spec, Error> {
+fn build_spec(standard: &Standard, joint: Joint) -> Result<Spec, Error> {
     let spec = match standard {
-        Standard::Iso5817(level, t) => Spec::iso5817(level, joint, t),
-        Standard::AwsD11(t) => Spec::aws_d1_1(joint, t),
+        Standard::Iso5817(level, t) => Spec::iso5817(*level, joint, *t),
+        Standard::AwsD11(t) => Spec::aws_d1_1(joint, *t),
+        Standard::File(file, path) => return file_spec(file, path, joint),
     };
     spec.map_err(|e| Error(format!("--spec: {e}")))
+}
+
+fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> {
+    let mut spec = match &file.standard {
+        Some(inner) => build_spec(&parse_spec(inner)?, joint)
+            .map_err(|e| Error::file(path, format!("standard: {e}")))?,
+        None => Spec::none(joint),
+    };
+    let band = |t: &Option<Tolerance>, name: &str| {
+        t.map(|t| t.band(name))
+            .transpose()
+            .map_err(|e| Error::file(path, e))
+    };
+    spec.width = band(&file.width_mm, "width_mm")?.or(spec.width);
+    spec.height = band(&file.height_mm, "height_mm")?.or(spec.height);
+    spec.legs = band(&file.leg_mm, "leg_mm")?.or(spec.legs);
+    spec.throat = band(&file.throat_mm, "throat_mm")?.or(spec.throat);
+    spec.undercut_max = file.undercut_max_mm.or(spec.undercut_max);
+    spec.toe_angle_min = file.toe_angle_min_deg.or(spec.toe_angle_min);
+    Ok(spec)
 }
 
 /// A frame's measures as the quality rules take them.
@@ -497,7 +606,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     };
     let standard = a.spec.as_deref().map(parse_spec).transpose()?;
     // Refuse a bad thickness before the lock-on, whatever the joint turns out to be.
-    if let Some(s) = standard {
+    if let Some(s) = &standard {
         build_spec(s, Joint::Butt)?;
     }
     if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
@@ -528,7 +637,10 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         weldstereo_host::weld::Joint::Bead => Joint::Butt,
         weldstereo_host::weld::Joint::Lap { .. } => Joint::Fillet,
     };
-    let spec = standard.map(|s| build_spec(s, spec_joint)).transpose()?;
+    let spec = standard
+        .as_ref()
+        .map(|s| build_spec(s, spec_joint))
+        .transpose()?;
     let mut verdicts = [0usize; 3];
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =

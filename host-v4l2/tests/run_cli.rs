@@ -461,11 +461,50 @@ fn spec_fills_verdict_and_flags() {
         let verdict = line.split(',').nth(13).unwrap();
         assert_eq!(verdict, "pass", "{line}");
     }
+    // A spec file: level D with a nominal width the undercut preset's bead (about 7.6 mm) misses.
+    let file = d.join("spec.toml");
+    let text =
+        "standard = \"iso5817:D:8\"\nwidth_mm = { nominal = 10.0, minus = 0.5, plus = 0.5 }\n";
+    std::fs::write(&file, text).unwrap();
+    let d3 = d.join("file");
+    ok(&run(
+        &[&args[..], &["--spec", s(&file), "--out", s(&d3)]].concat()
+    ));
+    let csv = std::fs::read_to_string(d3.join("profiles.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        let width: f32 = cols[4].parse().unwrap();
+        let by: f32 = cols[14]
+            .strip_prefix("width+")
+            .unwrap()
+            .trim_end_matches("mm")
+            .parse()
+            .unwrap();
+        assert_eq!(cols[13], "fail", "{line}");
+        assert!((by - (9.5 - width)).abs() < 0.01, "{line}");
+    }
+    let typo = d.join("typo.toml");
+    std::fs::write(&typo, "widht_mm = 3\n").unwrap();
+    let o = run(&[
+        "run",
+        "--frames",
+        "1",
+        "--spec",
+        s(&typo),
+        "--out",
+        s(&d.join("bad")),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("typo.toml") && err.contains("unknown field `widht_mm`"),
+        "{err}"
+    );
     for (bad, says) in [
         ("iso5817:E:8", "quality level is B, C or D"),
         ("iso5817:C:-1", "positive number of mm"),
         ("iso5817:C:2", "t > 3 mm"),
-        ("en1090", "expected iso5817:B|C|D:T or aws-d1.1:T"),
+        ("en1090", "expected iso5817:B|C|D:T, aws-d1.1:T"),
     ] {
         let o = run(&[
             "run",
