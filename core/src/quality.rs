@@ -338,6 +338,21 @@ pub struct Finding {
     pub rule: Rule,
     /// How far beyond the limit, in the rule's [unit](Rule::unit).
     pub by: f32,
+    /// The limit crossed, same unit.
+    pub limit: f32,
+}
+
+impl Finding {
+    /// How far beyond its limit, as a fraction of the limit: comparable across rules.
+    ///
+    /// ```
+    /// use weldstereo_core::quality::{Finding, Rule};
+    /// let f = Finding { rule: Rule::Undercut, by: 0.25, limit: 0.5 };
+    /// assert_eq!(f.severity(), 0.5);
+    /// ```
+    pub fn severity(&self) -> f32 {
+        self.by / self.limit.abs().max(1e-3)
+    }
 }
 
 impl fmt::Display for Finding {
@@ -383,17 +398,19 @@ pub struct Judgement {
 }
 
 impl Judgement {
-    fn found(&mut self, rule: Rule, by: f32) {
+    fn found(&mut self, rule: Rule, by: f32, limit: f32) {
         if by > 0.0 {
             // Capacity covers every rule and side, so nothing is dropped.
-            let _ = self.findings.push(Finding { rule, by });
+            let limit = limit.abs();
+            let _ = self.findings.push(Finding { rule, by, limit });
         }
     }
 
     fn band(&mut self, rule: Rule, band: Option<Band>, value: Option<f32>) {
         let Some(band) = band else { return };
         match value {
-            Some(v) if v.is_finite() => self.found(rule, (band.min - v).max(v - band.max)),
+            Some(v) if v.is_finite() && v < band.min => self.found(rule, band.min - v, band.min),
+            Some(v) if v.is_finite() => self.found(rule, v - band.max, band.max),
             _ => self.missing = true,
         }
     }
@@ -403,7 +420,7 @@ impl Judgement {
         let Some(limit) = limit else { return };
         let seen = v.iter().flatten().filter(|x| x.is_finite()).count();
         for x in v.iter().flatten().filter(|x| x.is_finite()) {
-            self.found(rule, x - limit);
+            self.found(rule, x - limit, limit);
         }
         if seen < needed {
             self.missing = true;
@@ -413,7 +430,7 @@ impl Judgement {
     fn at_most(&mut self, rule: Rule, limit: Option<f32>, value: Option<f32>) {
         let Some(limit) = limit else { return };
         match value {
-            Some(v) if v.is_finite() => self.found(rule, v - limit),
+            Some(v) if v.is_finite() => self.found(rule, v - limit, limit),
             _ => self.missing = true,
         }
     }

@@ -57,6 +57,123 @@ pub struct RunArgs {
     /// RULE+EXCESS (mm or deg beyond the limit).
     #[arg(long)]
     spec: Option<String>,
+    /// Travel speed, mm/s: places each profile along the weld (time since the first frame
+    /// times the speed) for `summary.json`'s stretches. Default: the mock's scene speed; none
+    /// for recorded sessions (stretches then give frames only).
+    #[arg(long)]
+    travel_mm_s: Option<f64>,
+}
+
+/// One judged profile, for the whole-weld summary.
+struct Judged {
+    frame: usize,
+    at_mm: Option<f64>,
+    verdict: Verdict,
+    findings: Vec<weldstereo_core::quality::Finding>,
+}
+
+/// A run of consecutive profiles with the same verdict other than pass.
+#[derive(Serialize)]
+struct Stretch {
+    verdict: &'static str,
+    rules: Vec<&'static str>,
+    from_frame: usize,
+    to_frame: usize,
+    from_mm: Option<f64>,
+    to_mm: Option<f64>,
+}
+
+/// The worst finding of the weld: the largest excess relative to its limit.
+#[derive(Serialize)]
+struct Worst {
+    rule: &'static str,
+    by: f32,
+    unit: &'static str,
+    limit: f32,
+    frame: usize,
+    at_mm: Option<f64>,
+}
+
+/// The whole weld judged: fail if any profile fails, else unmeasured if any went unmeasured.
+#[derive(Serialize)]
+struct WeldVerdict {
+    verdict: &'static str,
+    worst: Option<Worst>,
+    /// Profiles each rule failed.
+    rule_failures: std::collections::BTreeMap<&'static str, usize>,
+    stretches: Vec<Stretch>,
+}
+
+fn weld_verdict(judged: &[Judged]) -> WeldVerdict {
+    let verdict = if judged.iter().any(|j| j.verdict == Verdict::Fail) {
+        Verdict::Fail
+    } else if judged.iter().any(|j| j.verdict == Verdict::Unmeasured) {
+        Verdict::Unmeasured
+    } else {
+        Verdict::Pass
+    };
+    let mut rule_failures = std::collections::BTreeMap::new();
+    let mut worst: Option<Worst> = None;
+    for j in judged {
+        let mut seen: Vec<&'static str> = Vec::new();
+        for f in &j.findings {
+            let name = f.rule.name();
+            if !seen.contains(&name) {
+                seen.push(name);
+                *rule_failures.entry(name).or_insert(0) += 1;
+            }
+            if worst
+                .as_ref()
+                .is_none_or(|w| f.severity() > w.by / w.limit.max(1e-3))
+            {
+                worst = Some(Worst {
+                    rule: name,
+                    by: f.by,
+                    unit: f.rule.unit(),
+                    limit: f.limit,
+                    frame: j.frame,
+                    at_mm: j.at_mm,
+                });
+            }
+        }
+    }
+    let mut stretches: Vec<Stretch> = Vec::new();
+    for j in judged.iter().filter(|j| j.verdict != Verdict::Pass) {
+        let rules = j.findings.iter().map(|f| f.rule.name());
+        match stretches.last_mut() {
+            Some(s) if s.to_frame + 1 == j.frame && s.verdict == j.verdict.name() => {
+                s.to_frame = j.frame;
+                s.to_mm = j.at_mm;
+                for r in rules {
+                    if !s.rules.contains(&r) {
+                        s.rules.push(r);
+                    }
+                }
+            }
+            _ => {
+                let mut names: Vec<&'static str> = Vec::new();
+                for r in rules {
+                    if !names.contains(&r) {
+                        names.push(r);
+                    }
+                }
+                stretches.push(Stretch {
+                    verdict: j.verdict.name(),
+                    rules: names,
+                    from_frame: j.frame,
+                    to_frame: j.frame,
+                    from_mm: j.at_mm,
+                    to_mm: j.at_mm,
+                });
+            }
+        }
+    }
+    WeldVerdict {
+        verdict: verdict.name(),
+        worst,
+        rule_failures,
+        stretches,
+    }
 }
 
 /// The `--spec` standard, before the joint is known.
@@ -334,6 +451,14 @@ enum Source {
 const MOCK_FRAMES: usize = 20;
 
 impl Source {
+    /// The mock's travel speed, mm/s (a recording does not know its own).
+    fn travel_mm_s(&self) -> Option<f64> {
+        match self {
+            Source::Mock { scene, .. } => Some(scene.travel_mm_s),
+            Source::Frames { .. } => None,
+        }
+    }
+
     fn open(a: &RunArgs) -> Result<(Self, Calibration), Error> {
         let opts = LoadOptions {
             zero_disparity: false,
@@ -565,6 +690,9 @@ struct Summary {
     spec: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     verdicts: Option<Verdicts>,
+    /// With `--spec`: the whole weld's verdict, worst finding and stretches.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    weld: Option<WeldVerdict>,
 }
 
 #[derive(Serialize)]
@@ -604,6 +732,9 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         behind_mm: a.behind,
         ..ProfileSettings::default()
     };
+    if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));
+    }
     let standard = a.spec.as_deref().map(parse_spec).transpose()?;
     // Refuse a bad thickness before the lock-on, whatever the joint turns out to be.
     if let Some(s) = &standard {
@@ -642,6 +773,8 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         .map(|s| build_spec(s, spec_joint))
         .transpose()?;
     let mut verdicts = [0usize; 3];
+    let travel = a.travel_mm_s.or(source.travel_mm_s());
+    let (mut along, mut first_us): (Vec<Judged>, Option<u64>) = (Vec::new(), None);
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
@@ -699,6 +832,18 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 Verdict::Unmeasured => 2,
             };
             verdicts[k] += 1;
+            if let (None, Some(t)) = (first_us, us) {
+                first_us = Some(t);
+            }
+            let at_mm = travel
+                .zip(us.zip(first_us))
+                .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
+            along.push(Judged {
+                frame: f,
+                at_mm,
+                verdict: j.verdict,
+                findings: j.findings.to_vec(),
+            });
         }
         if let Some(m) = columns(&result) {
             measured += 1;
@@ -760,6 +905,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
         spec: a.spec.clone(),
+        weld: spec.as_ref().map(|_| weld_verdict(&along)),
         verdicts: spec.map(|_| Verdicts {
             pass: verdicts[0],
             fail: verdicts[1],

@@ -449,6 +449,23 @@ fn spec_fills_verdict_and_flags() {
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["spec"], "iso5817:B:8");
     assert_eq!(summary["verdicts"]["fail"], 2);
+    // The whole weld: failed, one stretch over both frames, placed by the mock's travel speed
+    // (6 mm/s at 30 fps: 0.2 mm a frame).
+    let weld = &summary["weld"];
+    assert_eq!(weld["verdict"], "fail");
+    assert_eq!(weld["worst"]["rule"], "505-toe-angle");
+    assert_eq!(weld["rule_failures"]["505-toe-angle"], 2);
+    let stretch = &weld["stretches"][0];
+    assert_eq!(
+        (stretch["from_frame"].as_u64(), stretch["to_frame"].as_u64()),
+        (Some(0), Some(1))
+    );
+    assert_eq!(stretch["from_mm"].as_f64(), Some(0.0));
+    assert!(
+        (stretch["to_mm"].as_f64().unwrap() - 0.2).abs() < 1e-3,
+        "{stretch}"
+    );
+    assert_eq!(weld["stretches"].as_array().unwrap().len(), 1);
     // Level D accepts the same toes (90 degrees).
     let d2 = d.join("level-d");
     ok(&run(&[
@@ -461,6 +478,10 @@ fn spec_fills_verdict_and_flags() {
         let verdict = line.split(',').nth(13).unwrap();
         assert_eq!(verdict, "pass", "{line}");
     }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d2.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["weld"]["verdict"], "pass");
+    assert!(summary["weld"]["stretches"].as_array().unwrap().is_empty());
     // A spec file: level D with a nominal width the undercut preset's bead (about 7.6 mm) misses.
     let file = d.join("spec.toml");
     let text =
