@@ -1,6 +1,8 @@
 //! The quality rules: ISO 5817 and AWS D1.1 limits, tolerance bands, unmeasured profiles.
 
-use weldstereo_core::quality::{Band, Joint, Level, Measured, Rule, Spec, SpecError, Verdict};
+use weldstereo_core::quality::{
+    Band, Joint, LengthRule, Level, Measured, Rule, Spec, SpecError, Verdict,
+};
 
 fn bead(width: f32, height: f32, toe: f32, cut: f32) -> Measured {
     Measured {
@@ -173,4 +175,47 @@ fn aws_undercut_and_bad_thickness() {
         e.to_string(),
         "plate thickness 3 mm: the ISO 5817 limits built in are those for t > 3 mm"
     );
+}
+
+/// Push profiles every 0.5 mm from 0 to `end` mm, over the limit inside `spans`; the largest
+/// accumulated length seen.
+fn worst_length<const N: usize>(rule: &mut LengthRule<N>, spans: &[(f32, f32)], end: f32) -> f32 {
+    let mut worst: f32 = 0.0;
+    let mut at = 0.0;
+    while at <= end {
+        let over = spans.iter().any(|&(a, b)| at > a && at <= b);
+        worst = worst.max(rule.push(at, over));
+        at += 0.5;
+    }
+    worst
+}
+
+#[test]
+fn length_rule_counts_over_limit_weld_in_a_sliding_window() {
+    // AWS D1.1: 50 mm in any 300 mm. Two 30 mm stretches 200 mm apart fall in one window...
+    let mut rule = LengthRule::<16>::new(300.0, 50.0);
+    let near = worst_length(&mut rule, &[(0.0, 30.0), (230.0, 260.0)], 600.0);
+    assert_eq!(near, 60.0);
+    assert!(rule.exceeded(near));
+    // ...280 mm apart they never do.
+    let mut rule = LengthRule::<16>::new(300.0, 50.0);
+    let far = worst_length(&mut rule, &[(0.0, 30.0), (310.0, 340.0)], 600.0);
+    assert_eq!(far, 30.0);
+    assert!(!rule.exceeded(far));
+    // Positions that are not numbers are skipped.
+    assert_eq!(rule.push(f32::NAN, true), rule.push(600.0, false));
+}
+
+#[test]
+fn length_rule_out_of_room_errs_towards_failing() {
+    // Room for two spans, three come: the two nearest merge and their gap counts as over.
+    let spans = [(0.0, 10.0), (20.0, 30.0), (100.0, 110.0)];
+    let mut small = LengthRule::<2>::new(300.0, 50.0);
+    let mut room = LengthRule::<8>::new(300.0, 50.0);
+    let (merged, exact) = (
+        worst_length(&mut small, &spans, 120.0),
+        worst_length(&mut room, &spans, 120.0),
+    );
+    assert_eq!(exact, 30.0);
+    assert_eq!(merged, 40.0);
 }

@@ -305,6 +305,8 @@ pub enum Rule {
     Convexity,
     /// Toe angle too small (ISO 5817 505).
     ToeAngle,
+    /// Undercut over its base limit for too long a length of weld ([`LengthRule`]).
+    UndercutLength,
 }
 
 impl Rule {
@@ -319,6 +321,7 @@ impl Rule {
             Self::ExcessMetal => "502-excess-weld-metal",
             Self::Convexity => "503-convexity",
             Self::ToeAngle => "505-toe-angle",
+            Self::UndercutLength => "undercut-length",
         }
     }
 
@@ -385,7 +388,7 @@ impl Verdict {
 }
 
 /// Findings kept per profile: one per rule and side.
-pub const MAX_FINDINGS: usize = 12;
+pub const MAX_FINDINGS: usize = 13;
 
 /// The verdict on one profile and what it violates.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -398,6 +401,20 @@ pub struct Judgement {
 }
 
 impl Judgement {
+    /// Add a finding from a rule over the weld's length: the profile fails.
+    ///
+    /// ```
+    /// use weldstereo_core::quality::{Finding, Judgement, Rule, Verdict};
+    /// let mut j = Judgement::default();
+    /// j.add(Finding { rule: Rule::UndercutLength, by: 4.0, limit: 50.0 });
+    /// assert_eq!(j.verdict, Verdict::Fail);
+    /// ```
+    pub fn add(&mut self, finding: Finding) {
+        // Capacity covers every per-profile rule and side plus this one.
+        let _ = self.findings.push(finding);
+        self.verdict = Verdict::Fail;
+    }
+
     fn found(&mut self, rule: Rule, by: f32, limit: f32) {
         if by > 0.0 {
             // Capacity covers every rule and side, so nothing is dropped.
@@ -432,6 +449,109 @@ impl Judgement {
         match value {
             Some(v) if v.is_finite() => self.found(rule, v - limit, limit),
             _ => self.missing = true,
+        }
+    }
+}
+
+/// A rule over the weld's length: profiles over a base limit may add up to `allowed` mm in any
+/// `window` mm of weld (AWS D1.1, statically loaded, plates under 25 mm: undercut deeper than
+/// 1 mm, up to 2 mm, for an accumulated 50 mm in any 300 mm). Each profile stands for the weld
+/// from the previous profile's position to its own. Memory: the over-limit spans of the last
+/// window, at most `N`; when they do not fit, the two nearest are merged and the gap between
+/// them counted as over, so the rule can err towards failing, never towards passing.
+///
+/// ```
+/// use weldstereo_core::quality::LengthRule;
+/// let mut rule = LengthRule::<8>::new(300.0, 50.0);
+/// let mut worst: f32 = 0.0;
+/// for i in 0..=400 {
+///     let at = i as f32; // a profile every mm
+///     let over = (100..160).contains(&i); // 60 mm of deep undercut
+///     worst = worst.max(rule.push(at, over));
+/// }
+/// assert_eq!(worst, 60.0); // the window ending at 160 mm holds all of it
+/// assert!(rule.exceeded(worst));
+/// ```
+#[derive(Clone, Debug)]
+pub struct LengthRule<const N: usize> {
+    window: f32,
+    allowed: f32,
+    spans: heapless::Vec<(f32, f32), N>,
+    last: Option<f32>,
+}
+
+impl<const N: usize> LengthRule<N> {
+    /// A rule allowing `allowed` mm over the limit in any `window` mm.
+    pub const fn new(window: f32, allowed: f32) -> Self {
+        Self {
+            window,
+            allowed,
+            spans: heapless::Vec::new(),
+            last: None,
+        }
+    }
+
+    /// The next profile, at `at` mm along the weld (not decreasing), and whether it is over the
+    /// base limit. Returns the over-limit length in the window that ends here, mm.
+    pub fn push(&mut self, at: f32, over: bool) -> f32 {
+        if !at.is_finite() {
+            return self.in_window(self.last.unwrap_or(0.0));
+        }
+        let from = self.last.unwrap_or(at).min(at);
+        self.last = Some(at);
+        if over && at > from {
+            match self.spans.last_mut() {
+                Some(span) if span.1 >= from => span.1 = at,
+                _ => {
+                    if let Err(span) = self.spans.push((from, at)) {
+                        self.merge_nearest();
+                        let _ = self.spans.push(span);
+                    }
+                }
+            }
+        }
+        let start = at - self.window;
+        while self.spans.first().is_some_and(|s| s.1 <= start) {
+            self.spans.remove(0);
+        }
+        self.in_window(at)
+    }
+
+    /// Whether `accumulated` (from [`push`](Self::push)) is beyond the allowance.
+    pub fn exceeded(&self, accumulated: f32) -> bool {
+        accumulated > self.allowed
+    }
+
+    /// The allowance, mm.
+    pub fn allowed(&self) -> f32 {
+        self.allowed
+    }
+
+    fn in_window(&self, end: f32) -> f32 {
+        let start = end - self.window;
+        self.spans
+            .iter()
+            .map(|&(a, b)| (b - a.max(start)).max(0.0))
+            .sum()
+    }
+
+    fn merge_nearest(&mut self) {
+        let gaps = self.spans.windows(2).map(|w| match w {
+            [a, b] => b.0 - a.1,
+            _ => f32::INFINITY,
+        });
+        let nearest =
+            gaps.enumerate()
+                .fold(None, |best: Option<(usize, f32)>, (i, g)| match best {
+                    Some((_, b)) if b <= g => best,
+                    _ => Some((i, g)),
+                });
+        if let Some((i, _)) = nearest {
+            let end = self.spans.get(i + 1).map_or(0.0, |s| s.1);
+            if let Some(span) = self.spans.get_mut(i) {
+                span.1 = end;
+            }
+            self.spans.remove(i + 1);
         }
     }
 }

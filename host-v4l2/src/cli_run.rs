@@ -7,7 +7,9 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use weldstereo_core::quality::{Band, Joint, Judgement, Level, Measured, Spec, Verdict};
+use weldstereo_core::quality::{
+    Band, Joint, Judgement, LengthRule, Level, Measured, Spec, Verdict,
+};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -322,6 +324,36 @@ fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> 
     spec.undercut_max = file.undercut_max_mm.or(spec.undercut_max);
     spec.toe_angle_min = file.toe_angle_min_deg.or(spec.toe_angle_min);
     Ok(spec)
+}
+
+/// AWS D1.1's accumulated undercut: a profile whose undercut is over 1 mm adds its length;
+/// beyond 50 mm in the last 300 mm it fails. Without a place it cannot pass.
+fn aws_undercut_length(
+    rule: &mut LengthRule<64>,
+    j: &mut Judgement,
+    r: &FrameResult,
+    at_mm: Option<f64>,
+) {
+    let cut = quality_input(r);
+    let deepest = [cut.undercut.0, cut.undercut.1]
+        .into_iter()
+        .flatten()
+        .fold(0.0f32, f32::max);
+    let over = deepest > 1.0;
+    let Some(at) = at_mm else {
+        if over && j.verdict == Verdict::Pass {
+            j.verdict = Verdict::Unmeasured;
+        }
+        return;
+    };
+    let length = rule.push(at as f32, over);
+    if over && rule.exceeded(length) {
+        j.add(weldstereo_core::quality::Finding {
+            rule: weldstereo_core::quality::Rule::UndercutLength,
+            by: length - rule.allowed(),
+            limit: rule.allowed(),
+        });
+    }
 }
 
 /// A frame's measures as the quality rules take them.
@@ -775,6 +807,20 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let mut verdicts = [0usize; 3];
     let travel = a.travel_mm_s.or(source.travel_mm_s());
     let (mut along, mut first_us): (Vec<Judged>, Option<u64>) = (Vec::new(), None);
+    // AWS D1.1 on plates under 25 mm: undercut over 1 mm, up to 2 mm, for at most 50 mm in any
+    // 300 mm. That needs each profile's place; without a travel speed 1 mm holds everywhere.
+    let mut undercut_length = match (&standard, travel) {
+        (Some(Standard::AwsD11(t)), Some(_)) if *t < 25.0 => {
+            Some(LengthRule::<64>::new(300.0, 50.0))
+        }
+        _ => None,
+    };
+    let spec = spec.map(|mut s| {
+        if undercut_length.is_some() {
+            s.undercut_max = Some(2.0);
+        }
+        s
+    });
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
@@ -824,8 +870,8 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 )
             }
         };
-        let judged = spec.as_ref().map(|s| s.judge(&quality_input(&result)));
-        if let Some(j) = &judged {
+        let mut judged = spec.as_ref().map(|s| s.judge(&quality_input(&result)));
+        if let Some(j) = &mut judged {
             let k = match j.verdict {
                 Verdict::Pass => 0,
                 Verdict::Fail => 1,
@@ -838,6 +884,9 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             let at_mm = travel
                 .zip(us.zip(first_us))
                 .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
+            if let Some(rule) = &mut undercut_length {
+                aws_undercut_length(rule, j, &result, at_mm);
+            }
             along.push(Judged {
                 frame: f,
                 at_mm,
@@ -1079,4 +1128,51 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use weldstereo_core::profile::Measures;
+
+    fn profile(cut: f32) -> FrameResult {
+        FrameResult {
+            measures: Some(Measures {
+                width: 8.0,
+                height: 2.0,
+                toe_angles: (140.0, 140.0),
+                undercut: (cut, 0.2),
+                ..Measures::default()
+            }),
+            ..FrameResult::default()
+        }
+    }
+
+    #[test]
+    fn aws_undercut_over_1_mm_fails_after_50_mm_in_300() {
+        let spec = Spec {
+            undercut_max: Some(2.0),
+            ..Spec::aws_d1_1(Joint::Butt, 10.0).unwrap()
+        };
+        let mut rule = LengthRule::<64>::new(300.0, 50.0);
+        let mut first_fail = None;
+        for mm in 0..100 {
+            let r = profile(1.5);
+            let mut j = spec.judge(&quality_input(&r));
+            aws_undercut_length(&mut rule, &mut j, &r, Some(f64::from(mm)));
+            if j.verdict == Verdict::Fail && first_fail.is_none() {
+                first_fail = Some(mm);
+                assert_eq!(j.findings[0].rule.name(), "undercut-length");
+            }
+        }
+        // A profile a mm: the 51st mm of deep undercut is the first beyond 50 mm.
+        assert_eq!(first_fail, Some(51));
+        // Unplaced, a deep undercut is unmeasured; a shallow one passes.
+        let mut j = spec.judge(&quality_input(&profile(1.5)));
+        aws_undercut_length(&mut rule, &mut j, &profile(1.5), None);
+        assert_eq!(j.verdict, Verdict::Unmeasured);
+        let mut j = spec.judge(&quality_input(&profile(0.5)));
+        aws_undercut_length(&mut rule, &mut j, &profile(0.5), None);
+        assert_eq!(j.verdict, Verdict::Pass);
+    }
 }
