@@ -464,42 +464,16 @@ fn sweep_from_right<T: PathCost>(
         ) else {
             return;
         };
-        let m = if num.is_multiple_of(LANES) {
-            relax_blocks(c, Path::new(prev, num), (base, jump, p1), dst)
-        } else {
-            let mut m = T::MAX;
-            for ((((d, &c), &a), &b), &e) in dst.iter_mut().zip(c).zip(pm).zip(p0).zip(pp) {
-                let v = recurrence(c, (a, b, e), base, jump, p1);
-                *d = v;
-                m = m.min(v);
-            }
-            m
-        };
+        let mut m = T::MAX;
+        for ((((d, &c), &a), &b), &e) in dst.iter_mut().zip(c).zip(pm).zip(p0).zip(pp) {
+            let v = recurrence(c, (a, b, e), base, jump, p1);
+            *d = v;
+            m = m.min(v);
+        }
         o.copy_from_slice(dst);
         base = m;
         core::mem::swap(&mut prev, &mut cur);
     }
-}
-
-/// One path's recurrence over whole blocks of disparities into `out`; returns its minimum.
-#[inline(always)]
-fn relax_blocks<T: PathCost>(
-    costs: &[u8],
-    path: Path<'_, T>,
-    (base, jump, p1): (T, T, T),
-    out: &mut [T],
-) -> T {
-    let mut m = [T::MAX; LANES];
-    for j in 0..costs.len() / LANES {
-        let (Some(c), Some(o)) = (block(costs, j), block_mut(out, j)) else {
-            break;
-        };
-        *o = path.relax(c, j, base, jump, p1);
-        for i in 0..LANES {
-            m[i] = m[i].min(o[i]);
-        }
-    }
-    m.iter().copied().fold(T::MAX, T::min)
 }
 
 /// The large penalty across an intensity step of `step`.

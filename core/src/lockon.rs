@@ -273,14 +273,11 @@ impl<'a> LockOn<'a> {
         }
         p.sums.fill(0);
         p.bad.fill(0);
-        let keep =
-            |above: &mut [u8], row: &[u8]| above.iter_mut().zip(row).for_each(|(a, r)| *a = *r);
-        if self.coarse_row == 0 {
-            keep(p.above, lp);
-        }
-        self.textured += textured(lp, p.above, self.cfg.min_texture);
+        // The first coarse row has no row above: it is compared with itself.
+        let above: &[u8] = if self.coarse_row == 0 { lp } else { p.above };
+        self.textured += textured(lp, above, self.cfg.min_texture);
         self.pixels += wc;
-        keep(p.above, lp);
+        p.above.iter_mut().zip(lp.iter()).for_each(|(a, r)| *a = *r);
         let got = p
             .matcher
             .as_mut()

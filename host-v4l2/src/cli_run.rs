@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use weldstereo_core::profile::FilletMeasures;
 use weldstereo_core::quality::{
     Band, Joint, Judgement, LengthRule, Level, Measured, Spec, Verdict,
 };
@@ -115,67 +116,65 @@ fn weld_verdict(judged: &[Judged]) -> WeldVerdict {
         Verdict::Pass
     };
     let mut rule_failures = std::collections::BTreeMap::new();
-    let mut worst: Option<Worst> = None;
+    let mut worst: Option<(f32, Worst)> = None;
     for j in judged {
-        let mut seen: Vec<&'static str> = Vec::new();
+        for name in rule_names(j) {
+            *rule_failures.entry(name).or_insert(0) += 1;
+        }
         for f in &j.findings {
-            let name = f.rule.name();
-            if !seen.contains(&name) {
-                seen.push(name);
-                *rule_failures.entry(name).or_insert(0) += 1;
-            }
-            if worst
-                .as_ref()
-                .is_none_or(|w| f.severity() > w.by / w.limit.max(1e-3))
-            {
-                worst = Some(Worst {
-                    rule: name,
+            if worst.as_ref().is_none_or(|w| f.severity() > w.0) {
+                let w = Worst {
+                    rule: f.rule.name(),
                     by: f.by,
                     unit: f.rule.unit(),
                     limit: f.limit,
                     frame: j.frame,
                     at_mm: j.at_mm,
-                });
+                };
+                worst = Some((f.severity(), w));
             }
         }
     }
     let mut stretches: Vec<Stretch> = Vec::new();
     for j in judged.iter().filter(|j| j.verdict != Verdict::Pass) {
-        let rules = j.findings.iter().map(|f| f.rule.name());
         match stretches.last_mut() {
             Some(s) if s.to_frame + 1 == j.frame && s.verdict == j.verdict.name() => {
                 s.to_frame = j.frame;
                 s.to_mm = j.at_mm;
-                for r in rules {
-                    if !s.rules.contains(&r) {
-                        s.rules.push(r);
+                for name in rule_names(j) {
+                    if !s.rules.contains(&name) {
+                        s.rules.push(name);
                     }
                 }
             }
-            _ => {
-                let mut names: Vec<&'static str> = Vec::new();
-                for r in rules {
-                    if !names.contains(&r) {
-                        names.push(r);
-                    }
-                }
-                stretches.push(Stretch {
-                    verdict: j.verdict.name(),
-                    rules: names,
-                    from_frame: j.frame,
-                    to_frame: j.frame,
-                    from_mm: j.at_mm,
-                    to_mm: j.at_mm,
-                });
-            }
+            _ => stretches.push(Stretch {
+                verdict: j.verdict.name(),
+                rules: rule_names(j),
+                from_frame: j.frame,
+                to_frame: j.frame,
+                from_mm: j.at_mm,
+                to_mm: j.at_mm,
+            }),
         }
     }
+    let worst = worst.map(|w| w.1);
     WeldVerdict {
         verdict: verdict.name(),
         worst,
         rule_failures,
         stretches,
     }
+}
+
+/// The rules a profile violated, each once, in the spec's order.
+fn rule_names(j: &Judged) -> Vec<&'static str> {
+    let mut names = Vec::new();
+    for f in &j.findings {
+        if !names.contains(&f.rule.name()) {
+            names.push(f.rule.name());
+        }
+    }
+    names
 }
 
 /// The `--spec` standard, before the joint is known.
@@ -331,10 +330,9 @@ fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> 
 fn aws_undercut_length(
     rule: &mut LengthRule<64>,
     j: &mut Judgement,
-    r: &FrameResult,
+    cut: &Measured,
     at_mm: Option<f64>,
 ) {
-    let cut = quality_input(r);
     let deepest = [cut.undercut.0, cut.undercut.1]
         .into_iter()
         .flatten()
@@ -356,6 +354,15 @@ fn aws_undercut_length(
     }
 }
 
+/// A lap fillet's toe value on the image's sides, `none` on the upper plate's side.
+fn toe_side<T: Copy>(m: &FilletMeasures, v: T, none: T) -> (T, T) {
+    if m.upper_on_right() {
+        (v, none)
+    } else {
+        (none, v)
+    }
+}
+
 /// A frame's measures as the quality rules take them.
 fn quality_input(r: &FrameResult) -> Measured {
     let some = |v: f32| v.is_finite().then_some(v);
@@ -371,15 +378,9 @@ fn quality_input(r: &FrameResult) -> Measured {
     let Some(f) = &r.fillet else {
         return Measured::default();
     };
-    let (toe, cut) = (some(f.toe_angle), some(f.undercut));
-    let (toe_angles, undercut) = if f.upper_on_right() {
-        ((toe, None), (cut, None))
-    } else {
-        ((None, toe), (None, cut))
-    };
     Measured {
-        toe_angles,
-        undercut,
+        toe_angles: toe_side(f, some(f.toe_angle), None),
+        undercut: toe_side(f, some(f.undercut), None),
         legs: Some((f.leg_lower, f.leg_upper)),
         throat: some(f.throat),
         convexity: some(f.convexity),
@@ -644,12 +645,8 @@ fn columns(r: &FrameResult) -> Option<[f32; 7]> {
         ]);
     }
     let m = r.fillet.as_ref()?;
-    let (toe, cut) = (m.toe_angle, m.undercut);
-    let ((tl, tr), (ul, ur)) = if m.upper_on_right() {
-        ((toe, f32::NAN), (cut, f32::NAN))
-    } else {
-        ((f32::NAN, toe), (f32::NAN, cut))
-    };
+    let (tl, tr) = toe_side(m, m.toe_angle, f32::NAN);
+    let (ul, ur) = toe_side(m, m.undercut, f32::NAN);
     Some([m.leg_lower, m.leg_upper, tl, tr, m.area, ul, ur])
 }
 
@@ -870,7 +867,8 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 )
             }
         };
-        let mut judged = spec.as_ref().map(|s| s.judge(&quality_input(&result)));
+        let input = quality_input(&result);
+        let mut judged = spec.as_ref().map(|s| s.judge(&input));
         if let Some(j) = &mut judged {
             let k = match j.verdict {
                 Verdict::Pass => 0,
@@ -885,7 +883,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 .zip(us.zip(first_us))
                 .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
             if let Some(rule) = &mut undercut_length {
-                aws_undercut_length(rule, j, &result, at_mm);
+                aws_undercut_length(rule, j, &input, at_mm);
             }
             along.push(Judged {
                 frame: f,
@@ -1157,9 +1155,9 @@ mod tests {
         let mut rule = LengthRule::<64>::new(300.0, 50.0);
         let mut first_fail = None;
         for mm in 0..100 {
-            let r = profile(1.5);
-            let mut j = spec.judge(&quality_input(&r));
-            aws_undercut_length(&mut rule, &mut j, &r, Some(f64::from(mm)));
+            let input = quality_input(&profile(1.5));
+            let mut j = spec.judge(&input);
+            aws_undercut_length(&mut rule, &mut j, &input, Some(f64::from(mm)));
             if j.verdict == Verdict::Fail && first_fail.is_none() {
                 first_fail = Some(mm);
                 assert_eq!(j.findings[0].rule.name(), "undercut-length");
@@ -1168,11 +1166,13 @@ mod tests {
         // A profile a mm: the 51st mm of deep undercut is the first beyond 50 mm.
         assert_eq!(first_fail, Some(51));
         // Unplaced, a deep undercut is unmeasured; a shallow one passes.
-        let mut j = spec.judge(&quality_input(&profile(1.5)));
-        aws_undercut_length(&mut rule, &mut j, &profile(1.5), None);
+        let deep = quality_input(&profile(1.5));
+        let mut j = spec.judge(&deep);
+        aws_undercut_length(&mut rule, &mut j, &deep, None);
         assert_eq!(j.verdict, Verdict::Unmeasured);
-        let mut j = spec.judge(&quality_input(&profile(0.5)));
-        aws_undercut_length(&mut rule, &mut j, &profile(0.5), None);
+        let shallow = quality_input(&profile(0.5));
+        let mut j = spec.judge(&shallow);
+        aws_undercut_length(&mut rule, &mut j, &shallow, None);
         assert_eq!(j.verdict, Verdict::Pass);
     }
 }

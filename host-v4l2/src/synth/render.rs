@@ -76,20 +76,9 @@ impl Grid {
         let nx = ((x1 - x0) / step).ceil() as usize + 1;
         let ny = ((y1 - y0) / step).ceil() as usize + 1;
         let mut z = vec![0f32; nx * ny];
-        let threads = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(8);
-        let rows_per = ny.div_ceil(threads).max(1);
-        std::thread::scope(|scope| {
-            for (t, chunk) in z.chunks_mut(rows_per * nx).enumerate() {
-                scope.spawn(move || {
-                    for (i, cell) in chunk.iter_mut().enumerate() {
-                        let (ix, iy) = (i % nx, t * rows_per + i / nx);
-                        let (x, y) = (x0 + ix as f64 * step, y0 + iy as f64 * step);
-                        *cell = world.surface(x, y).0 as f32;
-                    }
-                });
-            }
+        per_pixel(&mut z, nx, |ix, iy| {
+            let (x, y) = (x0 + ix as f64 * step, y0 + iy as f64 * step);
+            world.surface(x, y).0 as f32
         });
         Self {
             x0,
@@ -137,32 +126,20 @@ pub fn render(
     let glare_at = view.project(arc);
     let (w, h) = (view.width, view.height);
     let mut pixels = vec![0u8; w * h];
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(8);
-    let rows_per = h.div_ceil(threads).max(1);
-    std::thread::scope(|scope| {
-        for (t, chunk) in pixels.chunks_mut(rows_per * w).enumerate() {
-            let grid = &grid;
-            scope.spawn(move || {
-                for (i, px) in chunk.iter_mut().enumerate() {
-                    let (u, v) = ((i % w) as f64, (t * rows_per + i / w) as f64);
-                    let dir = view.ray(u, v);
-                    let mut value = match hit(view.centre, dir, grid, (zmin, zmax)) {
-                        Some(p) => shade(world, view, p, arc, time),
-                        None => 0.0,
-                    };
-                    if let Some(g) = glare_at {
-                        let r2 = ((u - g.x).powi(2) + (v - g.y).powi(2))
-                            / scene.pool.glare_radius_px.powi(2);
-                        value += scene.pool.glare * ((-r2).exp() + 0.15 / (1.0 + r2 / 9.0));
-                    }
-                    let index = (t * rows_per * w + i) as u64;
-                    value += scene.look.noise * gaussian(scene.seed, frame, cam, index);
-                    *px = value.round().clamp(0.0, 255.0) as u8;
-                }
-            });
+    per_pixel(&mut pixels, w, |x, y| {
+        let (u, v) = (x as f64, y as f64);
+        let dir = view.ray(u, v);
+        let mut value = match hit(view.centre, dir, &grid, (zmin, zmax)) {
+            Some(p) => shade(world, view, p, arc, time),
+            None => 0.0,
+        };
+        if let Some(g) = glare_at {
+            let r2 = ((u - g.x).powi(2) + (v - g.y).powi(2)) / scene.pool.glare_radius_px.powi(2);
+            value += scene.pool.glare * ((-r2).exp() + 0.15 / (1.0 + r2 / 9.0));
         }
+        let index = (y * w + x) as u64;
+        value += scene.look.noise * gaussian(scene.seed, frame, cam, index);
+        value.round().clamp(0.0, 255.0) as u8
     });
     Grey {
         width: w,
@@ -184,28 +161,36 @@ pub fn true_disparity(world: &World<'_>, left: &View, rect: &Rectification) -> V
     // Rectified left frame -> torch frame, and back.
     let to_world = left.r_wc.transpose() * rect.r1.transpose();
     let to_rect = rect.r1 * left.r_wc;
-    let (w, h) = (left.width, left.height);
-    let mut out = vec![f32::NAN; w * h];
-    let rows_per = h.div_ceil(8).max(1);
+    let w = left.width;
+    let mut out = vec![f32::NAN; w * left.height];
+    per_pixel(&mut out, w, |x, y| {
+        let (u, v) = (x as f64, y as f64);
+        let ray = (to_world * Vector3::new((u - cx1) / f, (v - cy) / f, 1.0)).normalize();
+        hit(left.centre, ray, &grid, (zmin, zmax))
+            .map(|p| (to_rect * (p - left.centre)).z)
+            .filter(|&z| z > 0.0)
+            .map_or(f32::NAN, |z| (cx1 - cx2 - p2[(0, 3)] / z) as f32)
+    });
+    out
+}
+
+/// `out[y * w + x] = f(x, y)` over a `w`-wide image, its rows shared among up to 8 threads.
+fn per_pixel<T: Send>(out: &mut [T], w: usize, f: impl Fn(usize, usize) -> T + Sync) {
+    let w = w.max(1);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(8);
+    let rows_per = out.len().div_ceil(w).div_ceil(threads).max(1);
+    let f = &f;
     std::thread::scope(|scope| {
         for (t, chunk) in out.chunks_mut(rows_per * w).enumerate() {
-            let grid = &grid;
             scope.spawn(move || {
-                for (i, d) in chunk.iter_mut().enumerate() {
-                    let (u, v) = ((i % w) as f64, (t * rows_per + i / w) as f64);
-                    let ray =
-                        (to_world * Vector3::new((u - cx1) / f, (v - cy) / f, 1.0)).normalize();
-                    if let Some(p) = hit(left.centre, ray, grid, (zmin, zmax)) {
-                        let z = (to_rect * (p - left.centre)).z;
-                        if z > 0.0 {
-                            *d = (cx1 - cx2 - p2[(0, 3)] / z) as f32;
-                        }
-                    }
+                for (i, px) in chunk.iter_mut().enumerate() {
+                    *px = f(i % w, t * rows_per + i / w);
                 }
             });
         }
     });
-    out
 }
 
 /// The torch-frame rectangle the camera sees on the plane `z`, with a margin.
