@@ -870,12 +870,6 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         let input = quality_input(&result);
         let mut judged = spec.as_ref().map(|s| s.judge(&input));
         if let Some(j) = &mut judged {
-            let k = match j.verdict {
-                Verdict::Pass => 0,
-                Verdict::Fail => 1,
-                Verdict::Unmeasured => 2,
-            };
-            verdicts[k] += 1;
             if let (None, Some(t)) = (first_us, us) {
                 first_us = Some(t);
             }
@@ -885,6 +879,13 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             if let Some(rule) = &mut undercut_length {
                 aws_undercut_length(rule, j, &input, at_mm);
             }
+            // Counted after the rules over the length, which can still fail the profile.
+            let k = match j.verdict {
+                Verdict::Pass => 0,
+                Verdict::Fail => 1,
+                Verdict::Unmeasured => 2,
+            };
+            verdicts[k] += 1;
             along.push(Judged {
                 frame: f,
                 at_mm,
