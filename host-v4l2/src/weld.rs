@@ -380,6 +380,13 @@ const STEPS_BACK: usize = 8;
 /// Step of the section's retreat when a toe is hidden, mm.
 const STEP_BACK_MM: f32 = 0.25;
 
+/// Half the thickness along the weld of the slab of points that make a cross-section, mm.
+const SECTION_HALF_MM: f32 = 0.15;
+/// Height above the profile row's highest point that the section's rows allow for, mm.
+const SECTION_HEADROOM_MM: f32 = 0.5;
+/// Most rows on each side of the profile row that a cross-section draws points from.
+const SECTION_ROWS_MAX: usize = 160;
+
 /// Settings of the profile stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileSettings {
@@ -422,8 +429,10 @@ pub struct FrameResult {
     pub pool_mm: Option<(f32, f32)>,
     /// Bead centre from the image centre column, mm, positive to the image's right.
     pub center_offset_mm: Option<f32>,
-    /// Valid 3D points on the profile rows.
+    /// Valid 3D points on the profile row.
     pub valid_fraction: f32,
+    /// Rows the cross-section's points came from.
+    pub section_rows: Option<std::ops::Range<usize>>,
     /// What went wrong, if anything.
     pub flags: Vec<&'static str>,
     /// The resampled profile: lateral position and height above the plate line, mm.
@@ -488,6 +497,7 @@ pub struct WeldPipeline {
     reproject: Reprojection,
     plate: PlatePlane,
     settings: ProfileSettings,
+    band_heights: Band,
 }
 
 impl WeldPipeline {
@@ -532,6 +542,7 @@ impl WeldPipeline {
             reproject,
             plate,
             settings,
+            band_heights: heights,
         })
     }
 
@@ -658,8 +669,16 @@ impl WeldPipeline {
             self.profile_row(&pool, far)?,
         ];
         let (lo, hi) = (rows[0].min(rows[1]) as usize, rows[0].max(rows[1]) as usize);
-        let start = lo.saturating_sub(WINDOW_MARGIN + WARM_ROWS);
-        let end = (hi + WINDOW_MARGIN + 1).min(self.cal.height);
+        // The cross-sections draw on rows around their profile rows as this frame's did.
+        let (before, after) = match (&out.section_rows, out.profile_row) {
+            (Some(r), Some(p)) => (
+                (p as usize).saturating_sub(r.start),
+                r.end.saturating_sub(p as usize + 1),
+            ),
+            _ => (0, 0),
+        };
+        let start = lo.saturating_sub(before + WINDOW_MARGIN + WARM_ROWS);
+        let end = (hi + after + WINDOW_MARGIN + 1).min(self.cal.height);
         Some(start..end)
     }
 
@@ -764,7 +783,13 @@ impl WeldPipeline {
                 ..FrameResult::default()
             };
             attempt.profile_row = Some(row);
-            self.measure_row(row as usize, disp, &mut attempt, self.weld_direction);
+            self.measure_row(
+                row as usize,
+                pool.column,
+                disp,
+                &mut attempt,
+                self.weld_direction,
+            );
             let hidden = attempt.flags.contains(&Unmeasured::ToeHidden.name());
             if !hidden || k == STEPS_BACK {
                 if k > 0 && !hidden {
@@ -800,16 +825,7 @@ impl WeldPipeline {
 
     /// Where the ray through rectified left pixel `(u, v)` meets the plate.
     fn on_plate(&self, u: f32, v: f32) -> Option<[f32; 3]> {
-        let p1 = &self.cal.rect.p1;
-        let (f, cx, cy) = (p1[(0, 0)] as f32, p1[(0, 2)] as f32, p1[(1, 2)] as f32);
-        let dir = [(u - cx) / f, (v - cy) / f, 1.0];
-        let n = self.plate.normal;
-        let along = n[0] * dir[0] + n[1] * dir[1] + n[2] * dir[2];
-        if along.abs() < 1e-9 {
-            return None;
-        }
-        let t = self.plate.offset / along;
-        (t > 0.0).then(|| [dir[0] * t, dir[1] * t, dir[2] * t])
+        self.at_height(u, v, 0.0)
     }
 
     /// The first row `behind_mm` behind the freeze line, on the bead's side.
@@ -893,7 +909,7 @@ impl WeldPipeline {
         let centre = |behind: f32| {
             let row = self.profile_row(pool, behind)?;
             let mut probe = FrameResult::default();
-            self.measure_row(row as usize, disp, &mut probe, STRAIGHT)
+            self.measure_row(row as usize, pool.column, disp, &mut probe, STRAIGHT)
         };
         let a = centre(self.settings.behind_mm + DIRECTION_MM.0)?;
         let b = centre(self.settings.behind_mm + DIRECTION_MM.1)?;
@@ -906,54 +922,134 @@ impl WeldPipeline {
         Some((sign * ds / len, sign * dt / len))
     }
 
-    /// Section and measures of rectified row `row` (with its neighbours), across a weld running
-    /// in `direction` (`(lateral, along)` on the plate): each point's lateral position is taken
-    /// perpendicular to the weld, so a weld slanted in the image is not measured too wide.
+    /// Where the ray through rectified left pixel `(u, v)` meets the plane `h` mm above the
+    /// plate.
+    fn at_height(&self, u: f32, v: f32, h: f32) -> Option<[f32; 3]> {
+        let p1 = &self.cal.rect.p1;
+        let (f, cx, cy) = (p1[(0, 0)] as f32, p1[(0, 2)] as f32, p1[(1, 2)] as f32);
+        let dir = [(u - cx) / f, (v - cy) / f, 1.0];
+        let along = dot3(self.plate.normal, dir);
+        if along.abs() < 1e-9 {
+            return None;
+        }
+        let t = (self.plate.offset + h) / along;
+        (t > 0.0).then(|| [dir[0] * t, dir[1] * t, dir[2] * t])
+    }
+
+    /// The cross-section's points: every valid 3D point within [`SECTION_HALF_MM`] along the
+    /// weld of the surface point seen at `(column, row)` (the bead's centre line, or a fillet
+    /// face's middle), from as many rows as reach it. A row is not a cross-section: seen from
+    /// behind and above, lower surfaces on one row lie further forward, so the toes and an
+    /// undercut's floor at the crest's position are seen on rows further back.
+    fn section_points(
+        &self,
+        row: usize,
+        column: f32,
+        disp: &[f32],
+        frame: &Frame,
+    ) -> Option<SectionPoints> {
+        let w = self.cal.width;
+        let on_row = |r: usize| {
+            (0..w).filter_map(move |u| {
+                let d = disp.get(r * w + u).copied().unwrap_or(f32::NAN);
+                let p = self.reproject.point(u as f32, r as f32, d)?;
+                Some((u, frame.point([p.x, p.y, p.z], self.plate.height(p))))
+            })
+        };
+        let mut centre: Vec<f32> = Vec::new();
+        let (mut valid, mut top) = (0usize, 0f32);
+        for reach in [3.0, 20.0] {
+            centre.clear();
+            valid = 0;
+            for (u, p) in on_row(row) {
+                valid += 1;
+                top = top.max(p.height);
+                if (u as f32 - column).abs() <= reach {
+                    centre.push(p.along);
+                }
+            }
+            if !centre.is_empty() {
+                break;
+            }
+        }
+        centre.sort_by(f32::total_cmp);
+        let at = *centre.get(centre.len() / 2)?;
+        let rows = self.section_rows(row, at, frame, top + SECTION_HEADROOM_MM);
+        let pts = rows
+            .clone()
+            .flat_map(|r| on_row(r).map(|(_, p)| p))
+            .filter(|p| (p.along - at).abs() <= SECTION_HALF_MM)
+            .collect();
+        Some(SectionPoints {
+            pts,
+            rows,
+            valid_fraction: valid as f32 / w.max(1) as f32,
+        })
+    }
+
+    /// The rows around `row` that can show a surface point `at` along the weld with a height
+    /// between the band's floor and `top` mm above the plate.
+    fn section_rows(&self, row: usize, at: f32, frame: &Frame, top: f32) -> std::ops::Range<usize> {
+        let w = self.cal.width as f32 - 1.0;
+        let floor = -(self.band_heights.below_mm as f32);
+        let reaches = |r: usize| {
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for u in [0.0, w / 2.0, w] {
+                for h in [floor, top] {
+                    if let Some(p) = self.at_height(u, r as f32, h) {
+                        let a = frame.point(p, h).along;
+                        (lo, hi) = (lo.min(a), hi.max(a));
+                    }
+                }
+            }
+            lo - SECTION_HALF_MM <= at && at <= hi + SECTION_HALF_MM
+        };
+        let last = self.cal.height.saturating_sub(1);
+        let (mut start, mut end) = (row, row);
+        while start > 0 && row - start < SECTION_ROWS_MAX && reaches(start - 1) {
+            start -= 1;
+        }
+        while end < last && end - row < SECTION_ROWS_MAX && reaches(end + 1) {
+            end += 1;
+        }
+        start..end + 1
+    }
+
+    /// Section and measures at rectified row `row`: the cross-section through the surface point
+    /// seen at `(column, row)`, across a weld running in `direction` (`(lateral, along)` on the
+    /// plate), so a weld slanted in the image is not measured too wide either.
     /// Returns the weld's centre line point `(lateral, along)` on the plate's axes.
     fn measure_row(
         &self,
         row: usize,
+        column: f32,
         disp: &[f32],
         out: &mut FrameResult,
         direction: (f32, f32),
     ) -> Option<(f32, f32)> {
-        let w = self.cal.width;
-        let (lateral, along) = self.axes();
-        let (ws, wt) = direction;
-        let across = |p: [f32; 3]| {
-            let (s, t) = (dot3(lateral, p), dot3(along, p));
-            (wt * s - ws * t, t)
+        let frame = Frame::new(self.axes(), direction);
+        let Some(section) = self.section_points(row, column, disp, &frame) else {
+            out.flags.push("too-few-points");
+            return None;
         };
-        let mut pts = Vec::new();
-        let mut valid = 0usize;
-        for r in row.saturating_sub(1)..=(row + 1).min(self.cal.height - 1) {
-            for u in 0..w {
-                if let Some(p) = self.reproject.point(
-                    u as f32,
-                    r as f32,
-                    disp.get(r * w + u).copied().unwrap_or(f32::NAN),
-                ) {
-                    let (q, t) = across([p.x, p.y, p.z]);
-                    pts.push((q, self.plate.height(p), t));
-                    if r == row {
-                        valid += 1;
-                    }
-                }
-            }
-        }
-        out.valid_fraction = valid as f32 / w as f32;
+        out.valid_fraction = section.valid_fraction;
+        out.section_rows = Some(section.rows.clone());
+        let pts = section.pts;
         if pts.len() < 20 {
             out.flags.push("too-few-points");
             return None;
         }
         let spacing = self.settings.spacing_mm;
-        let lo = pts.iter().map(|p| p.0).fold(f32::INFINITY, f32::min);
-        let hi = pts.iter().map(|p| p.0).fold(f32::NEG_INFINITY, f32::max);
+        let lo = pts.iter().map(|p| p.across).fold(f32::INFINITY, f32::min);
+        let hi = pts
+            .iter()
+            .map(|p| p.across)
+            .fold(f32::NEG_INFINITY, f32::max);
         let n = (((hi - lo) / spacing).ceil() as usize + 1).min(8192);
         let (mut heights, mut counts) = (vec![0f32; n], vec![0u16; n]);
         let mut section = Section::new(lo, spacing, &mut heights, &mut counts);
-        for (s, h, _) in &pts {
-            section.add(*s, *h);
+        for p in &pts {
+            section.add(p.across, p.height);
         }
         let bins = section.finish();
         let cfg = MeasureConfig::default();
@@ -981,7 +1077,7 @@ impl WeldPipeline {
             }
         };
         let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
-        out.center_offset_mm = centre.map(|c| line - across(c).0);
+        out.center_offset_mm = centre.map(|c| line - frame.point(c, 0.0).across);
         out.points = bins
             .iter()
             .enumerate()
@@ -994,11 +1090,62 @@ impl WeldPipeline {
         // The centre line's along-weld position: the mean of the points beside it.
         let near: Vec<f32> = pts
             .iter()
-            .filter(|p| (p.0 - line).abs() < 0.5)
-            .map(|p| p.2)
+            .filter(|p| (p.across - line).abs() < 0.5)
+            .map(|p| p.along)
             .collect();
-        let t = near.iter().sum::<f32>() / near.len().max(1) as f32;
-        (!near.is_empty()).then(|| (wt * line + ws * t, -ws * line + wt * t))
+        let along = near.iter().sum::<f32>() / near.len().max(1) as f32;
+        (!near.is_empty()).then(|| frame.on_plate(line, along))
+    }
+}
+
+/// A point of the cross-section, mm: across and along the weld on the plate, and its height
+/// above the plate.
+#[derive(Clone, Copy, Debug)]
+struct SectionPoint {
+    across: f32,
+    along: f32,
+    height: f32,
+}
+
+/// The points of one cross-section, the rows they came from, and the valid fraction of the
+/// profile row.
+struct SectionPoints {
+    pts: Vec<SectionPoint>,
+    rows: std::ops::Range<usize>,
+    valid_fraction: f32,
+}
+
+/// The plate's in-plane axes turned to a weld running in `(lateral, along)` on them.
+struct Frame {
+    lateral: [f32; 3],
+    along: [f32; 3],
+    direction: (f32, f32),
+}
+
+impl Frame {
+    fn new((lateral, along): ([f32; 3], [f32; 3]), direction: (f32, f32)) -> Self {
+        Self {
+            lateral,
+            along,
+            direction,
+        }
+    }
+
+    /// A 3D point `height` mm above the plate, across and along the weld.
+    fn point(&self, p: [f32; 3], height: f32) -> SectionPoint {
+        let (s, t) = (dot3(self.lateral, p), dot3(self.along, p));
+        let (ws, wt) = self.direction;
+        SectionPoint {
+            across: wt * s - ws * t,
+            along: ws * s + wt * t,
+            height,
+        }
+    }
+
+    /// The plate axes' `(lateral, along)` of a point `across` and `along` the weld.
+    fn on_plate(&self, across: f32, along: f32) -> (f32, f32) {
+        let (ws, wt) = self.direction;
+        (wt * across + ws * along, -ws * across + wt * along)
     }
 }
 

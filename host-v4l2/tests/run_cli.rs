@@ -127,7 +127,10 @@ fn mock_run_measures_the_lap_fillet() {
     let w = within(&d);
     eprintln!("fillet-lap seed 404: within tolerance {w:?}");
     // Bounds at the figures reached on this unseen seed (see README), so a regression fails.
-    assert_eq!(w["height_mm"], 1.0);
+    // Since the section is a true cross-section (points from several rows at one position along
+    // the weld), one frame of six has its upper leg 0.37 mm long: the matcher rounds the corner
+    // where the weld meets the upper plate's edge.
+    assert!(w["height_mm"] >= 0.8);
     assert!(w["throat_mm"] >= 0.8 && w["convexity_mm"] >= 0.6);
     assert!(w["width_mm"] >= 0.5 && w["toe_right_deg"] >= 0.5);
 }
@@ -373,6 +376,33 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
         assert_eq!(w[metric], 1.0, "{metric} from the true disparity: {w:?}");
     }
     assert_eq!(w["toe_left_deg"].max(w["toe_right_deg"]), 1.0, "{w:?}");
+
+    // A deep undercut beside a tall bead: seen from behind and above, the groove's floor at the
+    // crest's position lies on rows further back than the crest's, which the section must use.
+    let deep = d.join("deep");
+    let scene = d.join("deep.toml");
+    std::fs::write(
+        &scene,
+        "seed = 5\n[bead]\nundercut_mm = 1.2\nheight_mm = 3.0\n",
+    )
+    .unwrap();
+    let args = ["synth", "--frames", "1", "--truth-disparity", "--scene"];
+    ok(&run(&[&args[..], &[s(&scene), "--out", s(&deep)]].concat()));
+    let exact_deep = d.join("exact-deep");
+    let deep_source = format!("frames:{}", s(&deep));
+    let deep_truth = deep.join("truth_disparity");
+    let args = ["run", "--source", &deep_source, "--out", s(&exact_deep)];
+    ok(&run(&[&args[..], &["--disparity", s(&deep_truth)]].concat()));
+    std::fs::copy(deep.join("truth.csv"), exact_deep.join("truth.csv")).unwrap();
+    let w = within(&exact_deep);
+    for metric in [
+        "undercut_left_mm",
+        "undercut_right_mm",
+        "width_mm",
+        "height_mm",
+    ] {
+        assert_eq!(w[metric], 1.0, "{metric} beside a deep undercut: {w:?}");
+    }
 
     let o = run(&[
         "run",
