@@ -40,6 +40,10 @@ pub struct RunArgs {
     /// pool's glare halo still spoils the toes and undercut on the mock (see README).
     #[arg(long, default_value_t = 2.0)]
     behind: f32,
+    /// Thickness along the weld of the slab of 3D points that makes each cross-section, mm:
+    /// thicker averages more of the matcher's noise away, thinner resolves shorter defects.
+    #[arg(long, default_value_t = 1.0)]
+    slab: f32,
     /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -751,6 +755,9 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     if !(a.behind.is_finite() && (0.0..=20.0).contains(&a.behind)) {
         return Err(Error(format!("--behind: {} mm is outside 0..20", a.behind)));
     }
+    if !(a.slab.is_finite() && a.slab > 0.0 && a.slab <= 10.0) {
+        return Err(Error(format!("--slab: {} mm is outside (0, 10]", a.slab)));
+    }
     // Frame 0 locks the pipeline on, then is processed like the others (read or rendered once).
     let mut first = Some(source.frame(0, a.behind)?);
     let (first_l, first_r) = first
@@ -759,6 +766,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         .ok_or_else(|| Error("no frames".into()))?;
     let settings = ProfileSettings {
         behind_mm: a.behind,
+        slab_mm: a.slab,
         ..ProfileSettings::default()
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {

@@ -181,8 +181,8 @@ impl BandMatcher {
         let mut cfg = StereoConfig::new(cal.width, setup.num);
         // Four causal paths here: the path from the right takes the bias off a face slanted
         // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face, seed 1)
-        // but left the profiles' accuracy on the tuning seeds where it was (the measures were
-        // tuned on four paths), and it costs a sweep per row.
+        // but the profiles come out worse (1 mm slab sections, tuning seeds: fillet upper leg
+        // within tolerance 92 % against 100 %), and it costs a sweep per row.
         if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
             *from_right = false;
         }
@@ -380,8 +380,6 @@ const STEPS_BACK: usize = 8;
 /// Step of the section's retreat when a toe is hidden, mm.
 const STEP_BACK_MM: f32 = 0.25;
 
-/// Half the thickness along the weld of the slab of points that make a cross-section, mm.
-const SECTION_HALF_MM: f32 = 0.15;
 /// Height above the profile row's highest point that the section's rows allow for, mm.
 const SECTION_HEADROOM_MM: f32 = 0.5;
 /// Most rows on each side of the profile row that a cross-section draws points from.
@@ -392,6 +390,8 @@ const SECTION_ROWS_MAX: usize = 160;
 pub struct ProfileSettings {
     /// Distance of the cross-section behind the freeze line, mm.
     pub behind_mm: f32,
+    /// Thickness along the weld of the slab of points that makes a cross-section, mm.
+    pub slab_mm: f32,
     /// Lateral spacing of the resampled profile, mm.
     pub spacing_mm: f32,
     /// Grey level from which a rectified pixel belongs to the pool.
@@ -406,6 +406,7 @@ impl Default for ProfileSettings {
     fn default() -> Self {
         Self {
             behind_mm: 2.0,
+            slab_mm: 1.0,
             spacing_mm: 0.1,
             pool_level: 200,
             pool_min_px: 6,
@@ -936,7 +937,7 @@ impl WeldPipeline {
         (t > 0.0).then(|| [dir[0] * t, dir[1] * t, dir[2] * t])
     }
 
-    /// The cross-section's points: every valid 3D point within [`SECTION_HALF_MM`] along the
+    /// The cross-section's points: every valid 3D point within half the slab's thickness along the
     /// weld of the surface point seen at `(column, row)` (the bead's centre line, or a fillet
     /// face's middle), from as many rows as reach it. A row is not a cross-section: seen from
     /// behind and above, lower surfaces on one row lie further forward, so the toes and an
@@ -978,7 +979,7 @@ impl WeldPipeline {
         let pts = rows
             .clone()
             .flat_map(|r| on_row(r).map(|(_, p)| p))
-            .filter(|p| (p.along - at).abs() <= SECTION_HALF_MM)
+            .filter(|p| (p.along - at).abs() <= self.settings.slab_mm / 2.0)
             .collect();
         Some(SectionPoints {
             pts,
@@ -1002,7 +1003,7 @@ impl WeldPipeline {
                     }
                 }
             }
-            lo - SECTION_HALF_MM <= at && at <= hi + SECTION_HALF_MM
+            lo - self.settings.slab_mm / 2.0 <= at && at <= hi + self.settings.slab_mm / 2.0
         };
         let last = self.cal.height.saturating_sub(1);
         let (mut start, mut end) = (row, row);

@@ -93,7 +93,7 @@ fn mock_run_measures_the_bead() {
             "{preset}"
         );
         assert!(
-            w["toe_left_deg"] >= 0.5 && w["toe_right_deg"] >= 0.5,
+            w["toe_left_deg"] >= 0.99 && w["toe_right_deg"] >= 0.99,
             "{preset}"
         );
     }
@@ -127,12 +127,15 @@ fn mock_run_measures_the_lap_fillet() {
     let w = within(&d);
     eprintln!("fillet-lap seed 404: within tolerance {w:?}");
     // Bounds at the figures reached on this unseen seed (see README), so a regression fails.
-    // Since the section is a true cross-section (points from several rows at one position along
-    // the weld), one frame of six has its upper leg 0.37 mm long: the matcher rounds the corner
-    // where the weld meets the upper plate's edge.
-    assert!(w["height_mm"] >= 0.8);
-    assert!(w["throat_mm"] >= 0.8 && w["convexity_mm"] >= 0.6);
-    assert!(w["width_mm"] >= 0.5 && w["toe_right_deg"] >= 0.5);
+    for metric in [
+        "width_mm",
+        "height_mm",
+        "throat_mm",
+        "convexity_mm",
+        "toe_right_deg",
+    ] {
+        assert_eq!(w[metric], 1.0, "{metric}: {w:?}");
+    }
 }
 
 #[test]
@@ -312,6 +315,8 @@ fn bad_sources_are_named() {
         ),
         (vec!["run", "--source", "mock:nope", "--out", s(&d)], "nope"),
         (vec!["run", "--frames", "0", "--out", s(&d)], "--frames"),
+        (vec!["run", "--slab", "0", "--out", s(&d)], "--slab"),
+        (vec!["run", "--behind=-1", "--out", s(&d)], "--behind"),
     ] {
         let o = run(&args);
         let err = String::from_utf8_lossy(&o.stderr);
