@@ -710,6 +710,8 @@ struct Summary {
     width_mm_mean: Option<f64>,
     height_mm_mean: Option<f64>,
     band_disparities: u16,
+    /// Disparity per mm of height on the plate at the image centre, px.
+    px_per_mm_height: Option<f64>,
     plate_disparity_plane: [f32; 3],
     working_memory_bytes: usize,
     process_ms_median: f64,
@@ -746,6 +748,12 @@ fn put(w: &mut impl std::io::Write, path: &Path, text: &str) -> Result<(), Error
         .and_then(|_| w.flush())
         .map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
+
+/// Disparity per mm of height below which `run` warns that the rig cannot resolve the
+/// measures' tolerances, px.
+const MIN_PX_PER_MM: f64 = 1.0;
+/// The band matcher's disparity noise on a flat plate (README), px.
+const MATCHER_NOISE_PX: f64 = 0.15;
 
 pub fn run(a: &RunArgs) -> Result<(), Error> {
     std::fs::create_dir_all(&a.out)
@@ -785,6 +793,15 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     }
     let (width, cal_size) = (cal.width, (cal.width, cal.height));
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
+    let resolution = pipeline.px_per_mm_height();
+    if let Some(r) = resolution.filter(|r| *r < MIN_PX_PER_MM) {
+        eprintln!(
+            "weldstereo: warning: the rig resolves {r:.2} px of disparity per mm of height at the \
+             plate (about {MIN_PX_PER_MM} needed): heights and undercuts finer than {:.2} mm are \
+             lost in the matcher's noise",
+            MATCHER_NOISE_PX / r
+        );
+    }
     pipeline.keep_rectified = a.save.contains(&Save::Rectified);
     pipeline.tracking = !a.whole;
     let csv_path = a.out.join("profiles.csv");
@@ -951,6 +968,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         width_mm_mean: mean(&widths),
         height_mm_mean: mean(&heights),
         band_disparities: pipeline.setup.num,
+        px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],
         working_memory_bytes: pipeline.working_memory_bytes(),
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),

@@ -547,6 +547,15 @@ impl WeldPipeline {
         })
     }
 
+    /// Disparity per mm of height on the plate at the image centre, px: below about 1 the
+    /// matcher's noise (about 0.15 px) is more than the measures' 0.15 mm tolerance.
+    pub fn px_per_mm_height(&self) -> Option<f64> {
+        let (u, v) = (self.cal.width as f32 / 2.0, self.cal.height as f32 / 2.0);
+        let z = f64::from(self.reproject.point(u, v, self.plate_disparity.at(u, v))?.z);
+        let fb = self.cal.rect.focal() * self.cal.rect.baseline();
+        (z > 0.0).then(|| fb / (z * z))
+    }
+
     /// Working memory of the core stages (rectifier with tables, matcher), bytes.
     pub fn working_memory_bytes(&self) -> usize {
         self.band.working_memory_bytes()

@@ -576,3 +576,34 @@ fn spec_fills_verdict_and_flags() {
         assert!(err.contains("--spec") && err.contains(says), "{bad}: {err}");
     }
 }
+
+#[test]
+fn a_rig_too_weak_for_the_tolerances_is_warned_of() {
+    let d = tmp("weak-rig");
+    let scene = d.join("weak.toml");
+    std::fs::create_dir_all(&d).unwrap();
+    // A 4 mm baseline at 175 mm: 0.23 px of disparity per mm of height.
+    std::fs::write(&scene, "[rig]\nbaseline_mm = 4.0\n").unwrap();
+    let shot = d.join("shot");
+    ok(&run(&[
+        "synth",
+        "--frames",
+        "1",
+        "--scene",
+        s(&scene),
+        "--out",
+        s(&shot),
+    ]));
+    let source = format!("frames:{}", s(&shot));
+    let o = run(&["run", "--source", &source, "--out", s(&d.join("out"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("px of disparity per mm of height"), "{err}");
+    let text = std::fs::read_to_string(d.join("out/summary.json")).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let r = summary["px_per_mm_height"].as_f64().unwrap();
+    assert!((0.2..0.26).contains(&r), "{r}");
+    // The default rig is not warned of.
+    let o = run(&["run", "--frames", "1", "--out", s(&d.join("mock"))]);
+    ok(&o);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
+}
