@@ -528,6 +528,8 @@ pub struct StereoRectifier<'a> {
     next_out: usize,
     /// Rectified rows whose right view is computed.
     right_rows: core::ops::Range<usize>,
+    /// Rectified rows whose left view is computed.
+    left_rows: core::ops::Range<usize>,
 }
 
 impl<'a> StereoRectifier<'a> {
@@ -549,6 +551,7 @@ impl<'a> StereoRectifier<'a> {
             arrived: 0,
             next_out: 0,
             right_rows: 0..usize::MAX,
+            left_rows: 0..usize::MAX,
         })
     }
 
@@ -577,6 +580,33 @@ impl<'a> StereoRectifier<'a> {
     /// ```
     pub fn set_right_rows(&mut self, rows: core::ops::Range<usize>) {
         self.right_rows = rows;
+    }
+
+    /// Compute the left view only for the rectified rows in `rows` (all rows by default), for a
+    /// frame whose later stages look only at a window of rows. Outside the window the left row
+    /// is black and all its pixels are marked invalid.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+    /// let shape = TableShape { width: 32, height: 8, step_log2: 3 };
+    /// let nodes = [0i16; 2 * 5 * 2]; // identity: 5 columns x 2 rows of (dx, dy)
+    /// let table = || RemapTable::new(shape, &nodes).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 32, raw_height: 8, max_ring_rows: 8 };
+    /// let mut storage = vec![0u64; cfg.working_memory_words(&table(), &table()).unwrap()];
+    /// let mut rect = StereoRectifier::new(cfg, table(), table(), &mut storage).unwrap();
+    /// rect.set_left_rows(5..7);
+    /// let raw = [7u8; 32];
+    /// let mut seen = Vec::new();
+    /// let mut keep = |r: weldstereo_core::rectify::RectifiedRow<'_>| seen.push((r.y, r.left[0]));
+    /// for _ in 0..8 {
+    ///     rect.push_row(&raw, &raw, &mut keep).unwrap();
+    /// }
+    /// rect.finish(&mut keep);
+    /// let lit: Vec<u32> = seen.iter().filter(|s| s.1 == 7).map(|s| s.0).collect();
+    /// assert_eq!(lit, [5, 6]);
+    /// ```
+    pub fn set_left_rows(&mut self, rows: core::ops::Range<usize>) {
+        self.left_rows = rows;
     }
 
     /// Raw rows held by the left and right rings.
@@ -646,7 +676,12 @@ impl<'a> StereoRectifier<'a> {
                 break;
             }
             let p = &mut self.parts;
-            p.left.rectify(&self.left_table, v, self.arrived);
+            if self.left_rows.contains(&v) {
+                p.left.rectify(&self.left_table, v, self.arrived);
+            } else {
+                p.left.out.iter_mut().for_each(|x| *x = 0);
+                p.left.valid.iter_mut().for_each(|m| *m = 0);
+            }
             if self.right_rows.contains(&v) {
                 p.right.rectify(&self.right_table, v, self.arrived);
             } else {

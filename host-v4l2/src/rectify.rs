@@ -40,6 +40,8 @@ pub struct FrameRectifier {
     storage: Vec<u64>,
     memory: RectifierMemory,
     name: String,
+    /// Rectified rows whose left view is computed (see [`Self::set_left_rows`]).
+    left_rows: std::ops::Range<usize>,
 }
 
 impl FrameRectifier {
@@ -86,6 +88,7 @@ impl FrameRectifier {
             storage: vec![0; words],
             memory,
             name: crate::calib::describe(&cal.files),
+            left_rows: 0..usize::MAX,
         })
     }
 
@@ -129,6 +132,12 @@ impl FrameRectifier {
         self.run_window(left, right, 0..usize::MAX, sink)
     }
 
+    /// Compute the left view only for these rectified rows in the next runs (all by default):
+    /// the rows outside come out black and invalid.
+    pub fn set_left_rows(&mut self, rows: std::ops::Range<usize>) {
+        self.left_rows = rows;
+    }
+
     /// [`run`](Self::run) computing the right view only for the rectified rows in `right_rows`
     /// (see [`StereoRectifier::set_right_rows`]).
     pub fn run_window(
@@ -142,6 +151,7 @@ impl FrameRectifier {
         let tr = RemapTable::new(self.shape, &self.right)?;
         let mut rect = StereoRectifier::new(self.cfg, tl, tr, &mut self.storage)?;
         rect.set_right_rows(right_rows);
+        rect.set_left_rows(self.left_rows.clone());
         for y in 0..left.height.min(right.height) {
             rect.push_row(left.row(y), right.row(y), &mut sink)
                 .map_err(|e| Error(format!("raw row {y}: {e}")))?;

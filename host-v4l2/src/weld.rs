@@ -201,6 +201,11 @@ impl BandMatcher {
         self.rect.memory().total_bytes + self.matcher.working_memory_bytes()
     }
 
+    /// Rectify the left view only in these rows in the next runs (all by default).
+    pub fn set_left_rows(&mut self, rows: std::ops::Range<usize>) {
+        self.rect.set_left_rows(rows);
+    }
+
     /// Match a raw pair in the band: true disparities (px, NaN = none), row-major. Each
     /// rectified row goes to `seen` on the way.
     pub fn run(
@@ -366,6 +371,27 @@ const WARM_ROWS: usize = 16;
 /// Rows of margin on each side of a window for the freeze line's drift between frames.
 const WINDOW_MARGIN: usize = 6;
 
+/// Rows of margin around the last pool in which a window frame's left view is rectified too.
+const POOL_MARGIN: usize = 24;
+
+/// The rows a window frame works on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+struct Window {
+    /// Rows band-matched.
+    matched: std::ops::Range<usize>,
+    /// Rows whose left view is rectified: the matched rows and the last pool's with a margin.
+    left: std::ops::Range<usize>,
+}
+
+impl Window {
+    /// Whether `pool` reaches the edge of the rectified rows (inside a frame `height` tall), so
+    /// its visible length is not known.
+    fn clips(&self, pool: &Pool, height: usize) -> bool {
+        (self.left.start > 0 && pool.rows.0 as usize <= self.left.start)
+            || (self.left.end < height && pool.rows.1 as usize + 1 >= self.left.end)
+    }
+}
+
 /// A weld along the plate's `along` axis.
 const STRAIGHT: (f32, f32) = (0.0, 1.0);
 /// Distances beyond the section (behind the freeze line) of the two rows whose centres give the
@@ -486,7 +512,7 @@ pub struct WeldPipeline {
     pub given_disparity: Option<Vec<f32>>,
     /// Match only a window of rows after a measured frame (on by default).
     pub tracking: bool,
-    window: Option<std::ops::Range<usize>>,
+    window: Option<Window>,
     since_whole: usize,
     /// Frames in a row without measures, and how many make a new plate search.
     lost: usize,
@@ -610,13 +636,19 @@ impl WeldPipeline {
 
     fn process_locked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         self.since_whole += 1;
-        if let Some(rows) = self
+        if let Some(window) = self
             .window
             .take()
             .filter(|_| self.since_whole < WHOLE_EVERY)
         {
-            let n = rows.len();
-            let out = self.match_rows(left, right, rows, Some(self.travel))?;
+            let n = window.matched.len();
+            self.band.set_left_rows(window.left.clone());
+            let out = self.match_rows(left, right, window.matched.clone(), Some(self.travel));
+            self.band.set_left_rows(0..usize::MAX);
+            let mut out = out?;
+            if out.pool.is_some_and(|p| window.clips(&p, self.cal.height)) {
+                out.pool_mm = None;
+            }
             self.matched.windows += 1;
             self.matched.window_rows += n;
             if out.measures.is_some() || out.fillet.is_some() {
@@ -668,12 +700,12 @@ impl WeldPipeline {
     }
 
     /// The rows the next frame's section needs, from this frame's freeze line: the section and
-    /// its step-back range, the two direction rows, a margin for the pool's drift, and
+    /// its step-back range, a margin for the pool's drift, and
     /// [`WARM_ROWS`] above for the matcher's semi-global paths to settle.
-    fn next_window(&self, out: &FrameResult) -> Option<std::ops::Range<usize>> {
+    fn next_window(&self, out: &FrameResult) -> Option<Window> {
         let pool = out.pool?;
         let behind = self.settings.behind_mm;
-        let far = behind + DIRECTION_MM.1.max(STEPS_BACK as f32 * STEP_BACK_MM);
+        let far = behind + STEPS_BACK as f32 * STEP_BACK_MM;
         let rows = [
             self.profile_row(&pool, behind)?,
             self.profile_row(&pool, far)?,
@@ -689,7 +721,14 @@ impl WeldPipeline {
         };
         let start = lo.saturating_sub(before + WINDOW_MARGIN + WARM_ROWS);
         let end = (hi + after + WINDOW_MARGIN + 1).min(self.cal.height);
-        Some(start..end)
+        // The left view is rectified over the pool too, which the freeze line comes from.
+        let (first, last) = (pool.rows.0 as usize, pool.rows.1 as usize);
+        let left = start.min(first.saturating_sub(POOL_MARGIN))
+            ..end.max((last + POOL_MARGIN + 1).min(self.cal.height));
+        Some(Window {
+            matched: start..end,
+            left,
+        })
     }
 
     /// The last frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's
@@ -776,8 +815,11 @@ impl WeldPipeline {
             return out;
         };
         out.pool_mm = self.pool_size(&pool);
-        if let Some(d) = self.direction(&pool, disp) {
-            self.weld_direction = d;
+        // The direction needs rows 4 mm beyond the section: only whole frames match them.
+        if travel.is_none() {
+            if let Some(d) = self.direction(&pool, disp) {
+                self.weld_direction = d;
+            }
         }
         // The section `behind_mm` behind the freeze line; where glare or the pool's halo hides a
         // toe there, step back over solid metal until both toes are seen.
