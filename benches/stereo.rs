@@ -140,6 +140,7 @@ fn selection(cfg: &StereoConfig) -> Selection {
         uniqueness_percent: cfg.uniqueness_percent,
         lr_max_diff: cfg.lr_max_diff,
         subpixel: cfg.subpixel,
+        full_range: cfg.full_range,
     }
 }
 

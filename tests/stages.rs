@@ -214,6 +214,7 @@ fn selection_matches_the_naive_winner_and_consistency_check() {
                     uniqueness_percent: uniq,
                     lr_max_diff: lr,
                     subpixel: fit,
+                    full_range: false,
                 };
                 let words = words_for(|k| {
                     Select::new(sel, w, k).unwrap();
@@ -405,4 +406,28 @@ fn frames_shorter_than_the_latency_still_come_out_whole() {
     };
     assert!(cfg.latency_rows() > 2);
     assert_eq!(run_matcher(cfg, &l, &r), reference_matcher(&cfg, &l, &r));
+}
+
+#[test]
+fn full_range_leaves_the_cut_left_edge_invalid_and_nothing_else_changes() {
+    let (l, r) = shifted_pair(64, 24, 5);
+    let (min, num) = (2u16, 12u16);
+    let mut cfg = StereoConfig::new(l.w, num);
+    cfg.min_disparity = min;
+    // Without the median, whose window would carry the edge's change one column in.
+    cfg.median = false;
+    let loose = run_matcher(cfg, &l, &r);
+    cfg.full_range = true;
+    let strict = run_matcher(cfg, &l, &r);
+    // Columns below min + num - 1 cannot search every disparity.
+    let edge = usize::from(min + num - 1);
+    for (i, (a, b)) in loose.iter().zip(&strict).enumerate() {
+        if i % l.w < edge {
+            assert_eq!(*b, INVALID, "column {}", i % l.w);
+        } else {
+            assert_eq!(a, b, "pixel {i}");
+        }
+    }
+    // The loose matcher did give values there (so the test could fail).
+    assert!((0..l.h).any(|y| loose[y * l.w + edge - 1] != INVALID));
 }

@@ -77,6 +77,10 @@ pub struct Selection {
     pub lr_max_diff: Option<u16>,
     /// Subpixel fit.
     pub subpixel: Subpixel,
+    /// Leave [`INVALID`] the pixels near the left edge whose whole disparity range does not fit
+    /// in the image (OpenCV's rule). Off, they are matched over the disparities that fit, which
+    /// is right where the scene's disparity is small there and a guess where it is not.
+    pub full_range: bool,
 }
 
 impl Selection {
@@ -146,7 +150,10 @@ impl<'a> Select<'a> {
             self.right_disp.get_mut(range),
         );
         let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
-        let (best, disp) = choose(&self.cfg, self.multiplier, s, least);
+        let (best, mut disp) = choose(&self.cfg, self.multiplier, s, least);
+        if self.cfg.full_range && valid < num {
+            disp = INVALID;
+        }
         if let Some(b) = self.left_best.get_mut(x) {
             *b = best;
         }

@@ -55,6 +55,9 @@ pub struct StereoConfig {
     /// pool's specular glare) are invalid too, so saturation gives `INVALID`, never a
     /// confident match. `None` disables.
     pub glare: Option<u8>,
+    /// Leave the left edge's pixels whose whole disparity range does not fit in the image
+    /// [`INVALID`] (see [`Selection::full_range`](crate::disparity::Selection::full_range)).
+    pub full_range: bool,
 }
 
 impl StereoConfig {
@@ -84,6 +87,7 @@ impl StereoConfig {
             median: true,
             validity: false,
             glare: None,
+            full_range: false,
         }
     }
 
@@ -142,6 +146,7 @@ impl StereoConfig {
             uniqueness_percent: self.uniqueness_percent,
             lr_max_diff: self.lr_max_diff,
             subpixel: self.subpixel,
+            full_range: self.full_range,
         }
     }
 

@@ -14,8 +14,9 @@ use weldstereo_core::quality::{
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::pfm::{self, FloatImage};
+use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
-use weldstereo_host::weld::{FrameResult, ProfileSettings, WeldPipeline};
+use weldstereo_host::weld::{FrameResult, LastFrame, ProfileSettings, WeldPipeline};
 use weldstereo_host::Error;
 
 #[derive(Args)]
@@ -701,6 +702,189 @@ fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult, judged: Option<&Judge
     .join(",")
 }
 
+/// What `report.html` needs, gathered frame by frame: every profile's measures, the worst
+/// profile's and a few typical cross-sections, and the first frame's rectified view.
+struct ReportPages {
+    rows: Vec<report::Row>,
+    typical: [usize; 3],
+    sections: Vec<report::Section>,
+    worst: Option<(f32, report::Section)>,
+    snapshot: Option<report::Snapshot>,
+    limits: report::Limits,
+}
+
+impl ReportPages {
+    fn new(frames: usize, spec: Option<&Spec>) -> Self {
+        let limits = spec.map_or_else(report::Limits::default, |s| report::Limits {
+            width: s.width.or(s.legs).map(|b| (b.min, b.max)),
+            height_min: s.height.or(s.legs).map(|b| b.min),
+            toe_min: s.toe_angle_min,
+            undercut_max: s.undercut_max,
+        });
+        Self {
+            rows: Vec::with_capacity(frames),
+            typical: [frames / 4, frames / 2, frames * 3 / 4],
+            sections: Vec::new(),
+            worst: None,
+            snapshot: None,
+            limits,
+        }
+    }
+
+    fn add(
+        &mut self,
+        frame: usize,
+        at_mm: Option<f64>,
+        r: &FrameResult,
+        judged: Option<&Judgement>,
+        spec: Option<&Spec>,
+    ) {
+        let values = columns(r);
+        let height_max = spec.and_then(|s| {
+            let band = s.height.or(s.legs).map(|b| b.max);
+            let growing = s.excess_metal.zip(values).map(|(g, v)| g.at(v[0]));
+            match (band, growing) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            }
+        });
+        self.rows.push(report::Row {
+            frame,
+            at_mm,
+            values,
+            verdict: judged.map(|j| j.verdict.name()),
+            height_max,
+        });
+        let Some(section) = section_of(frame, r) else {
+            return;
+        };
+        if self.typical.contains(&frame) {
+            self.sections.push(report::Section {
+                why: "typical",
+                ..section.clone()
+            });
+        }
+        let severity = judged
+            .iter()
+            .flat_map(|j| j.findings.iter().map(|f| f.severity()))
+            .fold(0.0f32, f32::max);
+        if severity > 0.0 && self.worst.as_ref().is_none_or(|w| severity > w.0) {
+            self.worst = Some((
+                severity,
+                report::Section {
+                    why: "worst",
+                    ..section
+                },
+            ));
+        }
+    }
+
+    fn snapshot(&mut self, frame: usize, r: &FrameResult, last: &LastFrame, size: (usize, usize)) {
+        if last.left.len() == size.0 * size.1 {
+            self.snapshot = Some(report::Snapshot {
+                frame,
+                width: size.0,
+                height: size.1,
+                pixels: last.left.clone(),
+                freeze_row: r.pool.map(|p| p.freeze_row()),
+                profile_row: r.profile_row,
+            });
+        }
+    }
+
+    fn finish(self, a: &RunArgs, joint: &'static str, s: &Summary) -> report::Report {
+        let mut sections: Vec<report::Section> = self.worst.into_iter().map(|w| w.1).collect();
+        sections.extend(self.sections);
+        let weld = s.weld.as_ref();
+        let worst = weld.and_then(|w| w.worst.as_ref()).map(|w| {
+            let at = w
+                .at_mm
+                .map_or(String::new(), |m| format!(", {m:.1} mm along the weld"));
+            format!(
+                "{} by {:.2} {} (limit {:.2} {}) at frame {}{at}",
+                w.rule, w.by, w.unit, w.limit, w.unit, w.frame
+            )
+        });
+        let stretches = weld.map_or_else(Vec::new, |w| {
+            w.stretches
+                .iter()
+                .map(|t| (t.verdict, t.from_frame, t.to_frame, t.rules.join(", ")))
+                .collect()
+        });
+        let fps = (s.process_ms_median > 0.0).then(|| 1e3 / s.process_ms_median);
+        let unmeasured = s.frames - s.measured;
+        let stats = [
+            ("frames", s.frames.to_string()),
+            ("profiles measured", s.measured.to_string()),
+            (
+                "unmeasured",
+                format!(
+                    "{unmeasured} ({:.1} %)",
+                    100.0 * unmeasured as f64 / s.frames.max(1) as f64
+                ),
+            ),
+            ("flagged", s.flagged.to_string()),
+            (
+                "processing per frame (median)",
+                format!(
+                    "{:.1} ms ({})",
+                    s.process_ms_median,
+                    fps.map_or("-".into(), |f| format!("{f:.0} fps"))
+                ),
+            ),
+            (
+                "frames matched whole / in a row window",
+                format!(
+                    "{} / {}",
+                    s.frames_matched_whole, s.frames_matched_in_window
+                ),
+            ),
+            ("band disparities", s.band_disparities.to_string()),
+            (
+                "disparity per mm of height",
+                s.px_per_mm_height
+                    .map_or("-".into(), |r| format!("{r:.2} px")),
+            ),
+            ("working memory", format!("{} B", s.working_memory_bytes)),
+        ];
+        report::Report {
+            source: a.source.clone(),
+            joint,
+            spec: a.spec.clone(),
+            verdict: weld.map(|w| w.verdict),
+            worst,
+            stretches,
+            limits: self.limits,
+            rows: self.rows,
+            sections,
+            snapshot: self.snapshot,
+            stats: stats.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+        }
+    }
+}
+
+/// The cross-section of a measured frame, for the report.
+fn section_of(frame: usize, r: &FrameResult) -> Option<report::Section> {
+    let (toes, height, undercut) = if let Some(m) = &r.measures {
+        (m.toes, m.height, m.undercut)
+    } else {
+        let m = r.fillet.as_ref()?;
+        (
+            (m.toe, m.edge),
+            m.leg_upper,
+            toe_side(m, m.undercut, f32::NAN),
+        )
+    };
+    Some(report::Section {
+        frame,
+        why: "",
+        points: r.points.clone(),
+        toes,
+        height,
+        undercut,
+    })
+}
+
 #[derive(Serialize)]
 struct Summary {
     joint: &'static str,
@@ -843,6 +1027,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         }
         s
     });
+    let mut pages = ReportPages::new(n, spec.as_ref());
     let bar = indicatif::ProgressBar::new(n as u64);
     let (mut measured, mut flagged, mut widths, mut heights, mut times) =
         (0, 0, Vec::new(), Vec::new(), Vec::new());
@@ -894,13 +1079,13 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         };
         let input = quality_input(&result);
         let mut judged = spec.as_ref().map(|s| s.judge(&input));
+        if let (None, Some(t)) = (first_us, us) {
+            first_us = Some(t);
+        }
+        let at_mm = travel
+            .zip(us.zip(first_us))
+            .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
         if let Some(j) = &mut judged {
-            if let (None, Some(t)) = (first_us, us) {
-                first_us = Some(t);
-            }
-            let at_mm = travel
-                .zip(us.zip(first_us))
-                .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
             if let Some(rule) = &mut undercut_length {
                 aws_undercut_length(rule, j, &input, at_mm);
             }
@@ -917,6 +1102,10 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 verdict: j.verdict,
                 findings: j.findings.to_vec(),
             });
+        }
+        pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
+        if f == 0 {
+            pages.snapshot(f, &result, pipeline.last(), cal_size);
         }
         if let Some(m) = columns(&result) {
             measured += 1;
@@ -986,6 +1175,10 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             unmeasured: verdicts[2],
         }),
     };
+    let report = pages.finish(a, joint, &summary);
+    let rp = a.out.join("report.html");
+    std::fs::write(&rp, report.html())
+        .map_err(|e| Error::file(&rp, format!("cannot write: {e}")))?;
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");
     std::fs::write(&sp, text + "\n").map_err(|e| Error::file(&sp, format!("cannot write: {e}")))?;

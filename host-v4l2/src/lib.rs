@@ -14,6 +14,7 @@ pub mod image_io;
 pub mod pfm;
 pub mod rds;
 pub mod rectify;
+pub mod report;
 pub mod synth;
 pub mod weld;
 

@@ -188,6 +188,9 @@ impl BandMatcher {
         }
         cfg.validity = true;
         cfg.glare = Some(GLARE);
+        // Near the left edge only the band's first disparities fit in the image, while the
+        // plate lies deeper in the band: matched there, those pixels are guesses.
+        cfg.full_range = true;
         let matcher = FrameMatcher::new(cfg)?;
         Ok(Self {
             shift,
@@ -408,6 +411,8 @@ const STEP_BACK_MM: f32 = 0.25;
 
 /// Height above the profile row's highest point that the section's rows allow for, mm.
 const SECTION_HEADROOM_MM: f32 = 0.5;
+/// Rows behind the freeze line whose bead points give the freeze line's height.
+const FREEZE_ROWS: i64 = 15;
 /// Most rows on each side of the profile row that a cross-section draws points from.
 const SECTION_ROWS_MAX: usize = 160;
 
@@ -815,9 +820,10 @@ impl WeldPipeline {
             return out;
         };
         out.pool_mm = self.pool_size(&pool);
+        let freeze = self.freeze_point(&pool, disp);
         // The direction needs rows 4 mm beyond the section: only whole frames match them.
         if travel.is_none() {
-            if let Some(d) = self.direction(&pool, disp) {
+            if let Some(d) = self.direction(&pool, freeze, disp) {
                 self.weld_direction = d;
             }
         }
@@ -825,7 +831,7 @@ impl WeldPipeline {
         // toe there, step back over solid metal until both toes are seen.
         for k in 0..=STEPS_BACK {
             let behind = self.settings.behind_mm + k as f32 * STEP_BACK_MM;
-            let Some(row) = self.profile_row(&pool, behind) else {
+            let Some(cut) = self.cut(&pool, behind, freeze) else {
                 break;
             };
             let mut attempt = FrameResult {
@@ -834,14 +840,8 @@ impl WeldPipeline {
                 flags: Vec::new(),
                 ..FrameResult::default()
             };
-            attempt.profile_row = Some(row);
-            self.measure_row(
-                row as usize,
-                pool.column,
-                disp,
-                &mut attempt,
-                self.weld_direction,
-            );
+            attempt.profile_row = Some(cut.row);
+            self.measure_row(cut, disp, &mut attempt, self.weld_direction);
             let hidden = attempt.flags.contains(&Unmeasured::ToeHidden.name());
             if !hidden || k == STEPS_BACK {
                 if k > 0 && !hidden {
@@ -878,6 +878,53 @@ impl WeldPipeline {
     /// Where the ray through rectified left pixel `(u, v)` meets the plate.
     fn on_plate(&self, u: f32, v: f32) -> Option<[f32; 3]> {
         self.at_height(u, v, 0.0)
+    }
+
+    /// Where to cut the section `behind` mm behind the freeze line (seen at `freeze`).
+    fn cut(&self, pool: &Pool, behind: f32, freeze: Option<[f32; 3]>) -> Option<Cut> {
+        let row = self.profile_row(pool, behind)?;
+        // At the freeze point's height: seen from low, the plate under the profile row can lie
+        // nearer the pool than the crest at the freeze line.
+        let height = freeze.map_or(0.0, |p| dot3(self.plate.normal, p) - self.plate.offset);
+        Some(Cut {
+            row,
+            column: pool.column,
+            freeze,
+            away: self.at_height(pool.column, row as f32, height),
+            behind,
+        })
+    }
+
+    /// The freeze line's point on the bead: the ray through the pool's trailing edge at its
+    /// column, met at the height of the solid bead just behind it (the pool itself is glare,
+    /// unmatched). `None` when too little of the bead there was matched.
+    fn freeze_point(&self, pool: &Pool, disp: &[f32]) -> Option<[f32; 3]> {
+        let (w, h) = (self.cal.width as i64, self.cal.height as i64);
+        let freeze = i64::from(pool.freeze_row());
+        let step = match pool.travel {
+            Travel::BeadBelow => 1,
+            Travel::BeadAbove => -1,
+        };
+        let column = pool.column.round() as i64;
+        let mut heights = Vec::new();
+        for r in (1..=FREEZE_ROWS)
+            .map(|k| freeze + step * k)
+            .filter(|r| (0..h).contains(r))
+        {
+            for u in (column - 3..=column + 3).filter(|u| (0..w).contains(u)) {
+                let d = disp.get((r * w + u) as usize).copied().unwrap_or(f32::NAN);
+                if let Some(p) = self.reproject.point(u as f32, r as f32, d) {
+                    heights.push(self.plate.height(p));
+                }
+            }
+        }
+        if heights.len() < 5 {
+            return None;
+        }
+        heights.sort_by(f32::total_cmp);
+        let top = heights[heights.len() / 2];
+
+        self.at_height(pool.column, freeze as f32, top)
     }
 
     /// The first row `behind_mm` behind the freeze line, on the bead's side.
@@ -957,11 +1004,11 @@ impl WeldPipeline {
     /// The weld's direction on the plate from its centre on two rows behind the freeze line, as
     /// `(lateral, along)` components with `along > 0`; `None` when either row is unmeasured or
     /// the weld runs more than 45 degrees off the image's columns.
-    fn direction(&self, pool: &Pool, disp: &[f32]) -> Option<(f32, f32)> {
+    fn direction(&self, pool: &Pool, freeze: Option<[f32; 3]>, disp: &[f32]) -> Option<(f32, f32)> {
         let centre = |behind: f32| {
-            let row = self.profile_row(pool, behind)?;
+            let cut = self.cut(pool, behind, freeze)?;
             let mut probe = FrameResult::default();
-            self.measure_row(row as usize, pool.column, disp, &mut probe, STRAIGHT)
+            self.measure_row(cut, disp, &mut probe, STRAIGHT)
         };
         let a = centre(self.settings.behind_mm + DIRECTION_MM.0)?;
         let b = centre(self.settings.behind_mm + DIRECTION_MM.1)?;
@@ -999,6 +1046,7 @@ impl WeldPipeline {
         column: f32,
         disp: &[f32],
         frame: &Frame,
+        at: Option<f32>,
     ) -> Option<SectionPoints> {
         let w = self.cal.width;
         let on_row = |r: usize| {
@@ -1025,7 +1073,7 @@ impl WeldPipeline {
             }
         }
         centre.sort_by(f32::total_cmp);
-        let at = *centre.get(centre.len() / 2)?;
+        let at = at.or_else(|| centre.get(centre.len() / 2).copied())?;
         let rows = self.section_rows(row, at, frame, top + SECTION_HEADROOM_MM);
         let pts = rows
             .clone()
@@ -1056,14 +1104,11 @@ impl WeldPipeline {
             }
             lo - self.settings.slab_mm / 2.0 <= at && at <= hi + self.settings.slab_mm / 2.0
         };
-        let last = self.cal.height.saturating_sub(1);
-        let (mut start, mut end) = (row, row);
-        while start > 0 && row - start < SECTION_ROWS_MAX && reaches(start - 1) {
-            start -= 1;
-        }
-        while end < last && end - row < SECTION_ROWS_MAX && reaches(end + 1) {
-            end += 1;
-        }
+        let lo = row.saturating_sub(SECTION_ROWS_MAX);
+        let hi = (row + SECTION_ROWS_MAX).min(self.cal.height.saturating_sub(1));
+        let mut reached = (lo..=hi).filter(|r| reaches(*r));
+        let start = reached.next().unwrap_or(row);
+        let end = reached.next_back().unwrap_or(start);
         start..end + 1
     }
 
@@ -1073,14 +1118,15 @@ impl WeldPipeline {
     /// Returns the weld's centre line point `(lateral, along)` on the plate's axes.
     fn measure_row(
         &self,
-        row: usize,
-        column: f32,
+        cut: Cut,
         disp: &[f32],
         out: &mut FrameResult,
         direction: (f32, f32),
     ) -> Option<(f32, f32)> {
         let frame = Frame::new(self.axes(), direction);
-        let Some(section) = self.section_points(row, column, disp, &frame) else {
+        let row = cut.row as usize;
+        let at = cut.along(&frame);
+        let Some(section) = self.section_points(row, cut.column, disp, &frame, at) else {
             out.flags.push("too-few-points");
             return None;
         };
@@ -1147,6 +1193,28 @@ impl WeldPipeline {
             .collect();
         let along = near.iter().sum::<f32>() / near.len().max(1) as f32;
         (!near.is_empty()).then(|| frame.on_plate(line, along))
+    }
+}
+
+/// Where a cross-section is cut: `behind` mm along the weld from the freeze line's point on
+/// the bead, away from the pool; its rows are found around `row`, the plate's row that far
+/// behind. Without the freeze point, the surface seen at `(column, row)` places it.
+#[derive(Clone, Copy, Debug)]
+struct Cut {
+    row: u32,
+    column: f32,
+    freeze: Option<[f32; 3]>,
+    /// A point on the profile row at the freeze point's height: which way is away from the pool.
+    away: Option<[f32; 3]>,
+    behind: f32,
+}
+
+impl Cut {
+    /// The section's position along the weld in `frame`.
+    fn along(&self, frame: &Frame) -> Option<f32> {
+        let f = frame.point(self.freeze?, 0.0).along;
+        let a = frame.point(self.away?, 0.0).along;
+        Some(f + (a - f).signum() * self.behind)
     }
 }
 

@@ -607,3 +607,115 @@ fn a_rig_too_weak_for_the_tolerances_is_warned_of() {
     ok(&o);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
 }
+
+/// A headless browser on this machine: its command, or `None` (then `WELDSTEREO_REQUIRE_BROWSER`
+/// makes the report test fail rather than skip; CI sets it).
+fn browser() -> Option<&'static str> {
+    let found = ["chromium", "chromium-browser", "google-chrome"]
+        .into_iter()
+        .find(|b| {
+            std::process::Command::new(b)
+                .arg("--version")
+                .output()
+                .is_ok_and(|o| o.status.success())
+        });
+    if found.is_none() {
+        assert!(
+            std::env::var_os("WELDSTEREO_REQUIRE_BROWSER").is_none(),
+            "no chromium to render report.html with"
+        );
+        eprintln!("skipped: no chromium on PATH (apt-get install chromium)");
+    }
+    found
+}
+
+fn headless(browser: &str, args: &[&str], page: &Path) -> std::process::Output {
+    let url = format!("file://{}", page.canonicalize().unwrap().display());
+    let o = std::process::Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+        ])
+        .args(args)
+        .arg(url)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+#[test]
+fn report_renders_in_a_headless_browser() {
+    let d = tmp("report");
+    std::fs::create_dir_all(&d).unwrap();
+    // An undersize stretch that the section, 2 mm behind the torch, passes over in frames 4-13.
+    let scene = d.join("step.toml");
+    let steps =
+        "steps = [{ at_mm = -1.2, length_mm = 2.0, width_factor = 0.7, height_factor = 0.6 }]";
+    std::fs::write(&scene, format!("[bead]\n{steps}\n")).unwrap();
+    let spec = d.join("spec.toml");
+    let text =
+        "standard = \"iso5817:D:10\"\nwidth_mm = { nominal = 8.0, minus = 1.0, plus = 1.0 }\n";
+    std::fs::write(&spec, text).unwrap();
+    let source = format!("mock:{}", s(&scene));
+    let out = d.join("out");
+    let args = [
+        "run",
+        "--source",
+        &source,
+        "--frames",
+        "12",
+        "--spec",
+        s(&spec),
+    ];
+    ok(&run(&[&args[..], &["--out", s(&out)]].concat()));
+    let page = out.join("report.html");
+    let html = std::fs::read_to_string(&page).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["weld"]["verdict"], "fail", "{summary}");
+    assert!(html.contains(">FAIL<") && html.contains("stretch-fail"));
+    let Some(b) = browser() else {
+        return;
+    };
+    // The page as the browser built it: every plot, the sections and the frame are there.
+    let dom = String::from_utf8(headless(b, &["--dump-dom"], &page).stdout).unwrap();
+    for id in [
+        "plot-width",
+        "plot-height",
+        "plot-toe",
+        "plot-undercut",
+        "snapshot",
+        "stats",
+    ] {
+        assert!(
+            dom.contains(&format!("id=\"{id}\"")),
+            "{id} missing from the rendered page"
+        );
+    }
+    assert!(
+        dom.matches("class=\"section\"").count() >= 2,
+        "cross-sections"
+    );
+    // And as a person sees it: the red verdict, the shaded failing stretch, the tolerance band.
+    let shot = d.join("report.png");
+    let size = "--window-size=800,1400";
+    headless(b, &[size, &format!("--screenshot={}", s(&shot))], &page);
+    let img = image::open(&shot).unwrap().to_rgb8();
+    let count = |want: [u8; 3], tol: i32| {
+        img.pixels()
+            .filter(|p| (0..3).all(|k| (i32::from(p[k]) - i32::from(want[k])).abs() <= tol))
+            .count()
+    };
+    let red = count([214, 39, 40], 8);
+    assert!(red > 2000, "{red} px of the FAIL badge");
+    // The fail colour at 25 % over white, and the pass green at 15 %.
+    let stretch = count([245, 201, 201], 10);
+    let band = count([223, 241, 223], 10);
+    assert!(
+        stretch > 5000 && band > 5000,
+        "stretch {stretch} px, band {band} px"
+    );
+}
