@@ -88,6 +88,8 @@ pub enum SpecError {
     Thickness(f32),
     /// ISO 5817's limits here are those for plates thicker than 3 mm.
     ThinPlate(f32),
+    /// The nominal throat is not a positive number of mm.
+    Throat(f32),
 }
 
 impl fmt::Display for SpecError {
@@ -98,6 +100,7 @@ impl fmt::Display for SpecError {
                 f,
                 "plate thickness {t} mm: the ISO 5817 limits built in are those for t > 3 mm"
             ),
+            Self::Throat(a) => write!(f, "nominal throat {a} mm is not a positive number"),
         }
     }
 }
@@ -123,6 +126,10 @@ pub struct Spec {
     pub convexity: Option<Growing>,
     /// Smallest toe angle, degrees (180 = flush).
     pub toe_angle_min: Option<f32>,
+    /// Thinnest fillet throat, mm (ISO 5817 5213, insufficient throat thickness).
+    pub throat_min: Option<f32>,
+    /// Thickest fillet throat, mm (ISO 5817 5214, excessive throat thickness).
+    pub throat_max: Option<f32>,
 }
 
 impl Spec {
@@ -138,6 +145,8 @@ impl Spec {
             excess_metal: None,
             convexity: None,
             toe_angle_min: None,
+            throat_min: None,
+            throat_max: None,
         }
     }
 
@@ -150,7 +159,8 @@ impl Spec {
     /// - 505 incorrect toe angle: `alpha >= 150 / 110 / 90` degrees (butt), `110 / 100 / 90`
     ///   (fillet).
     ///
-    /// Sizes (throat 5213/5214 included) need the nominal size: set the bands yourself.
+    /// Sizes need the nominal size: set the bands yourself, and the throat's 5213/5214 limits
+    /// with [`with_iso5817_throat`](Self::with_iso5817_throat).
     ///
     /// ```
     /// use weldstereo_core::quality::{Joint, Level, Spec};
@@ -190,6 +200,42 @@ impl Spec {
         Ok(spec)
     }
 
+    /// ISO 5817:2014's throat limits for a fillet of nominal throat `a` mm:
+    /// - 5213 insufficient throat thickness: `h <= 0.3 mm + 0.1 a`, at most 1 mm (C) / 2 mm
+    ///   (D) below `a`; not permitted at B. The standard allows this only for short
+    ///   imperfections; judged per profile, every profile must meet it.
+    /// - 5214 excessive throat thickness: `h <= 1 mm + 0.15 a` (B), `1 mm + 0.2 a` (C), at
+    ///   most 3 / 4 mm above `a`; unlimited at D.
+    ///
+    /// ```
+    /// use weldstereo_core::quality::{Joint, Level, Spec};
+    /// let c = Spec::iso5817(Level::C, Joint::Fillet, 8.0).unwrap().with_iso5817_throat(Level::C, 5.0).unwrap();
+    /// assert_eq!((c.throat_min, c.throat_max), (Some(4.2), Some(7.0)));
+    /// let b = Spec::none(Joint::Fillet).with_iso5817_throat(Level::B, 5.0).unwrap();
+    /// assert_eq!(b.throat_min, Some(5.0));
+    /// let d = Spec::none(Joint::Fillet).with_iso5817_throat(Level::D, 30.0).unwrap();
+    /// assert_eq!((d.throat_min, d.throat_max), (Some(28.0), None));
+    /// assert!(Spec::none(Joint::Fillet).with_iso5817_throat(Level::C, -1.0).is_err());
+    /// ```
+    pub fn with_iso5817_throat(mut self, level: Level, a: f32) -> Result<Self, SpecError> {
+        if !(a.is_finite() && a > 0.0) {
+            return Err(SpecError::Throat(a));
+        }
+        let short = (0.3 + 0.1 * a).min(match level {
+            Level::B => 0.0,
+            Level::C => 1.0,
+            Level::D => 2.0,
+        });
+        let excess = match level {
+            Level::B => Some((1.0 + 0.15 * a).min(3.0)),
+            Level::C => Some((1.0 + 0.2 * a).min(4.0)),
+            Level::D => None,
+        };
+        self.throat_min = Some(a - short);
+        self.throat_max = excess.map(|h| a + h);
+        Ok(self)
+    }
+
     /// AWS D1.1, statically loaded, per profile: undercut at most 1 mm (1/32 in) for `t` < 25 mm,
     /// 2 mm (1/16 in) from 25 mm. (The allowance of 2 mm over an accumulated 50 mm in any
     /// 300 mm of a thinner plate is a rule over the weld's length.)
@@ -227,6 +273,16 @@ impl Spec {
             j.band(Rule::Leg, self.legs, lower);
             j.band(Rule::Leg, self.legs, upper);
             j.band(Rule::Throat, self.throat, m.throat);
+            let thinnest = self.throat_min.map(|min| Band {
+                min,
+                max: f32::INFINITY,
+            });
+            j.band(Rule::InsufficientThroat, thinnest, m.throat);
+            let thickest = self.throat_max.map(|max| Band {
+                min: f32::NEG_INFINITY,
+                max,
+            });
+            j.band(Rule::ExcessiveThroat, thickest, m.throat);
         }
         // A bead has two toes; a lap fillet one on the lower plate (the other side is the upper
         // plate's edge, with no toe angle or undercut).
@@ -307,6 +363,10 @@ pub enum Rule {
     ToeAngle,
     /// Undercut over its base limit for too long a length of weld ([`LengthRule`]).
     UndercutLength,
+    /// Fillet throat too thin (ISO 5817 5213).
+    InsufficientThroat,
+    /// Fillet throat too thick (ISO 5817 5214).
+    ExcessiveThroat,
 }
 
 impl Rule {
@@ -322,6 +382,8 @@ impl Rule {
             Self::Convexity => "503-convexity",
             Self::ToeAngle => "505-toe-angle",
             Self::UndercutLength => "undercut-length",
+            Self::InsufficientThroat => "5213-insufficient-throat",
+            Self::ExcessiveThroat => "5214-excessive-throat",
         }
     }
 

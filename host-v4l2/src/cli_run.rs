@@ -201,6 +201,9 @@ struct SpecFile {
     height_mm: Option<Tolerance>,
     leg_mm: Option<Tolerance>,
     throat_mm: Option<Tolerance>,
+    /// A fillet's nominal throat `a`, from which an ISO 5817 standard's 5213 and 5214 limits
+    /// are taken.
+    throat_nominal_mm: Option<f32>,
     undercut_max_mm: Option<f32>,
     toe_angle_min_deg: Option<f32>,
 }
@@ -327,6 +330,18 @@ fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> 
     spec.throat = band(&file.throat_mm, "throat_mm")?.or(spec.throat);
     spec.undercut_max = file.undercut_max_mm.or(spec.undercut_max);
     spec.toe_angle_min = file.toe_angle_min_deg.or(spec.toe_angle_min);
+    if let Some(a) = file.throat_nominal_mm {
+        let level = match file.standard.as_deref().map(parse_spec).transpose()? {
+            Some(Standard::Iso5817(level, _)) => level,
+            _ => return Err(Error::file(
+                path,
+                "throat_nominal_mm: its limits (5213, 5214) need standard = \"iso5817:B|C|D:T\"",
+            )),
+        };
+        spec = spec
+            .with_iso5817_throat(level, a)
+            .map_err(|e| Error::file(path, format!("throat_nominal_mm: {e}")))?;
+    }
     Ok(spec)
 }
 

@@ -719,3 +719,94 @@ fn report_renders_in_a_headless_browser() {
         "stretch {stretch} px, band {band} px"
     );
 }
+
+/// Each profile's verdict and the rules in its flags, from a run's profiles.csv.
+fn verdicts(dir: &Path) -> Vec<(String, String)> {
+    let csv = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
+    csv.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[13].to_string(), c[14].to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn verdicts_follow_each_presets_limits() {
+    let d = tmp("verdicts");
+    std::fs::create_dir_all(&d).unwrap();
+    // Undercut well under, between and over ISO 5817's limits for t = 6 mm (B 0.3, C 0.5,
+    // D 1.0 mm; AWS D1.1 1 mm) — 0.15-0.25 mm from each, the matcher's reach — and a bead
+    // whose toes (about 100-106 degrees) fail level C's 110 but pass D's 90.
+    let scenes = [
+        (
+            "u015",
+            "seed = 77\n[bead]\nshape = 3.0\nundercut_mm = 0.15\n",
+        ),
+        (
+            "u075",
+            "seed = 77\n[bead]\nshape = 3.0\nundercut_mm = 0.75\n",
+        ),
+        (
+            "u140",
+            "seed = 77\n[bead]\nshape = 3.0\nundercut_mm = 1.4\n",
+        ),
+        (
+            "steep",
+            "seed = 78\n[bead]\nwidth_mm = 6.0\nheight_mm = 3.0\nshape = 5.0\n",
+        ),
+    ];
+    for (name, text) in scenes {
+        let file = d.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let args = ["synth", "--frames", "2", "--scene", s(&file), "--out"];
+        ok(&run(&[&args[..], &[s(&d.join(name))]].concat()));
+    }
+    // (scene, spec, extra args, verdict, a rule that must be flagged, one that must not)
+    let cases: [(&str, &str, &[&str], &str, &str, &str); 13] = [
+        ("u015", "iso5817:B:6", &[], "fail", "505-toe-angle", "5011"),
+        ("u015", "iso5817:C:6", &[], "pass", "", "5011"),
+        ("u015", "iso5817:D:6", &[], "pass", "", "5011"),
+        ("u075", "iso5817:B:6", &[], "fail", "5011-undercut", ""),
+        ("u075", "iso5817:C:6", &[], "fail", "5011-undercut", "505"),
+        ("u075", "iso5817:D:6", &[], "pass", "", "5011"),
+        ("u075", "aws-d1.1:10", &[], "pass", "", "5011"),
+        ("u140", "iso5817:D:6", &[], "fail", "5011-undercut", ""),
+        ("u140", "aws-d1.1:10", &[], "fail", "5011-undercut", ""),
+        // Placed along the weld, AWS allows up to 2 mm for 50 mm in any 300 mm.
+        (
+            "u140",
+            "aws-d1.1:10",
+            &["--travel-mm-s", "6"],
+            "pass",
+            "",
+            "5011",
+        ),
+        ("steep", "iso5817:C:6", &[], "fail", "505-toe-angle", ""),
+        ("steep", "iso5817:D:6", &[], "fail", "502-excess", "505"),
+        ("steep", "aws-d1.1:10", &[], "pass", "", "505"),
+    ];
+    for (k, (scene, spec, extra, verdict, has, lacks)) in cases.into_iter().enumerate() {
+        let out = d.join(format!("out{k}"));
+        let source = format!("frames:{}", s(&d.join(scene)));
+        let args = ["run", "--source", &source, "--spec", spec, "--out", s(&out)];
+        ok(&run(&[&args[..], extra].concat()));
+        for (v, flags) in verdicts(&out) {
+            let case = format!("{scene} {spec} {extra:?}: {v} {flags}");
+            assert_eq!(v, verdict, "{case}");
+            assert!(has.is_empty() || flags.contains(has), "{case}");
+            assert!(lacks.is_empty() || !flags.contains(lacks), "{case}");
+        }
+    }
+    // ISO 5817's throat limits need a level: a file without one is refused, naming the field.
+    let file = d.join("throat.toml");
+    std::fs::write(&file, "throat_nominal_mm = 5.0\n").unwrap();
+    let o = run(&["run", "--spec", s(&file), "--out", s(&d.join("bad"))]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("throat_nominal_mm") && err.contains("throat.toml"),
+        "{err}"
+    );
+}
