@@ -764,7 +764,8 @@ fn verdicts_follow_each_presets_limits() {
         ok(&run(&[&args[..], &[s(&d.join(name))]].concat()));
     }
     // (scene, spec, extra args, verdict, a rule that must be flagged, one that must not)
-    let cases: [(&str, &str, &[&str], &str, &str, &str); 13] = [
+    type Case<'a> = (&'a str, &'a str, &'a [&'a str], &'a str, &'a str, &'a str);
+    let cases: [Case; 13] = [
         ("u015", "iso5817:B:6", &[], "fail", "505-toe-angle", "5011"),
         ("u015", "iso5817:C:6", &[], "pass", "", "5011"),
         ("u015", "iso5817:D:6", &[], "pass", "", "5011"),
