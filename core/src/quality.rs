@@ -130,6 +130,44 @@ pub struct Spec {
     pub throat_min: Option<f32>,
     /// Thickest fillet throat, mm (ISO 5817 5214, excessive throat thickness).
     pub throat_max: Option<f32>,
+    /// A fillet's nominal leg and how far under it a leg may be (AWS D1.1's underrun): a leg
+    /// further under fails; one under nominal but within it is [`Judgement::undersized`], which
+    /// the standard allows for 10 % of the weld's length.
+    pub leg_underrun: Option<Underrun>,
+}
+
+/// A nominal size and the underrun allowed for part of the weld's length, mm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Underrun {
+    /// Nominal size.
+    pub nominal: f32,
+    /// How far under it a profile may be.
+    pub allowed: f32,
+}
+
+impl Underrun {
+    /// AWS D1.1's fillet weld underrun for nominal leg `leg` mm: 2 mm up to 5 mm (3/16 in),
+    /// 2.5 mm under 8 mm (1/4 in), 3 mm from 8 mm (5/16 in).
+    ///
+    /// ```
+    /// use weldstereo_core::quality::Underrun;
+    /// assert_eq!(Underrun::aws_fillet(5.0).allowed, 2.0);
+    /// assert_eq!(Underrun::aws_fillet(6.0).allowed, 2.5);
+    /// assert_eq!(Underrun::aws_fillet(10.0).allowed, 3.0);
+    /// ```
+    pub fn aws_fillet(leg: f32) -> Self {
+        let allowed = if leg <= 5.0 {
+            2.0
+        } else if leg < 8.0 {
+            2.5
+        } else {
+            3.0
+        };
+        Self {
+            nominal: leg,
+            allowed,
+        }
+    }
 }
 
 impl Spec {
@@ -147,6 +185,7 @@ impl Spec {
             toe_angle_min: None,
             throat_min: None,
             throat_max: None,
+            leg_underrun: None,
         }
     }
 
@@ -273,6 +312,9 @@ impl Spec {
             j.band(Rule::Leg, self.legs, lower);
             j.band(Rule::Leg, self.legs, upper);
             j.band(Rule::Throat, self.throat, m.throat);
+            if let Some(u) = self.leg_underrun {
+                j.underrun(u, m.legs);
+            }
             let thinnest = self.throat_min.map(|min| Band {
                 min,
                 max: f32::INFINITY,
@@ -367,6 +409,10 @@ pub enum Rule {
     InsufficientThroat,
     /// Fillet throat too thick (ISO 5817 5214).
     ExcessiveThroat,
+    /// A fillet leg under its nominal size by more than the allowed underrun (AWS D1.1).
+    UndersizedFillet,
+    /// Undersized fillet (within the underrun) over more than its share of the weld's length.
+    UndersizedLength,
 }
 
 impl Rule {
@@ -384,6 +430,8 @@ impl Rule {
             Self::UndercutLength => "undercut-length",
             Self::InsufficientThroat => "5213-insufficient-throat",
             Self::ExcessiveThroat => "5214-excessive-throat",
+            Self::UndersizedFillet => "undersized-fillet",
+            Self::UndersizedLength => "undersized-length",
         }
     }
 
@@ -391,6 +439,7 @@ impl Rule {
     pub fn unit(&self) -> &'static str {
         match self {
             Self::ToeAngle => "deg",
+            Self::UndersizedLength => "%",
             _ => "mm",
         }
     }
@@ -459,6 +508,9 @@ pub struct Judgement {
     pub verdict: Verdict,
     /// The violated rules, in the order the spec judges them.
     pub findings: heapless::Vec<Finding, MAX_FINDINGS>,
+    /// A fillet leg under its nominal size but within the allowed underrun
+    /// ([`Spec::leg_underrun`]): allowed only over part of the weld's length.
+    pub undersized: bool,
     missing: bool,
 }
 
@@ -483,6 +535,16 @@ impl Judgement {
             let limit = limit.abs();
             let _ = self.findings.push(Finding { rule, by, limit });
         }
+    }
+
+    fn underrun(&mut self, u: Underrun, legs: Option<(f32, f32)>) {
+        let Some(least) = legs.map(|(a, b)| a.min(b)).filter(|v| v.is_finite()) else {
+            self.missing = true;
+            return;
+        };
+        let floor = u.nominal - u.allowed;
+        self.found(Rule::UndersizedFillet, floor - least, floor);
+        self.undersized = least < u.nominal && least >= floor;
     }
 
     fn band(&mut self, rule: Rule, band: Option<Band>, value: Option<f32>) {

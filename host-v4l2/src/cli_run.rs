@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weldstereo_core::profile::FilletMeasures;
 use weldstereo_core::quality::{
-    Band, Joint, Judgement, LengthRule, Level, Measured, Spec, Verdict,
+    Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict,
 };
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
@@ -78,6 +78,8 @@ struct Judged {
     at_mm: Option<f64>,
     verdict: Verdict,
     findings: Vec<weldstereo_core::quality::Finding>,
+    /// Under its nominal leg, within the allowed underrun (AWS D1.1).
+    undersized: bool,
 }
 
 /// A run of consecutive profiles with the same verdict other than pass.
@@ -110,10 +112,59 @@ struct WeldVerdict {
     /// Profiles each rule failed.
     rule_failures: std::collections::BTreeMap<&'static str, usize>,
     stretches: Vec<Stretch>,
+    /// With a nominal leg under AWS D1.1: the share of the weld's length undersized within the
+    /// allowed underrun (at most 10 %).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    undersized: Option<UndersizedShare>,
 }
 
-fn weld_verdict(judged: &[Judged]) -> WeldVerdict {
-    let verdict = if judged.iter().any(|j| j.verdict == Verdict::Fail) {
+/// How much of the weld was undersized within the allowed underrun.
+#[derive(Serialize)]
+struct UndersizedShare {
+    /// Percent of the weld's length (of its profiles, when they are not placed).
+    percent: f64,
+    /// Undersized length, mm (when the profiles are placed).
+    length_mm: Option<f64>,
+    allowed_percent: f64,
+}
+
+/// AWS D1.1's share of the length a fillet may be undersized (within its underrun).
+const UNDERSIZED_SHARE: f64 = 10.0;
+
+/// The share of the weld's length whose profiles are undersized: each profile stands for the
+/// weld from the previous profile's place to its own (a frame each when not placed).
+fn undersized_share(judged: &[Judged]) -> UndersizedShare {
+    let placed = judged.iter().all(|j| j.at_mm.is_some());
+    let (mut under, mut total, mut last) = (0.0, 0.0, None::<f64>);
+    for j in judged {
+        let step = match (placed, j.at_mm, last) {
+            (true, Some(at), Some(prev)) => (at - prev).max(0.0),
+            (true, Some(_), None) => 0.0,
+            _ => 1.0,
+        };
+        last = j.at_mm;
+        total += step;
+        if j.undersized {
+            under += step;
+        }
+    }
+    UndersizedShare {
+        percent: if total > 0.0 {
+            100.0 * under / total
+        } else {
+            0.0
+        },
+        length_mm: placed.then_some(under),
+        allowed_percent: UNDERSIZED_SHARE,
+    }
+}
+
+fn weld_verdict(judged: &[Judged], underrun: bool) -> WeldVerdict {
+    let undersized = underrun.then(|| undersized_share(judged));
+    let too_long = undersized
+        .as_ref()
+        .is_some_and(|u| u.percent > u.allowed_percent);
+    let verdict = if too_long || judged.iter().any(|j| j.verdict == Verdict::Fail) {
         Verdict::Fail
     } else if judged.iter().any(|j| j.verdict == Verdict::Unmeasured) {
         Verdict::Unmeasured
@@ -162,12 +213,28 @@ fn weld_verdict(judged: &[Judged]) -> WeldVerdict {
             }),
         }
     }
+    if let Some(u) = undersized.as_ref().filter(|_| too_long) {
+        rule_failures.insert(Rule::UndersizedLength.name(), 1);
+        let severity = ((u.percent - u.allowed_percent) / u.allowed_percent) as f32;
+        if worst.as_ref().is_none_or(|w| severity > w.0) {
+            let w = Worst {
+                rule: Rule::UndersizedLength.name(),
+                by: (u.percent - u.allowed_percent) as f32,
+                unit: Rule::UndersizedLength.unit(),
+                limit: u.allowed_percent as f32,
+                frame: judged.iter().find(|j| j.undersized).map_or(0, |j| j.frame),
+                at_mm: judged.iter().find(|j| j.undersized).and_then(|j| j.at_mm),
+            };
+            worst = Some((severity, w));
+        }
+    }
     let worst = worst.map(|w| w.1);
     WeldVerdict {
         verdict: verdict.name(),
         worst,
         rule_failures,
         stretches,
+        undersized,
     }
 }
 
@@ -204,6 +271,8 @@ struct SpecFile {
     /// A fillet's nominal throat `a`, from which an ISO 5817 standard's 5213 and 5214 limits
     /// are taken.
     throat_nominal_mm: Option<f32>,
+    /// A fillet's nominal leg, from which AWS D1.1's allowed underrun is taken.
+    leg_nominal_mm: Option<f32>,
     undercut_max_mm: Option<f32>,
     toe_angle_min_deg: Option<f32>,
 }
@@ -341,6 +410,25 @@ fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> 
         spec = spec
             .with_iso5817_throat(level, a)
             .map_err(|e| Error::file(path, format!("throat_nominal_mm: {e}")))?;
+    }
+    if let Some(leg) = file.leg_nominal_mm {
+        let aws = matches!(
+            file.standard.as_deref().map(parse_spec).transpose()?,
+            Some(Standard::AwsD11(_))
+        );
+        if !aws {
+            return Err(Error::file(
+                path,
+                "leg_nominal_mm: its underrun needs standard = \"aws-d1.1:T\"",
+            ));
+        }
+        if !(leg.is_finite() && leg > 0.0) {
+            return Err(Error::file(
+                path,
+                "leg_nominal_mm: must be a positive number of mm",
+            ));
+        }
+        spec.leg_underrun = Some(Underrun::aws_fillet(leg));
     }
     Ok(spec)
 }
@@ -695,6 +783,9 @@ fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult, judged: Option<&Judge
             .iter()
             .flat_map(|j| j.findings.iter().map(|f| f.to_string())),
     );
+    if judged.is_some_and(|j| j.undersized) {
+        flags.push("undersized".into());
+    }
     let flags = flags.join("|");
     let verdict = judged.map_or("", |j| j.verdict.name());
     [
@@ -1116,6 +1207,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 at_mm,
                 verdict: j.verdict,
                 findings: j.findings.to_vec(),
+                undersized: j.undersized,
             });
         }
         pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
@@ -1183,7 +1275,9 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
         spec: a.spec.clone(),
-        weld: spec.as_ref().map(|_| weld_verdict(&along)),
+        weld: spec
+            .as_ref()
+            .map(|s| weld_verdict(&along, s.leg_underrun.is_some())),
         verdicts: spec.map(|_| Verdicts {
             pass: verdicts[0],
             fail: verdicts[1],

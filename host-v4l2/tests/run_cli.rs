@@ -811,3 +811,88 @@ fn verdicts_follow_each_presets_limits() {
         "{err}"
     );
 }
+
+#[test]
+fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
+    let d = tmp("undersized");
+    std::fs::create_dir_all(&d).unwrap();
+    // A lap fillet (legs about 5.7 / 4.75 mm) whose legs shrink to 80 % over 2 mm: the section
+    // is on it from frame 13 (truth) at 0.2 mm a frame.
+    let scene = d.join("step.toml");
+    let steps =
+        "steps = [{ at_mm = 0.6, length_mm = 2.0, width_factor = 0.8, height_factor = 0.8 }]";
+    let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\n{steps}\n");
+    std::fs::write(&scene, text).unwrap();
+    let shot = d.join("shot");
+    let args = [
+        "synth",
+        "--frames",
+        "20",
+        "--scene",
+        s(&scene),
+        "--out",
+        s(&shot),
+    ];
+    ok(&run(&args));
+    let source = format!("frames:{}", s(&shot));
+    let judge = |nominal: f32, frames: &str, k: usize| {
+        let spec = d.join(format!("aws{k}.toml"));
+        let text = format!("standard = \"aws-d1.1:10\"\nleg_nominal_mm = {nominal}\n");
+        std::fs::write(&spec, text).unwrap();
+        let out = d.join(format!("out{k}"));
+        let args = [
+            "run",
+            "--source",
+            &source,
+            "--spec",
+            s(&spec),
+            "--frames",
+            frames,
+        ];
+        ok(&run(&[
+            &args[..],
+            &["--travel-mm-s", "6", "--out", s(&out)],
+        ]
+        .concat()));
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        (verdicts(&out), summary["weld"].clone())
+    };
+    // Nominal 4.5 mm (2 mm underrun allowed): the shrunk legs (about 3.8 mm) are undersized
+    // but within the underrun, so every profile passes; over 20 frames they are more than
+    // 10 % of the length and the weld fails.
+    let (profiles, weld) = judge(4.5, "20", 0);
+    assert!(profiles.iter().all(|(v, _)| v == "pass"), "{profiles:?}");
+    let under = profiles
+        .iter()
+        .filter(|(_, f)| f.contains("undersized"))
+        .count();
+    assert!((3..=8).contains(&under), "{profiles:?}");
+    assert_eq!(weld["verdict"], "fail", "{weld}");
+    assert_eq!(weld["worst"]["rule"], "undersized-length", "{weld}");
+    let share = weld["undersized"]["percent"].as_f64().unwrap();
+    assert!(share > 10.0, "{weld}");
+    // The first undersized profile alone, in the weld up to it: under 10 %, the weld passes.
+    let first = profiles
+        .iter()
+        .position(|(_, f)| f.contains("undersized"))
+        .unwrap();
+    let (_, weld) = judge(4.5, &(first + 1).to_string(), 1);
+    let share = weld["undersized"]["percent"].as_f64().unwrap();
+    assert!(
+        share > 0.0 && share <= 10.0 && weld["verdict"] == "pass",
+        "{weld}"
+    );
+    // Nominal 3 mm: nothing undersized. Nominal 8 mm (3 mm allowed): the upper leg (about
+    // 4.75 mm) is further under than the underrun, and every profile fails.
+    let (_, weld) = judge(3.0, "20", 2);
+    assert_eq!(weld["verdict"], "pass", "{weld}");
+    assert_eq!(weld["undersized"]["percent"].as_f64(), Some(0.0), "{weld}");
+    let (profiles, _) = judge(8.0, "20", 3);
+    for (v, flags) in &profiles {
+        assert!(
+            v == "fail" && flags.contains("undersized-fillet"),
+            "{v} {flags}"
+        );
+    }
+}
