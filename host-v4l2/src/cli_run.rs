@@ -67,7 +67,8 @@ pub struct RunArgs {
     spec: Option<String>,
     /// Travel speed, mm/s: places each profile along the weld (time since the first frame
     /// times the speed) for `summary.json`'s stretches. Default: the mock's scene speed; none
-    /// for recorded sessions (stretches then give frames only).
+    /// for recorded sessions (stretches then give frames only). A `position_mm` column in a
+    /// recording's timestamps.csv places its frames instead.
     #[arg(long)]
     travel_mm_s: Option<f64>,
 }
@@ -580,7 +581,7 @@ fn save_frame(a: &RunArgs, f: usize, pipeline: &WeldPipeline, w: usize) -> Resul
 enum Source {
     Frames {
         pairs: Vec<(PathBuf, PathBuf)>,
-        stamps: Vec<Option<u64>>,
+        stamps: Vec<Stamp>,
     },
     Mock {
         scene: Box<Scene>,
@@ -673,6 +674,14 @@ impl Source {
         }
     }
 
+    /// Frame `f`'s place along the weld from `timestamps.csv`'s `position_mm` column, mm.
+    fn position_mm(&self, f: usize) -> Option<f64> {
+        match self {
+            Source::Frames { stamps, .. } => stamps.get(f).and_then(|s| s.position_mm),
+            Source::Mock { .. } => None,
+        }
+    }
+
     /// Frame `f`: the pair, its time stamp, and (mock) its truth row.
     fn frame(
         &self,
@@ -685,7 +694,7 @@ impl Source {
                 Ok((
                     image_io::read_grey(l)?,
                     image_io::read_grey(r)?,
-                    stamps[f],
+                    stamps.get(f).and_then(|s| s.us),
                     None,
                 ))
             }
@@ -702,29 +711,54 @@ impl Source {
     }
 }
 
-fn read_stamps(path: &Path, n: usize) -> Result<Vec<Option<u64>>, Error> {
-    let mut out = vec![None; n];
+/// A recorded frame's time stamp and, when `timestamps.csv` has a `position_mm` column, its
+/// place along the weld (the robot's, mm).
+#[derive(Clone, Copy, Debug, Default)]
+struct Stamp {
+    us: Option<u64>,
+    position_mm: Option<f64>,
+}
+
+/// `timestamps.csv`: `frame,timestamp_us` and optionally `position_mm`, by its header.
+fn read_stamps(path: &Path, n: usize) -> Result<Vec<Stamp>, Error> {
+    let mut out = vec![Stamp::default(); n];
     let Ok(text) = std::fs::read_to_string(path) else {
         return Ok(out);
     };
+    let header: Vec<&str> = text
+        .lines()
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let position = header.iter().position(|c| *c == "position_mm");
     for (i, line) in text.lines().enumerate().skip(1) {
-        let mut it = line.split(',');
-        let (Some(f), Some(t)) = (it.next(), it.next()) else {
+        let cols: Vec<&str> = line.split(',').map(str::trim).collect();
+        let (Some(f), Some(t)) = (cols.first(), cols.get(1)) else {
             return Err(Error::file(
                 path,
                 format!("line {}: expected frame,timestamp_us", i + 1),
             ));
         };
         let f: usize = f
-            .trim()
             .parse()
             .map_err(|_| Error::file(path, format!("line {}: bad frame `{f}`", i + 1)))?;
         let t: u64 = t
-            .trim()
             .parse()
             .map_err(|_| Error::file(path, format!("line {}: bad timestamp `{t}`", i + 1)))?;
+        let p =
+            match position.map(|k| cols.get(k).copied().unwrap_or("")) {
+                None | Some("") => None,
+                Some(p) => Some(p.parse::<f64>().ok().filter(|p| p.is_finite()).ok_or_else(
+                    || Error::file(path, format!("line {}: bad position_mm `{p}`", i + 1)),
+                )?),
+            };
         if let Some(slot) = out.get_mut(f) {
-            *slot = Some(t);
+            *slot = Stamp {
+                us: Some(t),
+                position_mm: p,
+            };
         }
     }
     Ok(out)
@@ -1120,11 +1154,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let travel = a.travel_mm_s.or(source.travel_mm_s());
     let (mut along, mut first_us): (Vec<Judged>, Option<u64>) = (Vec::new(), None);
     // AWS D1.1 on plates under 25 mm: undercut over 1 mm, up to 2 mm, for at most 50 mm in any
-    // 300 mm. That needs each profile's place; without a travel speed 1 mm holds everywhere.
-    let mut undercut_length = match (&standard, travel) {
-        (Some(Standard::AwsD11(t)), Some(_)) if *t < 25.0 => {
-            Some(LengthRule::<64>::new(300.0, 50.0))
-        }
+    // 300 mm. That needs each profile's place; without a travel speed or positions 1 mm holds
+    // everywhere.
+    let placed = travel.is_some() || (0..n).any(|f| source.position_mm(f).is_some());
+    let mut undercut_length = match (&standard, placed) {
+        (Some(Standard::AwsD11(t)), true) if *t < 25.0 => Some(LengthRule::<64>::new(300.0, 50.0)),
         _ => None,
     };
     let spec = spec.map(|mut s| {
@@ -1188,9 +1222,11 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         if let (None, Some(t)) = (first_us, us) {
             first_us = Some(t);
         }
-        let at_mm = travel
-            .zip(us.zip(first_us))
-            .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6);
+        let at_mm = source.position_mm(f).or_else(|| {
+            travel
+                .zip(us.zip(first_us))
+                .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6)
+        });
         if let Some(j) = &mut judged {
             if let Some(rule) = &mut undercut_length {
                 aws_undercut_length(rule, j, &input, at_mm);

@@ -895,4 +895,31 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
             "{v} {flags}"
         );
     }
+    // A position column in timestamps.csv places the profiles (the robot's mm, 0.5 a frame
+    // from 100 here), with no travel speed given.
+    let stamps: String = (0..20)
+        .map(|f| format!("{f},{},{:.1}\n", f * 33333, 100.0 + 0.5 * f as f64))
+        .collect();
+    let text = format!("frame,timestamp_us,position_mm\n{stamps}");
+    std::fs::write(shot.join("timestamps.csv"), text).unwrap();
+    let out = d.join("placed");
+    let aws0 = d.join("aws0.toml");
+    let args = ["run", "--source", &source, "--spec", s(&aws0)];
+    ok(&run(&[&args[..], &["--out", s(&out)]].concat()));
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let worst = &summary["weld"]["worst"];
+    let frame = worst["frame"].as_f64().unwrap();
+    assert_eq!(
+        worst["at_mm"].as_f64(),
+        Some(100.0 + 0.5 * frame),
+        "{worst}"
+    );
+    // A bad position is named with its file and line.
+    let bad = "frame,timestamp_us,position_mm\n0,0,x\n";
+    std::fs::write(shot.join("timestamps.csv"), bad).unwrap();
+    let o = run(&[&args[..], &["--out", s(&d.join("bad"))]].concat());
+    let err = String::from_utf8_lossy(&o.stderr);
+    let named = err.contains("timestamps.csv: line 2: bad position_mm");
+    assert!(o.status.code() == Some(2) && named, "{err}");
 }
