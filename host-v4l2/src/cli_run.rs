@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weldstereo_core::profile::FilletMeasures;
 use weldstereo_core::quality::{
-    Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict,
+    Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict, WeldJudge,
 };
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
@@ -73,16 +73,6 @@ pub struct RunArgs {
     travel_mm_s: Option<f64>,
 }
 
-/// One judged profile, for the whole-weld summary.
-struct Judged {
-    frame: usize,
-    at_mm: Option<f64>,
-    verdict: Verdict,
-    findings: Vec<weldstereo_core::quality::Finding>,
-    /// Under its nominal leg, within the allowed underrun (AWS D1.1).
-    undersized: bool,
-}
-
 /// A run of consecutive profiles with the same verdict other than pass.
 #[derive(Serialize)]
 struct Stretch {
@@ -113,6 +103,8 @@ struct WeldVerdict {
     /// Profiles each rule failed.
     rule_failures: std::collections::BTreeMap<&'static str, usize>,
     stretches: Vec<Stretch>,
+    /// Stretches merged into the last listed one for want of room (0 normally).
+    stretches_merged: u32,
     /// With a nominal leg under AWS D1.1: the share of the weld's length undersized within the
     /// allowed underrun (at most 10 %).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -129,125 +121,53 @@ struct UndersizedShare {
     allowed_percent: f64,
 }
 
-/// AWS D1.1's share of the length a fillet may be undersized (within its underrun).
-const UNDERSIZED_SHARE: f64 = 10.0;
+/// AWS D1.1's share of the length a fillet may be undersized (within its underrun), percent.
+const UNDERSIZED_SHARE: f32 = 10.0;
 
-/// The share of the weld's length whose profiles are undersized: each profile stands for the
-/// weld from the previous profile's place to its own (a frame each when not placed).
-fn undersized_share(judged: &[Judged]) -> UndersizedShare {
-    let placed = judged.iter().all(|j| j.at_mm.is_some());
-    let (mut under, mut total, mut last) = (0.0, 0.0, None::<f64>);
-    for j in judged {
-        let step = match (placed, j.at_mm, last) {
-            (true, Some(at), Some(prev)) => (at - prev).max(0.0),
-            (true, Some(_), None) => 0.0,
-            _ => 1.0,
-        };
-        last = j.at_mm;
-        total += step;
-        if j.undersized {
-            under += step;
-        }
-    }
-    UndersizedShare {
-        percent: if total > 0.0 {
-            100.0 * under / total
-        } else {
-            0.0
-        },
-        length_mm: placed.then_some(under),
-        allowed_percent: UNDERSIZED_SHARE,
-    }
-}
+/// Stretches `summary.json` keeps; beyond them the core merges new ones into the last.
+const STRETCHES: usize = 256;
 
-fn weld_verdict(judged: &[Judged], underrun: bool) -> WeldVerdict {
-    let undersized = underrun.then(|| undersized_share(judged));
-    let too_long = undersized
-        .as_ref()
-        .is_some_and(|u| u.percent > u.allowed_percent);
-    let verdict = if too_long || judged.iter().any(|j| j.verdict == Verdict::Fail) {
-        Verdict::Fail
-    } else if judged.iter().any(|j| j.verdict == Verdict::Unmeasured) {
-        Verdict::Unmeasured
-    } else {
-        Verdict::Pass
-    };
-    let mut rule_failures = std::collections::BTreeMap::new();
-    let mut worst: Option<(f32, Worst)> = None;
-    for j in judged {
-        for name in rule_names(j) {
-            *rule_failures.entry(name).or_insert(0) += 1;
-        }
-        for f in &j.findings {
-            if worst.as_ref().is_none_or(|w| f.severity() > w.0) {
-                let w = Worst {
-                    rule: f.rule.name(),
-                    by: f.by,
-                    unit: f.rule.unit(),
-                    limit: f.limit,
-                    frame: j.frame,
-                    at_mm: j.at_mm,
-                };
-                worst = Some((f.severity(), w));
-            }
-        }
-    }
-    let mut stretches: Vec<Stretch> = Vec::new();
-    for j in judged.iter().filter(|j| j.verdict != Verdict::Pass) {
-        match stretches.last_mut() {
-            Some(s) if s.to_frame + 1 == j.frame && s.verdict == j.verdict.name() => {
-                s.to_frame = j.frame;
-                s.to_mm = j.at_mm;
-                for name in rule_names(j) {
-                    if !s.rules.contains(&name) {
-                        s.rules.push(name);
-                    }
-                }
-            }
-            _ => stretches.push(Stretch {
-                verdict: j.verdict.name(),
-                rules: rule_names(j),
-                from_frame: j.frame,
-                to_frame: j.frame,
-                from_mm: j.at_mm,
-                to_mm: j.at_mm,
-            }),
-        }
-    }
-    if let Some(u) = undersized.as_ref().filter(|_| too_long) {
-        rule_failures.insert(Rule::UndersizedLength.name(), 1);
-        let severity = ((u.percent - u.allowed_percent) / u.allowed_percent) as f32;
-        if worst.as_ref().is_none_or(|w| severity > w.0) {
-            let w = Worst {
-                rule: Rule::UndersizedLength.name(),
-                by: (u.percent - u.allowed_percent) as f32,
-                unit: Rule::UndersizedLength.unit(),
-                limit: u.allowed_percent as f32,
-                frame: judged.iter().find(|j| j.undersized).map_or(0, |j| j.frame),
-                at_mm: judged.iter().find(|j| j.undersized).and_then(|j| j.at_mm),
-            };
-            worst = Some((severity, w));
-        }
-    }
-    let worst = worst.map(|w| w.1);
+/// `summary.json`'s view of the core's whole-weld judge.
+fn weld_verdict(weld: &WeldJudge<STRETCHES>) -> WeldVerdict {
+    let mm = |v: Option<f32>| v.map(f64::from);
+    let worst = weld.worst().map(|w| Worst {
+        rule: w.finding.rule.name(),
+        by: w.finding.by,
+        unit: w.finding.rule.unit(),
+        limit: w.finding.limit,
+        frame: w.profile as usize,
+        at_mm: mm(w.at),
+    });
+    let rule_failures = Rule::ALL
+        .into_iter()
+        .filter(|r| weld.failures(*r) > 0)
+        .map(|r| (r.name(), weld.failures(r) as usize))
+        .collect();
+    let stretches = weld
+        .stretches()
+        .iter()
+        .map(|t| Stretch {
+            verdict: t.verdict.name(),
+            rules: t.rules.iter().map(|r| r.name()).collect(),
+            from_frame: t.first as usize,
+            to_frame: t.last as usize,
+            from_mm: mm(t.from),
+            to_mm: mm(t.to),
+        })
+        .collect();
+    let undersized = weld.undersized().map(|u| UndersizedShare {
+        percent: f64::from(u.percent),
+        length_mm: u.placed.then_some(f64::from(u.length)),
+        allowed_percent: f64::from(u.allowed),
+    });
     WeldVerdict {
-        verdict: verdict.name(),
+        verdict: weld.verdict().name(),
         worst,
         rule_failures,
         stretches,
+        stretches_merged: weld.merged(),
         undersized,
     }
-}
-
-/// The rules a profile violated, each once, in the spec's order.
-fn rule_names(j: &Judged) -> Vec<&'static str> {
-    let mut names = Vec::new();
-    for f in &j.findings {
-        if !names.contains(&f.rule.name()) {
-            names.push(f.rule.name());
-        }
-    }
-    names
 }
 
 /// The `--spec` standard, before the joint is known.
@@ -1152,7 +1072,12 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         .transpose()?;
     let mut verdicts = [0usize; 3];
     let travel = a.travel_mm_s.or(source.travel_mm_s());
-    let (mut along, mut first_us): (Vec<Judged>, Option<u64>) = (Vec::new(), None);
+    let mut weld = WeldJudge::<STRETCHES>::new(
+        spec.as_ref()
+            .and_then(|s| s.leg_underrun)
+            .map(|_| UNDERSIZED_SHARE),
+    );
+    let mut first_us: Option<u64> = None;
     // AWS D1.1 on plates under 25 mm: undercut over 1 mm, up to 2 mm, for at most 50 mm in any
     // 300 mm. That needs each profile's place; without a travel speed or positions 1 mm holds
     // everywhere.
@@ -1238,13 +1163,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 Verdict::Unmeasured => 2,
             };
             verdicts[k] += 1;
-            along.push(Judged {
-                frame: f,
-                at_mm,
-                verdict: j.verdict,
-                findings: j.findings.to_vec(),
-                undersized: j.undersized,
-            });
+            weld.push(f as u32, at_mm.map(|v| v as f32), j);
         }
         pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
         if f == 0 {
@@ -1311,9 +1230,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
         spec: a.spec.clone(),
-        weld: spec
-            .as_ref()
-            .map(|s| weld_verdict(&along, s.leg_underrun.is_some())),
+        weld: spec.as_ref().map(|_| weld_verdict(&weld)),
         verdicts: spec.map(|_| Verdicts {
             pass: verdicts[0],
             fail: verdicts[1],

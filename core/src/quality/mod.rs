@@ -28,6 +28,9 @@
 
 use core::fmt;
 
+mod weld;
+pub use weld::{RuleSet, Share, Stretch, WeldJudge, Worst};
+
 /// The joint the spec is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Joint {
@@ -416,6 +419,33 @@ pub enum Rule {
 }
 
 impl Rule {
+    /// Every rule, in [`bit`](Self::bit) order.
+    pub const ALL: [Rule; 13] = [
+        Self::Width,
+        Self::Height,
+        Self::Leg,
+        Self::Throat,
+        Self::Undercut,
+        Self::ExcessMetal,
+        Self::Convexity,
+        Self::ToeAngle,
+        Self::UndercutLength,
+        Self::InsufficientThroat,
+        Self::ExcessiveThroat,
+        Self::UndersizedFillet,
+        Self::UndersizedLength,
+    ];
+
+    /// The rule's bit in a [`RuleSet`].
+    ///
+    /// ```
+    /// use weldstereo_core::quality::Rule;
+    /// assert!(Rule::ALL.iter().enumerate().all(|(i, r)| r.bit() == 1 << i));
+    /// ```
+    pub fn bit(&self) -> u16 {
+        1 << (*self as u16)
+    }
+
     /// A short name for flags, with the ISO 5817 reference number where there is one.
     pub fn name(&self) -> &'static str {
         match self {
