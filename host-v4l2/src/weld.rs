@@ -369,8 +369,11 @@ const RELOCK_MAX: usize = 320;
 /// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
 pub const WHOLE_EVERY: usize = 30;
 
-/// Rows matched above a window for the matcher's semi-global paths from above to settle.
-const WARM_ROWS: usize = 16;
+/// Rows matched above a window for the matcher's semi-global paths from above to settle. The
+/// section's own rows towards the pool already warm them: 16, 8, 4 and 0 rows gave the same
+/// measures to the fourth decimal on a 60-frame default session and the same tolerance
+/// figures on the tuning sessions.
+const WARM_ROWS: usize = 4;
 /// Rows of margin on each side of a window for the freeze line's drift between frames.
 const WINDOW_MARGIN: usize = 6;
 
