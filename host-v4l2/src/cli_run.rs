@@ -907,6 +907,23 @@ impl ReportPages {
             ),
             ("working memory", format!("{} B", s.working_memory_bytes)),
         ];
+        let mut stats: Vec<(String, String)> =
+            stats.into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        if let Some(u) = weld.and_then(|w| w.undersized.as_ref()) {
+            let length = u
+                .length_mm
+                .map_or(String::new(), |l| format!(", {l:.1} mm"));
+            stats.push((
+                "undersized within the underrun (AWS: at most 10 % of the length)".into(),
+                format!("{:.1} %{length}", u.percent),
+            ));
+        }
+        if let Some(w) = weld.filter(|w| w.stretches_merged > 0) {
+            stats.push((
+                "stretches merged into the last listed".into(),
+                w.stretches_merged.to_string(),
+            ));
+        }
         report::Report {
             source: a.source.clone(),
             joint,
@@ -918,7 +935,7 @@ impl ReportPages {
             rows: self.rows,
             sections,
             snapshot: self.snapshot,
-            stats: stats.into_iter().map(|(k, v)| (k.to_string(), v)).collect(),
+            stats,
         }
     }
 }

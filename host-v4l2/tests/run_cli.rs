@@ -872,6 +872,11 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
     assert_eq!(weld["worst"]["rule"], "undersized-length", "{weld}");
     let share = weld["undersized"]["percent"].as_f64().unwrap();
     assert!(share > 10.0, "{weld}");
+    let page = std::fs::read_to_string(d.join("out0").join("report.html")).unwrap();
+    assert!(
+        page.contains("undersized within the underrun"),
+        "the report's statistics"
+    );
     // The first undersized profile alone, in the weld up to it: under 10 %, the weld passes.
     let first = profiles
         .iter()
