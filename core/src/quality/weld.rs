@@ -48,6 +48,16 @@ pub struct Stretch {
     pub to: Option<f32>,
 }
 
+impl Stretch {
+    /// Take in the profile `profile`: the worse verdict, the rules of both.
+    fn extend(&mut self, profile: u32, at: Option<f32>, verdict: Verdict, rules: RuleSet) {
+        self.last = profile;
+        self.to = at;
+        self.rules.0 |= rules.0;
+        self.verdict = worse(self.verdict, verdict);
+    }
+}
+
 /// The worst finding: the largest excess relative to its limit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Worst {
@@ -158,9 +168,7 @@ impl<const S: usize> WeldJudge<S> {
     fn stretch(&mut self, profile: u32, at: Option<f32>, verdict: Verdict, rules: RuleSet) {
         if let Some(s) = self.stretches.last_mut() {
             if s.last + 1 == profile && s.verdict == verdict {
-                s.last = profile;
-                s.to = at;
-                s.rules.0 |= rules.0;
+                s.extend(profile, at, verdict, rules);
                 return;
             }
         }
@@ -175,10 +183,7 @@ impl<const S: usize> WeldJudge<S> {
         if self.stretches.push(fresh).is_err() {
             self.merged += 1;
             if let Some(s) = self.stretches.last_mut() {
-                s.last = profile;
-                s.to = at;
-                s.rules.0 |= rules.0;
-                s.verdict = worse(s.verdict, verdict);
+                s.extend(profile, at, verdict, rules);
             }
         }
     }
