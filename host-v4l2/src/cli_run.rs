@@ -1316,6 +1316,10 @@ struct MetricReport {
     frames: usize,
     measured: usize,
     within: f64,
+    /// Mean signed error (measured - truth).
+    bias: Option<f64>,
+    /// Standard deviation of the signed error.
+    sd: Option<f64>,
     median_abs_error: Option<f64>,
     p95_abs_error: Option<f64>,
     max_abs_error: Option<f64>,
@@ -1339,9 +1343,13 @@ fn metric(truth: &Table, got: &Table, metric: &'static str, tol: f64) -> MetricR
             continue;
         };
         if let Some(v) = by_frame.get(frame.as_str()).and_then(|r| num(r, metric)) {
-            errs.push((v - tv).abs());
+            errs.push(v - tv);
         }
     }
+    let n = errs.len() as f64;
+    let bias = (n > 0.0).then(|| errs.iter().sum::<f64>() / n);
+    let sd = bias.map(|b| (errs.iter().map(|e| (e - b).powi(2)).sum::<f64>() / n).sqrt());
+    let mut errs: Vec<f64> = errs.iter().map(|e| e.abs()).collect();
     errs.sort_by(f64::total_cmp);
     let pick =
         |q: f64| (!errs.is_empty()).then(|| errs[((errs.len() - 1) as f64 * q).round() as usize]);
@@ -1352,6 +1360,8 @@ fn metric(truth: &Table, got: &Table, metric: &'static str, tol: f64) -> MetricR
         frames,
         measured: errs.len(),
         within,
+        bias,
+        sd,
         median_abs_error: pick(0.5),
         p95_abs_error: pick(0.95),
         max_abs_error: pick(1.0),
@@ -1403,8 +1413,8 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
     let mut out = std::io::stdout().lock();
     let _ = writeln!(
         out,
-        "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}",
-        "metric", "frames", "measured", "median", "p95", "max", "within"
+        "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "metric", "frames", "measured", "bias", "sd", "median", "p95", "max", "within"
     );
     for r in &reports {
         let tol = if r.tolerance.is_finite() {
@@ -1414,10 +1424,12 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
         };
         let _ = writeln!(
             out,
-            "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8}",
+            "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
             r.metric,
             r.frames,
             r.measured,
+            r.bias.map_or("-".into(), |v| format!("{v:+.3}")),
+            f(r.sd),
             f(r.median_abs_error),
             f(r.p95_abs_error),
             f(r.max_abs_error),
@@ -1431,6 +1443,29 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
 mod tests {
     use super::*;
     use weldstereo_core::profile::Measures;
+
+    #[test]
+    fn metric_reports_signed_bias_and_spread() {
+        let table = |vals: &[f64]| -> Table {
+            vals.iter()
+                .enumerate()
+                .map(|(i, v)| {
+                    Row::from([
+                        ("frame".to_string(), i.to_string()),
+                        ("width_mm".to_string(), v.to_string()),
+                    ])
+                })
+                .collect()
+        };
+        let truth = table(&[8.0, 8.0, 8.0, 8.0]);
+        let got = table(&[8.1, 7.9, 8.3, 8.1]);
+        let m = metric(&truth, &got, "width_mm", 0.15);
+        // Errors +0.1, -0.1, +0.3, +0.1: mean +0.1, sd sqrt(0.02) = 0.141.
+        assert!((m.bias.unwrap() - 0.1).abs() < 1e-9, "{:?}", m.bias);
+        assert!((m.sd.unwrap() - 0.02f64.sqrt()).abs() < 1e-9, "{:?}", m.sd);
+        assert_eq!((m.measured, m.within), (4, 0.75));
+        assert!((m.max_abs_error.unwrap() - 0.3).abs() < 1e-9);
+    }
 
     fn profile(cut: f32) -> FrameResult {
         FrameResult {
