@@ -182,33 +182,33 @@ impl Axes {
     }
 }
 
-/// A polyline through the finite points, broken where a value is missing.
+/// A polyline through the finite points, broken where a value is missing (a lone point is a
+/// dot).
 fn polyline(svg: &mut String, axes: &Axes, pts: &[(f64, f64)], colour: &str, dash: &str) {
-    let mut run: Vec<String> = Vec::new();
-    let flush = |run: &mut Vec<String>, svg: &mut String| {
-        if run.len() == 1 {
-            let _ = write!(
-                svg,
-                r#"<circle cx="{}" r="2" fill="{colour}"/>"#,
-                run[0].replace(',', r#"" cy=""#)
-            );
-        } else if run.len() > 1 {
-            let _ = write!(
-                svg,
-                r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="1.5" stroke-dasharray="{dash}"/>"#,
-                run.join(" ")
-            );
-        }
-        run.clear();
-    };
-    for &(x, y) in pts {
-        if y.is_finite() {
-            run.push(format!("{:.1},{:.1}", axes.px(x), axes.py(y)));
-        } else {
-            flush(&mut run, svg);
+    for run in pts.split(|p| !p.1.is_finite()) {
+        match run {
+            [] => {}
+            [(x, y)] => {
+                let _ = write!(
+                    svg,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="2" fill="{colour}"/>"#,
+                    axes.px(*x),
+                    axes.py(*y)
+                );
+            }
+            _ => {
+                let points: Vec<String> = run
+                    .iter()
+                    .map(|(x, y)| format!("{:.1},{:.1}", axes.px(*x), axes.py(*y)))
+                    .collect();
+                let _ = write!(
+                    svg,
+                    r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="1.5" stroke-dasharray="{dash}"/>"#,
+                    points.join(" ")
+                );
+            }
         }
     }
-    flush(&mut run, svg);
 }
 
 /// One measure along the weld: its series, the tolerance band, and the stretches that did not

@@ -1059,24 +1059,21 @@ impl WeldPipeline {
                 Some((u, frame.point([p.x, p.y, p.z], self.plate.height(p))))
             })
         };
-        let mut centre: Vec<f32> = Vec::new();
-        let (mut valid, mut top) = (0usize, 0f32);
-        for reach in [3.0, 20.0] {
-            centre.clear();
-            valid = 0;
-            for (u, p) in on_row(row) {
-                valid += 1;
-                top = top.max(p.height);
-                if (u as f32 - column).abs() <= reach {
-                    centre.push(p.along);
-                }
-            }
-            if !centre.is_empty() {
-                break;
-            }
-        }
-        centre.sort_by(f32::total_cmp);
-        let at = at.or_else(|| centre.get(centre.len() / 2).copied())?;
+        let seen: Vec<(usize, SectionPoint)> = on_row(row).collect();
+        let top = seen.iter().map(|p| p.1.height).fold(0f32, f32::max);
+        // Without a freeze point, the surface seen at the pool's column (a little wider when
+        // glare hides it) places the section.
+        let at = at.or_else(|| {
+            [3.0, 20.0].into_iter().find_map(|reach| {
+                let mut centre: Vec<f32> = seen
+                    .iter()
+                    .filter(|(u, _)| (*u as f32 - column).abs() <= reach)
+                    .map(|p| p.1.along)
+                    .collect();
+                centre.sort_by(f32::total_cmp);
+                centre.get(centre.len() / 2).copied()
+            })
+        })?;
         let rows = self.section_rows(row, at, frame, top + SECTION_HEADROOM_MM);
         let pts = rows
             .clone()
@@ -1086,7 +1083,7 @@ impl WeldPipeline {
         Some(SectionPoints {
             pts,
             rows,
-            valid_fraction: valid as f32 / w.max(1) as f32,
+            valid_fraction: seen.len() as f32 / w.max(1) as f32,
         })
     }
 
