@@ -18,6 +18,7 @@
 //! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
 //! | [`profile`] | pool and freeze line per row; cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters, the caller's bins |
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
+//! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -56,6 +57,7 @@ pub mod pipeline;
 pub mod profile;
 pub mod quality;
 pub mod rectify;
+pub mod wire;
 
 pub use error::{ConfigError, RowError};
 
