@@ -7,12 +7,13 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use weldstereo_core::profile::FilletMeasures;
 use weldstereo_core::quality::{
     Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict, WeldJudge,
 };
+use weldstereo_core::wire::Status;
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::link::{self, columns, toe_side, Outcome};
 use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
@@ -71,6 +72,8 @@ pub struct RunArgs {
     /// recording's timestamps.csv places its frames instead.
     #[arg(long)]
     travel_mm_s: Option<f64>,
+    #[command(flatten)]
+    link: crate::cli_link::LinkArgs,
 }
 
 /// A run of consecutive profiles with the same verdict other than pass.
@@ -383,15 +386,6 @@ fn aws_undercut_length(
     }
 }
 
-/// A lap fillet's toe value on the image's sides, `none` on the upper plate's side.
-fn toe_side<T: Copy>(m: &FilletMeasures, v: T, none: T) -> (T, T) {
-    if m.upper_on_right() {
-        (v, none)
-    } else {
-        (none, v)
-    }
-}
-
 /// A frame's measures as the quality rules take them.
 fn quality_input(r: &FrameResult) -> Measured {
     let some = |v: f32| v.is_finite().then_some(v);
@@ -517,6 +511,14 @@ impl Source {
     fn travel_mm_s(&self) -> Option<f64> {
         match self {
             Source::Mock { scene, .. } => Some(scene.travel_mm_s),
+            Source::Frames { .. } => None,
+        }
+    }
+
+    /// The mock's frame rate (a recording's comes from its timestamps).
+    fn fps(&self) -> Option<f64> {
+        match self {
+            Source::Mock { scene, .. } => Some(scene.fps),
             Source::Frames { .. } => None,
         }
     }
@@ -691,27 +693,6 @@ fn opt(v: Option<f32>, digits: usize) -> String {
     }
 }
 
-/// The measures in profiles.csv's columns: width, height, toe angles, area, undercuts. A fillet
-/// gives its lower leg as the width, its upper leg as the height, and its toe's angle and
-/// undercut on the toe's side.
-fn columns(r: &FrameResult) -> Option<[f32; 7]> {
-    if let Some(m) = &r.measures {
-        return Some([
-            m.width,
-            m.height,
-            m.toe_angles.0,
-            m.toe_angles.1,
-            m.area,
-            m.undercut.0,
-            m.undercut.1,
-        ]);
-    }
-    let m = r.fillet.as_ref()?;
-    let (tl, tr) = toe_side(m, m.toe_angle, f32::NAN);
-    let (ul, ur) = toe_side(m, m.undercut, f32::NAN);
-    Some([m.leg_lower, m.leg_upper, tl, tr, m.area, ul, ur])
-}
-
 fn measures_row(frame: usize, joint: &str, r: &FrameResult) -> String {
     let f = r.fillet.as_ref();
     let (len, wid) = (r.pool_mm.map(|p| p.0), r.pool_mm.map(|p| p.1));
@@ -724,40 +705,6 @@ fn measures_row(frame: usize, joint: &str, r: &FrameResult) -> String {
         r.pool.map_or(String::new(), |p| p.width_px.to_string()),
         opt(len, 3),
         opt(wid, 3),
-    ]
-    .join(",")
-}
-
-fn csv_row(frame: usize, us: Option<u64>, r: &FrameResult, judged: Option<&Judgement>) -> String {
-    let m = columns(r);
-    let col = |k: usize, digits: usize| opt(m.and_then(|m| m.get(k).copied()), digits);
-    let mut flags: Vec<String> = r.flags.iter().map(|f| f.to_string()).collect();
-    flags.extend(
-        judged
-            .iter()
-            .flat_map(|j| j.findings.iter().map(|f| f.to_string())),
-    );
-    if judged.is_some_and(|j| j.undersized) {
-        flags.push("undersized".into());
-    }
-    let flags = flags.join("|");
-    let verdict = judged.map_or("", |j| j.verdict.name());
-    [
-        frame.to_string(),
-        us.map_or(String::new(), |t| t.to_string()),
-        r.pool.map_or(String::new(), |p| p.freeze_row().to_string()),
-        r.profile_row.map_or(String::new(), |v| v.to_string()),
-        col(0, 4),
-        col(1, 4),
-        col(2, 3),
-        col(3, 3),
-        col(4, 4),
-        col(5, 4),
-        col(6, 4),
-        opt(r.center_offset_mm, 4),
-        format!("{:.4}", r.valid_fraction),
-        verdict.to_string(),
-        flags,
     ]
     .join(",")
 }
@@ -986,6 +933,9 @@ struct Summary {
     spec: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     verdicts: Option<Verdicts>,
+    /// What the link carried (`--uart`, `--can`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    link: Option<crate::cli_link::LinkSummary>,
     /// With `--spec`: the whole weld's verdict, worst finding and stretches.
     #[serde(skip_serializing_if = "Option::is_none")]
     weld: Option<WeldVerdict>,
@@ -1052,6 +1002,8 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             dir.display()
         )));
     }
+    let period_s = 1.0 / source.fps().unwrap_or(30.0);
+    let mut link_out = crate::cli_link::LinkOut::open(&a.link, period_s)?;
     let (width, cal_size) = (cal.width, (cal.width, cal.height));
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
     let resolution = pipeline.px_per_mm_height();
@@ -1140,7 +1092,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                         bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
                         (
                             FrameResult {
-                                flags: vec!["bad-frame"],
+                                flags: Status::BAD_FRAME,
                                 ..FrameResult::default()
                             },
                             us,
@@ -1152,7 +1104,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                 bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
                 (
                     FrameResult {
-                        flags: vec!["unreadable"],
+                        flags: Status::UNREADABLE,
                         ..FrameResult::default()
                     },
                     None,
@@ -1194,11 +1146,22 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         if !result.flags.is_empty() {
             flagged += 1;
         }
-        put(
-            &mut csv,
-            &csv_path,
-            &format!("{}\n", csv_row(f, us, &result, judged.as_ref())),
-        )?;
+        let mut wire = link::profile(&Outcome {
+            frame: f,
+            timestamp_us: us,
+            result: &result,
+            judged: judged.as_ref(),
+            position_mm: at_mm,
+            fillet: spec_joint == Joint::Fillet,
+        });
+        wire.seq = f as u32;
+        put(&mut csv, &csv_path, &format!("{}\n", link::csv_row(&wire)))?;
+        if let Some(l) = &mut link_out {
+            let t = us.zip(first_us).map_or(f as f64 * period_s, |(t, t0)| {
+                t.saturating_sub(t0) as f64 * 1e-6
+            });
+            l.send(&wire, t);
+        }
         put(
             &mut more,
             &more_path,
@@ -1248,6 +1211,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         relocks: pipeline.matched.relocks,
         spec: a.spec.clone(),
         weld: spec.as_ref().map(|_| weld_verdict(&weld)),
+        link: link_out.map(|l| l.finish()),
         verdicts: spec.map(|_| Verdicts {
             pass: verdicts[0],
             fail: verdicts[1],

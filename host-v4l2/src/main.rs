@@ -1,6 +1,7 @@
 //! `weldstereo`: the command-line front end of the weldstereo host.
 
 mod cli_calib;
+mod cli_link;
 mod cli_run;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
@@ -47,6 +48,10 @@ enum Command {
     Run(cli_run::RunArgs),
     /// Compare a run's profiles.csv with a synthetic session's truth.csv.
     EvalProfiles(cli_run::EvalProfilesArgs),
+    /// Receive profiles from a serial line (the far end of `run --uart`) as profiles.csv rows.
+    Listen(cli_link::ListenArgs),
+    /// Decode a UART capture or a candump log into profiles.csv rows.
+    Decode(cli_link::DecodeArgs),
 }
 
 #[derive(Args)]
@@ -550,6 +555,8 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth(a),
         Command::Run(a) => cli_run::run(a),
         Command::EvalProfiles(a) => cli_run::eval_profiles(a),
+        Command::Listen(a) => cli_link::listen(a),
+        Command::Decode(a) => cli_link::decode(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

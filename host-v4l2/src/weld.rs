@@ -13,9 +13,10 @@ use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::{
     measure, measure_fillet, FilletMeasures, MeasureConfig, Measures, PlatePlane, Pool,
-    PoolTracker, Section, Travel, Unmeasured,
+    PoolTracker, Section, Travel,
 };
 use weldstereo_core::rectify::RectifiedRow;
+use weldstereo_core::wire::Status;
 use weldstereo_core::StereoConfig;
 
 /// Working distances lock-on must find the plate within, mm.
@@ -469,7 +470,7 @@ pub struct FrameResult {
     /// Rows the cross-section's points came from.
     pub section_rows: Option<std::ops::Range<usize>>,
     /// What went wrong, if anything.
-    pub flags: Vec<&'static str>,
+    pub flags: Status,
     /// The resampled profile: lateral position and height above the plate line, mm.
     pub points: Vec<(f32, f32)>,
 }
@@ -634,7 +635,7 @@ impl WeldPipeline {
                 self.given_disparity,
             ) = keep;
             out = self.process_locked(left, right)?;
-            out.flags.push("relocked");
+            out.flags.insert(Status::RELOCKED);
             if out.measures.is_some() || out.fillet.is_some() {
                 self.relock_at = RELOCK_AFTER;
             }
@@ -819,7 +820,7 @@ impl WeldPipeline {
             ..FrameResult::default()
         };
         let Some(pool) = out.pool else {
-            out.flags.push("no-pool");
+            out.flags.insert(Status::NO_POOL);
             return out;
         };
         out.pool_mm = self.pool_size(&pool);
@@ -840,20 +841,20 @@ impl WeldPipeline {
             let mut attempt = FrameResult {
                 pool: out.pool,
                 pool_mm: out.pool_mm,
-                flags: Vec::new(),
+                flags: Status::default(),
                 ..FrameResult::default()
             };
             attempt.profile_row = Some(cut.row);
             self.measure_row(cut, disp, &mut attempt, self.weld_direction);
-            let hidden = attempt.flags.contains(&Unmeasured::ToeHidden.name());
+            let hidden = attempt.flags.contains(Status::TOE_HIDDEN);
             if !hidden || k == STEPS_BACK {
                 if k > 0 && !hidden {
-                    attempt.flags.push("moved-back");
+                    attempt.flags.insert(Status::MOVED_BACK);
                 }
                 return attempt;
             }
         }
-        out.flags.push("no-profile-row");
+        out.flags.insert(Status::NO_PROFILE_ROW);
         out
     }
 
@@ -1127,14 +1128,14 @@ impl WeldPipeline {
         let row = cut.row as usize;
         let at = cut.along(&frame);
         let Some(section) = self.section_points(row, cut.column, disp, &frame, at) else {
-            out.flags.push("too-few-points");
+            out.flags.insert(Status::TOO_FEW_POINTS);
             return None;
         };
         out.valid_fraction = section.valid_fraction;
         out.section_rows = Some(section.rows.clone());
         let pts = section.pts;
         if pts.len() < 20 {
-            out.flags.push("too-few-points");
+            out.flags.insert(Status::TOO_FEW_POINTS);
             return None;
         }
         let spacing = self.settings.spacing_mm;
@@ -1170,7 +1171,7 @@ impl WeldPipeline {
         let line = match measured {
             Ok(line) => line,
             Err(why) => {
-                out.flags.push(why.name());
+                out.flags.insert(why.into());
                 return None;
             }
         };

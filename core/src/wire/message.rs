@@ -1,6 +1,7 @@
 //! The [`Profile`] and [`VerdictMsg`] messages.
 
 use super::Error;
+use crate::profile::Unmeasured;
 use crate::quality::{Rule, Verdict, MAX_FINDINGS};
 
 /// Most profile points one [`Profile`] carries (51.2 mm of section at 0.1 mm).
@@ -111,6 +112,24 @@ impl Status {
     pub fn from_name(name: &str) -> Option<Status> {
         let i = Self::NAMES.iter().position(|n| *n == name)?;
         Some(Status(1 << i))
+    }
+}
+
+impl From<Unmeasured> for Status {
+    /// The flag of a section that gave no measures.
+    ///
+    /// ```
+    /// use weldstereo_core::{profile::Unmeasured, wire::Status};
+    /// assert_eq!(Status::from(Unmeasured::ToeHidden), Status::TOE_HIDDEN);
+    /// ```
+    fn from(why: Unmeasured) -> Self {
+        match why {
+            Unmeasured::NoPlate => Self::NO_PLATE,
+            Unmeasured::NoBead => Self::NO_BEAD,
+            Unmeasured::OpenSide => Self::OPEN_SIDE,
+            Unmeasured::ToeHidden => Self::TOE_HIDDEN,
+            Unmeasured::OnePlate => Self::ONE_PLATE,
+        }
     }
 }
 
