@@ -6,7 +6,8 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 use weldstereo_core::quality::{
     Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict, WeldJudge,
 };
@@ -15,6 +16,7 @@ use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::link::{self, columns, toe_side, Outcome};
 use weldstereo_host::pfm::{self, FloatImage};
+use weldstereo_host::queue::{Queue, WhenFull};
 use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
 use weldstereo_host::weld::{FrameResult, LastFrame, ProfileSettings, WeldPipeline};
@@ -72,6 +74,11 @@ pub struct RunArgs {
     /// recording's timestamps.csv places its frames instead.
     #[arg(long)]
     travel_mm_s: Option<f64>,
+    /// Deliver a recording's frames at their capture times (timestamps.csv; else the mock's
+    /// rate or 30 fps), as a live camera would: the stages run on their own threads and a
+    /// stage that falls behind drops the oldest frame (counted in summary.json).
+    #[arg(long)]
+    pace: bool,
     #[command(flatten)]
     link: crate::cli_link::LinkArgs,
 }
@@ -936,6 +943,8 @@ struct Summary {
     /// What the link carried (`--uart`, `--can`).
     #[serde(skip_serializing_if = "Option::is_none")]
     link: Option<crate::cli_link::LinkSummary>,
+    /// Capture-to-sent latency and drops of the threaded pipeline.
+    latency: Latency,
     /// With `--spec`: the whole weld's verdict, worst finding and stretches.
     #[serde(skip_serializing_if = "Option::is_none")]
     weld: Option<WeldVerdict>,
@@ -965,6 +974,216 @@ fn put(w: &mut impl std::io::Write, path: &Path, text: &str) -> Result<(), Error
 const MIN_PX_PER_MM: f64 = 1.0;
 /// The band matcher's disparity noise on a flat plate (README), px.
 const MATCHER_NOISE_PX: f64 = 0.15;
+
+/// Frames each queue between the threads holds: two frames of slack on a live source.
+const QUEUE_FRAMES: usize = 2;
+
+/// A source frame: both views, its capture time (µs), and the mock's truth.
+type RawFrame = (Grey, Grey, Option<u64>, Option<truth::Truth>);
+
+/// A frame from the acquisition thread.
+struct Acquired {
+    f: usize,
+    frame: Result<RawFrame, Error>,
+    /// When it was captured (delivered by the source).
+    at: Instant,
+}
+
+/// A frame from the processing thread.
+struct Processed {
+    f: usize,
+    result: FrameResult,
+    us: Option<u64>,
+    truth: Option<truth::Truth>,
+    at: Instant,
+    /// Host pipeline time, ms (none for an unreadable frame).
+    ms: Option<f64>,
+    /// The pipeline's views of frame 0, for the report.
+    last: Option<Box<LastFrame>>,
+}
+
+/// Set once Ctrl-C is pressed: the source stops, the other stages drain, outputs are flushed.
+fn stop_on_ctrl_c() -> &'static AtomicBool {
+    static STOP: AtomicBool = AtomicBool::new(false);
+    static HANDLER: std::sync::Once = std::sync::Once::new();
+    HANDLER.call_once(|| {
+        if let Err(e) = ctrlc::set_handler(|| STOP.store(true, Ordering::Relaxed)) {
+            eprintln!("weldstereo: warning: Ctrl-C will not stop the run cleanly: {e}");
+        }
+    });
+    &STOP
+}
+
+/// The acquisition stage: every frame of the source, paced at its capture times with `--pace`.
+fn acquire(
+    a: &RunArgs,
+    source: &Source,
+    mut first: Option<RawFrame>,
+    out: &Queue<Acquired>,
+    stop: &AtomicBool,
+) {
+    let start = Instant::now();
+    let period_us = 1e6 / source.fps().unwrap_or(30.0);
+    let mut t0 = None;
+    for f in 0..source.len() {
+        if stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let frame = match first.take() {
+            Some(cached) => Ok(cached),
+            None => source.frame(f, a.behind),
+        };
+        if a.pace {
+            let us = frame.as_ref().ok().and_then(|x| x.2).map(|us| {
+                let t0 = *t0.get_or_insert(us);
+                us.saturating_sub(t0)
+            });
+            let due = start + Duration::from_micros(us.unwrap_or((f as f64 * period_us) as u64));
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
+        let at = Instant::now();
+        if !out.push(Acquired { f, frame, at }) {
+            break;
+        }
+    }
+}
+
+/// The processing stage: the weld pipeline on each frame.
+fn process_frames(
+    a: &RunArgs,
+    pipeline: &mut WeldPipeline,
+    input: &Queue<Acquired>,
+    out: &Queue<Processed>,
+    bar: &indicatif::ProgressBar,
+    cal_size: (usize, usize),
+) {
+    let warn = |f: usize, e: &Error| bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
+    let failed = |flags| FrameResult {
+        flags,
+        ..FrameResult::default()
+    };
+    while let Some(Acquired { f, frame, at }) = input.pop() {
+        let p = match frame {
+            Ok((l, r, us, truth)) => {
+                let start = Instant::now();
+                let res = given_disparity(a, f, &cal_size)
+                    .map(|d| pipeline.given_disparity = d)
+                    .and_then(|()| pipeline.process(&l, &r));
+                let ms = Some(start.elapsed().as_secs_f64() * 1e3);
+                let result = match res {
+                    Ok(res) => {
+                        if let Err(e) = save_frame(a, f, pipeline, cal_size.0) {
+                            warn(f, &e);
+                        }
+                        res
+                    }
+                    Err(e) => {
+                        warn(f, &e);
+                        failed(Status::BAD_FRAME)
+                    }
+                };
+                let last = (f == 0).then(|| Box::new(pipeline.last().clone()));
+                Processed {
+                    f,
+                    result,
+                    us,
+                    truth,
+                    at,
+                    ms,
+                    last,
+                }
+            }
+            Err(e) => {
+                warn(f, &e);
+                Processed {
+                    f,
+                    result: failed(Status::UNREADABLE),
+                    us: None,
+                    truth: None,
+                    at,
+                    ms: None,
+                    last: None,
+                }
+            }
+        };
+        if !out.push(p) {
+            break;
+        }
+    }
+}
+
+/// Capture-to-sent latency of every frame, and the throughput.
+#[derive(Default)]
+struct LatencyClock {
+    ms: Vec<f64>,
+    start: Option<Instant>,
+}
+
+/// Latency percentiles and throughput, for `summary.json`.
+#[derive(Serialize)]
+struct Latency {
+    /// Frames through every stage.
+    frames: usize,
+    /// Frames dropped by a stage that fell behind (`--pace`).
+    dropped: usize,
+    /// Capture to profile written and sent, ms.
+    p50_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+    /// Frames out per second of wall time.
+    throughput_fps: f64,
+    /// The run was stopped by Ctrl-C.
+    interrupted: bool,
+}
+
+impl LatencyClock {
+    fn add(&mut self, d: Duration) {
+        self.start.get_or_insert_with(Instant::now);
+        self.ms.push(d.as_secs_f64() * 1e3);
+    }
+
+    fn fps(&self) -> f64 {
+        let secs = self.start.map_or(0.0, |s| s.elapsed().as_secs_f64());
+        if secs > 0.0 {
+            (self.ms.len().saturating_sub(1)) as f64 / secs
+        } else {
+            0.0
+        }
+    }
+
+    fn percentile(&self, q: f64) -> f64 {
+        let mut v = self.ms.clone();
+        v.sort_by(f64::total_cmp);
+        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    }
+
+    /// The live status line.
+    fn status(&self, dropped: usize) -> String {
+        let recent = LatencyClock {
+            ms: self.ms.iter().rev().take(100).copied().collect(),
+            start: None,
+        };
+        format!(
+            "{:.1} fps, latency p50 {:.0} ms, {dropped} dropped",
+            self.fps(),
+            recent.percentile(0.5)
+        )
+    }
+
+    fn summary(&self, dropped: usize, interrupted: bool) -> Latency {
+        Latency {
+            frames: self.ms.len(),
+            dropped,
+            p50_ms: self.percentile(0.5),
+            p99_ms: self.percentile(0.99),
+            max_ms: self.percentile(1.0),
+            throughput_fps: self.fps(),
+            interrupted,
+        }
+    }
+}
 
 pub fn run(a: &RunArgs) -> Result<(), Error> {
     std::fs::create_dir_all(&a.out)
@@ -1004,7 +1223,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     }
     let period_s = 1.0 / source.fps().unwrap_or(30.0);
     let mut link_out = crate::cli_link::LinkOut::open(&a.link, period_s)?;
-    let (width, cal_size) = (cal.width, (cal.width, cal.height));
+    let cal_size = (cal.width, cal.height);
     let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
     let resolution = pipeline.px_per_mm_height();
     if let Some(r) = resolution.filter(|r| *r < MIN_PX_PER_MM) {
@@ -1063,122 +1282,127 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     });
     let mut pages = ReportPages::new(n, spec.as_ref());
     let bar = indicatif::ProgressBar::new(n as u64);
-    let (mut measured, mut flagged, mut widths, mut heights, mut times) =
-        (0, 0, Vec::new(), Vec::new(), Vec::new());
-    for f in 0..n {
-        let frame = match first.take() {
-            Some(cached) => Ok(cached),
-            None => source.frame(f, a.behind),
-        };
-        let (result, us) = match frame {
-            Ok((l, r, us, t)) => {
-                if let Some(t) = t {
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let (mut measured, mut flagged, mut widths, mut heights) = (0, 0, Vec::new(), Vec::new());
+    let mut times = Vec::new();
+    let when_full = if a.pace {
+        WhenFull::DropOldest
+    } else {
+        WhenFull::Wait
+    };
+    let acquired = Queue::new(QUEUE_FRAMES, when_full);
+    let processed = Queue::new(QUEUE_FRAMES, when_full);
+    let mut clock = LatencyClock::default();
+    let stop = stop_on_ctrl_c();
+    let pipeline_ref = &mut pipeline;
+    let outcome = std::thread::scope(|sc| {
+        sc.spawn(|| {
+            acquire(a, &source, first.take(), &acquired, stop);
+            acquired.close();
+        });
+        sc.spawn(|| {
+            process_frames(a, pipeline_ref, &acquired, &processed, &bar, cal_size);
+            processed.close();
+        });
+        let result = (|| -> Result<(), Error> {
+            while let Some(Processed {
+                f,
+                result,
+                us,
+                truth,
+                at,
+                ms,
+                last,
+            }) = processed.pop()
+            {
+                times.extend(ms);
+                if let Some(t) = truth {
                     let _ = writeln!(truth_text, "{}", t.csv());
                     let _ = writeln!(truth_more, "{}", t.measures_csv());
                 }
-                let start = Instant::now();
-                let res = given_disparity(a, f, &cal_size)
-                    .map(|d| pipeline.given_disparity = d)
-                    .and_then(|()| pipeline.process(&l, &r));
-                times.push(start.elapsed().as_secs_f64() * 1e3);
-                match res {
-                    Ok(res) => {
-                        if let Err(e) = save_frame(a, f, &pipeline, width) {
-                            bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
-                        }
-                        (res, us)
-                    }
-                    Err(e) => {
-                        bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
-                        (
-                            FrameResult {
-                                flags: Status::BAD_FRAME,
-                                ..FrameResult::default()
-                            },
-                            us,
-                        )
-                    }
+                let input = quality_input(&result);
+                let mut judged = spec.as_ref().map(|s| s.judge(&input));
+                if let (None, Some(t)) = (first_us, us) {
+                    first_us = Some(t);
                 }
+                let at_mm = source.position_mm(f).or_else(|| {
+                    travel
+                        .zip(us.zip(first_us))
+                        .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6)
+                });
+                if let Some(j) = &mut judged {
+                    if let Some(rule) = &mut undercut_length {
+                        aws_undercut_length(rule, j, &input, at_mm);
+                    }
+                    // Counted after the rules over the length, which can still fail the profile.
+                    let k = match j.verdict {
+                        Verdict::Pass => 0,
+                        Verdict::Fail => 1,
+                        Verdict::Unmeasured => 2,
+                    };
+                    verdicts[k] += 1;
+                    weld.push(f as u32, at_mm.map(|v| v as f32), j);
+                }
+                pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
+                if let Some(last) = &last {
+                    pages.snapshot(f, &result, last, cal_size);
+                }
+                if let Some(m) = columns(&result) {
+                    measured += 1;
+                    widths.push(f64::from(m[0]));
+                    heights.push(f64::from(m[1]));
+                }
+                if !result.flags.is_empty() {
+                    flagged += 1;
+                }
+                let mut wire = link::profile(&Outcome {
+                    frame: f,
+                    timestamp_us: us,
+                    result: &result,
+                    judged: judged.as_ref(),
+                    position_mm: at_mm,
+                    fillet: spec_joint == Joint::Fillet,
+                });
+                wire.seq = f as u32;
+                put(&mut csv, &csv_path, &format!("{}\n", link::csv_row(&wire)))?;
+                if let Some(l) = &mut link_out {
+                    let t = us.zip(first_us).map_or(f as f64 * period_s, |(t, t0)| {
+                        t.saturating_sub(t0) as f64 * 1e-6
+                    });
+                    l.send(&wire, t);
+                }
+                put(
+                    &mut more,
+                    &more_path,
+                    &format!("{}\n", measures_row(f, joint, &result)),
+                )?;
+                let mut line = format!(
+                    "{{\"frame\":{f},\"profile_row\":{},\"points\":[",
+                    result.profile_row.map_or("null".into(), |r| r.to_string())
+                );
+                for (i, (s, h)) in result.points.iter().enumerate() {
+                    let _ = write!(line, "{}[{s:.3},{h:.4}]", if i > 0 { "," } else { "" });
+                }
+                line.push_str("]}\n");
+                put(&mut jsonl, &jsonl_path, &line)?;
+                clock.add(at.elapsed());
+                bar.set_message(clock.status(acquired.dropped() + processed.dropped()));
+                bar.inc(1);
             }
-            Err(e) => {
-                bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
-                (
-                    FrameResult {
-                        flags: Status::UNREADABLE,
-                        ..FrameResult::default()
-                    },
-                    None,
-                )
-            }
-        };
-        let input = quality_input(&result);
-        let mut judged = spec.as_ref().map(|s| s.judge(&input));
-        if let (None, Some(t)) = (first_us, us) {
-            first_us = Some(t);
-        }
-        let at_mm = source.position_mm(f).or_else(|| {
-            travel
-                .zip(us.zip(first_us))
-                .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6)
-        });
-        if let Some(j) = &mut judged {
-            if let Some(rule) = &mut undercut_length {
-                aws_undercut_length(rule, j, &input, at_mm);
-            }
-            // Counted after the rules over the length, which can still fail the profile.
-            let k = match j.verdict {
-                Verdict::Pass => 0,
-                Verdict::Fail => 1,
-                Verdict::Unmeasured => 2,
-            };
-            verdicts[k] += 1;
-            weld.push(f as u32, at_mm.map(|v| v as f32), j);
-        }
-        pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
-        if f == 0 {
-            pages.snapshot(f, &result, pipeline.last(), cal_size);
-        }
-        if let Some(m) = columns(&result) {
-            measured += 1;
-            widths.push(f64::from(m[0]));
-            heights.push(f64::from(m[1]));
-        }
-        if !result.flags.is_empty() {
-            flagged += 1;
-        }
-        let mut wire = link::profile(&Outcome {
-            frame: f,
-            timestamp_us: us,
-            result: &result,
-            judged: judged.as_ref(),
-            position_mm: at_mm,
-            fillet: spec_joint == Joint::Fillet,
-        });
-        wire.seq = f as u32;
-        put(&mut csv, &csv_path, &format!("{}\n", link::csv_row(&wire)))?;
-        if let Some(l) = &mut link_out {
-            let t = us.zip(first_us).map_or(f as f64 * period_s, |(t, t0)| {
-                t.saturating_sub(t0) as f64 * 1e-6
-            });
-            l.send(&wire, t);
-        }
-        put(
-            &mut more,
-            &more_path,
-            &format!("{}\n", measures_row(f, joint, &result)),
-        )?;
-        let mut line = format!(
-            "{{\"frame\":{f},\"profile_row\":{},\"points\":[",
-            result.profile_row.map_or("null".into(), |r| r.to_string())
-        );
-        for (i, (s, h)) in result.points.iter().enumerate() {
-            let _ = write!(line, "{}[{s:.3},{h:.4}]", if i > 0 { "," } else { "" });
-        }
-        line.push_str("]}\n");
-        put(&mut jsonl, &jsonl_path, &line)?;
-        bar.inc(1);
-    }
+            Ok(())
+        })();
+        // On an error here, stop the other stages too.
+        acquired.close();
+        processed.close();
+        result
+    });
     bar.finish_and_clear();
+    outcome?;
+    let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
+    let dropped = acquired.dropped() + processed.dropped();
     if matches!(source, Source::Mock { .. }) {
         for (name, text) in [
             ("truth.csv", &truth_text),
@@ -1209,6 +1433,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
             .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
+        latency: clock.summary(dropped, interrupted),
         spec: a.spec.clone(),
         weld: spec.as_ref().map(|_| weld_verdict(&weld)),
         link: link_out.map(|l| l.finish()),
@@ -1225,11 +1450,17 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");
     std::fs::write(&sp, text + "\n").map_err(|e| Error::file(&sp, format!("cannot write: {e}")))?;
+    let l = &summary.latency;
     println!(
-        "{n} frames, {measured} measured, {flagged} flagged; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); outputs in {}",
+        "{} frames, {measured} measured, {flagged} flagged{}; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); latency p50 {:.0} ms, p99 {:.0} ms, {} dropped; outputs in {}",
+        l.frames,
+        if interrupted { " (stopped by Ctrl-C)" } else { "" },
         summary.width_mm_mean.map_or("-".into(), |v| format!("{v:.2}")),
         summary.height_mm_mean.map_or("-".into(), |v| format!("{v:.2}")),
         summary.process_ms_median,
+        l.p50_ms,
+        l.p99_ms,
+        l.dropped,
         a.out.display()
     );
     Ok(())

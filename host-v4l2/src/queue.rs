@@ -124,3 +124,42 @@ impl<T> Queue<T> {
         self.lock().high_water
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waiting_loses_nothing_and_keeps_order() {
+        let q = Queue::new(3, WhenFull::Wait);
+        let got = std::thread::scope(|s| {
+            s.spawn(|| {
+                for i in 0..10_000 {
+                    assert!(q.push(i));
+                }
+                q.close();
+            });
+            let mut got = Vec::new();
+            while let Some(i) = q.pop() {
+                got.push(i);
+            }
+            got
+        });
+        assert_eq!(got, (0..10_000).collect::<Vec<_>>());
+        assert_eq!(q.dropped(), 0);
+        assert!(q.high_water() <= 3);
+    }
+
+    #[test]
+    fn dropping_keeps_the_newest_and_counts_the_rest() {
+        let q = Queue::new(4, WhenFull::DropOldest);
+        for i in 0..100 {
+            q.push(i);
+        }
+        assert_eq!(q.dropped(), 96);
+        q.close();
+        assert!(!q.push(7), "a closed queue takes nothing");
+        let rest: Vec<i32> = std::iter::from_fn(|| q.pop()).collect();
+        assert_eq!(rest, [96, 97, 98, 99]);
+    }
+}

@@ -1,6 +1,7 @@
-//! The link end to end: `run --uart` into a real pseudo-terminal pair with `listen` on the far
-//! end, `run --can loopback` classic and FD through a candump log, and `decode`; the decoded
-//! rows must equal `profiles.csv`.
+//! Live operation end to end: `run --uart` into a real pseudo-terminal pair with `listen` on
+//! the far end, `run --can loopback` classic and FD through a candump log, and `decode` (the
+//! decoded rows must equal `profiles.csv`); the threaded pipeline paced at the camera's rate,
+//! and a clean stop on Ctrl-C.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -270,4 +271,94 @@ fn bad_link_options_give_one_line_errors() {
     let o = run(&["decode", "--uart-capture", s(&d.join("missing.bin"))]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.bin"));
     assert!(!o.status.success());
+}
+
+/// A recorded session of `frames` frames at 30 fps.
+fn recording(name: &str, frames: &str) -> PathBuf {
+    let d = tmp(name);
+    ok(&run(&["synth", "--frames", frames, "--out", s(&d)]));
+    d
+}
+
+#[test]
+fn a_paced_recording_runs_through_the_threads_and_reports_latency() {
+    let rec = recording("paced-rec", "6");
+    let out = tmp("paced");
+    ok(&run(&[
+        "run",
+        "--source",
+        &format!("frames:{}", s(&rec)),
+        "--out",
+        s(&out),
+        "--pace",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let l = &v["latency"];
+    let (frames, dropped) = (
+        l["frames"].as_u64().unwrap(),
+        l["dropped"].as_u64().unwrap(),
+    );
+    // Drops depend on this machine's load; every frame is either through or counted.
+    assert_eq!(frames + dropped, 6, "{l}");
+    let rows = read(&out.join("profiles.csv")).lines().count() as u64 - 1;
+    assert_eq!(rows, frames);
+    let (p50, p99, max) = (
+        l["p50_ms"].as_f64().unwrap(),
+        l["p99_ms"].as_f64().unwrap(),
+        l["max_ms"].as_f64().unwrap(),
+    );
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{l}");
+    assert_eq!(l["interrupted"], false);
+}
+
+#[test]
+fn ctrl_c_stops_cleanly_and_keeps_every_output() {
+    let out = tmp("sigint");
+    let child = exe()
+        .args([
+            "run",
+            "--source",
+            "mock",
+            "--frames",
+            "200",
+            "--out",
+            s(&out),
+            "--pace",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let it lock on and run a few frames.
+    let csv = out.join("profiles.csv");
+    let start = Instant::now();
+    while read_or_empty(&csv).lines().count() < 3 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no profiles");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    let frames = v["latency"]["frames"].as_u64().unwrap();
+    assert_eq!(v["latency"]["interrupted"], true, "{}", v["latency"]);
+    assert!(frames < 200, "stopped early: {frames}");
+    let text = read(&csv);
+    assert_eq!(
+        text.lines().count() as u64 - 1,
+        frames,
+        "every profile flushed"
+    );
+    assert!(text.ends_with('\n'));
+    assert!(text.lines().skip(1).all(|l| l.split(',').count() == 15));
+    assert!(out.join("report.html").exists());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("stopped by Ctrl-C"));
+}
+
+fn read_or_empty(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_default()
 }
