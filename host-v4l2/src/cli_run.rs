@@ -13,6 +13,12 @@ use weldstereo_core::quality::{
 };
 use weldstereo_core::wire::Status;
 use weldstereo_host::calib::{Calibration, LoadOptions};
+use weldstereo_host::camera::controls::settings;
+use weldstereo_host::camera::device::{expect_size, Settings, V4l2Camera};
+use weldstereo_host::camera::format::{Depth, PixelFormat};
+use weldstereo_host::camera::live::{Reconnecting, Stereo};
+use weldstereo_host::camera::negotiate::Want;
+use weldstereo_host::camera::pair::Pairer;
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::link::{self, columns, toe_side, Outcome};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -74,6 +80,29 @@ pub struct RunArgs {
     /// recording's timestamps.csv places its frames instead.
     #[arg(long)]
     travel_mm_s: Option<f64>,
+    /// V4L2 (`--source v4l2:A,B` or `v4l2-sbs:A`): the pixel format (GREY, Y10, Y16, YUYV;
+    /// default the first of these the device offers at the calibration's size).
+    #[arg(long, value_name = "FOURCC")]
+    format: Option<String>,
+    /// V4L2: the frame rate to ask for.
+    #[arg(long)]
+    fps: Option<u32>,
+    /// V4L2: manual exposure, µs (turns auto exposure off: the arc would drive it).
+    #[arg(long, value_name = "US")]
+    exposure_us: Option<f64>,
+    /// V4L2: manual gain (turns auto gain off).
+    #[arg(long)]
+    gain: Option<i64>,
+    /// V4L2: more controls, NAME=VALUE,... (brightness, contrast, gamma, ... or a hex id).
+    #[arg(long, default_value = "")]
+    controls: String,
+    /// V4L2: 10- and 16-bit samples to 8 bits: `scale` (the top 8 bits) or `shift:N` (bits
+    /// N..N+8, saturating: detail in the darker bead under a bright pool).
+    #[arg(long, default_value = "scale")]
+    depth: String,
+    /// V4L2, two devices: the largest difference of the two sensors' timestamps in a pair, µs.
+    #[arg(long, default_value_t = 2_000)]
+    max_skew_us: u64,
     /// Deliver a recording's frames at their capture times (timestamps.csv; else the mock's
     /// rate or 30 fps), as a live camera would: the stages run on their own threads and a
     /// stage that falls behind drops the oldest frame (counted in summary.json).
@@ -509,6 +538,12 @@ enum Source {
         rig: Box<Rig>,
         frames: usize,
     },
+    /// Live V4L2 cameras: frames until Ctrl-C (or `--frames`).
+    Live {
+        cams: Box<std::sync::Mutex<Stereo<V4l2Camera>>>,
+        frames: usize,
+        size: (usize, usize),
+    },
 }
 
 const MOCK_FRAMES: usize = 20;
@@ -518,7 +553,7 @@ impl Source {
     fn travel_mm_s(&self) -> Option<f64> {
         match self {
             Source::Mock { scene, .. } => Some(scene.travel_mm_s),
-            Source::Frames { .. } => None,
+            Source::Frames { .. } | Source::Live { .. } => None,
         }
     }
 
@@ -526,7 +561,7 @@ impl Source {
     fn fps(&self) -> Option<f64> {
         match self {
             Source::Mock { scene, .. } => Some(scene.fps),
-            Source::Frames { .. } => None,
+            Source::Frames { .. } | Source::Live { .. } => None,
         }
     }
 
@@ -565,11 +600,14 @@ impl Source {
             let cal = Calibration::load(&[calib], opts)?;
             return Ok((Source::Frames { pairs, stamps }, cal));
         }
+        if let Some(live) = open_live(a, opts)? {
+            return Ok(live);
+        }
         let preset = match a.source.as_str() {
             "mock" => "bead-on-plate",
             s => s.strip_prefix("mock:").ok_or_else(|| {
                 Error(format!(
-                    "--source: `{s}` is not frames:DIR, mock or mock:PRESET"
+                    "--source: `{s}` is not frames:DIR, mock, mock:PRESET, v4l2:LEFT,RIGHT or v4l2-sbs:DEVICE"
                 ))
             })?,
         };
@@ -599,7 +637,7 @@ impl Source {
     fn len(&self) -> usize {
         match self {
             Source::Frames { pairs, .. } => pairs.len(),
-            Source::Mock { frames, .. } => *frames,
+            Source::Mock { frames, .. } | Source::Live { frames, .. } => *frames,
         }
     }
 
@@ -607,7 +645,7 @@ impl Source {
     fn position_mm(&self, f: usize) -> Option<f64> {
         match self {
             Source::Frames { stamps, .. } => stamps.get(f).and_then(|s| s.position_mm),
-            Source::Mock { .. } => None,
+            Source::Mock { .. } | Source::Live { .. } => None,
         }
     }
 
@@ -636,8 +674,108 @@ impl Source {
                 let t = truth::row(scene, &world, rig, f, us, f64::from(behind));
                 Ok((l, r, Some(us), Some(t)))
             }
+            Source::Live { cams, size, .. } => {
+                let mut cams = cams.lock().unwrap_or_else(|e| e.into_inner());
+                let g = cams
+                    .grab(stop_on_ctrl_c())
+                    .ok_or_else(|| Error("stopped while the camera was away".into()))?;
+                let (l, r) = g.frames?;
+                let (l, r) = (expect_size(l, *size)?, expect_size(r, *size)?);
+                Ok((l, r, Some(g.t_us), None))
+            }
         }
     }
+
+    /// A live camera (frames come at its own rate; none are read ahead).
+    fn is_live(&self) -> bool {
+        matches!(self, Source::Live { .. })
+    }
+
+    /// Frames dropped by the camera pairing (two devices).
+    fn unmatched(&self) -> usize {
+        match self {
+            Source::Live { cams, .. } => cams.lock().map_or(0, |c| c.unmatched()),
+            _ => 0,
+        }
+    }
+
+    /// Whether any frame has a recorded position along the weld.
+    fn has_positions(&self) -> bool {
+        match self {
+            Source::Frames { stamps, .. } => stamps.iter().any(|s| s.position_mm.is_some()),
+            _ => false,
+        }
+    }
+}
+
+/// `--source v4l2:LEFT,RIGHT` or `v4l2-sbs:DEVICE`, with `--calib` (the size comes from it).
+fn open_live(a: &RunArgs, opts: LoadOptions) -> Result<Option<(Source, Calibration)>, Error> {
+    let (paths, sbs): (Vec<&str>, bool) = if let Some(rest) = a.source.strip_prefix("v4l2:") {
+        (rest.split(',').collect(), false)
+    } else if let Some(rest) = a.source.strip_prefix("v4l2-sbs:") {
+        (vec![rest], true)
+    } else {
+        return Ok(None);
+    };
+    if paths.len() != if sbs { 1 } else { 2 } || paths.iter().any(|p| p.is_empty()) {
+        return Err(Error(format!(
+            "--source: `{}` is not v4l2:LEFT,RIGHT or v4l2-sbs:DEVICE",
+            a.source
+        )));
+    }
+    let calib = a.calib.clone().ok_or_else(|| {
+        Error("--source v4l2: needs --calib FILE (the rig's stereo calibration)".into())
+    })?;
+    let cal = Calibration::load(&[calib], opts)?;
+    let format = a
+        .format
+        .as_deref()
+        .map(|f| {
+            let code: [u8; 4] = format!("{f:<4}").as_bytes().try_into().unwrap_or([0; 4]);
+            PixelFormat::from_fourcc(code)
+                .ok_or_else(|| Error(format!("--format: `{f}` is not GREY, Y10, Y16 or YUYV")))
+        })
+        .transpose()?;
+    let depth = match a.depth.as_str() {
+        "scale" => Depth::Scale,
+        d => d
+            .strip_prefix("shift:")
+            .and_then(|n| n.parse().ok())
+            .filter(|n| *n <= 8)
+            .map(Depth::Shift)
+            .ok_or_else(|| Error(format!("--depth: `{d}` is not scale or shift:0..8")))?,
+    };
+    let size = (cal.width, cal.height);
+    let width = if sbs { 2 * size.0 } else { size.0 };
+    let settings = Settings {
+        want: Want {
+            width: width as u32,
+            height: size.1 as u32,
+            format,
+        },
+        fps: a.fps,
+        controls: settings(a.exposure_us, a.gain, &a.controls)?,
+        depth,
+    };
+    let camera = |path: &str| {
+        let (path, s) = (PathBuf::from(path), settings.clone());
+        Reconnecting::new(Box::new(move || V4l2Camera::open(&path, &s)))
+    };
+    let stereo = if sbs {
+        Stereo::SideBySide(camera(paths[0])?)
+    } else {
+        Stereo::Two {
+            left: camera(paths[0])?,
+            right: camera(paths[1])?,
+            pairer: Pairer::new(a.max_skew_us),
+        }
+    };
+    let source = Source::Live {
+        cams: Box::new(std::sync::Mutex::new(stereo)),
+        frames: a.frames.unwrap_or(usize::MAX),
+        size,
+    };
+    Ok(Some((source, cal)))
 }
 
 /// A recorded frame's time stamp and, when `timestamps.csv` has a `position_mm` column, its
@@ -736,7 +874,7 @@ impl ReportPages {
             undercut_max: s.undercut_max,
         });
         Self {
-            rows: Vec::with_capacity(frames),
+            rows: Vec::with_capacity(frames.min(1 << 16)),
             typical: [frames / 4, frames / 2, frames * 3 / 4],
             sections: Vec::new(),
             worst: None,
@@ -1033,6 +1171,9 @@ fn acquire(
             Some(cached) => Ok(cached),
             None => source.frame(f, a.behind),
         };
+        if frame.is_err() && stop.load(Ordering::Relaxed) {
+            break;
+        }
         if a.pace {
             let us = frame.as_ref().ok().and_then(|x| x.2).map(|us| {
                 let t0 = *t0.get_or_insert(us);
@@ -1269,7 +1410,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     // AWS D1.1 on plates under 25 mm: undercut over 1 mm, up to 2 mm, for at most 50 mm in any
     // 300 mm. That needs each profile's place; without a travel speed or positions 1 mm holds
     // everywhere.
-    let placed = travel.is_some() || (0..n).any(|f| source.position_mm(f).is_some());
+    let placed = travel.is_some() || source.has_positions();
     let mut undercut_length = match (&standard, placed) {
         (Some(Standard::AwsD11(t)), true) if *t < 25.0 => Some(LengthRule::<64>::new(300.0, 50.0)),
         _ => None,
@@ -1281,14 +1422,18 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         s
     });
     let mut pages = ReportPages::new(n, spec.as_ref());
-    let bar = indicatif::ProgressBar::new(n as u64);
+    let bar = if source.is_live() && a.frames.is_none() {
+        indicatif::ProgressBar::new_spinner()
+    } else {
+        indicatif::ProgressBar::new(n as u64)
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let (mut measured, mut flagged, mut widths, mut heights) = (0, 0, Vec::new(), Vec::new());
     let mut times = Vec::new();
-    let when_full = if a.pace {
+    let when_full = if a.pace || source.is_live() {
         WhenFull::DropOldest
     } else {
         WhenFull::Wait
@@ -1402,7 +1547,7 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     bar.finish_and_clear();
     outcome?;
     let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
-    let dropped = acquired.dropped() + processed.dropped();
+    let dropped = acquired.dropped() + processed.dropped() + source.unmatched();
     if matches!(source, Source::Mock { .. }) {
         for (name, text) in [
             ("truth.csv", &truth_text),

@@ -7,6 +7,7 @@
 //! what is wrong; the CLI prints it and exits non-zero.
 
 pub mod calib;
+pub mod camera;
 pub mod error;
 pub mod eval;
 pub mod frame;

@@ -48,6 +48,8 @@ enum Command {
     Run(cli_run::RunArgs),
     /// Compare a run's profiles.csv with a synthetic session's truth.csv.
     EvalProfiles(cli_run::EvalProfilesArgs),
+    /// List the V4L2 capture devices and the formats and sizes they offer.
+    Devices,
     /// Receive profiles from a serial line (the far end of `run --uart`) as profiles.csv rows.
     Listen(cli_link::ListenArgs),
     /// Decode a UART capture or a candump log into profiles.csv rows.
@@ -556,6 +558,16 @@ fn main() -> ExitCode {
         Command::Run(a) => cli_run::run(a),
         Command::EvalProfiles(a) => cli_run::eval_profiles(a),
         Command::Listen(a) => cli_link::listen(a),
+        Command::Devices => {
+            let found = weldstereo_host::camera::device::list();
+            if found.is_empty() {
+                println!("no V4L2 capture devices under /dev");
+            }
+            for line in found {
+                println!("{line}");
+            }
+            Ok(())
+        }
         Command::Decode(a) => cli_link::decode(a),
     };
     match result {
