@@ -13,12 +13,7 @@ use weldstereo_core::quality::{
 };
 use weldstereo_core::wire::Status;
 use weldstereo_host::calib::{Calibration, LoadOptions};
-use weldstereo_host::camera::controls::settings;
-use weldstereo_host::camera::device::{expect_size, Settings, V4l2Camera};
-use weldstereo_host::camera::format::{Depth, PixelFormat};
-use weldstereo_host::camera::live::{Reconnecting, Stereo};
-use weldstereo_host::camera::negotiate::Want;
-use weldstereo_host::camera::pair::Pairer;
+use weldstereo_host::camera::live::{expect_size, Camera, Stereo};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::link::{self, columns, toe_side, Outcome};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -540,7 +535,7 @@ enum Source {
     },
     /// Live V4L2 cameras: frames until Ctrl-C (or `--frames`).
     Live {
-        cams: Box<std::sync::Mutex<Stereo<V4l2Camera>>>,
+        cams: Box<std::sync::Mutex<Stereo<Box<dyn Camera>>>>,
         frames: usize,
         size: (usize, usize),
     },
@@ -727,6 +722,44 @@ fn open_live(a: &RunArgs, opts: LoadOptions) -> Result<Option<(Source, Calibrati
         Error("--source v4l2: needs --calib FILE (the rig's stereo calibration)".into())
     })?;
     let cal = Calibration::load(&[calib], opts)?;
+    let size = (cal.width, cal.height);
+    let stereo = open_cameras(a, &paths, sbs, size)?;
+    let source = Source::Live {
+        cams: Box::new(std::sync::Mutex::new(stereo)),
+        frames: a.frames.unwrap_or(usize::MAX),
+        size,
+    };
+    Ok(Some((source, cal)))
+}
+
+#[cfg(not(feature = "v4l2"))]
+fn open_cameras(
+    _a: &RunArgs,
+    _paths: &[&str],
+    _sbs: bool,
+    _size: (usize, usize),
+) -> Result<Stereo<Box<dyn Camera>>, Error> {
+    Err(Error(
+        "--source v4l2: this weldstereo was built without V4L2 cameras (build it with \
+         `--features v4l2`, which needs libclang-dev)"
+            .into(),
+    ))
+}
+
+/// The cameras of a live source, each reopened with back-off when lost.
+#[cfg(feature = "v4l2")]
+fn open_cameras(
+    a: &RunArgs,
+    paths: &[&str],
+    sbs: bool,
+    size: (usize, usize),
+) -> Result<Stereo<Box<dyn Camera>>, Error> {
+    use weldstereo_host::camera::controls::settings;
+    use weldstereo_host::camera::device::{Settings, V4l2Camera};
+    use weldstereo_host::camera::format::{Depth, PixelFormat};
+    use weldstereo_host::camera::live::Reconnecting;
+    use weldstereo_host::camera::negotiate::Want;
+    use weldstereo_host::camera::pair::Pairer;
     let format = a
         .format
         .as_deref()
@@ -745,7 +778,6 @@ fn open_live(a: &RunArgs, opts: LoadOptions) -> Result<Option<(Source, Calibrati
             .map(Depth::Shift)
             .ok_or_else(|| Error(format!("--depth: `{d}` is not scale or shift:0..8")))?,
     };
-    let size = (cal.width, cal.height);
     let width = if sbs { 2 * size.0 } else { size.0 };
     let settings = Settings {
         want: Want {
@@ -759,9 +791,11 @@ fn open_live(a: &RunArgs, opts: LoadOptions) -> Result<Option<(Source, Calibrati
     };
     let camera = |path: &str| {
         let (path, s) = (PathBuf::from(path), settings.clone());
-        Reconnecting::new(Box::new(move || V4l2Camera::open(&path, &s)))
+        Reconnecting::new(Box::new(move || {
+            V4l2Camera::open(&path, &s).map(|c| Box::new(c) as Box<dyn Camera>)
+        }))
     };
-    let stereo = if sbs {
+    Ok(if sbs {
         Stereo::SideBySide(camera(paths[0])?)
     } else {
         Stereo::Two {
@@ -769,13 +803,7 @@ fn open_live(a: &RunArgs, opts: LoadOptions) -> Result<Option<(Source, Calibrati
             right: camera(paths[1])?,
             pairer: Pairer::new(a.max_skew_us),
         }
-    };
-    let source = Source::Live {
-        cams: Box::new(std::sync::Mutex::new(stereo)),
-        frames: a.frames.unwrap_or(usize::MAX),
-        size,
-    };
-    Ok(Some((source, cal)))
+    })
 }
 
 /// A recorded frame's time stamp and, when `timestamps.csv` has a `position_mm` column, its

@@ -532,6 +532,27 @@ fn synth(a: &SynthArgs) -> Result<(), Error> {
     Ok(())
 }
 
+#[cfg(feature = "v4l2")]
+fn devices() -> Result<(), Error> {
+    let found = weldstereo_host::camera::device::list();
+    if found.is_empty() {
+        println!("no V4L2 capture devices under /dev");
+    }
+    for line in found {
+        println!("{line}");
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "v4l2"))]
+fn devices() -> Result<(), Error> {
+    Err(Error(
+        "devices: this weldstereo was built without V4L2 cameras (build it with `--features \
+         v4l2`, which needs libclang-dev)"
+            .into(),
+    ))
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -558,16 +579,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cli_run::run(a),
         Command::EvalProfiles(a) => cli_run::eval_profiles(a),
         Command::Listen(a) => cli_link::listen(a),
-        Command::Devices => {
-            let found = weldstereo_host::camera::device::list();
-            if found.is_empty() {
-                println!("no V4L2 capture devices under /dev");
-            }
-            for line in found {
-                println!("{line}");
-            }
-            Ok(())
-        }
+        Command::Devices => devices(),
         Command::Decode(a) => cli_link::decode(a),
     };
     match result {

@@ -160,6 +160,7 @@ fn a_stop_while_the_device_is_away_ends_the_stream() {
     assert!(sbs.grab(&AtomicBool::new(true)).is_none());
 }
 
+#[cfg(feature = "v4l2")]
 fn weldstereo(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_weldstereo"))
         .args(args)
@@ -168,6 +169,7 @@ fn weldstereo(args: &[&str]) -> std::process::Output {
 }
 
 #[test]
+#[cfg(feature = "v4l2")]
 fn missing_and_non_capture_devices_are_named() {
     let d = std::env::temp_dir().join(format!("weldstereo-camera-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -199,4 +201,14 @@ fn missing_and_non_capture_devices_are_named() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("needs --calib"));
     let o = weldstereo(&["devices"]);
     assert!(o.status.success());
+}
+
+#[test]
+#[cfg(not(feature = "v4l2"))]
+fn a_build_without_v4l2_says_how_to_get_it() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_weldstereo"))
+        .arg("devices")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--features v4l2"));
 }

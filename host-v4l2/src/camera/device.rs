@@ -6,7 +6,6 @@ use super::controls::Setting;
 use super::format::{to_grey, Depth, PixelFormat};
 use super::live::{Camera, Grab, Lost};
 use super::negotiate::{choose, Offer, Want};
-use crate::image_io::Grey;
 use crate::Error;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -203,15 +202,4 @@ pub fn list() -> Vec<String> {
         }
     }
     out
-}
-
-/// A frame of `grey` for the pipeline, checked for the size it should have.
-pub fn expect_size(g: Grey, size: (usize, usize)) -> Result<Grey, Error> {
-    if (g.width, g.height) != size {
-        return Err(Error(format!(
-            "frame is {}x{}, the calibration is for {}x{}",
-            g.width, g.height, size.0, size.1
-        )));
-    }
-    Ok(g)
 }

@@ -26,6 +26,12 @@ pub trait Camera: Send {
     fn grab(&mut self) -> Result<Grab, Lost>;
 }
 
+impl<C: Camera + ?Sized> Camera for Box<C> {
+    fn grab(&mut self) -> Result<Grab, Lost> {
+        (**self).grab()
+    }
+}
+
 /// Opens a camera (again).
 pub type Opener<C> = Box<dyn FnMut() -> Result<C, Error> + Send>;
 
@@ -166,4 +172,15 @@ fn stereo(pair: (Result<Grey, Error>, Result<Grey, Error>), t_us: u64) -> Stereo
         (Err(e), _) | (_, Err(e)) => Err(e),
     };
     StereoGrab { frames, t_us }
+}
+
+/// A frame of `grey` for the pipeline, checked for the size it should have.
+pub fn expect_size(g: Grey, size: (usize, usize)) -> Result<Grey, Error> {
+    if (g.width, g.height) != size {
+        return Err(Error(format!(
+            "frame is {}x{}, the calibration is for {}x{}",
+            g.width, g.height, size.0, size.1
+        )));
+    }
+    Ok(g)
 }
