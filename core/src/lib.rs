@@ -19,6 +19,7 @@
 //! | [`profile`] | pool and freeze line per row; cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters, the caller's bins |
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
+//! | [`selftest`] | a built-in frame and bead section, and checksums of the matcher's rows and the measures: firmware and host must agree | the caller's storage |
 //! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
@@ -57,6 +58,7 @@ pub mod pipeline;
 pub mod profile;
 pub mod quality;
 pub mod rectify;
+pub mod selftest;
 pub mod wire;
 
 pub use error::{ConfigError, RowError};

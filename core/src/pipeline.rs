@@ -23,6 +23,18 @@ use crate::storage::Carver;
 /// Widest image the matcher accepts, in pixels.
 pub const MAX_WIDTH: usize = 16384;
 
+/// Operations of one row through the matcher ([`StereoConfig::row_ops`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RowOps {
+    /// Pixels: a census window per image, a winner selection, a subpixel fit, a left-right
+    /// check and a median window each.
+    pub pixels: u64,
+    /// Cost cells (pixel x disparity): a Hamming cost and the aggregation's work.
+    pub cells: u64,
+    /// SGM path updates (cells x paths); 0 for local aggregation.
+    pub path_updates: u64,
+}
+
 /// Everything that shapes the matcher; fixed at construction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StereoConfig {
@@ -108,6 +120,27 @@ impl StereoConfig {
             height: 9,
         };
         cfg
+    }
+
+    /// The operations one row costs the matcher: the same for any pixel content, so a cost model
+    /// that multiplies them by a target's instructions per operation is deterministic.
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::StereoConfig;
+    /// let ops = StereoConfig::new(640, 48).row_ops();
+    /// assert_eq!((ops.pixels, ops.cells, ops.path_updates), (640, 640 * 48, 640 * 48 * 5));
+    /// ```
+    pub const fn row_ops(&self) -> RowOps {
+        let cells = self.width as u64 * self.num_disparities as u64;
+        let paths = match self.aggregation {
+            Aggregation::Sgm { from_right, .. } => 4 + from_right as u64,
+            Aggregation::Local { .. } => 0,
+        };
+        RowOps {
+            pixels: self.width as u64,
+            cells,
+            path_updates: cells * paths,
+        }
     }
 
     /// Check the configuration without building anything.

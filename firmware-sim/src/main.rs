@@ -1,15 +1,217 @@
-//! `weldstereo-sim`: placeholder. The cycle-budget simulator arrives with its own issue; for now it
-//! reports the working memory of the default configuration, which is real and exact.
+//! `weldstereo-sim`: the cycle-budget simulator's command line.
 
-use weldstereo_core::StereoConfig;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use weldstereo_sim::board::{Board, SHIPPED};
+use weldstereo_sim::model::{simulate, sweep, Report, Setup, Sweep};
+use weldstereo_sim::{firmware, vectors};
 
-fn main() {
-    let cfg = StereoConfig::new(640, 64);
-    match cfg.working_memory_bytes() {
-        Ok(bytes) => println!("default 640 px x 64 disparities: {bytes} bytes of working memory"),
+#[derive(Parser)]
+#[command(
+    name = "weldstereo-sim",
+    version,
+    about = "Can a board run a weldstereo configuration? Cycle budget, latency, RAM, link",
+    args_conflicts_with_subcommands = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The highest frame rate, width or disparity range each board holds.
+    Sweep(SweepArgs),
+    /// Per-stage rows of the core's self-test frame, for an HDL test bench.
+    Vectors {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Print the host's self-test checksums (the line the firmware prints).
+    Selftest,
+    /// Check the firmware's QEMU output: checksums equal to the host's, instruction counts
+    /// within 3 % of the board file's.
+    CheckFirmware {
+        /// The firmware's output (`cargo run --release` in firmware-sim/firmware).
+        #[arg(long)]
+        output: PathBuf,
+        /// The board whose calibration to check.
+        #[arg(long, default_value = "cortex-m4f-180")]
+        board: String,
+    },
+}
+
+#[derive(Args, Clone)]
+struct SimArgs {
+    /// A shipped board (cortex-m7-600, cortex-m4f-180, a53-dual-1200, riscv-mcu-160,
+    /// fpga-pipeline), a board .toml, or `all`.
+    #[arg(long, default_value = "all")]
+    board: String,
+    /// Only `mock` (the counts do not depend on the pixels; the mock's weld sets the defaults).
+    #[arg(long, default_value = "mock")]
+    source: String,
+    #[arg(long, default_value_t = 640)]
+    width: usize,
+    #[arg(long, default_value_t = 480)]
+    height: usize,
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Disparities of the weld band.
+    #[arg(long, default_value_t = 48)]
+    disparities: u16,
+    /// Rows matched per frame (the weld's row window).
+    #[arg(long, default_value_t = 80)]
+    rows: usize,
+    /// Vertical blanking, rows.
+    #[arg(long, default_value_t = 45)]
+    v_blank: usize,
+    /// Rectified row pairs buffered for core 0; a row that finds it full is dropped.
+    #[arg(long, default_value_t = 80)]
+    line_buffer: usize,
+    /// UART baud rate of the profile link.
+    #[arg(long, default_value_t = 921_600)]
+    baud: u32,
+    /// Profile message size, bytes.
+    #[arg(long, default_value_t = 492)]
+    profile_bytes: usize,
+    /// JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    #[command(flatten)]
+    sim: SimArgs,
+    /// What to sweep.
+    #[arg(long, value_enum, default_value = "fps")]
+    what: What,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum What {
+    Fps,
+    Width,
+    Disparities,
+}
+
+fn boards(name: &str) -> Result<Vec<Board>, String> {
+    if name == "all" {
+        SHIPPED.iter().map(|(n, _)| Board::load(n)).collect()
+    } else {
+        Ok(vec![Board::load(name)?])
+    }
+}
+
+fn setup(a: &SimArgs) -> Result<Setup, String> {
+    if a.source != "mock" {
+        return Err(format!("--source: `{}` is not mock", a.source));
+    }
+    Ok(Setup {
+        width: a.width,
+        height: a.height,
+        fps: a.fps,
+        disparities: a.disparities,
+        rows: a.rows,
+        v_blank: a.v_blank,
+        line_buffer: a.line_buffer,
+        profile_bytes: a.profile_bytes,
+        baud: a.baud,
+    })
+}
+
+fn text(r: &Report) -> String {
+    let util: Vec<String> = r
+        .utilisation
+        .iter()
+        .map(|u| format!("{:.1} %", u * 100.0))
+        .collect();
+    let mut s = format!(
+        "{}: {}\n  matcher {:.0} cycles/row, profile {:.0} cycles; utilisation {}; FIFO high water {} rows\n  worst row latency {:.1} us, freeze line to profile sent {:.2} ms; dropped rows {}\n  RAM {} of {} bytes; link {:.1} % busy",
+        r.board,
+        r.verdict,
+        r.matcher_cycles_per_row,
+        r.profile_cycles,
+        util.join(" / "),
+        r.fifo_high_water,
+        r.worst_row_latency_us,
+        r.freeze_to_sent_us / 1e3,
+        r.dropped_rows,
+        r.ram_needed,
+        r.ram_board,
+        r.link_utilisation * 100.0
+    );
+    for why in &r.reasons {
+        s.push_str(&format!("\n  - {why}"));
+    }
+    s
+}
+
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        None => {
+            let s = setup(&cli.sim)?;
+            let reports: Vec<Report> = boards(&cli.sim.board)?
+                .iter()
+                .map(|b| simulate(b, &s))
+                .collect::<Result<_, _>>()?;
+            if cli.sim.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&reports).map_err(|e| e.to_string())?
+                );
+            } else {
+                for r in &reports {
+                    println!("{}", text(r));
+                }
+            }
+        }
+        Some(Command::Sweep(a)) => {
+            let s = setup(&a.sim)?;
+            let what = match a.what {
+                What::Fps => Sweep::Fps,
+                What::Width => Sweep::Width,
+                What::Disparities => Sweep::Disparities,
+            };
+            let mut out = Vec::new();
+            for b in boards(&a.sim.board)? {
+                out.push(serde_json::json!({ "board": b.name, "max": sweep(&b, &s, what) }));
+            }
+            if a.sim.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?
+                );
+            } else {
+                for o in &out {
+                    println!("{}: {}", o["board"].as_str().unwrap_or(""), o["max"]);
+                }
+            }
+        }
+        Some(Command::Vectors { out }) => {
+            vectors::write(&out)?;
+            println!("golden vectors in {}", out.display());
+        }
+        Some(Command::Selftest) => println!("{}", firmware::host_line()?),
+        Some(Command::CheckFirmware { output, board }) => {
+            let text = std::fs::read_to_string(&output)
+                .map_err(|e| format!("{}: cannot read: {e}", output.display()))?;
+            println!("{}", firmware::check(&text, &Board::load(&board)?, 0.03)?);
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("weldstereo-sim: {e}");
-            std::process::exit(2);
+            eprintln!("weldstereo-sim: error: {e}");
+            ExitCode::from(2)
         }
     }
 }

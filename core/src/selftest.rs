@@ -1,0 +1,173 @@
+//! A frame built into the core, and checksums of what the core makes of it: the matcher's
+//! disparity rows and a bead profile's measures. Firmware prints them, the host computes them
+//! again, and the two must agree bit for bit: the proof that the same core runs on every
+//! target with the same results.
+//!
+//! The frame is an integer texture (a hash of the pixel position) and its right view the same
+//! texture shifted by a disparity that steps every 16 rows; the profile is a bead cross-section
+//! on a plate, with an undercut, resampled as [`profile::measure`](crate::profile::measure)
+//! takes it.
+//!
+//! ```
+//! use weldstereo_core::selftest;
+//! let mut storage = vec![0u64; selftest::STORAGE_WORDS];
+//! let a = selftest::run(&mut storage).unwrap();
+//! let b = selftest::run(&mut storage).unwrap();
+//! assert_eq!(a, b);
+//! assert_eq!(a.rows, selftest::HEIGHT as u32);
+//! assert!(a.valid > a.rows * 40);
+//! ```
+
+use crate::pipeline::{StereoConfig, StereoMatcher};
+use crate::profile::{measure, MeasureConfig};
+use crate::ConfigError;
+
+/// Frame width, px.
+pub const WIDTH: usize = 96;
+/// Frame height, rows.
+pub const HEIGHT: usize = 48;
+/// Disparities searched.
+pub const DISPARITIES: u16 = 16;
+/// Storage words the self-test's matcher needs at most.
+pub const STORAGE_WORDS: usize = 4096;
+/// Bins of the bead profile (0.1 mm apart).
+pub const BINS: usize = 160;
+
+/// What the core made of the built-in frame and profile.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Checksums {
+    /// Disparity rows out.
+    pub rows: u32,
+    /// Valid disparities out.
+    pub valid: u32,
+    /// FNV-1a over every disparity (1/16 px, little-endian), row by row.
+    pub disparity: u32,
+    /// FNV-1a over the bits of the profile's measures (width, height, toe angles, area,
+    /// undercuts), or of `0xFFFF_FFFF` when it was not measured.
+    pub profile: u32,
+}
+
+/// The matcher configuration of the self-test: the defaults, [`WIDTH`] x [`DISPARITIES`].
+pub const fn config() -> StereoConfig {
+    StereoConfig::new(WIDTH, DISPARITIES)
+}
+
+/// Pixel `(x, y)` of the texture.
+fn texture(x: usize, y: usize) -> u8 {
+    let mut h = (x as u32).wrapping_mul(0x9E37_79B1) ^ (y as u32).wrapping_mul(0x85EB_CA77);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x2C1B_3C6D);
+    h ^= h >> 12;
+    (h >> 24) as u8
+}
+
+/// The true disparity of row `y`, px.
+pub fn disparity_of_row(y: usize) -> usize {
+    3 + y / 16 * 4
+}
+
+/// Row `y` of the left or right view.
+pub fn row(y: usize, right: bool, out: &mut [u8; WIDTH]) {
+    let shift = if right { disparity_of_row(y) } else { 0 };
+    for (x, p) in out.iter_mut().enumerate() {
+        // The right view sees the left's point x at x - d.
+        *p = texture(x + DISPARITIES as usize + shift, y);
+    }
+}
+
+/// FNV-1a over `bytes`, continuing from `h`.
+pub fn fnv(mut h: u32, bytes: &[u8]) -> u32 {
+    for &b in bytes {
+        h = (h ^ b as u32).wrapping_mul(0x0100_0193);
+    }
+    h
+}
+
+/// The FNV-1a offset basis.
+pub const FNV_START: u32 = 0x811C_9DC5;
+
+/// Run the matcher on the frame and measure the profile.
+pub fn run(storage: &mut [u64]) -> Result<Checksums, ConfigError> {
+    let mut m = StereoMatcher::new(config(), storage)?;
+    let mut sums = Checksums {
+        disparity: FNV_START,
+        ..Checksums::default()
+    };
+    let (mut l, mut r, mut out) = ([0u8; WIDTH], [0u8; WIDTH], [0u16; WIDTH]);
+    let take = |out: &[u16; WIDTH], sums: &mut Checksums| {
+        sums.rows += 1;
+        for d in out {
+            sums.valid += (*d != crate::disparity::INVALID) as u32;
+            sums.disparity = fnv(sums.disparity, &d.to_le_bytes());
+        }
+    };
+    for y in 0..HEIGHT {
+        row(y, false, &mut l);
+        row(y, true, &mut r);
+        if let Ok(Some(_)) = m.push_row(&l, &r, &mut out) {
+            take(&out, &mut sums);
+        }
+    }
+    while m.finish(&mut out).is_some() {
+        take(&out, &mut sums);
+    }
+    sums.profile = profile_checksum();
+    Ok(sums)
+}
+
+/// The matcher alone on the frame with `disparities` disparities (firmware timing: two ranges
+/// separate the cost per pixel from the cost per disparity). Returns the rows out.
+pub fn match_only(disparities: u16, storage: &mut [u64]) -> Result<u32, ConfigError> {
+    let mut cfg = config();
+    cfg.num_disparities = disparities;
+    let mut m = StereoMatcher::new(cfg, storage)?;
+    let (mut l, mut r, mut out) = ([0u8; WIDTH], [0u8; WIDTH], [0u16; WIDTH]);
+    let mut rows = 0;
+    for y in 0..HEIGHT {
+        row(y, false, &mut l);
+        row(y, true, &mut r);
+        if let Ok(Some(_)) = m.push_row(&l, &r, &mut out) {
+            rows += 1;
+        }
+    }
+    while m.finish(&mut out).is_some() {
+        rows += 1;
+    }
+    Ok(rows)
+}
+
+/// Height of the built-in bead section at bin `i`, mm: a plate 0.01 mm/mm sloped, a 6 mm wide
+/// bead 1.8 mm high, and a 0.3 mm undercut beside its left toe.
+pub fn section_height(i: usize) -> f32 {
+    let x = i as f32 * 0.1 - 8.0;
+    let plate = 0.01 * x;
+    let bead = if x.abs() < 3.0 {
+        1.8 * (1.0 - (x / 3.0) * (x / 3.0))
+    } else {
+        0.0
+    };
+    let groove = if (-3.6..-3.0).contains(&x) { -0.3 } else { 0.0 };
+    plate + bead + groove
+}
+
+/// FNV-1a over the built-in section's measures (see [`Checksums::profile`]).
+pub fn profile_checksum() -> u32 {
+    let mut bins = [0f32; BINS];
+    for (i, b) in bins.iter_mut().enumerate() {
+        *b = section_height(i);
+    }
+    match measure(&bins, -8.0, 0.1, &MeasureConfig::default()) {
+        Ok(m) => [
+            m.width,
+            m.height,
+            m.toe_angles.0,
+            m.toe_angles.1,
+            m.area,
+            m.undercut.0,
+            m.undercut.1,
+        ]
+        .iter()
+        .fold(FNV_START, |h, v| fnv(h, &v.to_bits().to_le_bytes())),
+        Err(_) => fnv(FNV_START, &u32::MAX.to_le_bytes()),
+    }
+}

@@ -1,0 +1,6 @@
+/* ARM MPS2 AN386 (Cortex-M4) and AN500 (Cortex-M7): 4 MiB code SSRAM at 0, 4 MiB data at 0x20000000. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}

@@ -1,0 +1,107 @@
+//! The weldstereo core as firmware: the core's built-in self-test frame
+//! ([`weldstereo_core::selftest`]) through the stereo matcher, and its bead section through the
+//! profile measures, on a Cortex-M under QEMU. It prints the checksums, which must equal the
+//! host build's bit for bit, and the instructions each part took (SysTick under `-icount`).
+
+#![no_std]
+#![no_main]
+
+use core::sync::atomic::{AtomicU32, Ordering};
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::{entry, exception};
+use cortex_m_semihosting::{debug, hprintln};
+use weldstereo_core::selftest;
+
+/// SysTick wraps (24-bit counter).
+static WRAPS: AtomicU32 = AtomicU32::new(0);
+const RELOAD: u32 = 0x00FF_FFFF;
+
+#[exception]
+fn SysTick() {
+    WRAPS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// SysTick ticks since start.
+fn ticks() -> u64 {
+    loop {
+        let w = WRAPS.load(Ordering::Relaxed);
+        let v = cortex_m::peripheral::SYST::get_current();
+        if WRAPS.load(Ordering::Relaxed) == w {
+            return w as u64 * (RELOAD as u64 + 1) + (RELOAD - v) as u64;
+        }
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let mut cp = match cortex_m::Peripherals::take() {
+        Some(p) => p,
+        None => exit(false),
+    };
+    cp.SYST.set_clock_source(SystClkSource::Core);
+    cp.SYST.set_reload(RELOAD);
+    cp.SYST.clear_current();
+    cp.SYST.enable_interrupt();
+    cp.SYST.enable_counter();
+
+    let mut storage = [0u64; selftest::STORAGE_WORDS * 2];
+    let sums = selftest::run(&mut storage);
+    let t0 = ticks();
+    let narrow = selftest::match_only(selftest::DISPARITIES, &mut storage);
+    let t1 = ticks();
+    let wide = selftest::match_only(selftest::DISPARITIES * 2, &mut storage);
+    let t2 = ticks();
+    let profile = selftest::profile_checksum();
+    let t3 = ticks();
+    // A known count: 1 M iterations of a 2-instruction loop (subs, bne).
+    let n: u32 = 1_000_000;
+    // SAFETY: a register-only loop; no memory is touched.
+    unsafe {
+        core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) n => _);
+    }
+    let t4 = ticks();
+    match (sums, narrow, wide) {
+        (Ok(c), Ok(_), Ok(_)) => {
+            hprintln!(
+                "selftest rows={} valid={} disparity={:08x} profile={:08x}",
+                c.rows,
+                c.valid,
+                c.disparity,
+                c.profile
+            );
+            let _ = profile;
+            // Under -icount shift=3 an instruction takes 8 ns and SysTick counts at 25 MHz:
+            // 5 instructions per tick. The loop checks it.
+            hprintln!(
+                "instructions match_{}={} match_{}={} profile={} loop_2000000={}",
+                selftest::DISPARITIES,
+                (t1 - t0) * 5,
+                selftest::DISPARITIES * 2,
+                (t2 - t1) * 5,
+                (t3 - t2) * 5,
+                (t4 - t3) * 5
+            );
+            exit(true)
+        }
+        _ => {
+            hprintln!("selftest: configuration error");
+            exit(false)
+        }
+    }
+}
+
+fn exit(ok: bool) -> ! {
+    debug::exit(if ok {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    exit(false)
+}
