@@ -120,6 +120,12 @@ pub fn run(storage: &mut [u64]) -> Result<Checksums, ConfigError> {
 pub fn match_only(disparities: u16, storage: &mut [u64]) -> Result<u32, ConfigError> {
     let mut cfg = config();
     cfg.num_disparities = disparities;
+    match_with(cfg, storage)
+}
+
+/// The matcher alone on the frame with configuration `cfg` (its width must be [`WIDTH`]).
+/// Returns the rows out.
+pub fn match_with(cfg: StereoConfig, storage: &mut [u64]) -> Result<u32, ConfigError> {
     let mut m = StereoMatcher::new(cfg, storage)?;
     let (mut l, mut r, mut out) = ([0u8; WIDTH], [0u8; WIDTH], [0u16; WIDTH]);
     let mut rows = 0;
@@ -134,6 +140,37 @@ pub fn match_only(disparities: u16, storage: &mut [u64]) -> Result<u32, ConfigEr
         rows += 1;
     }
     Ok(rows)
+}
+
+/// The configurations the firmware times, each the default with one stage changed, so the
+/// differences give each stage's share: `(name, config)`.
+pub fn stage_variants() -> [(&'static str, StereoConfig); 8] {
+    let base = config();
+    let with = |f: fn(&mut StereoConfig)| {
+        let mut c = base;
+        f(&mut c);
+        c
+    };
+    [
+        ("base", base),
+        ("d24", with(|c| c.num_disparities = 24)),
+        ("d32", with(|c| c.num_disparities = 32)),
+        ("d48", with(|c| c.num_disparities = 48)),
+        ("no_median", with(|c| c.median = false)),
+        ("no_lr", with(|c| c.lr_max_diff = None)),
+        (
+            "no_subpixel",
+            with(|c| c.subpixel = crate::disparity::Subpixel::None),
+        ),
+        (
+            "four_paths",
+            with(|c| {
+                if let crate::aggregate::Aggregation::Sgm { from_right, .. } = &mut c.aggregation {
+                    *from_right = false;
+                }
+            }),
+        ),
+    ]
 }
 
 /// Height of the built-in bead section at bin `i`, mm: a plate 0.01 mm/mm sloped, a 6 mm wide

@@ -22,8 +22,9 @@ fn line(c: &Checksums) -> String {
     )
 }
 
-/// Instructions per pixel, per cost cell and per profile from the firmware's counts.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Instructions per pixel, per cost cell and per profile from the firmware's counts, the
+/// stages' shares, and the model's prediction of a configuration it was not fitted on.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Calibration {
     /// Per pixel of a matched row.
     pub per_pixel: f64,
@@ -31,15 +32,25 @@ pub struct Calibration {
     pub per_cell: f64,
     /// Per profile measure.
     pub per_profile: f64,
+    /// Measured instructions of each stage over the frame: `(stage, instructions)`.
+    pub stages: Vec<(&'static str, f64)>,
+    /// Configurations the fit did not see: (disparities, the model's prediction, measured).
+    /// 48 runs the same 16-lane code as 16 and 32; 24 runs the exact scalar path for ranges
+    /// that are not a multiple of 16.
+    pub held_out: Vec<(u16, f64, f64)>,
 }
 
-/// Parse the firmware's `instructions ...` line. Two disparity ranges over the same pixels
-/// separate the cost per cell from the cost per pixel.
+/// Parse the firmware's `instructions ...` line. 16 and 32 disparities over the same pixels
+/// separate the cost per cell from the cost per pixel; 48 and 24 disparities check the fit.
 ///
 /// ```
 /// use weldstereo_sim::firmware::calibration;
-/// let c = calibration("instructions match_16=1000000 match_32=1500000 profile=7 loop_2000000=2000000").unwrap();
+/// let line = "instructions base=1000000 d24=1250000 d32=1500000 d48=2000000 no_median=900000 \
+///             no_lr=950000 no_subpixel=990000 four_paths=800000 profile=7 loop_2000000=2000000";
+/// let c = calibration(line).unwrap();
 /// assert!((c.per_cell - 500000.0 / (96.0 * 48.0 * 16.0)).abs() < 1e-9);
+/// assert!(c.held_out.iter().all(|(_, p, m)| (p - m).abs() < 1.0));
+/// assert!(c.stages.contains(&("median", 100000.0)));
 /// ```
 pub fn calibration(line: &str) -> Result<Calibration, String> {
     let field = |name: &str| -> Result<f64, String> {
@@ -48,21 +59,38 @@ pub fn calibration(line: &str) -> Result<Calibration, String> {
             .and_then(|v| v.parse().ok())
             .ok_or_else(|| format!("firmware output: no {name}= in `{line}`"))
     };
-    let narrow = field(&format!("match_{DISPARITIES}"))?;
-    let wide = field(&format!("match_{}", DISPARITIES * 2))?;
+    let (base, wide) = (field("base")?, field("d32")?);
     let pixels = (WIDTH * HEIGHT) as f64;
-    let per_cell = (wide - narrow) / (pixels * DISPARITIES as f64);
-    let per_pixel = (narrow - per_cell * pixels * DISPARITIES as f64) / pixels;
+    let per_cell = (wide - base) / (pixels * DISPARITIES as f64);
+    let per_pixel = (base - per_cell * pixels * DISPARITIES as f64) / pixels;
     let loop_count = field("loop_2000000")?;
     if (loop_count - 2.0e6).abs() > 100.0 {
         return Err(format!(
             "firmware output: the 2 M instruction loop counted {loop_count}: the counter's scale is off"
         ));
     }
+    let mut stages = Vec::new();
+    for (stage, without) in [
+        ("median", "no_median"),
+        ("left-right check", "no_lr"),
+        ("subpixel", "no_subpixel"),
+        ("path from the right", "four_paths"),
+    ] {
+        stages.push((stage, base - field(without)?));
+    }
+    let rest: f64 = stages.iter().map(|(_, v)| v).sum();
+    stages.push(("census, costs, 4 causal paths, selection", base - rest));
+    let mut held_out = Vec::new();
+    for d in [48u16, 24] {
+        let predicted = pixels * (per_pixel + per_cell * d as f64);
+        held_out.push((d, predicted, field(&format!("d{d}"))?));
+    }
     Ok(Calibration {
         per_pixel,
         per_cell,
         per_profile: field("profile")?,
+        stages,
+        held_out,
     })
 }
 
@@ -104,8 +132,21 @@ pub fn check(output: &str, board: &crate::board::Board, tolerance: f64) -> Resul
             off.join("; ")
         ));
     }
-    Ok(format!(
-        "{host}: equal to the firmware's; instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}",
-        c.per_pixel, c.per_cell, c.per_profile
-    ))
+    let mut lines = vec![
+        format!("{host}: equal to the firmware's"),
+        format!(
+            "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}",
+            c.per_pixel, c.per_cell, c.per_profile
+        ),
+    ];
+    for (stage, n) in &c.stages {
+        lines.push(format!("  {stage}: {n:.0} instructions over the frame"));
+    }
+    for (d, p, m) in &c.held_out {
+        lines.push(format!(
+            "{d} disparities: model {p:.0}, measured {m:.0} instructions ({:+.2} %)",
+            (p - m) / m * 100.0
+        ));
+    }
+    Ok(lines.join("\n"))
 }

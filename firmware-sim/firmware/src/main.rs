@@ -9,7 +9,7 @@
 use core::sync::atomic::{AtomicU32, Ordering};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
-use cortex_m_semihosting::{debug, hprintln};
+use cortex_m_semihosting::{debug, hprint, hprintln};
 use weldstereo_core::selftest;
 
 /// SysTick wraps (24-bit counter).
@@ -44,24 +44,30 @@ fn main() -> ! {
     cp.SYST.enable_interrupt();
     cp.SYST.enable_counter();
 
-    let mut storage = [0u64; selftest::STORAGE_WORDS * 2];
+    let mut storage = [0u64; selftest::STORAGE_WORDS * 4];
     let sums = selftest::run(&mut storage);
-    let t0 = ticks();
-    let narrow = selftest::match_only(selftest::DISPARITIES, &mut storage);
-    let t1 = ticks();
-    let wide = selftest::match_only(selftest::DISPARITIES * 2, &mut storage);
-    let t2 = ticks();
+    // Each variant is the default matcher with one stage changed: the differences are the
+    // stages' instructions.
+    let mut counts = [0u64; 8];
+    let mut ok = true;
+    for (count, (_, cfg)) in counts.iter_mut().zip(selftest::stage_variants()) {
+        let t = ticks();
+        ok &= selftest::match_with(cfg, &mut storage).is_ok();
+        *count = (ticks() - t) * 5;
+    }
+    let t = ticks();
     let profile = selftest::profile_checksum();
-    let t3 = ticks();
+    let profile_count = (ticks() - t) * 5;
     // A known count: 1 M iterations of a 2-instruction loop (subs, bne).
     let n: u32 = 1_000_000;
+    let t = ticks();
     // SAFETY: a register-only loop; no memory is touched.
     unsafe {
         core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) n => _);
     }
-    let t4 = ticks();
-    match (sums, narrow, wide) {
-        (Ok(c), Ok(_), Ok(_)) => {
+    let loop_count = (ticks() - t) * 5;
+    match sums {
+        Ok(c) if ok && c.profile == profile => {
             hprintln!(
                 "selftest rows={} valid={} disparity={:08x} profile={:08x}",
                 c.rows,
@@ -69,18 +75,13 @@ fn main() -> ! {
                 c.disparity,
                 c.profile
             );
-            let _ = profile;
             // Under -icount shift=3 an instruction takes 8 ns and SysTick counts at 25 MHz:
             // 5 instructions per tick. The loop checks it.
-            hprintln!(
-                "instructions match_{}={} match_{}={} profile={} loop_2000000={}",
-                selftest::DISPARITIES,
-                (t1 - t0) * 5,
-                selftest::DISPARITIES * 2,
-                (t2 - t1) * 5,
-                (t3 - t2) * 5,
-                (t4 - t3) * 5
-            );
+            hprint!("instructions");
+            for (count, (name, _)) in counts.iter().zip(selftest::stage_variants()) {
+                hprint!(" {}={}", name, count);
+            }
+            hprintln!(" profile={} loop_2000000={}", profile_count, loop_count);
             exit(true)
         }
         _ => {
