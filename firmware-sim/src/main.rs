@@ -54,10 +54,13 @@ struct SimArgs {
     /// Only `mock` (the counts do not depend on the pixels; the mock's weld sets the defaults).
     #[arg(long, default_value = "mock")]
     source: String,
+    /// Image width, px.
     #[arg(long, default_value_t = 640)]
     width: usize,
+    /// Image height, rows.
     #[arg(long, default_value_t = 480)]
     height: usize,
+    /// Frames per second.
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
     /// Disparities of the weld band.
@@ -75,6 +78,9 @@ struct SimArgs {
     /// UART baud rate of the profile link.
     #[arg(long, default_value_t = 921_600)]
     baud: u32,
+    /// Send on classic CAN at this bit rate instead of the UART.
+    #[arg(long)]
+    can_bitrate: Option<u32>,
     /// Profile message size, bytes.
     #[arg(long, default_value_t = 492)]
     profile_bytes: usize,
@@ -121,6 +127,7 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
         line_buffer: a.line_buffer,
         profile_bytes: a.profile_bytes,
         baud: a.baud,
+        can_bitrate: a.can_bitrate,
     })
 }
 
@@ -145,6 +152,9 @@ fn text(r: &Report) -> String {
         r.ram_board,
         r.link_utilisation * 100.0
     );
+    for (stage, c) in &r.stage_cycles_per_row {
+        s.push_str(&format!("\n  {stage}: {c:.0} cycles/row"));
+    }
     for why in &r.reasons {
         s.push_str(&format!("\n  - {why}"));
     }

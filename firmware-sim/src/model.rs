@@ -39,6 +39,9 @@ pub struct Setup {
     pub profile_bytes: usize,
     /// UART baud rate (8N1).
     pub baud: u32,
+    /// Classic CAN bit rate instead of the UART: the verdict in one frame, the profile over
+    /// ISO-TP with one flow control.
+    pub can_bitrate: Option<u32>,
 }
 
 impl Default for Setup {
@@ -53,6 +56,7 @@ impl Default for Setup {
             line_buffer: 80,
             profile_bytes: 92 + 2 * 200,
             baud: 921_600,
+            can_bitrate: None,
         }
     }
 }
@@ -66,6 +70,8 @@ pub struct Report {
     pub setup: Setup,
     /// Core 0's cycles per matched row.
     pub matcher_cycles_per_row: f64,
+    /// The matched row's cycles by stage: `(stage, cycles)`.
+    pub stage_cycles_per_row: Vec<(&'static str, f64)>,
     /// Cycles of one profile's measures.
     pub profile_cycles: f64,
     /// The work a frame needs over the frame period, per core (FPGA: fabric, then the CPU);
@@ -105,10 +111,25 @@ pub fn ram_needed(s: &Setup) -> Result<u64, String> {
     Ok(matcher + ring + table + fifo + bins)
 }
 
-/// Seconds the link takes for one profile (COBS frame with CRC, 10 bits a byte).
+/// Bits of a classic CAN frame with 8 data bytes: 111, plus stuff bits at a worst-case average
+/// of 20 % over the stuffed part.
+const CAN_FRAME_BITS: f64 = 111.0 + 0.2 * 98.0;
+
+/// Seconds the link takes for one frame's messages: on a UART the profile's COBS frame with its
+/// CRC (10 bits a byte); on CAN the verdict frame, the profile's ISO-TP frames and the flow
+/// control.
 fn link_seconds(s: &Setup) -> f64 {
-    let bytes = s.profile_bytes + 6 + (s.profile_bytes + 4).div_ceil(254);
-    bytes as f64 * 10.0 / s.baud as f64
+    match s.can_bitrate {
+        None => {
+            let bytes = s.profile_bytes + 6 + (s.profile_bytes + 4).div_ceil(254);
+            bytes as f64 * 10.0 / s.baud as f64
+        }
+        Some(rate) => {
+            let frames =
+                weldstereo_core::wire::isotp::Link::Classic.frames_for(s.profile_bytes) + 2;
+            frames as f64 * CAN_FRAME_BITS / rate as f64
+        }
+    }
 }
 
 /// Simulate three frames of `s` on `b`.
@@ -136,21 +157,37 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
     let ops = cfg.row_ops();
     let frame = 1.0 / s.fps;
     let row_time = frame / (s.height + s.v_blank) as f64;
-    let (row_secs, profile_secs, profile_cycles, cycles_row) = match b.kind {
+    let (row_secs, profile_secs, profile_cycles, stages) = match b.kind {
         Kind::Cpu => {
-            let c = (ops.pixels as f64 * b.instructions_per_pixel
-                + ops.cells as f64 * b.instructions_per_cell)
-                * b.cycles_per_instruction;
-            let p = b.instructions_per_profile * b.cycles_per_instruction;
-            (c / (b.clock_mhz * 1e6), p / (b.clock_mhz * 1e6), p, c)
+            let cpi = b.cycles_per_instruction;
+            let px = ops.pixels as f64 * b.instructions_per_pixel * cpi;
+            let cells = ops.cells as f64 * b.instructions_per_cell * cpi;
+            let p = b.instructions_per_profile * cpi;
+            let stages = vec![
+                ("per pixel: census, selection, subpixel, checks, median", px),
+                ("per cost cell: costs and SGM paths", cells),
+            ];
+            (
+                (px + cells) / (b.clock_mhz * 1e6),
+                p / (b.clock_mhz * 1e6),
+                p,
+                stages,
+            )
         }
         Kind::Fpga => {
             let per_px = (s.disparities as u32).div_ceil(b.disparity_units) as f64;
             let c = ops.pixels as f64 * per_px;
             let p = b.instructions_per_profile * b.cycles_per_instruction;
-            (c / (b.clock_mhz * 1e6), p / (b.cpu_clock_mhz * 1e6), p, c)
+            let stages = vec![("fabric: census to winner, pipelined", c)];
+            (
+                c / (b.clock_mhz * 1e6),
+                p / (b.cpu_clock_mhz * 1e6),
+                p,
+                stages,
+            )
         }
     };
+    let cycles_row: f64 = stages.iter().map(|(_, c)| c).sum();
     let second_core = b.cores >= 2 || b.kind == Kind::Fpga;
     let first_row = s.height.saturating_sub(s.rows) / 2;
     let (mut free0, mut free1) = (0.0f64, 0.0f64);
@@ -231,6 +268,7 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
         board: b.name.clone(),
         setup: *s,
         matcher_cycles_per_row: cycles_row,
+        stage_cycles_per_row: stages,
         profile_cycles,
         utilisation,
         fifo_high_water: high,

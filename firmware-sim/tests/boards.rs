@@ -132,3 +132,23 @@ fn golden_vectors_match_the_matcher() {
     assert_eq!(read("census_left.txt").lines().count(), 48);
     assert!(read("profile.txt").contains("width_mm"));
 }
+
+#[test]
+fn a_can_link_is_timed_by_its_frames() {
+    let b = Board::load("fpga-pipeline").unwrap();
+    let uart = simulate(&b, &Setup::default()).unwrap();
+    let can = Setup {
+        can_bitrate: Some(500_000),
+        ..Setup::default()
+    };
+    let r = simulate(&b, &can).unwrap();
+    // 492 bytes: 71 ISO-TP frames, a flow control and the verdict, ~131 bits each at 500 kbit/s.
+    let want = 73.0 * (111.0 + 0.2 * 98.0) / 500_000.0 * 30.0;
+    assert!(
+        (r.link_utilisation - want).abs() < 1e-9,
+        "{}",
+        r.link_utilisation
+    );
+    assert!(r.link_utilisation > uart.link_utilisation);
+    assert!(r.freeze_to_sent_us > uart.freeze_to_sent_us);
+}
