@@ -122,8 +122,10 @@ pub struct LinkStats {
     pub messages: usize,
     /// Profiles with every point.
     pub full: usize,
-    /// Profiles with every 2nd or 4th point.
-    pub fewer_points: usize,
+    /// Profiles with every 2nd point.
+    pub half_points: usize,
+    /// Profiles with every 4th point.
+    pub quarter_points: usize,
     /// Profiles with their measures but no points.
     pub no_points: usize,
     /// Frames sent as a verdict only.
@@ -216,7 +218,8 @@ impl Budget {
         match form {
             Form::Profile { step: 1 } => s.full += 1,
             Form::Profile { step: 0 } => s.no_points += 1,
-            Form::Profile { .. } => s.fewer_points += 1,
+            Form::Profile { step: 2 } => s.half_points += 1,
+            Form::Profile { .. } => s.quarter_points += 1,
             Form::VerdictOnly => s.verdict_only += 1,
         }
         if self.busy_until > due {
