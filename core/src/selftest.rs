@@ -194,17 +194,10 @@ pub fn profile_checksum() -> u32 {
         *b = section_height(i);
     }
     match measure(&bins, -8.0, 0.1, &MeasureConfig::default()) {
-        Ok(m) => [
-            m.width,
-            m.height,
-            m.toe_angles.0,
-            m.toe_angles.1,
-            m.area,
-            m.undercut.0,
-            m.undercut.1,
-        ]
-        .iter()
-        .fold(FNV_START, |h, v| fnv(h, &v.to_bits().to_le_bytes())),
+        Ok(m) => m
+            .values()
+            .iter()
+            .fold(FNV_START, |h, v| fnv(h, &v.to_bits().to_le_bytes())),
         Err(_) => fnv(FNV_START, &u32::MAX.to_le_bytes()),
     }
 }

@@ -80,15 +80,16 @@ pub fn write(dir: &Path) -> Result<(), String> {
     let bins: Vec<f32> = (0..selftest::BINS).map(selftest::section_height).collect();
     let mut profile = format!("{}\n", join(bins.iter()));
     if let Ok(p) = measure(&bins, -8.0, 0.1, &MeasureConfig::default()) {
-        for (name, v) in [
-            ("width_mm", p.width),
-            ("height_mm", p.height),
-            ("toe_left_deg", p.toe_angles.0),
-            ("toe_right_deg", p.toe_angles.1),
-            ("area_mm2", p.area),
-            ("undercut_left_mm", p.undercut.0),
-            ("undercut_right_mm", p.undercut.1),
-        ] {
+        let names = [
+            "width_mm",
+            "height_mm",
+            "toe_left_deg",
+            "toe_right_deg",
+            "area_mm2",
+            "undercut_left_mm",
+            "undercut_right_mm",
+        ];
+        for (name, v) in names.iter().zip(p.values()) {
             let _ = writeln!(profile, "{name} {v}");
         }
     }

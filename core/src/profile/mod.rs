@@ -349,6 +349,29 @@ pub struct Measures {
     pub plate: Line,
 }
 
+impl Measures {
+    /// The scalar measures in `profiles.csv`'s order: width, height, toe angles (left, right),
+    /// area, undercuts (left, right).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::Measures;
+    /// let m = Measures { width: 8.0, undercut: (0.1, 0.2), ..Measures::default() };
+    /// assert_eq!(m.values()[0], 8.0);
+    /// assert_eq!(m.values()[6], 0.2);
+    /// ```
+    pub fn values(&self) -> [f32; 7] {
+        [
+            self.width,
+            self.height,
+            self.toe_angles.0,
+            self.toe_angles.1,
+            self.area,
+            self.undercut.0,
+            self.undercut.1,
+        ]
+    }
+}
+
 /// Settings of [`measure`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeasureConfig {

@@ -39,15 +39,7 @@ fn fixed(v: Option<f32>, scale: f32) -> Option<i32> {
 /// undercut on the toe's side.
 pub fn columns(r: &FrameResult) -> Option<[f32; 7]> {
     if let Some(m) = &r.measures {
-        return Some([
-            m.width,
-            m.height,
-            m.toe_angles.0,
-            m.toe_angles.1,
-            m.area,
-            m.undercut.0,
-            m.undercut.1,
-        ]);
+        return Some(m.values());
     }
     let m = r.fillet.as_ref()?;
     let (tl, tr) = toe_side(m, m.toe_angle, f32::NAN);
