@@ -398,7 +398,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 .unwrap_or_default();
             let (o_ul, rest) = cur_slot.split_at_mut(run.min(cur_slot.len()));
             let (o_up, o_ur) = rest.split_at_mut(run.min(rest.len()));
-            let kernel = if num.is_multiple_of(LANES) {
+            let kernel = if crate::BLOCKS && num.is_multiple_of(LANES) {
                 step_blocks
             } else {
                 step

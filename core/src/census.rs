@@ -543,7 +543,8 @@ fn cost_row<W: Word>(
                 .get(start..start + valid)
                 .unwrap_or_default(),
         };
-        let done = head.len().is_multiple_of(LANES)
+        let done = crate::BLOCKS
+            && head.len().is_multiple_of(LANES)
             && span.right_px.len() == head.len()
             && whole_blocks(l, &span, head);
         if !done {

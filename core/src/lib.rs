@@ -66,4 +66,17 @@ pub use error::{ConfigError, RowError};
 /// Disparities per fixed-size block in the hot loops: whole blocks compile to full vector
 /// operations with no remainder loop; other lengths take an exact scalar path.
 pub(crate) const LANES: usize = 16;
+
+/// Whether the hot loops take their 16-lane block forms (the SGM paths four at a time, the
+/// byte-plane Hamming costs). On targets with vector units that is how they vectorise; without
+/// (Cortex-M, RISC-V MCUs) the blocks' working set spills to the stack and the byte planes pay
+/// three software popcounts where the scalar path pays one. Both forms are exact: the output
+/// is the same bits (firmware-sim checks it on QEMU). Without them the Cortex-M4 runs the
+/// self-test in 9.3 % fewer instructions (README, "Boards").
+pub(crate) const BLOCKS: bool = cfg!(any(
+    target_arch = "x86_64",
+    target_arch = "x86",
+    target_arch = "aarch64",
+    target_arch = "wasm32"
+));
 pub use pipeline::{StereoConfig, StereoMatcher};
