@@ -20,6 +20,7 @@
 
 use crate::pipeline::{StereoConfig, StereoMatcher};
 use crate::profile::{measure, MeasureConfig};
+use crate::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
 use crate::ConfigError;
 
 /// Frame width, px.
@@ -45,6 +46,64 @@ pub struct Checksums {
     /// FNV-1a over the bits of the profile's measures (width, height, toe angles, area,
     /// undercuts), or of `0xFFFF_FFFF` when it was not measured.
     pub profile: u32,
+    /// FNV-1a over the rectified rows (left, right, both validities) of the frame through
+    /// [`rectify`]'s tables.
+    pub rectified: u32,
+}
+
+/// The self-test's remap table shape: the frame, an 8 px grid.
+pub const TABLE: TableShape = TableShape {
+    width: WIDTH,
+    height: HEIGHT,
+    step_log2: 3,
+};
+
+/// Entries of one [`TABLE`].
+pub const TABLE_ENTRIES: usize = TABLE.entries();
+
+/// A camera's remap table for the self-test: a mild rotation and barrel-like bend, different
+/// for each camera, in 1/64 px (integer, so every target builds the same table).
+pub fn table(right: bool, nodes: &mut [i16; TABLE_ENTRIES]) {
+    let sign = if right { -1 } else { 1 };
+    let cols = TABLE.cols();
+    for (i, pair) in nodes.chunks_exact_mut(2).enumerate() {
+        let (u, v) = ((i % cols * 8) as i32 - 48, (i / cols * 8) as i32 - 24);
+        let dx = sign * v * 3 + (u * u + v * v) * u / 512;
+        let dy = -sign * u * 3 + (u * u + v * v) * v / 512;
+        pair[0] = dx as i16;
+        pair[1] = dy as i16;
+    }
+}
+
+/// Storage words the self-test's rectifier needs at most.
+pub const RECTIFY_WORDS: usize = 2048;
+
+/// The frame's raw rows through two [`table`]s: the checksum of every rectified row.
+pub fn rectify(storage: &mut [u64]) -> Result<u32, ConfigError> {
+    let (mut tl, mut tr) = ([0i16; TABLE_ENTRIES], [0i16; TABLE_ENTRIES]);
+    table(false, &mut tl);
+    table(true, &mut tr);
+    let (left, right) = (RemapTable::new(TABLE, &tl)?, RemapTable::new(TABLE, &tr)?);
+    let cfg = RectifyConfig {
+        raw_width: WIDTH,
+        raw_height: HEIGHT,
+        max_ring_rows: HEIGHT,
+    };
+    let mut rect = StereoRectifier::new(cfg, left, right, storage)?;
+    let mut h = FNV_START;
+    let mut sink = |r: crate::rectify::RectifiedRow<'_>| {
+        for part in [r.left, r.right, r.left_valid, r.right_valid] {
+            h = fnv(h, part);
+        }
+    };
+    let (mut l, mut r) = ([0u8; WIDTH], [0u8; WIDTH]);
+    for y in 0..HEIGHT {
+        row(y, false, &mut l);
+        row(y, true, &mut r);
+        let _ = rect.push_row(&l, &r, &mut sink);
+    }
+    rect.finish(&mut sink);
+    Ok(h)
 }
 
 /// The matcher configuration of the self-test: the defaults, [`WIDTH`] x [`DISPARITIES`].
@@ -112,6 +171,8 @@ pub fn run(storage: &mut [u64]) -> Result<Checksums, ConfigError> {
         take(&out, &mut sums);
     }
     sums.profile = profile_checksum();
+    let mut rect = [0u64; RECTIFY_WORDS];
+    sums.rectified = rectify(&mut rect)?;
     Ok(sums)
 }
 

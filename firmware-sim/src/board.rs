@@ -27,6 +27,9 @@ pub struct Board {
     pub instructions_per_cell: f64,
     /// Instructions of one cross-section's measures.
     pub instructions_per_profile: f64,
+    /// Instructions per rectified pixel pair (both cameras' remap and interpolation).
+    #[serde(default)]
+    pub instructions_per_rectified_pixel: f64,
     /// Cycles per instruction (an assumption per board, see its file).
     pub cycles_per_instruction: f64,
     /// FPGA: disparities computed per fabric clock.

@@ -17,8 +17,8 @@ pub fn host_line() -> Result<String, String> {
 
 fn line(c: &Checksums) -> String {
     format!(
-        "selftest rows={} valid={} disparity={:08x} profile={:08x}",
-        c.rows, c.valid, c.disparity, c.profile
+        "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x}",
+        c.rows, c.valid, c.disparity, c.profile, c.rectified
     )
 }
 
@@ -32,6 +32,8 @@ pub struct Calibration {
     pub per_cell: f64,
     /// Per profile measure.
     pub per_profile: f64,
+    /// Per rectified pixel pair (both cameras).
+    pub per_rectified_pixel: f64,
     /// Measured instructions of each stage over the frame: `(stage, instructions)`.
     pub stages: Vec<(&'static str, f64)>,
     /// Configurations the fit did not see: (disparities, the model's prediction, measured).
@@ -46,11 +48,13 @@ pub struct Calibration {
 /// ```
 /// use weldstereo_sim::firmware::calibration;
 /// let line = "instructions base=1000000 d24=1250000 d32=1500000 d48=2000000 no_median=900000 \
-///             no_lr=950000 no_subpixel=990000 four_paths=800000 profile=7 loop_2000000=2000000";
+///             no_lr=950000 no_subpixel=990000 four_paths=800000 profile=7 rectify=4608 \
+///             loop_2000000=2000000";
 /// let c = calibration(line).unwrap();
 /// assert!((c.per_cell - 500000.0 / (96.0 * 48.0 * 16.0)).abs() < 1e-9);
 /// assert!(c.held_out.iter().all(|(_, p, m)| (p - m).abs() < 1.0));
 /// assert!(c.stages.contains(&("median", 100000.0)));
+/// assert_eq!(c.per_rectified_pixel, 1.0);
 /// ```
 pub fn calibration(line: &str) -> Result<Calibration, String> {
     let field = |name: &str| -> Result<f64, String> {
@@ -89,6 +93,7 @@ pub fn calibration(line: &str) -> Result<Calibration, String> {
         per_pixel,
         per_cell,
         per_profile: field("profile")?,
+        per_rectified_pixel: field("rectify")? / pixels,
         stages,
         held_out,
     })
@@ -117,6 +122,11 @@ pub fn check(output: &str, board: &crate::board::Board, tolerance: f64) -> Resul
         ("per pixel", c.per_pixel, board.instructions_per_pixel),
         ("per cell", c.per_cell, board.instructions_per_cell),
         ("per profile", c.per_profile, board.instructions_per_profile),
+        (
+            "per rectified pixel",
+            c.per_rectified_pixel,
+            board.instructions_per_rectified_pixel,
+        ),
     ] {
         if (got - want).abs() > tolerance * want {
             off.push(format!(
@@ -135,8 +145,8 @@ pub fn check(output: &str, board: &crate::board::Board, tolerance: f64) -> Resul
     let mut lines = vec![
         format!("{host}: equal to the firmware's"),
         format!(
-            "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}",
-            c.per_pixel, c.per_cell, c.per_profile
+            "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}, per rectified pixel pair {:.1}",
+            c.per_pixel, c.per_cell, c.per_profile, c.per_rectified_pixel
         ),
     ];
     for (stage, n) in &c.stages {

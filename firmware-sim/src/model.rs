@@ -12,7 +12,8 @@
 //!   the attached CPU.
 //!
 //! Left out: caches and memory wait states (in the board's cycles per instruction, an
-//! assumption), rectification (not in the calibrated counts), interrupts and DMA.
+//! assumption), interrupts and DMA. Rectification is counted for the matched rows (the core
+//! rectifies only the rows the window needs); an FPGA board rectifies in fabric, in line.
 
 use crate::board::{Board, Kind};
 use serde::Serialize;
@@ -160,15 +161,17 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
     let (row_secs, profile_secs, profile_cycles, stages) = match b.kind {
         Kind::Cpu => {
             let cpi = b.cycles_per_instruction;
+            let rect = ops.pixels as f64 * b.instructions_per_rectified_pixel * cpi;
             let px = ops.pixels as f64 * b.instructions_per_pixel * cpi;
             let cells = ops.cells as f64 * b.instructions_per_cell * cpi;
             let p = b.instructions_per_profile * cpi;
             let stages = vec![
+                ("rectification of both views", rect),
                 ("per pixel: census, selection, subpixel, checks, median", px),
                 ("per cost cell: costs and SGM paths", cells),
             ];
             (
-                (px + cells) / (b.clock_mhz * 1e6),
+                (rect + px + cells) / (b.clock_mhz * 1e6),
                 p / (b.clock_mhz * 1e6),
                 p,
                 stages,

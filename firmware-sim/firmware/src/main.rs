@@ -58,6 +58,10 @@ fn main() -> ! {
     let t = ticks();
     let profile = selftest::profile_checksum();
     let profile_count = (ticks() - t) * 5;
+    let mut rect_storage = [0u64; selftest::RECTIFY_WORDS];
+    let t = ticks();
+    let rectified = selftest::rectify(&mut rect_storage);
+    let rectify_count = (ticks() - t) * 5;
     // A known count: 1 M iterations of a 2-instruction loop (subs, bne).
     let n: u32 = 1_000_000;
     let t = ticks();
@@ -67,13 +71,14 @@ fn main() -> ! {
     }
     let loop_count = (ticks() - t) * 5;
     match sums {
-        Ok(c) if ok && c.profile == profile => {
+        Ok(c) if ok && c.profile == profile && rectified == Ok(c.rectified) => {
             hprintln!(
-                "selftest rows={} valid={} disparity={:08x} profile={:08x}",
+                "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x}",
                 c.rows,
                 c.valid,
                 c.disparity,
-                c.profile
+                c.profile,
+                c.rectified
             );
             // Under -icount shift=3 an instruction takes 8 ns and SysTick counts at 25 MHz:
             // 5 instructions per tick. The loop checks it.
@@ -81,7 +86,12 @@ fn main() -> ! {
             for (count, (name, _)) in counts.iter().zip(selftest::stage_variants()) {
                 hprint!(" {}={}", name, count);
             }
-            hprintln!(" profile={} loop_2000000={}", profile_count, loop_count);
+            hprintln!(
+                " profile={} rectify={} loop_2000000={}",
+                profile_count,
+                rectify_count,
+                loop_count
+            );
             exit(true)
         }
         _ => {
