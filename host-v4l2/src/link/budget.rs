@@ -192,18 +192,26 @@ impl Budget {
         self.first_t.get_or_insert(t_s);
         let start = self.busy_until.max(t_s);
         let due = t_s + self.period;
-        let forms = [1, 2, 4, 0].map(|step| (step, super::decimate(p, step)));
-        let fits = forms.into_iter().find(|(_, q)| {
-            let len = Profile::len_for(q.findings.len(), q.points.len());
-            start + self.link.message_seconds(Some(len)) <= due
-        });
-        let (form, msg) = match fits {
-            Some((step, q)) => (Form::Profile { step }, Some(q)),
-            None => (Form::VerdictOnly, None),
+        // The length of each form follows from the point count: only the chosen form is built.
+        let len_at = |step: usize| {
+            let points = if step == 0 {
+                0
+            } else {
+                p.points.len().div_ceil(step)
+            };
+            Profile::len_for(p.findings.len(), points)
         };
-        let len = msg
-            .as_ref()
-            .map(|q| Profile::len_for(q.findings.len(), q.points.len()));
+        let step = [1, 2, 4, 0]
+            .into_iter()
+            .find(|&step| start + self.link.message_seconds(Some(len_at(step))) <= due);
+        let (form, msg, len) = match step {
+            Some(step) => (
+                Form::Profile { step },
+                Some(super::decimate(p, step)),
+                Some(len_at(step)),
+            ),
+            None => (Form::VerdictOnly, None, None),
+        };
         let secs = self.link.message_seconds(len);
         self.busy_until = start + secs;
         self.busy += secs;
