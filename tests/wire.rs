@@ -97,7 +97,7 @@ fn the_decoders_reject_out_of_range_fields() {
     assert!(Profile::decode(&buf[..n - 1]).is_err());
     assert!(Profile::decode(&buf[..n + 1]).is_err());
     let v = VerdictMsg::default().encode();
-    for (at, value) in [(0, 0x13), (1, 4), (5, 0x20), (7, 0x20)] {
+    for (at, value) in [(0, 0x13), (1, 4), (5, 0x40), (7, 0x40)] {
         let mut bad = v;
         bad[at] = value;
         assert!(

@@ -19,7 +19,8 @@
 //! ```
 
 use crate::pipeline::{StereoConfig, StereoMatcher};
-use crate::profile::{measure, MeasureConfig};
+use crate::profile::{measure, MeasureConfig, Measures, Unmeasured};
+use crate::quality::{Joint, Judgement, Measured, Rules, SpecError, SpecSource};
 use crate::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
 use crate::ConfigError;
 
@@ -250,15 +251,46 @@ pub fn section_height(i: usize) -> f32 {
 
 /// FNV-1a over the built-in section's measures (see [`Checksums::profile`]).
 pub fn profile_checksum() -> u32 {
-    let mut bins = [0f32; BINS];
-    for (i, b) in bins.iter_mut().enumerate() {
-        *b = section_height(i);
-    }
-    match measure(&bins, -8.0, 0.1, &MeasureConfig::default()) {
+    match section_measures() {
         Ok(m) => m
             .values()
             .iter()
             .fold(FNV_START, |h, v| fnv(h, &v.to_bits().to_le_bytes())),
         Err(_) => fnv(FNV_START, &u32::MAX.to_le_bytes()),
     }
+}
+
+/// The built-in section's measures.
+pub fn section_measures() -> Result<Measures, Unmeasured> {
+    let mut bins = [0f32; BINS];
+    for (i, b) in bins.iter_mut().enumerate() {
+        *b = section_height(i);
+    }
+    measure(&bins, -8.0, 0.1, &MeasureConfig::default())
+}
+
+/// The built-in section (a bead) judged against `source`, as one unplaced profile, and an
+/// FNV-1a over the judgement: the verdict's name, then each finding's rule bit and excess bits.
+///
+/// ```
+/// use weldstereo_core::quality::{SpecSource, Verdict};
+/// use weldstereo_core::selftest;
+/// // ISO 5817 B: the 1.8 mm high, 6 mm wide bead is over 502's 1 mm + 0.1 b.
+/// let b = SpecSource::standard("iso5817:B:10".parse().unwrap());
+/// let (j, _) = selftest::judge(&b).unwrap();
+/// assert_eq!(j.verdict, Verdict::Fail);
+/// assert!(j.findings.iter().any(|f| f.rule.name() == "502-excess-weld-metal"));
+/// let d = SpecSource::standard("iso5817:D:10".parse().unwrap());
+/// assert_eq!(selftest::judge(&d).unwrap().0.verdict, Verdict::Pass);
+/// ```
+pub fn judge(source: &SpecSource) -> Result<(Judgement, u32), SpecError> {
+    let mut rules = Rules::<1>::new(source, Joint::Butt, false)?;
+    let measured = section_measures().map_or(Measured::default(), |m| Measured::bead(&m));
+    let j = rules.judge(&measured, None);
+    let mut h = fnv(FNV_START, j.verdict.name().as_bytes());
+    for f in &j.findings {
+        h = fnv(h, &f.rule.bit().to_le_bytes());
+        h = fnv(h, &f.by.to_bits().to_le_bytes());
+    }
+    Ok((j, h))
 }

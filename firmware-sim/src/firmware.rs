@@ -1,7 +1,22 @@
 //! The host side of the firmware self-test: the checksums the firmware must print, and the
 //! instructions per operation its counts give.
 
+use weldstereo_core::quality::{Joint, SpecSource};
 use weldstereo_core::selftest::{self, Checksums, DISPARITIES, HEIGHT, WIDTH};
+
+/// The firmware's line starting `prefix` must be `host`.
+fn same_line(output: &str, prefix: &str, host: &str) -> Result<(), String> {
+    let got = output
+        .lines()
+        .find(|l| l.starts_with(prefix))
+        .ok_or_else(|| format!("firmware output: no `{}` line", prefix.trim()))?;
+    if got.trim() != host {
+        return Err(format!(
+            "firmware and host differ:\n  firmware: {got}\n  host:     {host}"
+        ));
+    }
+    Ok(())
+}
 
 /// The self-test line, as the firmware prints it.
 ///
@@ -13,6 +28,45 @@ pub fn host_line() -> Result<String, String> {
     let mut storage = vec![0u64; selftest::STORAGE_WORDS];
     let c = selftest::run(&mut storage).map_err(|e| e.to_string())?;
     Ok(line(&c))
+}
+
+/// The spec the firmware compiles in unless built with `WELDSTEREO_SPEC`
+/// (`firmware-sim/firmware/spec.toml`).
+pub const DEFAULT_SPEC: &str = include_str!("../firmware/spec.toml");
+
+/// A spec file's text (the format of `weldstereo run --spec`), checked for both joints.
+///
+/// ```
+/// use weldstereo_sim::firmware::{spec, DEFAULT_SPEC};
+/// assert!(spec(DEFAULT_SPEC).is_ok());
+/// let e = spec("standard = \"iso5817:C:2\"").unwrap_err();
+/// assert!(e.contains("t > 3 mm"), "{e}");
+/// ```
+pub fn spec(text: &str) -> Result<SpecSource, String> {
+    let source: SpecSource = toml::from_str(text).map_err(|e| e.message().to_string())?;
+    for joint in [Joint::Butt, Joint::Fillet] {
+        source.build(joint).map_err(|e| e.to_string())?;
+    }
+    Ok(source)
+}
+
+/// The verdict line, as the firmware built with `source` prints it: the built-in section
+/// judged against it.
+///
+/// ```
+/// use weldstereo_sim::firmware::{spec, verdict_line, DEFAULT_SPEC};
+/// let line = verdict_line(&spec(DEFAULT_SPEC).unwrap()).unwrap();
+/// assert!(line.starts_with("verdict spec=iso5817:B:10 verdict=fail "), "{line}");
+/// ```
+pub fn verdict_line(source: &SpecSource) -> Result<String, String> {
+    let (j, judged) = selftest::judge(source).map_err(|e| e.to_string())?;
+    let findings: Vec<String> = j.findings.iter().map(|f| f.to_string()).collect();
+    let standard = source.standard.map_or("none".into(), |s| s.to_string());
+    Ok(format!(
+        "verdict spec={standard} verdict={} judged={judged:08x} findings={}",
+        j.verdict.name(),
+        findings.join(",")
+    ))
 }
 
 fn line(c: &Checksums) -> String {
@@ -101,17 +155,17 @@ pub fn calibration(line: &str) -> Result<Calibration, String> {
 
 /// Compare the firmware's output with the host: the checksums exactly, the instruction counts
 /// within `tolerance` (a fraction) of `board`'s. Returns what was found.
-pub fn check(output: &str, board: &crate::board::Board, tolerance: f64) -> Result<String, String> {
+/// The verdict line, judged against `source`, must match too.
+pub fn check(
+    output: &str,
+    board: &crate::board::Board,
+    tolerance: f64,
+    source: &SpecSource,
+) -> Result<String, String> {
     let host = host_line()?;
-    let got = output
-        .lines()
-        .find(|l| l.starts_with("selftest "))
-        .ok_or("firmware output: no selftest line")?;
-    if got.trim() != host {
-        return Err(format!(
-            "firmware and host differ:\n  firmware: {got}\n  host:     {host}"
-        ));
-    }
+    same_line(output, "selftest ", &host)?;
+    let verdict = verdict_line(source)?;
+    same_line(output, "verdict ", &verdict)?;
     let counts = output
         .lines()
         .find(|l| l.starts_with("instructions "))
@@ -144,6 +198,7 @@ pub fn check(output: &str, board: &crate::board::Board, tolerance: f64) -> Resul
     }
     let mut lines = vec![
         format!("{host}: equal to the firmware's"),
+        format!("{verdict}: equal to the firmware's"),
         format!(
             "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}, per rectified pixel pair {:.1}",
             c.per_pixel, c.per_cell, c.per_profile, c.per_rectified_pixel

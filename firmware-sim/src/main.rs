@@ -1,8 +1,9 @@
 //! `weldstereo-sim`: the cycle-budget simulator's command line.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use weldstereo_core::quality::SpecSource;
 use weldstereo_sim::board::{Board, SHIPPED};
 use weldstereo_sim::model::{simulate, sweep, Report, Setup, Sweep};
 use weldstereo_sim::{firmware, vectors};
@@ -31,8 +32,13 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Print the host's self-test checksums (the line the firmware prints).
-    Selftest,
+    /// Print the host's self-test checksums and verdict (the lines the firmware prints).
+    Selftest {
+        /// The spec to judge the built-in section against, as the firmware built with
+        /// `WELDSTEREO_SPEC=FILE` does (default: the firmware's `spec.toml`).
+        #[arg(long, value_name = "FILE")]
+        spec: Option<PathBuf>,
+    },
     /// Check the firmware's QEMU output: checksums equal to the host's, instruction counts
     /// within 3 % of the board file's.
     CheckFirmware {
@@ -42,7 +48,20 @@ enum Command {
         /// The board whose calibration to check.
         #[arg(long, default_value = "cortex-m4f-180")]
         board: String,
+        /// The spec the firmware was built with (`WELDSTEREO_SPEC`; default: its `spec.toml`).
+        #[arg(long, value_name = "FILE")]
+        spec: Option<PathBuf>,
     },
+}
+
+/// The `--spec` file, or the firmware's default spec.
+fn load_spec(path: Option<&Path>) -> Result<SpecSource, String> {
+    let Some(path) = path else {
+        return firmware::spec(firmware::DEFAULT_SPEC);
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    firmware::spec(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[derive(Args, Clone)]
@@ -206,11 +225,21 @@ fn run(cli: Cli) -> Result<(), String> {
             vectors::write(&out)?;
             println!("golden vectors in {}", out.display());
         }
-        Some(Command::Selftest) => println!("{}", firmware::host_line()?),
-        Some(Command::CheckFirmware { output, board }) => {
+        Some(Command::Selftest { spec }) => {
+            let source = load_spec(spec.as_deref())?;
+            println!("{}", firmware::host_line()?);
+            println!("{}", firmware::verdict_line(&source)?);
+        }
+        Some(Command::CheckFirmware {
+            output,
+            board,
+            spec,
+        }) => {
+            let source = load_spec(spec.as_deref())?;
             let text = std::fs::read_to_string(&output)
                 .map_err(|e| format!("{}: cannot read: {e}", output.display()))?;
-            println!("{}", firmware::check(&text, &Board::load(&board)?, 0.03)?);
+            let board = Board::load(&board)?;
+            println!("{}", firmware::check(&text, &board, 0.03, &source)?);
         }
     }
     Ok(())

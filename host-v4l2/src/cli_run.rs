@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use weldstereo_core::quality::{
-    Band, Joint, Judgement, LengthRule, Level, Measured, Rule, Spec, Underrun, Verdict, WeldJudge,
+    Joint, Judgement, Measured, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict,
+    WeldJudge,
 };
 use weldstereo_core::wire::Status;
 use weldstereo_host::calib::{Calibration, LoadOptions};
@@ -155,9 +156,6 @@ struct UndersizedShare {
     allowed_percent: f64,
 }
 
-/// AWS D1.1's share of the length a fillet may be undersized (within its underrun), percent.
-const UNDERSIZED_SHARE: f32 = 10.0;
-
 /// Stretches `summary.json` keeps; beyond them the core merges new ones into the last.
 const STRETCHES: usize = 256;
 
@@ -204,62 +202,55 @@ fn weld_verdict(weld: &WeldJudge<STRETCHES>) -> WeldVerdict {
     }
 }
 
-/// The `--spec` standard, before the joint is known.
+/// The `--spec` argument: a spec as written, and the file it came from.
 #[derive(Clone, Debug)]
-enum Standard {
-    Iso5817(Level, f32),
-    AwsD11(f32),
-    File(Box<SpecFile>, PathBuf),
+struct SpecArg {
+    source: SpecSource,
+    file: Option<PathBuf>,
 }
 
-/// A spec file (TOML): an optional standard, nominal sizes with tolerances, and limits that
-/// override the standard's.
-#[derive(Clone, Debug, Default, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct SpecFile {
-    /// `iso5817:B|C|D:T` or `aws-d1.1:T`, as on the command line.
-    standard: Option<String>,
-    width_mm: Option<Tolerance>,
-    height_mm: Option<Tolerance>,
-    leg_mm: Option<Tolerance>,
-    throat_mm: Option<Tolerance>,
-    /// A fillet's nominal throat `a`, from which an ISO 5817 standard's 5213 and 5214 limits
-    /// are taken.
-    throat_nominal_mm: Option<f32>,
-    /// A fillet's nominal leg, from which AWS D1.1's allowed underrun is taken.
-    leg_nominal_mm: Option<f32>,
-    undercut_max_mm: Option<f32>,
-    toe_angle_min_deg: Option<f32>,
-}
-
-/// A nominal size and how far below and above it may be, mm.
-#[derive(Clone, Copy, Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Tolerance {
-    nominal: f32,
-    minus: f32,
-    plus: f32,
-}
-
-impl Tolerance {
-    fn band(&self, name: &str) -> Result<Band, String> {
-        let ok = |v: f32| v.is_finite() && v >= 0.0;
-        if !(ok(self.nominal) && ok(self.minus) && ok(self.plus)) {
-            return Err(format!(
-                "{name}: nominal, minus and plus must be numbers of mm, none negative"
-            ));
+impl SpecArg {
+    /// A spec file, or a standard as `iso5817:B|C|D:T` / `aws-d1.1:T`.
+    fn parse(text: &str) -> Result<Self, Error> {
+        let path = Path::new(text);
+        if path.is_file() {
+            return Ok(Self {
+                source: load_spec_file(path)?,
+                file: Some(path.to_path_buf()),
+            });
         }
-        Ok(Band {
-            min: self.nominal - self.minus,
-            max: self.nominal + self.plus,
+        let standard: Standard = text.parse().map_err(|e| {
+            let why = match e {
+                SpecError::Standard => "expected iso5817:B|C|D:T, aws-d1.1:T (T the plate \
+                                        thickness, mm) or a spec file"
+                    .to_string(),
+                e => e.to_string(),
+            };
+            Error(format!("--spec: `{text}`: {why}"))
+        })?;
+        Ok(Self {
+            source: SpecSource::standard(standard),
+            file: None,
+        })
+    }
+
+    /// The rules for `joint`; `placed` when profiles have their place along the weld.
+    fn rules(&self, joint: Joint, placed: bool) -> Result<Rules<LENGTH_SPANS>, Error> {
+        Rules::new(&self.source, joint, placed).map_err(|e| match &self.file {
+            Some(path) => Error::file(path, e.to_string()),
+            None => Error(format!("--spec: {e}")),
         })
     }
 }
 
-fn load_spec_file(path: &Path) -> Result<Standard, Error> {
+/// Over-limit spans each rule over the weld's length keeps (merged beyond, towards failing).
+const LENGTH_SPANS: usize = 64;
+
+/// A spec file (TOML), with the core's [`SpecSource`] fields as keys.
+fn load_spec_file(path: &Path) -> Result<SpecSource, Error> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
-    let file: SpecFile = toml::from_str(&text).map_err(|e| {
+    let source: SpecSource = toml::from_str(&text).map_err(|e| {
         let msg = e
             .message()
             .lines()
@@ -268,166 +259,17 @@ fn load_spec_file(path: &Path) -> Result<Standard, Error> {
             .to_string();
         Error::file(path, msg)
     })?;
-    if let Some(inner) = &file.standard {
-        if Path::new(inner).exists() {
-            return Err(Error::file(path, "standard: a standard, not another file"));
-        }
-        parse_spec(inner).map_err(|e| Error::file(path, format!("standard: {e}")))?;
-    }
-    for (name, v) in [
-        ("undercut_max_mm", file.undercut_max_mm),
-        ("toe_angle_min_deg", file.toe_angle_min_deg),
-    ] {
-        if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
-            return Err(Error::file(
-                path,
-                format!("{name}: must be a number, not negative"),
-            ));
-        }
-    }
-    // Bands are checked here, before the lock-on.
-    for (name, t) in [
-        ("width_mm", file.width_mm),
-        ("height_mm", file.height_mm),
-        ("leg_mm", file.leg_mm),
-        ("throat_mm", file.throat_mm),
-    ] {
-        if let Some(t) = t {
-            t.band(name).map_err(|e| Error::file(path, e))?;
-        }
-    }
-    Ok(Standard::File(Box::new(file), path.to_path_buf()))
-}
-
-fn parse_spec(text: &str) -> Result<Standard, Error> {
-    if Path::new(text).is_file() {
-        return load_spec_file(Path::new(text));
-    }
-    let bad = |why: &str| Error(format!("--spec: `{text}`: {why}"));
-    let thickness = |t: &str| {
-        t.parse::<f32>()
-            .ok()
-            .filter(|t| t.is_finite() && *t > 0.0)
-            .ok_or_else(|| bad("the plate thickness must be a positive number of mm"))
-    };
-    let parts: Vec<&str> = text.split(':').collect();
-    match parts.as_slice() {
-        ["iso5817", level, t] => {
-            let level = match level.to_ascii_uppercase().as_str() {
-                "B" => Level::B,
-                "C" => Level::C,
-                "D" => Level::D,
-                _ => return Err(bad("the ISO 5817 quality level is B, C or D")),
-            };
-            Ok(Standard::Iso5817(level, thickness(t)?))
-        }
-        ["aws-d1.1", t] => Ok(Standard::AwsD11(thickness(t)?)),
-        _ => Err(bad(
-            "expected iso5817:B|C|D:T, aws-d1.1:T (T the plate thickness, mm) or a spec file",
-        )),
-    }
-}
-
-fn build_spec(standard: &Standard, joint: Joint) -> Result<Spec, Error> {
-    let spec = match standard {
-        Standard::Iso5817(level, t) => Spec::iso5817(*level, joint, *t),
-        Standard::AwsD11(t) => Spec::aws_d1_1(joint, *t),
-        Standard::File(file, path) => return file_spec(file, path, joint),
-    };
-    spec.map_err(|e| Error(format!("--spec: {e}")))
-}
-
-fn file_spec(file: &SpecFile, path: &Path, joint: Joint) -> Result<Spec, Error> {
-    let mut spec = match &file.standard {
-        Some(inner) => build_spec(&parse_spec(inner)?, joint)
-            .map_err(|e| Error::file(path, format!("standard: {e}")))?,
-        None => Spec::none(joint),
-    };
-    let band = |t: &Option<Tolerance>, name: &str| {
-        t.map(|t| t.band(name))
-            .transpose()
-            .map_err(|e| Error::file(path, e))
-    };
-    spec.width = band(&file.width_mm, "width_mm")?.or(spec.width);
-    spec.height = band(&file.height_mm, "height_mm")?.or(spec.height);
-    spec.legs = band(&file.leg_mm, "leg_mm")?.or(spec.legs);
-    spec.throat = band(&file.throat_mm, "throat_mm")?.or(spec.throat);
-    spec.undercut_max = file.undercut_max_mm.or(spec.undercut_max);
-    spec.toe_angle_min = file.toe_angle_min_deg.or(spec.toe_angle_min);
-    if let Some(a) = file.throat_nominal_mm {
-        let level = match file.standard.as_deref().map(parse_spec).transpose()? {
-            Some(Standard::Iso5817(level, _)) => level,
-            _ => return Err(Error::file(
-                path,
-                "throat_nominal_mm: its limits (5213, 5214) need standard = \"iso5817:B|C|D:T\"",
-            )),
-        };
-        spec = spec
-            .with_iso5817_throat(level, a)
-            .map_err(|e| Error::file(path, format!("throat_nominal_mm: {e}")))?;
-    }
-    if let Some(leg) = file.leg_nominal_mm {
-        let aws = matches!(
-            file.standard.as_deref().map(parse_spec).transpose()?,
-            Some(Standard::AwsD11(_))
-        );
-        if !aws {
-            return Err(Error::file(
-                path,
-                "leg_nominal_mm: its underrun needs standard = \"aws-d1.1:T\"",
-            ));
-        }
-        if !(leg.is_finite() && leg > 0.0) {
-            return Err(Error::file(
-                path,
-                "leg_nominal_mm: must be a positive number of mm",
-            ));
-        }
-        spec.leg_underrun = Some(Underrun::aws_fillet(leg));
-    }
-    Ok(spec)
-}
-
-/// AWS D1.1's accumulated undercut: a profile whose undercut is over 1 mm adds its length;
-/// beyond 50 mm in the last 300 mm it fails. Without a place it cannot pass.
-fn aws_undercut_length(
-    rule: &mut LengthRule<64>,
-    j: &mut Judgement,
-    cut: &Measured,
-    at_mm: Option<f64>,
-) {
-    let deepest = [cut.undercut.0, cut.undercut.1]
-        .into_iter()
-        .flatten()
-        .fold(0.0f32, f32::max);
-    let over = deepest > 1.0;
-    let Some(at) = at_mm else {
-        if over && j.verdict == Verdict::Pass {
-            j.verdict = Verdict::Unmeasured;
-        }
-        return;
-    };
-    let length = rule.push(at as f32, over);
-    if over && rule.exceeded(length) {
-        j.add(weldstereo_core::quality::Finding {
-            rule: weldstereo_core::quality::Rule::UndercutLength,
-            by: length - rule.allowed(),
-            limit: rule.allowed(),
-        });
-    }
+    source
+        .check()
+        .map_err(|e| Error::file(path, e.to_string()))?;
+    Ok(source)
 }
 
 /// A frame's measures as the quality rules take them.
 fn quality_input(r: &FrameResult) -> Measured {
     let some = |v: f32| v.is_finite().then_some(v);
     if let Some(m) = &r.measures {
-        return Measured {
-            width: some(m.width),
-            height: some(m.height),
-            toe_angles: (some(m.toe_angles.0), some(m.toe_angles.1)),
-            undercut: (some(m.undercut.0), some(m.undercut.1)),
-            ..Measured::default()
-        };
+        return Measured::bead(m);
     }
     let Some(f) = &r.fillet else {
         return Measured::default();
@@ -1379,10 +1221,10 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
         return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));
     }
-    let standard = a.spec.as_deref().map(parse_spec).transpose()?;
+    let spec_arg = a.spec.as_deref().map(SpecArg::parse).transpose()?;
     // Refuse a bad thickness before the lock-on, whatever the joint turns out to be.
-    if let Some(s) = &standard {
-        build_spec(s, Joint::Butt)?;
+    if let Some(s) = &spec_arg {
+        s.rules(Joint::Butt, false)?;
     }
     if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
         return Err(Error(format!(
@@ -1423,32 +1265,21 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
         weldstereo_host::weld::Joint::Bead => Joint::Butt,
         weldstereo_host::weld::Joint::Lap { .. } => Joint::Fillet,
     };
-    let spec = standard
-        .as_ref()
-        .map(|s| build_spec(s, spec_joint))
-        .transpose()?;
-    let mut verdicts = [0usize; 3];
     let travel = a.travel_mm_s.or(source.travel_mm_s());
-    let mut weld = WeldJudge::<STRETCHES>::new(
-        spec.as_ref()
-            .and_then(|s| s.leg_underrun)
-            .map(|_| UNDERSIZED_SHARE),
-    );
-    let mut first_us: Option<u64> = None;
-    // AWS D1.1 on plates under 25 mm: undercut over 1 mm, up to 2 mm, for at most 50 mm in any
-    // 300 mm. That needs each profile's place; without a travel speed or positions 1 mm holds
-    // everywhere.
+    // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
+    // imperfections) need each profile's place: a travel speed or positions.
     let placed = travel.is_some() || source.has_positions();
-    let mut undercut_length = match (&standard, placed) {
-        (Some(Standard::AwsD11(t)), true) if *t < 25.0 => Some(LengthRule::<64>::new(300.0, 50.0)),
-        _ => None,
+    let mut rules = spec_arg
+        .as_ref()
+        .map(|s| s.rules(spec_joint, placed))
+        .transpose()?;
+    let spec = rules.as_ref().map(|r| *r.spec());
+    let mut verdicts = [0usize; 3];
+    let mut weld = match &rules {
+        Some(r) => r.weld(),
+        None => WeldJudge::<STRETCHES>::new(None),
     };
-    let spec = spec.map(|mut s| {
-        if undercut_length.is_some() {
-            s.undercut_max = Some(2.0);
-        }
-        s
-    });
+    let mut first_us: Option<u64> = None;
     let mut pages = ReportPages::new(n, spec.as_ref());
     let bar = if source.is_live() && a.frames.is_none() {
         indicatif::ProgressBar::new_spinner()
@@ -1497,7 +1328,6 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                     let _ = writeln!(truth_more, "{}", t.measures_csv());
                 }
                 let input = quality_input(&result);
-                let mut judged = spec.as_ref().map(|s| s.judge(&input));
                 if let (None, Some(t)) = (first_us, us) {
                     first_us = Some(t);
                 }
@@ -1506,18 +1336,16 @@ pub fn run(a: &RunArgs) -> Result<(), Error> {
                         .zip(us.zip(first_us))
                         .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6)
                 });
-                if let Some(j) = &mut judged {
-                    if let Some(rule) = &mut undercut_length {
-                        aws_undercut_length(rule, j, &input, at_mm);
-                    }
-                    // Counted after the rules over the length, which can still fail the profile.
+                let placed_mm = at_mm.map(|v| v as f32);
+                let judged = rules.as_mut().map(|r| r.judge(&input, placed_mm));
+                if let Some(j) = &judged {
                     let k = match j.verdict {
                         Verdict::Pass => 0,
                         Verdict::Fail => 1,
                         Verdict::Unmeasured => 2,
                     };
                     verdicts[k] += 1;
-                    weld.push(f as u32, at_mm.map(|v| v as f32), j);
+                    weld.push(f as u32, placed_mm, j);
                 }
                 pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
                 if let Some(last) = &last {
@@ -1810,7 +1638,6 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use weldstereo_core::profile::Measures;
 
     #[test]
     fn metric_reports_signed_bias_and_spread() {
@@ -1833,48 +1660,5 @@ mod tests {
         assert!((m.sd.unwrap() - 0.02f64.sqrt()).abs() < 1e-9, "{:?}", m.sd);
         assert_eq!((m.measured, m.within), (4, 0.75));
         assert!((m.max_abs_error.unwrap() - 0.3).abs() < 1e-9);
-    }
-
-    fn profile(cut: f32) -> FrameResult {
-        FrameResult {
-            measures: Some(Measures {
-                width: 8.0,
-                height: 2.0,
-                toe_angles: (140.0, 140.0),
-                undercut: (cut, 0.2),
-                ..Measures::default()
-            }),
-            ..FrameResult::default()
-        }
-    }
-
-    #[test]
-    fn aws_undercut_over_1_mm_fails_after_50_mm_in_300() {
-        let spec = Spec {
-            undercut_max: Some(2.0),
-            ..Spec::aws_d1_1(Joint::Butt, 10.0).unwrap()
-        };
-        let mut rule = LengthRule::<64>::new(300.0, 50.0);
-        let mut first_fail = None;
-        for mm in 0..100 {
-            let input = quality_input(&profile(1.5));
-            let mut j = spec.judge(&input);
-            aws_undercut_length(&mut rule, &mut j, &input, Some(f64::from(mm)));
-            if j.verdict == Verdict::Fail && first_fail.is_none() {
-                first_fail = Some(mm);
-                assert_eq!(j.findings[0].rule.name(), "undercut-length");
-            }
-        }
-        // A profile a mm: the 51st mm of deep undercut is the first beyond 50 mm.
-        assert_eq!(first_fail, Some(51));
-        // Unplaced, a deep undercut is unmeasured; a shallow one passes.
-        let deep = quality_input(&profile(1.5));
-        let mut j = spec.judge(&deep);
-        aws_undercut_length(&mut rule, &mut j, &deep, None);
-        assert_eq!(j.verdict, Verdict::Unmeasured);
-        let shallow = quality_input(&profile(0.5));
-        let mut j = spec.judge(&shallow);
-        aws_undercut_length(&mut rule, &mut j, &shallow, None);
-        assert_eq!(j.verdict, Verdict::Pass);
     }
 }

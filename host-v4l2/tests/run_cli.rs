@@ -928,3 +928,91 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
     let named = err.contains("timestamps.csv: line 2: bad position_mm");
     assert!(o.status.code() == Some(2) && named, "{err}");
 }
+
+#[test]
+fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
+    let d = tmp("thin-throat");
+    std::fs::create_dir_all(&d).unwrap();
+    // A lap fillet (throat about 3.65 mm) that is 85 % of its size (about 3.1 mm) from 1 mm
+    // before the start: the section is on the smaller fillet for the second half of the run.
+    let scene = d.join("thin.toml");
+    let steps =
+        "steps = [{ at_mm = -1.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85 }]";
+    let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\n{steps}\n");
+    std::fs::write(&scene, text).unwrap();
+    let shot = d.join("shot");
+    let synth = [
+        "synth",
+        "--frames",
+        "20",
+        "--scene",
+        s(&scene),
+        "--out",
+        s(&shot),
+    ];
+    ok(&run(&synth));
+    // ISO 5817 C, a = 3.45 mm: 5213 allows 0.3 + 0.1 a = 0.645 mm under a, as a short
+    // imperfection only.
+    let (a, floor) = (3.45, 3.45 - 0.645);
+    let spec = d.join("iso.toml");
+    let text = format!("standard = \"iso5817:C:10\"\nthroat_nominal_mm = {a}\n");
+    std::fs::write(&spec, text).unwrap();
+    let source = format!("frames:{}", s(&shot));
+    let judge = |out: &str, travel: &[&str]| {
+        let out = d.join(out);
+        let args = [
+            "run",
+            "--source",
+            &source,
+            "--spec",
+            s(&spec),
+            "--out",
+            s(&out),
+        ];
+        ok(&run(&[&args[..], travel].concat()));
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let throats: Vec<f32> = std::fs::read_to_string(out.join("measures.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect();
+        (verdicts(&out), throats, summary["weld"].clone())
+    };
+    // Placed (6 mm/s): every thin profile passes on its own and is flagged; the thin share of
+    // this 3.8 mm weld is over the 25 % a weld under 100 mm may have, so the weld fails.
+    let (profiles, throats, weld) = judge("placed", &["--travel-mm-s", "6"]);
+    assert_eq!(profiles.len(), throats.len());
+    let mut thin = 0;
+    for ((v, flags), t) in profiles.iter().zip(&throats) {
+        assert_eq!(v, "pass", "{t} mm: {flags}");
+        if (t - a).abs() > 1e-3 {
+            assert_eq!(flags.contains("thin-throat"), *t < a, "{t} mm: {flags}");
+        }
+        thin += usize::from(flags.contains("thin-throat"));
+    }
+    assert!(thin >= 8, "{profiles:?}");
+    assert_eq!(weld["verdict"], "fail", "{weld}");
+    assert_eq!(weld["worst"]["rule"], "5213-throat-length", "{weld}");
+    let limit = weld["worst"]["limit"].as_f64().unwrap();
+    assert!(
+        (limit - 0.25 * 19.0 * 0.2).abs() < 1e-3,
+        "a quarter of 3.8 mm: {weld}"
+    );
+    // Unplaced, the allowance cannot be checked: a throat under a fails 5213 itself.
+    let (profiles, throats, weld) = judge("unplaced", &[]);
+    for ((v, flags), t) in profiles.iter().zip(&throats) {
+        if *t < a - 1e-3 {
+            assert!(
+                v == "fail" && flags.contains("5213-insufficient-throat"),
+                "{t}: {flags}"
+            );
+        }
+        assert!(
+            *t >= floor,
+            "{t} mm is under 5213's floor: the scene is wrong"
+        );
+    }
+    assert_eq!(weld["worst"]["rule"], "5213-insufficient-throat", "{weld}");
+}

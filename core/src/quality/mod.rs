@@ -5,8 +5,9 @@
 //! standard ones for a plate thickness; [`Spec::judge`] turns one profile's [`Measured`] values
 //! into a [`Judgement`]: the verdict and each violated rule with how far beyond its limit the
 //! profile is. A rule whose measure is missing makes the profile [`Verdict::Unmeasured`], never
-//! passing. Rules over the weld's length (AWS D1.1's accumulated undercut and undersized
-//! fillet) are not per-profile rules and are not here.
+//! passing. Rules over the weld's length (AWS D1.1's accumulated undercut, ISO 5817's short
+//! imperfections) are [`Rules`]; shares of the whole weld (AWS D1.1's undersized fillet) are
+//! [`WeldJudge`]'s. [`SpecSource`] is a spec as written, in a file or compiled into firmware.
 //!
 //! ```
 //! use weldstereo_core::quality::{Joint, Level, Measured, Spec, Verdict};
@@ -28,7 +29,11 @@
 
 use core::fmt;
 
+mod length;
+mod source;
 mod weld;
+pub use length::{LengthRule, Rules};
+pub use source::{SpecSource, Standard, Tolerance};
 pub use weld::{RuleSet, Share, Stretch, WeldJudge, Worst};
 
 /// The joint the spec is for.
@@ -93,17 +98,54 @@ pub enum SpecError {
     ThinPlate(f32),
     /// The nominal throat is not a positive number of mm.
     Throat(f32),
+    /// The nominal leg is not a positive number of mm.
+    Leg(f32),
+    /// A standard that is not `iso5817:B|C|D:T` or `aws-d1.1:T`.
+    Standard,
+    /// An ISO 5817 quality level other than B, C or D.
+    Level,
+    /// The named limit is not a number, or is negative.
+    Limit(&'static str),
+    /// The named tolerance has a negative or non-finite number.
+    Tolerance(&'static str),
+    /// The named field needs an ISO 5817 standard.
+    NeedsIso5817(&'static str),
+    /// The named field needs the AWS D1.1 standard.
+    NeedsAwsD11(&'static str),
 }
 
 impl fmt::Display for SpecError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Self::Thickness(t) => write!(f, "plate thickness {t} mm is not a positive number"),
+            Self::Thickness(t) if t.is_nan() => {
+                f.write_str("the plate thickness must be a positive number of mm")
+            }
+            Self::Thickness(t) => write!(
+                f,
+                "the plate thickness must be a positive number of mm, not {t}"
+            ),
             Self::ThinPlate(t) => write!(
                 f,
                 "plate thickness {t} mm: the ISO 5817 limits built in are those for t > 3 mm"
             ),
             Self::Throat(a) => write!(f, "nominal throat {a} mm is not a positive number"),
+            Self::Leg(v) => write!(f, "leg_nominal_mm: {v} is not a positive number of mm"),
+            Self::Standard => {
+                f.write_str("expected iso5817:B|C|D:T or aws-d1.1:T (T the plate thickness, mm)")
+            }
+            Self::Level => f.write_str("the ISO 5817 quality level is B, C or D"),
+            Self::Limit(field) => write!(f, "{field}: must be a number, not negative"),
+            Self::Tolerance(field) => write!(
+                f,
+                "{field}: nominal, minus and plus must be numbers of mm, none negative"
+            ),
+            Self::NeedsIso5817(field) => write!(
+                f,
+                "{field}: its limits (5213, 5214) need standard = \"iso5817:B|C|D:T\""
+            ),
+            Self::NeedsAwsD11(field) => {
+                write!(f, "{field}: its underrun needs standard = \"aws-d1.1:T\"")
+            }
         }
     }
 }
@@ -137,6 +179,10 @@ pub struct Spec {
     /// further under fails; one under nominal but within it is [`Judgement::undersized`], which
     /// the standard allows for 10 % of the weld's length.
     pub leg_underrun: Option<Underrun>,
+    /// A fillet's nominal throat `a` under ISO 5817 5213: a throat under it (and not under
+    /// [`throat_min`](Self::throat_min)) is [`Judgement::thin`], a short imperfection that the
+    /// standard allows only over part of the weld's length ([`Rules`]).
+    pub throat_nominal: Option<f32>,
 }
 
 /// A nominal size and the underrun allowed for part of the weld's length, mm.
@@ -189,6 +235,7 @@ impl Spec {
             throat_min: None,
             throat_max: None,
             leg_underrun: None,
+            throat_nominal: None,
         }
     }
 
@@ -275,6 +322,7 @@ impl Spec {
         };
         self.throat_min = Some(a - short);
         self.throat_max = excess.map(|h| a + h);
+        self.throat_nominal = Some(a);
         Ok(self)
     }
 
@@ -323,6 +371,9 @@ impl Spec {
                 max: f32::INFINITY,
             });
             j.band(Rule::InsufficientThroat, thinnest, m.throat);
+            if let (Some(a), Some(t)) = (self.throat_nominal, m.throat) {
+                j.thin = t < a && self.throat_min.is_none_or(|min| t >= min);
+            }
             let thickest = self.throat_max.map(|max| Band {
                 min: f32::NEG_INFINITY,
                 max,
@@ -387,6 +438,28 @@ pub struct Measured {
     pub face_width: Option<f32>,
 }
 
+impl Measured {
+    /// A bead's measures from the profile stage (NaN = not measured).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::Measures;
+    /// use weldstereo_core::quality::Measured;
+    /// let m = Measures { width: 8.0, undercut: (0.2, f32::NAN), ..Measures::default() };
+    /// let q = Measured::bead(&m);
+    /// assert_eq!((q.width, q.undercut), (Some(8.0), (Some(0.2), None)));
+    /// ```
+    pub fn bead(m: &crate::profile::Measures) -> Self {
+        let some = |v: f32| v.is_finite().then_some(v);
+        Self {
+            width: some(m.width),
+            height: some(m.height),
+            toe_angles: (some(m.toe_angles.0), some(m.toe_angles.1)),
+            undercut: (some(m.undercut.0), some(m.undercut.1)),
+            ..Self::default()
+        }
+    }
+}
+
 /// A rule of the spec.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Rule {
@@ -416,11 +489,14 @@ pub enum Rule {
     UndersizedFillet,
     /// Undersized fillet (within the underrun) over more than its share of the weld's length.
     UndersizedLength,
+    /// Fillet throat under its nominal size (within 5213's limit) over more than ISO 5817's
+    /// short imperfection: 25 mm in any 100 mm, or 25 % of a weld shorter than 100 mm.
+    ThroatLength,
 }
 
 impl Rule {
     /// Every rule, in [`bit`](Self::bit) order.
-    pub const ALL: [Rule; 13] = [
+    pub const ALL: [Rule; 14] = [
         Self::Width,
         Self::Height,
         Self::Leg,
@@ -434,6 +510,7 @@ impl Rule {
         Self::ExcessiveThroat,
         Self::UndersizedFillet,
         Self::UndersizedLength,
+        Self::ThroatLength,
     ];
 
     /// The rule's bit in a [`RuleSet`].
@@ -462,6 +539,7 @@ impl Rule {
             Self::ExcessiveThroat => "5214-excessive-throat",
             Self::UndersizedFillet => "undersized-fillet",
             Self::UndersizedLength => "undersized-length",
+            Self::ThroatLength => "5213-throat-length",
         }
     }
 
@@ -541,6 +619,9 @@ pub struct Judgement {
     /// A fillet leg under its nominal size but within the allowed underrun
     /// ([`Spec::leg_underrun`]): allowed only over part of the weld's length.
     pub undersized: bool,
+    /// The fillet throat under its nominal size but within ISO 5817 5213's limit
+    /// ([`Spec::throat_nominal`]): a short imperfection, allowed only over part of the length.
+    pub thin: bool,
     missing: bool,
 }
 
@@ -603,109 +684,6 @@ impl Judgement {
         match value {
             Some(v) if v.is_finite() => self.found(rule, v - limit, limit),
             _ => self.missing = true,
-        }
-    }
-}
-
-/// A rule over the weld's length: profiles over a base limit may add up to `allowed` mm in any
-/// `window` mm of weld (AWS D1.1, statically loaded, plates under 25 mm: undercut deeper than
-/// 1 mm, up to 2 mm, for an accumulated 50 mm in any 300 mm). Each profile stands for the weld
-/// from the previous profile's position to its own. Memory: the over-limit spans of the last
-/// window, at most `N`; when they do not fit, the two nearest are merged and the gap between
-/// them counted as over, so the rule can err towards failing, never towards passing.
-///
-/// ```
-/// use weldstereo_core::quality::LengthRule;
-/// let mut rule = LengthRule::<8>::new(300.0, 50.0);
-/// let mut worst: f32 = 0.0;
-/// for i in 0..=400 {
-///     let at = i as f32; // a profile every mm
-///     let over = (100..160).contains(&i); // 60 mm of deep undercut
-///     worst = worst.max(rule.push(at, over));
-/// }
-/// assert_eq!(worst, 60.0); // the window ending at 160 mm holds all of it
-/// assert!(rule.exceeded(worst));
-/// ```
-#[derive(Clone, Debug)]
-pub struct LengthRule<const N: usize> {
-    window: f32,
-    allowed: f32,
-    spans: heapless::Vec<(f32, f32), N>,
-    last: Option<f32>,
-}
-
-impl<const N: usize> LengthRule<N> {
-    /// A rule allowing `allowed` mm over the limit in any `window` mm.
-    pub const fn new(window: f32, allowed: f32) -> Self {
-        Self {
-            window,
-            allowed,
-            spans: heapless::Vec::new(),
-            last: None,
-        }
-    }
-
-    /// The next profile, at `at` mm along the weld (not decreasing), and whether it is over the
-    /// base limit. Returns the over-limit length in the window that ends here, mm.
-    pub fn push(&mut self, at: f32, over: bool) -> f32 {
-        if !at.is_finite() {
-            return self.in_window(self.last.unwrap_or(0.0));
-        }
-        let from = self.last.unwrap_or(at).min(at);
-        self.last = Some(at);
-        if over && at > from {
-            match self.spans.last_mut() {
-                Some(span) if span.1 >= from => span.1 = at,
-                _ => {
-                    if let Err(span) = self.spans.push((from, at)) {
-                        self.merge_nearest();
-                        let _ = self.spans.push(span);
-                    }
-                }
-            }
-        }
-        let start = at - self.window;
-        while self.spans.first().is_some_and(|s| s.1 <= start) {
-            self.spans.remove(0);
-        }
-        self.in_window(at)
-    }
-
-    /// Whether `accumulated` (from [`push`](Self::push)) is beyond the allowance.
-    pub fn exceeded(&self, accumulated: f32) -> bool {
-        accumulated > self.allowed
-    }
-
-    /// The allowance, mm.
-    pub fn allowed(&self) -> f32 {
-        self.allowed
-    }
-
-    fn in_window(&self, end: f32) -> f32 {
-        let start = end - self.window;
-        self.spans
-            .iter()
-            .map(|&(a, b)| (b - a.max(start)).max(0.0))
-            .sum()
-    }
-
-    fn merge_nearest(&mut self) {
-        let gaps = self.spans.windows(2).map(|w| match w {
-            [a, b] => b.0 - a.1,
-            _ => f32::INFINITY,
-        });
-        let nearest =
-            gaps.enumerate()
-                .fold(None, |best: Option<(usize, f32)>, (i, g)| match best {
-                    Some((_, b)) if b <= g => best,
-                    _ => Some((i, g)),
-                });
-        if let Some((i, _)) = nearest {
-            let end = self.spans.get(i + 1).map_or(0.0, |s| s.1);
-            if let Some(span) = self.spans.get_mut(i) {
-                span.1 = end;
-            }
-            self.spans.remove(i + 1);
         }
     }
 }

@@ -117,7 +117,13 @@ pub struct WeldJudge<const S: usize> {
     placed: Option<bool>,
     last_at: Option<f32>,
     first_undersized: Option<(u32, Option<f32>)>,
+    short_throat: bool,
+    thin: f32,
+    first_thin: Option<(u32, Option<f32>)>,
 }
+
+/// ISO 5817's short imperfection in a weld shorter than 100 mm: at most 25 % of its length.
+const SHORT_WELD: (f32, f32) = (100.0, 0.25);
 
 impl<const S: usize> WeldJudge<S> {
     /// A judge; `undersized_share` is the percent of the length a profile may be undersized
@@ -136,7 +142,33 @@ impl<const S: usize> WeldJudge<S> {
             placed: None,
             last_at: None,
             first_undersized: None,
+            short_throat: false,
+            thin: 0.0,
+            first_thin: None,
         }
+    }
+
+    /// Also judge ISO 5817 5213's short imperfection over the whole weld: a placed weld shorter
+    /// than 100 mm may have a thin throat ([`Judgement::thin`]) for at most 25 % of its length.
+    /// (Longer welds are judged 25 mm in any 100 mm, profile by profile:
+    /// [`Rules`](super::Rules).)
+    ///
+    /// ```
+    /// use weldstereo_core::quality::{Judgement, Rule, Verdict, WeldJudge};
+    /// let mut weld = WeldJudge::<4>::new(None).with_short_throat();
+    /// for mm in 0..=60 {
+    ///     let mut j = Judgement::default();
+    ///     j.thin = (20..40).contains(&mm);
+    ///     weld.push(mm, Some(mm as f32), &j);
+    /// }
+    /// // 20 mm thin in a 60 mm weld: 33 %, over the 15 mm allowed.
+    /// assert_eq!(weld.verdict(), Verdict::Fail);
+    /// let worst = weld.worst().unwrap().finding;
+    /// assert_eq!((worst.rule, worst.by, worst.limit), (Rule::ThroatLength, 5.0, 15.0));
+    /// ```
+    pub const fn with_short_throat(mut self) -> Self {
+        self.short_throat = true;
+        self
     }
 
     /// The next profile's judgement, at `at` mm along the weld when placed.
@@ -162,7 +194,7 @@ impl<const S: usize> WeldJudge<S> {
         if j.verdict != Verdict::Pass {
             self.stretch(profile, at, j.verdict, rules);
         }
-        self.length(profile, at, j.undersized);
+        self.length(profile, at, j.undersized, j.thin);
     }
 
     fn stretch(&mut self, profile: u32, at: Option<f32>, verdict: Verdict, rules: RuleSet) {
@@ -188,7 +220,7 @@ impl<const S: usize> WeldJudge<S> {
         }
     }
 
-    fn length(&mut self, profile: u32, at: Option<f32>, undersized: bool) {
+    fn length(&mut self, profile: u32, at: Option<f32>, undersized: bool, thin: bool) {
         let placed = *self.placed.get_or_insert(at.is_some());
         let step = match (placed, at, self.last_at) {
             (true, Some(at), Some(last)) => (at - last).max(0.0),
@@ -203,12 +235,16 @@ impl<const S: usize> WeldJudge<S> {
             self.under += step;
             self.first_undersized.get_or_insert((profile, at));
         }
+        if thin {
+            self.thin += step;
+            self.first_thin.get_or_insert((profile, at));
+        }
     }
 
     /// The weld's verdict so far: fail if any profile failed or the undersized share is over
     /// its allowance, else unmeasured if any profile went unmeasured, else pass.
     pub fn verdict(&self) -> Verdict {
-        if self.share_exceeded().is_some() {
+        if self.share_exceeded().is_some() || self.short_weld_thin().is_some() {
             Verdict::Fail
         } else {
             self.verdict
@@ -217,32 +253,35 @@ impl<const S: usize> WeldJudge<S> {
 
     /// The worst finding, the undersized share's included (by percent over the allowance).
     pub fn worst(&self) -> Option<Worst> {
-        let Some(share) = self.share_exceeded() else {
-            return self.worst;
-        };
-        let finding = Finding {
-            rule: Rule::UndersizedLength,
-            by: share.percent - share.allowed,
-            limit: share.allowed,
-        };
-        match self.worst {
-            Some(w) if w.finding.severity() >= finding.severity() => Some(w),
-            _ => {
-                let (profile, at) = self.first_undersized.unwrap_or((0, None));
-                Some(Worst {
-                    finding,
-                    profile,
-                    at,
-                })
-            }
-        }
+        let share = self.share_exceeded().map(|share| Worst {
+            finding: Finding {
+                rule: Rule::UndersizedLength,
+                by: share.percent - share.allowed,
+                limit: share.allowed,
+            },
+            profile: self.first_undersized.map_or(0, |f| f.0),
+            at: self.first_undersized.and_then(|f| f.1),
+        });
+        let thin = self.short_weld_thin().map(|finding| Worst {
+            finding,
+            profile: self.first_thin.map_or(0, |f| f.0),
+            at: self.first_thin.and_then(|f| f.1),
+        });
+        [share, thin]
+            .into_iter()
+            .flatten()
+            .fold(self.worst, |worst, w| match worst {
+                Some(k) if k.finding.severity() >= w.finding.severity() => Some(k),
+                _ => Some(w),
+            })
     }
 
     /// Profiles that failed `rule` (the undersized share counts once when over).
     pub fn failures(&self, rule: Rule) -> u32 {
         let i = Rule::ALL.iter().position(|r| *r == rule).unwrap_or(0);
         let share = u32::from(rule == Rule::UndersizedLength && self.share_exceeded().is_some());
-        self.failures.get(i).copied().unwrap_or(0) + share
+        let thin = u32::from(rule == Rule::ThroatLength && self.short_weld_thin().is_some());
+        self.failures.get(i).copied().unwrap_or(0) + share + thin
     }
 
     /// The stretches that did not pass, in order.
@@ -273,6 +312,18 @@ impl<const S: usize> WeldJudge<S> {
 
     fn share_exceeded(&self) -> Option<Share> {
         self.undersized().filter(|s| s.percent > s.allowed)
+    }
+
+    /// The short-weld thin-throat finding, when a placed weld under 100 mm is over 25 %.
+    fn short_weld_thin(&self) -> Option<Finding> {
+        let placed = self.placed.unwrap_or(false);
+        let short = placed && self.total > 0.0 && self.total < SHORT_WELD.0;
+        let limit = SHORT_WELD.1 * self.total;
+        (self.short_throat && short && self.thin > limit).then_some(Finding {
+            rule: Rule::ThroatLength,
+            by: self.thin - limit,
+            limit,
+        })
     }
 }
 

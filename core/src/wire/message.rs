@@ -61,8 +61,10 @@ impl Status {
     pub const UNDERSIZED: Status = Status(1 << 11);
     /// The frame could not be decoded at all.
     pub const UNREADABLE: Status = Status(1 << 12);
+    /// A fillet throat under nominal but within ISO 5817 5213's limit (a short imperfection).
+    pub const THIN_THROAT: Status = Status(1 << 13);
 
-    const NAMES: [&'static str; 13] = [
+    const NAMES: [&'static str; 14] = [
         "bad-frame",
         "relocked",
         "no-pool",
@@ -76,6 +78,7 @@ impl Status {
         "one-plate",
         "undersized",
         "unreadable",
+        "thin-throat",
     ];
     const KNOWN: u16 = (1 << Self::NAMES.len()) - 1;
 

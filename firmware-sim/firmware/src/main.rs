@@ -12,6 +12,11 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hprint, hprintln};
 use weldstereo_core::selftest;
 
+/// The weld spec compiled in by the build script (`WELDSTEREO_SPEC`).
+mod spec {
+    include!(concat!(env!("OUT_DIR"), "/spec.rs"));
+}
+
 /// SysTick wraps (24-bit counter).
 static WRAPS: AtomicU32 = AtomicU32::new(0);
 const RELOAD: u32 = 0x00FF_FFFF;
@@ -92,10 +97,33 @@ fn main() -> ! {
                 rectify_count,
                 loop_count
             );
-            exit(true)
+            verdict()
         }
         _ => {
             hprintln!("selftest: configuration error");
+            exit(false)
+        }
+    }
+}
+
+/// The built-in section judged against the compiled-in spec; exits.
+fn verdict() -> ! {
+    match selftest::judge(&spec::SPEC) {
+        Ok((j, judged)) => {
+            hprint!(
+                "verdict spec={} verdict={} judged={:08x} findings=",
+                spec::STANDARD,
+                j.verdict.name(),
+                judged
+            );
+            for (i, f) in j.findings.iter().enumerate() {
+                hprint!("{}{}", if i > 0 { "," } else { "" }, f);
+            }
+            hprintln!("");
+            exit(true)
+        }
+        Err(_) => {
+            hprintln!("verdict: spec error");
             exit(false)
         }
     }

@@ -89,6 +89,9 @@ pub fn profile(o: &Outcome) -> Profile {
         if j.undersized {
             p.status.insert(weldstereo_core::wire::Status::UNDERSIZED);
         }
+        if j.thin {
+            p.status.insert(weldstereo_core::wire::Status::THIN_THROAT);
+        }
         for f in &j.findings {
             p.rules |= f.rule.bit();
             let by_centi = fixed(Some(f.by), 1e2).unwrap_or(0);
