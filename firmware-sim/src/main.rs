@@ -1,9 +1,10 @@
 //! `weldstereo-sim`: the cycle-budget simulator's command line.
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{ArgMatches, Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use weldstereo_core::quality::SpecSource;
+use weldstereo_host::config::{merge, Config, DEFAULT_BAUD, DEFAULT_CAN_BITRATE};
 use weldstereo_sim::board::{Board, SHIPPED};
 use weldstereo_sim::model::{simulate, sweep, Report, Setup, Sweep};
 use weldstereo_sim::{firmware, vectors};
@@ -66,6 +67,11 @@ fn load_spec(path: Option<&Path>) -> Result<SpecSource, String> {
 
 #[derive(Args, Clone)]
 struct SimArgs {
+    /// A sensor configuration file, as `weldstereo run --config` reads (README): its camera
+    /// size, rate and blanking, `[matcher]` band and `[link]` give the defaults of the options
+    /// below, which win over it when given.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     /// A shipped board (cortex-m7-600, cortex-m4f-180, a53-dual-1200, riscv-mcu-160,
     /// fpga-pipeline), a board .toml, or `all`.
     #[arg(long, default_value = "all")]
@@ -132,6 +138,54 @@ fn boards(name: &str) -> Result<Vec<Board>, String> {
     }
 }
 
+/// `a` with the `--config` file's values where the command line (`m`) gave none.
+fn with_config(a: &SimArgs, m: &ArgMatches) -> Result<SimArgs, String> {
+    let Some(path) = &a.config else {
+        return Ok(a.clone());
+    };
+    let c = Config::load(path).map_err(|e| e.to_string())?;
+    let mut a = a.clone();
+    merge(m, "width", &mut a.width, c.camera.width.as_ref());
+    merge(m, "height", &mut a.height, c.camera.height.as_ref());
+    merge(m, "fps", &mut a.fps, c.camera.fps.as_ref());
+    merge(m, "v_blank", &mut a.v_blank, c.camera.v_blank_rows.as_ref());
+    merge(
+        m,
+        "disparities",
+        &mut a.disparities,
+        c.matcher.disparities.as_ref(),
+    );
+    merge(m, "rows", &mut a.rows, c.matcher.rows.as_ref());
+    merge(
+        m,
+        "line_buffer",
+        &mut a.line_buffer,
+        c.matcher.line_buffer.as_ref(),
+    );
+    merge(
+        m,
+        "profile_bytes",
+        &mut a.profile_bytes,
+        c.link.profile_bytes.as_ref(),
+    );
+    // The host's link: its UART at its baud rate (the host's default when the file has none),
+    // or classic CAN when the file names a CAN interface.
+    let link = &c.link;
+    if link.uart.is_some() || link.baud.is_some() {
+        merge(
+            m,
+            "baud",
+            &mut a.baud,
+            Some(&link.baud.unwrap_or(DEFAULT_BAUD)),
+        );
+    }
+    if link.can.is_some() {
+        let bitrate = link.can_bitrate.unwrap_or(DEFAULT_CAN_BITRATE);
+        merge(m, "can_bitrate", &mut a.can_bitrate, Some(&Some(bitrate)));
+    }
+    Ok(a)
+}
+
 fn setup(a: &SimArgs) -> Result<Setup, String> {
     if a.source != "mock" {
         return Err(format!("--source: `{}` is not mock", a.source));
@@ -180,15 +234,16 @@ fn text(r: &Report) -> String {
     s
 }
 
-fn run(cli: Cli) -> Result<(), String> {
+fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
     match cli.command {
         None => {
-            let s = setup(&cli.sim)?;
-            let reports: Vec<Report> = boards(&cli.sim.board)?
+            let sim = with_config(&cli.sim, m)?;
+            let s = setup(&sim)?;
+            let reports: Vec<Report> = boards(&sim.board)?
                 .iter()
                 .map(|b| simulate(b, &s))
                 .collect::<Result<_, _>>()?;
-            if cli.sim.json {
+            if sim.json {
                 println!(
                     "{}",
                     serde_json::to_string_pretty(&reports).map_err(|e| e.to_string())?
@@ -199,7 +254,10 @@ fn run(cli: Cli) -> Result<(), String> {
                 }
             }
         }
-        Some(Command::Sweep(a)) => {
+        Some(Command::Sweep(mut a)) => {
+            if let Some(sub) = m.subcommand_matches("sweep") {
+                a.sim = with_config(&a.sim, sub)?;
+            }
             let s = setup(&a.sim)?;
             let what = match a.what {
                 What::Fps => Sweep::Fps,
@@ -246,7 +304,12 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let m = Cli::command().get_matches();
+    let cli = match Cli::from_arg_matches(&m) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    match run(cli, &m) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("weldstereo-sim: error: {e}");

@@ -152,3 +152,53 @@ fn a_can_link_is_timed_by_its_frames() {
     assert!(r.link_utilisation > uart.link_utilisation);
     assert!(r.freeze_to_sent_us > uart.freeze_to_sent_us);
 }
+
+/// `weldstereo-sim` with the shipped sensor file (README's example, the defaults' values), and
+/// with a file that changes them: the same report as the equivalent options.
+#[test]
+fn a_config_file_is_the_options_it_stands_for() {
+    let exe = env!("CARGO_BIN_EXE_weldstereo-sim");
+    let sim = |args: &[&str]| {
+        let o = std::process::Command::new(exe).args(args).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/sensor.toml");
+    let board = ["--board", "cortex-m7-600", "--json"];
+    assert_eq!(
+        sim(&[&["--config", example][..], &board].concat()),
+        sim(&board)
+    );
+    let file = std::env::temp_dir().join(format!("ws-sim-{}.toml", std::process::id()));
+    let text = "[camera]\nwidth = 320\nheight = 240\nfps = 15\nv_blank_rows = 20\n\
+                [matcher]\ndisparities = 32\n[link]\ncan = \"can0\"\n";
+    std::fs::write(&file, text).unwrap();
+    let options = [
+        "--width",
+        "320",
+        "--height",
+        "240",
+        "--fps",
+        "15",
+        "--v-blank",
+        "20",
+        "--disparities",
+        "32",
+        "--can-bitrate",
+        "500000",
+    ];
+    let from_file = sim(&[&["--config", file.to_str().unwrap()][..], &board].concat());
+    assert_eq!(from_file, sim(&[&options[..], &board].concat()));
+    assert_ne!(from_file, sim(&board));
+    // An option given wins over the file.
+    let fps = sim(&[
+        &["--config", file.to_str().unwrap(), "--fps", "5"][..],
+        &board,
+    ]
+    .concat());
+    assert_eq!(
+        fps,
+        sim(&[&options[..4], &["--fps", "5"], &options[6..], &board].concat())
+    );
+    std::fs::remove_file(&file).unwrap();
+}

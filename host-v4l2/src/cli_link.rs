@@ -20,7 +20,7 @@ pub struct LinkArgs {
     #[arg(long, value_name = "PATH")]
     uart: Option<PathBuf>,
     /// The UART's baud rate (8N1). The link budget degrades profiles to what it carries.
-    #[arg(long, default_value_t = 115_200)]
+    #[arg(long, default_value_t = weldstereo_host::config::DEFAULT_BAUD)]
     baud: u32,
     /// Send each verdict (one frame) and profile (ISO-TP) on this SocketCAN interface, or on
     /// `loopback`, an in-memory bus with a PLC that answers flow control.
@@ -30,7 +30,7 @@ pub struct LinkArgs {
     #[arg(long)]
     can_fd: bool,
     /// The bus's nominal bit rate, bit/s, for the link budget.
-    #[arg(long, default_value_t = 500_000)]
+    #[arg(long, default_value_t = weldstereo_host::config::DEFAULT_CAN_BITRATE)]
     can_bitrate: u32,
     /// The CAN FD data-phase bit rate, bit/s, for the link budget.
     #[arg(long, default_value_t = 2_000_000)]
@@ -46,6 +46,26 @@ pub struct LinkArgs {
 enum Transport {
     Uart(UartTx),
     Can(CanTx<Box<dyn Bus>>),
+}
+
+impl LinkArgs {
+    /// The config file's `[link]` values where the command line (`m`) gave none.
+    pub fn merge(&mut self, m: &clap::ArgMatches, c: &weldstereo_host::config::Link) {
+        use weldstereo_host::config::merge;
+        merge(m, "uart", &mut self.uart, c.uart.clone().map(Some).as_ref());
+        merge(m, "baud", &mut self.baud, c.baud.as_ref());
+        merge(m, "can", &mut self.can, c.can.clone().map(Some).as_ref());
+        merge(m, "can_fd", &mut self.can_fd, c.can_fd.as_ref());
+        merge(
+            m,
+            "can_bitrate",
+            &mut self.can_bitrate,
+            c.can_bitrate.as_ref(),
+        );
+        let data = c.can_data_bitrate.as_ref();
+        merge(m, "can_data_bitrate", &mut self.can_data_bitrate, data);
+        merge(m, "can_ids", &mut self.can_ids, c.can_ids.as_ref());
+    }
 }
 
 /// The link of a run: transport, budget, and what went wrong.

@@ -15,6 +15,7 @@ use weldstereo_core::quality::{
 use weldstereo_core::wire::Status;
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::camera::live::{expect_size, Camera, Stereo};
+use weldstereo_host::config::{merge, Config};
 use weldstereo_host::image_io::{self, Grey};
 use weldstereo_host::link::{self, columns, toe_side, Outcome};
 use weldstereo_host::pfm::{self, FloatImage};
@@ -24,8 +25,12 @@ use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
 use weldstereo_host::weld::{FrameResult, LastFrame, ProfileSettings, WeldPipeline};
 use weldstereo_host::Error;
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct RunArgs {
+    /// A sensor configuration file (TOML, see README): defaults for the options below, which
+    /// win over it when given. `weldstereo-sim --config` reads the same file.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     /// `frames:DIR` (DIR/left/*.png, DIR/right/*.png, DIR/calib.yml, optional
     /// DIR/timestamps.csv) or `mock[:PRESET]`, the synthetic weld camera.
     #[arg(long, default_value = "mock")]
@@ -1196,10 +1201,74 @@ impl LatencyClock {
     }
 }
 
-pub fn run(a: &RunArgs) -> Result<(), Error> {
+/// `a` with the `--config` file's values where the command line gave none (`m`: its matches).
+fn with_config(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<RunArgs, Error> {
+    let (Some(path), Some(m)) = (&a.config, m) else {
+        return Ok(a.clone());
+    };
+    let c = Config::load(path)?;
+    let mut a = a.clone();
+    let (cam, weld, link) = (&c.camera, &c.weld, &c.link);
+    let some = |v: Option<&String>| v.map(|v| Some(v.clone()));
+    merge(m, "source", &mut a.source, cam.source.as_ref());
+    merge(
+        m,
+        "calib",
+        &mut a.calib,
+        cam.calib.clone().map(Some).as_ref(),
+    );
+    merge(
+        m,
+        "format",
+        &mut a.format,
+        some(cam.format.as_ref()).as_ref(),
+    );
+    merge(m, "fps", &mut a.fps, c.whole_fps(path)?.map(Some).as_ref());
+    merge(
+        m,
+        "exposure_us",
+        &mut a.exposure_us,
+        cam.exposure_us.map(Some).as_ref(),
+    );
+    merge(m, "gain", &mut a.gain, cam.gain.map(Some).as_ref());
+    merge(m, "controls", &mut a.controls, cam.controls.as_ref());
+    merge(m, "depth", &mut a.depth, cam.depth.as_ref());
+    merge(
+        m,
+        "max_skew_us",
+        &mut a.max_skew_us,
+        cam.max_skew_us.as_ref(),
+    );
+    merge(m, "spec", &mut a.spec, some(weld.spec.as_ref()).as_ref());
+    merge(
+        m,
+        "travel_mm_s",
+        &mut a.travel_mm_s,
+        weld.travel_mm_s.map(Some).as_ref(),
+    );
+    merge(m, "behind", &mut a.behind, weld.behind_mm.as_ref());
+    merge(m, "slab", &mut a.slab, weld.slab_mm.as_ref());
+    a.link.merge(m, link);
+    Ok(a)
+}
+
+pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
+    let a = &with_config(a, m)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| Error::file(&a.out, format!("cannot create folder: {e}")))?;
     let (source, cal) = Source::open(a)?;
+    if let Some(path) = &a.config {
+        let size = Config::load(path)?.size();
+        if let Some((w, h)) = size.filter(|s| *s != (cal.width, cal.height)) {
+            return Err(Error::file(
+                path,
+                format!(
+                    "camera.width x height {w}x{h}: the source's frames are {}x{}",
+                    cal.width, cal.height
+                ),
+            ));
+        }
+    }
     let n = source.len();
     if !(a.behind.is_finite() && (0.0..=20.0).contains(&a.behind)) {
         return Err(Error(format!("--behind: {} mm is outside 0..20", a.behind)));

@@ -8,6 +8,7 @@
 
 pub mod calib;
 pub mod camera;
+pub mod config;
 pub mod error;
 pub mod eval;
 pub mod frame;

@@ -4,7 +4,7 @@ mod cli_calib;
 mod cli_link;
 mod cli_run;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -554,8 +554,11 @@ fn devices() -> Result<(), Error> {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
-        Ok(cli) => cli,
+    let parsed = Cli::command()
+        .try_get_matches()
+        .and_then(|m| Cli::from_arg_matches(&m).map(|cli| (cli, m)));
+    let (cli, matches) = match parsed {
+        Ok(both) => both,
         Err(e) if !e.use_stderr() => {
             // --help and --version.
             let _ = e.print();
@@ -576,7 +579,7 @@ fn main() -> ExitCode {
         Command::Calib(c) => cli_calib::run(c),
         Command::Rectify(a) => cli_calib::rectify(a),
         Command::Synth(a) => synth(a),
-        Command::Run(a) => cli_run::run(a),
+        Command::Run(a) => cli_run::run(a, matches.subcommand_matches("run")),
         Command::EvalProfiles(a) => cli_run::eval_profiles(a),
         Command::Listen(a) => cli_link::listen(a),
         Command::Devices => devices(),

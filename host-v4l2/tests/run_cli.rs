@@ -1016,3 +1016,58 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     }
     assert_eq!(weld["worst"]["rule"], "5213-insufficient-throat", "{weld}");
 }
+
+#[test]
+fn a_config_file_gives_the_defaults_and_options_win() {
+    let d = tmp("config");
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/sensor.toml");
+    let spec_of = |out: &Path| {
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        summary["spec"].clone()
+    };
+    // The shipped example judges the mock against its ISO 5817 C spec.
+    let base = ["run", "--config", s(&example), "--frames", "1"];
+    let out = d.join("example");
+    ok(&run(&[&base[..], &["--out", s(&out)]].concat()));
+    assert_eq!(spec_of(&out), "iso5817:C:10");
+    assert!(verdicts(&out).iter().all(|(v, _)| !v.is_empty()));
+    // An option on the command line wins over the file.
+    let out = d.join("option");
+    ok(&run(&[
+        &base[..],
+        &["--spec", "iso5817:D:10", "--out", s(&out)],
+    ]
+    .concat()));
+    assert_eq!(spec_of(&out), "iso5817:D:10");
+    // A size other than the source's, an unknown key and a bad value are refused, named.
+    for (text, says) in [
+        (
+            "[camera]\nwidth = 800\nheight = 600\n",
+            "camera.width x height 800x600",
+        ),
+        (
+            "[camera]\nfps = 30\n[wled]\n",
+            "line 3: unknown field `wled`",
+        ),
+        ("[weld]\nbehind_mm = \"far\"\n", "line 2: invalid type"),
+    ] {
+        let file = d.join("sensor.toml");
+        std::fs::write(&file, text).unwrap();
+        let o = run(&[
+            "run",
+            "--config",
+            s(&file),
+            "--frames",
+            "1",
+            "--out",
+            s(&d.join("bad")),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("sensor.toml") && err.contains(says),
+            "{text:?}: {err}"
+        );
+    }
+}
