@@ -141,6 +141,7 @@ fn selection(cfg: &StereoConfig) -> Selection {
         lr_max_diff: cfg.lr_max_diff,
         subpixel: cfg.subpixel,
         full_range: cfg.full_range,
+        fill_occlusions: cfg.fill_occlusions,
     }
 }
 

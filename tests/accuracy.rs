@@ -20,15 +20,20 @@ fn data() -> Option<PathBuf> {
 }
 
 fn bad2(scene: &str, num: u16, local: bool) -> Option<(f64, f64)> {
+    bad2_with(scene, num, local, true)
+}
+
+fn bad2_with(scene: &str, num: u16, local: bool, fill: bool) -> Option<(f64, f64)> {
     let dir = data()?.join(scene);
     let left = image_io::read_grey(&dir.join("left.png")).unwrap();
     let right = image_io::read_grey(&dir.join("right.png")).unwrap();
     let gt = pfm::read(&dir.join("gt_disp.pfm")).unwrap();
-    let cfg = if local {
+    let mut cfg = if local {
         StereoConfig::local(left.width, num)
     } else {
         StereoConfig::new(left.width, num)
     };
+    cfg.fill_occlusions = fill;
     let disp = frame::FrameMatcher::new(cfg)
         .unwrap()
         .run(&left, &right)
@@ -55,9 +60,18 @@ macro_rules! scene_test {
     };
 }
 
-scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.059);
-scene_test!(venus_sgm, "venus", 32, false, 0.049);
-scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.130);
-scene_test!(tsukuba_local, "tsukuba", 16, true, 0.102);
-scene_test!(venus_local, "venus", 32, true, 0.069);
-scene_test!(motorcycle_local, "motorcycle", 80, true, 0.158);
+scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.044);
+scene_test!(venus_sgm, "venus", 32, false, 0.038);
+scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.103);
+scene_test!(tsukuba_local, "tsukuba", 16, true, 0.088);
+scene_test!(venus_local, "venus", 32, true, 0.060);
+scene_test!(motorcycle_local, "motorcycle", 80, true, 0.137);
+
+/// The occlusion fill's share: without it tsukuba's invalid occlusions count as bad again.
+#[test]
+fn tsukuba_without_the_occlusion_fill() {
+    if let Some((bad, density)) = bad2_with("tsukuba", 16, false, false) {
+        assert!((0.055..=0.059).contains(&bad), "bad-2 {bad:.4}");
+        assert!(density < 0.99, "density {density}");
+    }
+}

@@ -202,11 +202,13 @@ fn selection_matches_the_naive_winner_and_consistency_check() {
     let mut rng = Lcg(99);
     for &(w, _) in &SIZES {
         for (min, num) in [(0u16, 16u16), (3, 7), (0, 1), (5, 20), (2, 16), (0, 32)] {
-            for (uniq, lr, fit) in [
-                (0u8, None, Subpixel::None),
-                (5, Some(1), Subpixel::Equiangular),
-                (15, Some(0), Subpixel::Parabolic),
-                (50, Some(3), Subpixel::Equiangular),
+            for (uniq, lr, fit, fill) in [
+                (0u8, None, Subpixel::None, true),
+                (5, Some(1), Subpixel::Equiangular, false),
+                (5, Some(1), Subpixel::Equiangular, true),
+                (15, Some(0), Subpixel::Parabolic, true),
+                (50, Some(3), Subpixel::Equiangular, true),
+                (0, Some(2), Subpixel::None, true),
             ] {
                 let sel = Selection {
                     min,
@@ -215,6 +217,7 @@ fn selection_matches_the_naive_winner_and_consistency_check() {
                     lr_max_diff: lr,
                     subpixel: fit,
                     full_range: false,
+                    fill_occlusions: fill,
                 };
                 let words = words_for(|k| {
                     Select::new(sel, w, k).unwrap();
@@ -241,12 +244,13 @@ fn selection_matches_the_naive_winner_and_consistency_check() {
                         min.into(),
                         num.into(),
                         uniq.into(),
-                        lr.map(u32::from),
+                        lr.map(|d| (u32::from(d), fill)),
                         kind,
                     );
                     assert_eq!(
                         got, want,
-                        "w={w} min={min} num={num} uniq={uniq} lr={lr:?} {fit:?} trial {trial}"
+                        "w={w} min={min} num={num} uniq={uniq} lr={lr:?} {fit:?} fill={fill} \
+                         trial {trial}"
                     );
                 }
             }
@@ -324,7 +328,7 @@ fn reference_matcher(cfg: &StereoConfig, l: &Img, r: &Img) -> Vec<u16> {
             min,
             num,
             cfg.uniqueness_percent.into(),
-            cfg.lr_max_diff.map(u32::from),
+            cfg.lr_max_diff.map(|d| (u32::from(d), cfg.fill_occlusions)),
             kind,
         ));
     }

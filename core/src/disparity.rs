@@ -81,6 +81,14 @@ pub struct Selection {
     /// in the image (OpenCV's rule). Off, they are matched over the disparities that fit, which
     /// is right where the scene's disparity is small there and a guess where it is not.
     pub full_range: bool,
+    /// Give a pixel that fails the left-right check as occluded the disparity of the
+    /// background beside it: the smaller of the nearest valid disparities left and right of it
+    /// in the row. Occluded means no disparity of the pixel is consistent at all: no right
+    /// pixel it could match has that very disparity as its own winner (Hirschmüller's test,
+    /// the pixel's epipolar line meets the right view's disparities nowhere), as for background
+    /// the right camera cannot see. Mismatches, and pixels rejected as not unique, stay
+    /// [`INVALID`].
+    pub fill_occlusions: bool,
 }
 
 impl Selection {
@@ -167,18 +175,72 @@ impl<'a> Select<'a> {
         }
     }
 
-    fn check_consistency(&self, max_diff: u16, out: &mut [u16]) {
+    /// The left-right check; with [`Selection::fill_occlusions`], `left_best` marks the
+    /// occluded pixels (1) for [`fill`](Self::fill).
+    fn check_consistency(&mut self, max_diff: u16, out: &mut [u16]) {
         let width = out.len();
         let min = usize::from(self.cfg.min);
-        for (x, (o, &best)) in out.iter_mut().zip(self.left_best.iter()).enumerate() {
+        for (x, (o, best)) in out.iter_mut().zip(self.left_best.iter_mut()).enumerate() {
+            let b = *best;
+            *best = 0;
             if *o == INVALID {
                 continue;
             }
             // Right pixel x - min - best sits at reversed index width - 1 - x + min + best.
-            let r = (width - 1 - x + min + usize::from(best)).min(width - 1);
+            let r = (width - 1 - x + min + usize::from(b)).min(width - 1);
             let right = self.right_disp.get(r).copied().unwrap_or(u16::MAX);
-            if (i32::from(right) - i32::from(best)).unsigned_abs() > u32::from(max_diff) {
+            if (i32::from(right) - i32::from(b)).unsigned_abs() > u32::from(max_diff) {
                 *o = INVALID;
+                *best = 1;
+            }
+        }
+        if self.cfg.fill_occlusions {
+            self.mark_occluded();
+            self.fill(out);
+        }
+    }
+
+    /// Among the pixels that failed the check (marked 1 in `left_best`), keep marked the
+    /// occluded ones (see [`Selection::fill_occlusions`]); the others are mismatches.
+    fn mark_occluded(&mut self) {
+        let width = self.left_best.len();
+        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
+        for (x, mark) in self.left_best.iter_mut().enumerate() {
+            if *mark == 0 {
+                continue;
+            }
+            let fit = (x + 1).saturating_sub(min).min(num);
+            let start = width - 1 - x + min;
+            let range = start..start + fit;
+            let disp = self.right_disp.get(range.clone()).unwrap_or_default();
+            let cost = self.right_cost.get(range).unwrap_or_default();
+            // A right pixel no left pixel reached this row (cost MAX) has no winner.
+            let consistent = disp
+                .iter()
+                .zip(cost)
+                .zip(0u16..)
+                .any(|((&r, &c), d)| c != u16::MAX && r == d);
+            *mark = u16::from(!consistent);
+        }
+    }
+
+    /// Fill the occluded pixels marked in `left_best` from the valid disparities beside them.
+    /// `right_cost` (free until the next row) holds the nearest valid disparity to the left.
+    fn fill(&mut self, out: &mut [u16]) {
+        let mut before = INVALID;
+        for (&o, b) in out.iter().zip(self.right_cost.iter_mut()) {
+            *b = before;
+            if o != INVALID {
+                before = o;
+            }
+        }
+        let mut after = INVALID;
+        let marks = self.left_best.iter().zip(self.right_cost.iter());
+        for (o, (&occluded, &before)) in out.iter_mut().zip(marks).rev() {
+            if *o != INVALID {
+                after = *o;
+            } else if occluded == 1 {
+                *o = before.min(after);
             }
         }
     }

@@ -69,6 +69,8 @@ impl LockOnConfig {
             *from_right = false;
         }
         m.validity = true;
+        // The plate is fitted to matched points only.
+        m.fill_occlusions = false;
         m
     }
 

@@ -70,6 +70,10 @@ pub struct StereoConfig {
     /// Leave the left edge's pixels whose whole disparity range does not fit in the image
     /// [`INVALID`] (see [`Selection::full_range`](crate::disparity::Selection::full_range)).
     pub full_range: bool,
+    /// Fill occluded pixels from the background beside them (see
+    /// [`Selection::fill_occlusions`](crate::disparity::Selection::fill_occlusions)); off, they
+    /// are [`INVALID`].
+    pub fill_occlusions: bool,
 }
 
 impl StereoConfig {
@@ -100,6 +104,7 @@ impl StereoConfig {
             validity: false,
             glare: None,
             full_range: false,
+            fill_occlusions: true,
         }
     }
 
@@ -180,6 +185,7 @@ impl StereoConfig {
             lr_max_diff: self.lr_max_diff,
             subpixel: self.subpixel,
             full_range: self.full_range,
+            fill_occlusions: self.fill_occlusions,
         }
     }
 

@@ -107,9 +107,13 @@ pub fn rectify(storage: &mut [u64]) -> Result<u32, ConfigError> {
     Ok(h)
 }
 
-/// The matcher configuration of the self-test: the defaults, [`WIDTH`] x [`DISPARITIES`].
+/// The matcher configuration of the self-test: the defaults, [`WIDTH`] x [`DISPARITIES`],
+/// without the occlusion fill, as the weld pipeline (whose cost the board model predicts from
+/// these counts) runs it.
 pub const fn config() -> StereoConfig {
-    StereoConfig::new(WIDTH, DISPARITIES)
+    let mut cfg = StereoConfig::new(WIDTH, DISPARITIES);
+    cfg.fill_occlusions = false;
+    cfg
 }
 
 /// Pixel `(x, y)` of the texture.

@@ -96,7 +96,7 @@ pub fn write(dir: &Path) -> Result<(), String> {
     let readme = format!(
         "weldstereo golden vectors: the core's self-test frame ({WIDTH}x{HEIGHT}) through each stage.\n\
          census {}x{} (centre-symmetric: {}), disparities {}..{}, intensity term shift {} cap {},\n\
-         SGM P1/P2 and paths as weldstereo_core::pipeline::StereoConfig::new. See firmware-sim/src/vectors.rs for the files.\n",
+         SGM P1/P2 and paths as weldstereo_core::pipeline::StereoConfig::new, no occlusion fill (weldstereo_core::selftest::config). See firmware-sim/src/vectors.rs for the files.\n",
         cfg.census.width,
         cfg.census.height,
         cfg.census.symmetric,

@@ -141,6 +141,10 @@ struct MatchOptions {
     /// Disable the 3x3 median.
     #[arg(long)]
     no_median: bool,
+    /// Give pixels the left-right check finds occluded the background's disparity beside them
+    /// (default true); false leaves them invalid.
+    #[arg(long)]
+    fill_occlusions: Option<bool>,
 }
 
 #[derive(Args)]
@@ -273,6 +277,9 @@ fn config(width: usize, o: &MatchOptions) -> Result<StereoConfig, Error> {
         };
     }
     cfg.median = !o.no_median;
+    if let Some(fill) = o.fill_occlusions {
+        cfg.fill_occlusions = fill;
+    }
     cfg.validate()?;
     Ok(cfg)
 }

@@ -192,6 +192,9 @@ impl BandMatcher {
         // Near the left edge only the band's first disparities fit in the image, while the
         // plate lies deeper in the band: matched there, those pixels are guesses.
         cfg.full_range = true;
+        // Profiles are measured from matched points only: an occluded pixel stays invalid
+        // rather than take the background's disparity.
+        cfg.fill_occlusions = false;
         let matcher = FrameMatcher::new(cfg)?;
         Ok(Self {
             shift,

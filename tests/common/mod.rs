@@ -260,10 +260,22 @@ pub fn select(
     min: usize,
     num: usize,
     uniq: u32,
-    lr: Option<u32>,
+    lr: Option<(u32, bool)>,
     fit_kind: u8,
 ) -> Vec<u16> {
+    // lr: the left-right check's tolerance and whether occluded pixels are filled.
     let valid = |x: usize| (x + 1).saturating_sub(min).min(num);
+    // The right view's winner at right pixel xr over every left pixel that can point at it.
+    let right_winner = |xr: usize| {
+        let mut rb = (u16::MAX, usize::MAX);
+        for d in 0..num {
+            let xl = xr + min + d;
+            if xl < w && d < valid(xl) && s[xl * num + d] < rb.0 {
+                rb = (s[xl * num + d], d);
+            }
+        }
+        rb.1
+    };
     let mut best = vec![usize::MAX; w];
     let mut out = vec![INVALID; w];
     for x in 0..w {
@@ -290,23 +302,26 @@ pub fn select(
         best[x] = b;
         out[x] = (((min + b) as i64) * 16 + off) as u16;
     }
-    if let Some(maxdiff) = lr {
+    let mut occluded = vec![false; w];
+    if let Some((maxdiff, _)) = lr {
         for x in 0..w {
             if out[x] == INVALID {
                 continue;
             }
             let xr = x - min - best[x];
-            // Right view winner at xr over every left pixel that can point at it.
-            let mut rb = (u16::MAX, usize::MAX);
-            for d in 0..num {
-                let xl = xr + min + d;
-                if xl < w && d < valid(xl) && s[xl * num + d] < rb.0 {
-                    rb = (s[xl * num + d], d);
-                }
-            }
-            if (rb.1 as i64 - best[x] as i64).unsigned_abs() > u64::from(maxdiff) {
+            if (right_winner(xr) as i64 - best[x] as i64).unsigned_abs() > u64::from(maxdiff) {
                 out[x] = INVALID;
+                // Occluded: no disparity of x is the winner of the right pixel it points at.
+                occluded[x] = (0..valid(x)).all(|d| right_winner(x - min - d) != d);
             }
+        }
+    }
+    if lr.is_some_and(|(_, fill)| fill) {
+        let measured = out.clone();
+        for x in (0..w).filter(|&x| occluded[x]) {
+            let before = measured[..x].iter().rev().find(|&&v| v != INVALID);
+            let after = measured[x + 1..].iter().find(|&&v| v != INVALID);
+            out[x] = *before.unwrap_or(&INVALID).min(after.unwrap_or(&INVALID));
         }
     }
     out
