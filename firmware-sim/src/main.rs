@@ -303,7 +303,17 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
     Ok(())
 }
 
+/// End quietly when the reader of stdout goes away (`... | head`), as command-line tools do,
+/// instead of panicking in `println!`: Rust ignores SIGPIPE, so a write to a closed pipe fails.
+fn quiet_on_closed_pipe() {
+    // SAFETY: restores the default action of one signal, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_pipe();
     let m = Cli::command().get_matches();
     let cli = match Cli::from_arg_matches(&m) {
         Ok(cli) => cli,

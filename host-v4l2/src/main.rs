@@ -560,7 +560,17 @@ fn devices() -> Result<(), Error> {
     ))
 }
 
+/// End quietly when the reader of stdout goes away (`... | head`), as command-line tools do,
+/// instead of panicking in `println!`: Rust ignores SIGPIPE, so a write to a closed pipe fails.
+fn quiet_on_closed_pipe() {
+    // SAFETY: restores the default action of one signal, before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_pipe();
     let parsed = Cli::command()
         .try_get_matches()
         .and_then(|m| Cli::from_arg_matches(&m).map(|cli| (cli, m)));
