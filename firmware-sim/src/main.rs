@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use weldstereo_core::quality::SpecSource;
 use weldstereo_host::config::{merge, Config, DEFAULT_BAUD, DEFAULT_CAN_BITRATE};
 use weldstereo_sim::board::{Board, SHIPPED};
-use weldstereo_sim::model::{simulate, sweep, Report, Setup, Sweep};
+use weldstereo_sim::model::{simulate, sweep, Report, Setup, Split, Sweep};
 use weldstereo_sim::{firmware, vectors};
 
 #[derive(Parser)]
@@ -109,6 +109,13 @@ struct SimArgs {
     /// Profile message size, bytes.
     #[arg(long, default_value_t = 492)]
     profile_bytes: usize,
+    /// Two-core CPU boards: `measure` (core 1 measures the section) or `rectify` (core 0
+    /// rectifies, core 1 matches and measures).
+    #[arg(long, value_enum, default_value = "measure")]
+    split: SplitArg,
+    /// Rows the FIFO between the cores holds (core 0 waits when it is full).
+    #[arg(long, default_value_t = 16)]
+    fifo_rows: usize,
     /// JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -121,6 +128,12 @@ struct SweepArgs {
     /// What to sweep.
     #[arg(long, value_enum, default_value = "fps")]
     what: What,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SplitArg {
+    Measure,
+    Rectify,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -201,6 +214,11 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
         profile_bytes: a.profile_bytes,
         baud: a.baud,
         can_bitrate: a.can_bitrate,
+        split: match a.split {
+            SplitArg::Measure => Split::Measure,
+            SplitArg::Rectify => Split::Rectify,
+        },
+        fifo_rows: a.fifo_rows.max(1),
     })
 }
 

@@ -6,8 +6,10 @@
 //!   window is 74 rows on the mock) as the rows arrive; a row that arrives while more than
 //!   `line_buffer` rows wait is dropped. By default the whole window is buffered (its rows
 //!   count in the RAM), so a slow core is late rather than lossy.
-//! - Matched rows go through a FIFO to core 1 (core 0 itself on a one-core board), which builds
-//!   the cross-section and measures it once per frame, then sends the profile on the link.
+//! - Matched rows go through a FIFO of `fifo_rows` rows to core 1 (core 0 itself on a one-core
+//!   board), which builds the cross-section and measures it once per frame, then sends the
+//!   profile on the link. With [`Split::Rectify`] core 0 only rectifies and core 1 matches the
+//!   rectified rows too. A full FIFO holds core 0 back.
 //! - FPGA boards match in fabric, `disparity_units` disparities per clock; the profile runs on
 //!   the attached CPU.
 //!
@@ -43,6 +45,22 @@ pub struct Setup {
     /// Classic CAN bit rate instead of the UART: the verdict in one frame, the profile over
     /// ISO-TP with one flow control.
     pub can_bitrate: Option<u32>,
+    /// Which stages core 1 runs on a two-core CPU board.
+    pub split: Split,
+    /// Rows the FIFO between the cores holds; core 0 waits when it is full.
+    pub fifo_rows: usize,
+}
+
+/// Where a two-core CPU board splits the stages between its cores (one-core boards run all on
+/// core 0; FPGA boards match in fabric and measure on the CPU).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Split {
+    /// Core 0 rectifies and matches; core 1 builds and measures the cross-section.
+    #[default]
+    Measure,
+    /// Core 0 rectifies; core 1 matches the rectified rows and measures.
+    Rectify,
 }
 
 impl Default for Setup {
@@ -58,6 +76,8 @@ impl Default for Setup {
             profile_bytes: 92 + 2 * 200,
             baud: 921_600,
             can_bitrate: None,
+            split: Split::Measure,
+            fifo_rows: 16,
         }
     }
 }
@@ -192,55 +212,34 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
     };
     let cycles_row: f64 = stages.iter().map(|(_, c)| c).sum();
     let second_core = b.cores >= 2 || b.kind == Kind::Fpga;
-    let first_row = s.height.saturating_sub(s.rows) / 2;
-    let (mut free0, mut free1) = (0.0f64, 0.0f64);
-    let (mut worst, mut dropped, mut high, mut freeze_to_sent) = (0.0f64, 0, 0, 0.0f64);
-    let mut waiting: Vec<f64> = Vec::new();
-    let frames = 3;
-    for k in 0..frames {
-        let t0 = k as f64 * frame;
-        let mut last_done = t0;
-        let freeze_arrives = t0 + (first_row + 1) as f64 * row_time;
-        for r in 0..s.rows {
-            let arrive = t0 + (first_row + r + 1) as f64 * row_time;
-            let behind = ((free0 - arrive) / row_secs.max(1e-12)).ceil().max(0.0) as usize;
-            if behind > s.line_buffer {
-                dropped += 1;
-                continue;
-            }
-            let start = free0.max(arrive);
-            free0 = start + row_secs;
-            worst = worst.max(free0 - arrive);
-            last_done = free0;
-            if second_core {
-                // Rows wait in the FIFO while core 1 is still measuring the last frame.
-                waiting.retain(|t| *t > free0);
-                if free1 > free0 {
-                    waiting.push(free1);
-                }
-                high = high.max(waiting.len());
-            }
+    // Each matched row's time on core 0 and on core 1.
+    let per_row = match (second_core, b.kind, s.split) {
+        (true, Kind::Cpu, Split::Rectify) => {
+            let rect = stages.first().map_or(0.0, |(_, c)| *c) / (b.clock_mhz * 1e6);
+            (rect, row_secs - rect)
         }
-        let start = if second_core {
-            last_done.max(free1)
-        } else {
-            last_done.max(free0)
-        };
-        let done = start + profile_secs;
-        if second_core {
-            free1 = done;
-        } else {
-            free0 = done;
-        }
-        freeze_to_sent = freeze_to_sent.max(done + link_seconds(s) - freeze_arrives);
-    }
-    // The work a frame needs over the frame period (rows dropped still count: they were due).
-    let rows_work = s.rows as f64 * row_secs;
-    let utilisation = if second_core {
-        vec![rows_work * s.fps, profile_secs * s.fps]
-    } else {
-        vec![(rows_work + profile_secs) * s.fps]
+        _ => (row_secs, 0.0),
     };
+    let run = Pipeline {
+        row_time,
+        first_row: s.height.saturating_sub(s.rows) / 2,
+        per_row,
+        profile_secs,
+        second_core,
+    }
+    .run(s, frame, link_seconds(s));
+    // The work a frame needs over the frame period (rows dropped still count: they were due).
+    let rows = s.rows as f64;
+    let utilisation = if second_core {
+        vec![
+            rows * per_row.0 * s.fps,
+            (rows * per_row.1 + profile_secs) * s.fps,
+        ]
+    } else {
+        vec![(rows * row_secs + profile_secs) * s.fps]
+    };
+    let (worst, dropped, high, freeze_to_sent) =
+        (run.worst, run.dropped, run.high, run.freeze_to_sent);
     let ram = ram_needed(s)?;
     let ram_board = b.ram_kib * 1024;
     let link = link_seconds(s) * s.fps;
@@ -284,6 +283,90 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
         verdict: if reasons.is_empty() { "PASS" } else { "FAIL" },
         reasons,
     })
+}
+
+/// The sensor's rows through the two cores for three frames.
+struct Pipeline {
+    row_time: f64,
+    first_row: usize,
+    /// Seconds of a matched row on core 0 and core 1.
+    per_row: (f64, f64),
+    profile_secs: f64,
+    second_core: bool,
+}
+
+/// What [`Pipeline::run`] saw.
+struct Run {
+    /// Longest arrival-to-matched time of a row, s.
+    worst: f64,
+    dropped: usize,
+    /// Most rows waiting in the FIFO between the cores.
+    high: usize,
+    freeze_to_sent: f64,
+}
+
+impl Pipeline {
+    fn run(&self, s: &Setup, frame: f64, link: f64) -> Run {
+        let (t0, t1) = self.per_row;
+        let (mut free0, mut free1) = (0.0f64, 0.0f64);
+        let mut out = Run {
+            worst: 0.0,
+            dropped: 0,
+            high: 0,
+            freeze_to_sent: 0.0,
+        };
+        // Core 1's start time of each row that went through the FIFO.
+        let mut taken: Vec<f64> = Vec::new();
+        for k in 0..3 {
+            let t_frame = k as f64 * frame;
+            let mut last_done = t_frame;
+            let freeze_arrives = t_frame + (self.first_row + 1) as f64 * self.row_time;
+            for r in 0..s.rows {
+                let arrive = t_frame + (self.first_row + r + 1) as f64 * self.row_time;
+                let behind = ((free0 - arrive) / t0.max(1e-12)).ceil().max(0.0) as usize;
+                if behind > s.line_buffer {
+                    out.dropped += 1;
+                    continue;
+                }
+                let mut done0 = free0.max(arrive) + t0;
+                if !self.second_core {
+                    free0 = done0;
+                    out.worst = out.worst.max(done0 - arrive);
+                    last_done = done0;
+                    continue;
+                }
+                // A full FIFO holds core 0 until core 1 takes the row `fifo_rows` back.
+                if let Some(&left) = taken
+                    .len()
+                    .checked_sub(s.fifo_rows)
+                    .and_then(|i| taken.get(i))
+                {
+                    done0 = done0.max(left);
+                }
+                free0 = done0;
+                let start1 = free1.max(done0);
+                free1 = start1 + t1;
+                let waiting = taken.iter().rev().take_while(|t| **t > done0).count();
+                out.high = out.high.max(waiting + usize::from(start1 > done0));
+                taken.push(start1);
+                out.worst = out.worst.max(free1 - arrive);
+                last_done = free1;
+            }
+            let start = if self.second_core {
+                last_done.max(free1)
+            } else {
+                last_done.max(free0)
+            };
+            let done = start + self.profile_secs;
+            if self.second_core {
+                free1 = done;
+            } else {
+                free0 = done;
+            }
+            out.freeze_to_sent = out.freeze_to_sent.max(done + link - freeze_arrives);
+        }
+        out
+    }
 }
 
 /// What a sweep varies.

@@ -202,3 +202,39 @@ fn a_config_file_is_the_options_it_stands_for() {
     );
     std::fs::remove_file(&file).unwrap();
 }
+
+/// The rectify split moves rectification to core 0 and the matching to core 1, through a FIFO
+/// that never holds more than its rows and holds core 0 back when full.
+#[test]
+fn the_split_moves_stages_between_the_cores_through_a_bounded_fifo() {
+    use weldstereo_sim::model::Split;
+    let b = Board::load("a53-dual-1200").unwrap();
+    let measure = simulate(&b, &Setup::default()).unwrap();
+    let s = Setup {
+        split: Split::Rectify,
+        ..Setup::default()
+    };
+    let rectify = simulate(&b, &s).unwrap();
+    let total = |u: &[f64]| u.iter().sum::<f64>();
+    assert!((total(&measure.utilisation) - total(&rectify.utilisation)).abs() < 1e-9);
+    assert!(rectify.utilisation[0] < 0.5, "{:?}", rectify.utilisation);
+    assert!(rectify.utilisation[1] > 10.0, "{:?}", rectify.utilisation);
+    // Core 1 cannot keep up: the FIFO fills to its bound, and the held-back core 0 drops more
+    // of the sensor's rows than it did matching them itself.
+    assert_eq!(rectify.fifo_high_water, s.fifo_rows);
+    assert!(rectify.dropped_rows > measure.dropped_rows);
+    // A load both cores keep up with: the FIFO stays within its bound and nothing is dropped.
+    let light = Setup {
+        width: 64,
+        height: 48,
+        rows: 16,
+        disparities: 16,
+        fps: 1.0,
+        split: Split::Rectify,
+        fifo_rows: 4,
+        ..Setup::default()
+    };
+    let r = simulate(&b, &light).unwrap();
+    assert_eq!((r.verdict, r.dropped_rows), ("PASS", 0), "{:?}", r.reasons);
+    assert!(r.fifo_high_water <= 4);
+}
