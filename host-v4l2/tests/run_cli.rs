@@ -812,16 +812,11 @@ fn verdicts_follow_each_presets_limits() {
     );
 }
 
-#[test]
-fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
-    let d = tmp("undersized");
-    std::fs::create_dir_all(&d).unwrap();
-    // A lap fillet (legs about 5.7 / 4.75 mm) whose legs shrink to 80 % over 2 mm: the section
-    // is on it from frame 13 (truth) at 0.2 mm a frame.
+/// A 20-frame lap fillet session (0.2 mm a frame) with one size step (`step`: the scene's
+/// `steps` entry), rendered into `d/shot`.
+fn fillet_with_step(d: &Path, step: &str) -> PathBuf {
     let scene = d.join("step.toml");
-    let steps =
-        "steps = [{ at_mm = 0.6, length_mm = 2.0, width_factor = 0.8, height_factor = 0.8 }]";
-    let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\n{steps}\n");
+    let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\nsteps = [{{ {step} }}]\n");
     std::fs::write(&scene, text).unwrap();
     let shot = d.join("shot");
     let args = [
@@ -834,6 +829,19 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         s(&shot),
     ];
     ok(&run(&args));
+    shot
+}
+
+#[test]
+fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
+    let d = tmp("undersized");
+    std::fs::create_dir_all(&d).unwrap();
+    // A lap fillet (legs about 5.7 / 4.75 mm) whose legs shrink to 80 % over 2 mm: the section
+    // is on it from frame 13 (truth) at 0.2 mm a frame.
+    let shot = fillet_with_step(
+        &d,
+        "at_mm = 0.6, length_mm = 2.0, width_factor = 0.8, height_factor = 0.8",
+    );
     let source = format!("frames:{}", s(&shot));
     let judge = |nominal: f32, frames: &str, k: usize| {
         let spec = d.join(format!("aws{k}.toml"));
@@ -935,22 +943,10 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     std::fs::create_dir_all(&d).unwrap();
     // A lap fillet (throat about 3.65 mm) that is 85 % of its size (about 3.1 mm) from 1 mm
     // before the start: the section is on the smaller fillet for the second half of the run.
-    let scene = d.join("thin.toml");
-    let steps =
-        "steps = [{ at_mm = -1.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85 }]";
-    let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\n{steps}\n");
-    std::fs::write(&scene, text).unwrap();
-    let shot = d.join("shot");
-    let synth = [
-        "synth",
-        "--frames",
-        "20",
-        "--scene",
-        s(&scene),
-        "--out",
-        s(&shot),
-    ];
-    ok(&run(&synth));
+    let shot = fillet_with_step(
+        &d,
+        "at_mm = -1.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85",
+    );
     // ISO 5817 C, a = 3.45 mm: 5213 allows 0.3 + 0.1 a = 0.645 mm under a, as a short
     // imperfection only.
     let (a, floor) = (3.45, 3.45 - 0.645);
