@@ -931,6 +931,9 @@ fn section_of(frame: usize, r: &FrameResult) -> Option<report::Section> {
 
 #[derive(Serialize)]
 struct Summary {
+    /// The `--config` file the run's defaults came from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    config: Option<PathBuf>,
     joint: &'static str,
     frames: usize,
     measured: usize,
@@ -1505,6 +1508,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         relocks: pipeline.matched.relocks,
         latency: clock.summary(dropped, interrupted),
         spec: a.spec.clone(),
+        config: a.config.clone(),
         weld: spec.as_ref().map(|_| weld_verdict(&weld)),
         link: link_out.map(|l| l.finish()),
         verdicts: spec.map(|_| Verdicts {

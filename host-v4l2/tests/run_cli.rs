@@ -1027,6 +1027,11 @@ fn a_config_file_gives_the_defaults_and_options_win() {
     let out = d.join("example");
     ok(&run(&[&base[..], &["--out", s(&out)]].concat()));
     assert_eq!(spec_of(&out), "iso5817:C:10");
+    let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(
+        text.contains("sensor.toml"),
+        "summary.json names the config file"
+    );
     assert!(verdicts(&out).iter().all(|(v, _)| !v.is_empty()));
     // An option on the command line wins over the file.
     let out = d.join("option");
