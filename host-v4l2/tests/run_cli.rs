@@ -812,9 +812,9 @@ fn verdicts_follow_each_presets_limits() {
     );
 }
 
-/// A 20-frame lap fillet session (0.2 mm a frame) with one size step (`step`: the scene's
-/// `steps` entry), rendered into `d/shot`.
-fn fillet_with_step(d: &Path, step: &str) -> PathBuf {
+/// A `frames`-frame lap fillet session (0.2 mm a frame) with one size step (`step`: the
+/// scene's `steps` entry), rendered into `d/shot`.
+fn fillet_with_step(d: &Path, frames: &str, step: &str) -> PathBuf {
     let scene = d.join("step.toml");
     let text = format!("[bead]\nkind = \"fillet-lap\"\noffset_mm = -2.0\nsteps = [{{ {step} }}]\n");
     std::fs::write(&scene, text).unwrap();
@@ -822,7 +822,7 @@ fn fillet_with_step(d: &Path, step: &str) -> PathBuf {
     let args = [
         "synth",
         "--frames",
-        "20",
+        frames,
         "--scene",
         s(&scene),
         "--out",
@@ -840,6 +840,7 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
     // is on it from frame 13 (truth) at 0.2 mm a frame.
     let shot = fillet_with_step(
         &d,
+        "20",
         "at_mm = 0.6, length_mm = 2.0, width_factor = 0.8, height_factor = 0.8",
     );
     let source = format!("frames:{}", s(&shot));
@@ -941,11 +942,13 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
 fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     let d = tmp("thin-throat");
     std::fs::create_dir_all(&d).unwrap();
-    // A lap fillet (throat about 3.65 mm) that is 85 % of its size (about 3.1 mm) from 1 mm
-    // before the start: the section is on the smaller fillet for the second half of the run.
+    // A lap fillet (throat about 3.65 mm) that is 85 % of its size (about 3.1 mm) from 2 mm
+    // before the start: the section is on the smaller fillet for the second half of a 14-frame
+    // run.
     let shot = fillet_with_step(
         &d,
-        "at_mm = -1.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85",
+        "14",
+        "at_mm = -2.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85",
     );
     // ISO 5817 C, a = 3.45 mm: 5213 allows 0.3 + 0.1 a = 0.645 mm under a, as a short
     // imperfection only.
@@ -977,7 +980,7 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
         (verdicts(&out), throats, summary["weld"].clone())
     };
     // Placed (6 mm/s): every thin profile passes on its own and is flagged; the thin share of
-    // this 3.8 mm weld is over the 25 % a weld under 100 mm may have, so the weld fails.
+    // this 2.6 mm weld is over the 25 % a weld under 100 mm may have, so the weld fails.
     let (profiles, throats, weld) = judge("placed", &["--travel-mm-s", "6"]);
     assert_eq!(profiles.len(), throats.len());
     let mut thin = 0;
@@ -988,13 +991,13 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
         }
         thin += usize::from(flags.contains("thin-throat"));
     }
-    assert!(thin >= 8, "{profiles:?}");
+    assert!(thin >= 5, "{profiles:?}");
     assert_eq!(weld["verdict"], "fail", "{weld}");
     assert_eq!(weld["worst"]["rule"], "5213-throat-length", "{weld}");
     let limit = weld["worst"]["limit"].as_f64().unwrap();
     assert!(
-        (limit - 0.25 * 19.0 * 0.2).abs() < 1e-3,
-        "a quarter of 3.8 mm: {weld}"
+        (limit - 0.25 * 13.0 * 0.2).abs() < 1e-3,
+        "a quarter of 2.6 mm: {weld}"
     );
     // Unplaced, the allowance cannot be checked: a throat under a fails 5213 itself.
     let (profiles, throats, weld) = judge("unplaced", &[]);
