@@ -1204,10 +1204,14 @@ impl LatencyClock {
     }
 }
 
-/// `a` with the `--config` file's values where the command line gave none (`m`: its matches).
-fn with_config(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<RunArgs, Error> {
+/// `a` with the `--config` file's values where the command line gave none (`m`: its matches),
+/// and the file.
+fn with_config(
+    a: &RunArgs,
+    m: Option<&clap::ArgMatches>,
+) -> Result<(RunArgs, Option<Config>), Error> {
     let (Some(path), Some(m)) = (&a.config, m) else {
-        return Ok(a.clone());
+        return Ok((a.clone(), None));
     };
     let c = Config::load(path)?;
     let mut a = a.clone();
@@ -1252,17 +1256,17 @@ fn with_config(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<RunArgs, Err
     merge(m, "behind", &mut a.behind, weld.behind_mm.as_ref());
     merge(m, "slab", &mut a.slab, weld.slab_mm.as_ref());
     a.link.merge(m, link);
-    Ok(a)
+    Ok((a, Some(c)))
 }
 
 pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
-    let a = &with_config(a, m)?;
+    let (a, config) = with_config(a, m)?;
+    let a = &a;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| Error::file(&a.out, format!("cannot create folder: {e}")))?;
     let (source, cal) = Source::open(a)?;
-    if let Some(path) = &a.config {
-        let size = Config::load(path)?.size();
-        if let Some((w, h)) = size.filter(|s| *s != (cal.width, cal.height)) {
+    if let (Some(path), Some(c)) = (&a.config, &config) {
+        if let Some((w, h)) = c.size().filter(|s| *s != (cal.width, cal.height)) {
             return Err(Error::file(
                 path,
                 format!(
