@@ -81,6 +81,7 @@ impl Rig {
                 centre: right_centre,
                 width: size.0,
                 height: size.1,
+                rays: Default::default(),
             };
             (left, right)
         };

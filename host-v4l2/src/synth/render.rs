@@ -5,6 +5,7 @@ use super::world::{lattice, Material, World};
 use crate::calib::{Camera, Rectification};
 use crate::image_io::Grey;
 use nalgebra::{Matrix3, Vector2, Vector3};
+use std::sync::OnceLock;
 
 /// One camera placed in the torch frame.
 #[derive(Clone, Debug)]
@@ -19,6 +20,20 @@ pub struct View {
     pub width: usize,
     /// Image size.
     pub height: usize,
+    /// Every pixel's [`ray`](Self::ray), computed on first use: a session renders the same
+    /// rays every frame, and undistorting them is a tenth of a frame's work.
+    pub rays: Rays,
+}
+
+/// A view's rays, row-major, filled once.
+#[derive(Clone, Default)]
+pub struct Rays(OnceLock<Vec<Vector3<f64>>>);
+
+impl std::fmt::Debug for Rays {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.get().map_or(0, Vec::len);
+        write!(f, "Rays({n})")
+    }
 }
 
 impl View {
@@ -40,7 +55,17 @@ impl View {
             centre,
             width: size.0,
             height: size.1,
+            rays: Rays::default(),
         }
+    }
+
+    /// Unit direction (torch frame) of every raw pixel, row-major.
+    fn all_rays(&self) -> &[Vector3<f64>] {
+        self.rays.0.get_or_init(|| {
+            let mut rays = vec![Vector3::zeros(); self.width * self.height];
+            per_pixel(&mut rays, self.width, |x, y| self.ray(x as f64, y as f64));
+            rays
+        })
     }
 
     /// Unit direction (torch frame) of raw pixel `(u, v)`.
@@ -69,7 +94,18 @@ struct Grid {
     nx: usize,
     ny: usize,
     z: Vec<f32>,
+    /// The highest height each [`BLOCK`]-cell block's interpolation can reach, row-major, so a
+    /// ray high above a block skips the interpolation.
+    tops: Vec<f32>,
+    blocks_x: usize,
+    per_step: f64,
 }
+
+/// Cells per side of a [`Grid`] block.
+const BLOCK: usize = 16;
+/// Rounding allowance of the block test, mm: a bilinear interpolation exceeds its corners'
+/// maximum by a few ulps at most, far below this.
+const TOP_MARGIN: f64 = 1e-6;
 
 impl Grid {
     fn new(world: &World<'_>, (x0, x1, y0, y1): (f64, f64, f64, f64), step: f64) -> Self {
@@ -80,6 +116,7 @@ impl Grid {
             let (x, y) = (x0 + ix as f64 * step, y0 + iy as f64 * step);
             world.surface(x, y).0 as f32
         });
+        let (tops, blocks_x) = block_tops(&z, nx, ny);
         Self {
             x0,
             y0,
@@ -87,12 +124,39 @@ impl Grid {
             nx,
             ny,
             z,
+            tops,
+            blocks_x,
+            per_step: 1.0 / step,
         }
     }
 
-    fn height(&self, x: f64, y: f64) -> f64 {
+    /// Whether `p` lies on or under the height field.
+    fn below(&self, p: Vector3<f64>) -> bool {
+        // The block is found with a multiplication, which may land a cell off the division's
+        // cell; each block's top covers its neighbours too, so the test still holds.
+        let bx = ((p.x - self.x0) * self.per_step).clamp(0.0, (self.nx - 1) as f64) as usize;
+        let by = ((p.y - self.y0) * self.per_step).clamp(0.0, (self.ny - 1) as f64) as usize;
+        let block = (by / BLOCK) * self.blocks_x + bx / BLOCK;
+        let top = self
+            .tops
+            .get(block)
+            .map_or(f64::INFINITY, |&t| f64::from(t));
+        if p.z > top + TOP_MARGIN {
+            return false;
+        }
+        let (gx, gy) = self.cell(p.x, p.y);
+        p.z <= self.height_at(gx, gy)
+    }
+
+    /// Grid coordinates of `(x, y)`, clamped into the grid.
+    fn cell(&self, x: f64, y: f64) -> (f64, f64) {
         let gx = ((x - self.x0) / self.step).clamp(0.0, (self.nx - 1) as f64 - 1e-9);
         let gy = ((y - self.y0) / self.step).clamp(0.0, (self.ny - 1) as f64 - 1e-9);
+        (gx, gy)
+    }
+
+    /// Bilinear height at grid coordinates from [`cell`](Self::cell).
+    fn height_at(&self, gx: f64, gy: f64) -> f64 {
         let (ix, iy) = (gx as usize, gy as usize);
         let (fx, fy) = (gx - ix as f64, gy - iy as f64);
         let at = |dx: usize, dy: usize| {
@@ -103,6 +167,31 @@ impl Grid {
         let bottom = at(0, 1) + (at(1, 1) - at(0, 1)) * fx;
         top + (bottom - top) * fy
     }
+}
+
+/// Each block's highest grid height over its cells and those of the blocks around it (a point
+/// in a block's last cells interpolates from the next block's first).
+fn block_tops(z: &[f32], nx: usize, ny: usize) -> (Vec<f32>, usize) {
+    let (bx, by) = (nx.div_ceil(BLOCK), ny.div_ceil(BLOCK));
+    let mut own = vec![f32::NEG_INFINITY; bx * by];
+    for (i, h) in z.iter().enumerate() {
+        let b = (i / nx / BLOCK) * bx + (i % nx) / BLOCK;
+        if let Some(top) = own.get_mut(b) {
+            *top = top.max(*h);
+        }
+    }
+    let mut tops = own.clone();
+    for (i, top) in tops.iter_mut().enumerate() {
+        let (x, y) = ((i % bx) as isize, (i / bx) as isize);
+        for (dx, dy) in (-1..=1).flat_map(|dx| (-1..=1).map(move |dy| (dx, dy))) {
+            let (nx_, ny_) = (x + dx, y + dy);
+            if (0..bx as isize).contains(&nx_) && (0..by as isize).contains(&ny_) {
+                let n = ny_ as usize * bx + nx_ as usize;
+                *top = top.max(own.get(n).copied().unwrap_or(f32::NEG_INFINITY));
+            }
+        }
+    }
+    (tops, bx)
 }
 
 /// March step along a ray, mm; then bisection to 1/64 of it.
@@ -125,10 +214,13 @@ pub fn render(
     let arc = Vector3::new(0.65 * scene.pool.length_mm, scene.bead.offset_mm, 6.0);
     let glare_at = view.project(arc);
     let (w, h) = (view.width, view.height);
+    let rays = view.all_rays();
     let mut pixels = vec![0u8; w * h];
     per_pixel(&mut pixels, w, |x, y| {
         let (u, v) = (x as f64, y as f64);
-        let dir = view.ray(u, v);
+        let Some(&dir) = rays.get(y * w + x) else {
+            return 0;
+        };
         let mut value = match hit(view.centre, dir, &grid, (zmin, zmax)) {
             Some(p) => shade(world, view, p, arc, time),
             None => 0.0,
@@ -234,10 +326,7 @@ fn hit(
     }
     let t0 = ((zmax - origin.z) / dir.z).max(0.0);
     let t1 = (zmin - origin.z) / dir.z;
-    let below = |t: f64| {
-        let p = origin + dir * t;
-        p.z <= grid.height(p.x, p.y)
-    };
+    let below = |t: f64| grid.below(origin + dir * t);
     let mut t = t0;
     while t < t1 {
         let next = (t + MARCH_MM).min(t1);
@@ -286,4 +375,51 @@ fn gaussian(seed: u64, frame: u64, cam: u64, index: u64) -> f64 {
     let a = lattice(index as i64, 0, key).max(1e-12);
     let b = lattice(index as i64, 1, key);
     (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The block test only skips interpolations whose answer it knows: `below` agrees with the
+    /// interpolated height everywhere, near block edges, off the grid and near the surface.
+    #[test]
+    fn block_test_agrees_with_the_interpolated_height() {
+        let (nx, ny) = (53, 41);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Mostly flat with a few tall spikes, so blocks' tops differ widely.
+        let z: Vec<f32> = (0..nx * ny)
+            .map(|_| {
+                let h = next();
+                (if h > 0.97 { 5.0 * h } else { 0.1 * h }) as f32
+            })
+            .collect();
+        let (tops, blocks_x) = block_tops(&z, nx, ny);
+        let grid = Grid {
+            x0: -1.0,
+            y0: 2.0,
+            step: 0.04,
+            nx,
+            ny,
+            z,
+            tops,
+            blocks_x,
+            per_step: 1.0 / 0.04,
+        };
+        for _ in 0..200_000 {
+            let x = -1.2 + 2.5 * next();
+            let y = 1.8 + 2.0 * next();
+            let (gx, gy) = grid.cell(x, y);
+            let h = grid.height_at(gx, gy);
+            let z = h + (next() - 0.5) * if next() < 0.5 { 1e-9 } else { 8.0 };
+            let p = Vector3::new(x, y, z);
+            assert_eq!(grid.below(p), z <= h, "at {p:?}, height {h}");
+        }
+    }
 }
