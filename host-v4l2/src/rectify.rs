@@ -56,7 +56,7 @@ impl FrameRectifier {
         cal: &Calibration,
         grid_log2: u8,
         max_ring_rows: usize,
-        shift: &dyn Fn(f64, f64) -> f64,
+        shift: &(dyn Fn(f64, f64) -> f64 + Sync),
     ) -> Result<Self, Error> {
         let (shape, left) = cal.remap_table(0, grid_log2)?;
         let (_, right) = cal.remap_table_shifted(1, grid_log2, shift)?;

@@ -10,6 +10,7 @@ mod table;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Rotation3, Vector2, Vector3};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 use storage::{Entry, Keys, Value};
 use weldstereo_core::rectify::{TableShape, NODE_FRAC_BITS};
 
@@ -143,6 +144,25 @@ pub struct Calibration {
     pub rect_given: bool,
     /// The files read.
     pub files: Vec<PathBuf>,
+    /// Unshifted remap tables already fitted, shared by clones: lock-on and band matching
+    /// build rectifiers on the same views, and a relock builds them again.
+    tables: TableCache,
+}
+
+/// Fitted remap tables by `(camera, step_log2)`.
+#[derive(Clone, Default)]
+struct TableCache(Arc<Mutex<Vec<Cached>>>);
+
+/// A remap table's shape and node offsets.
+type Table = (TableShape, Vec<i16>);
+/// A fitted table and its `(camera, step_log2)`.
+type Cached = ((usize, u8), Table);
+
+impl std::fmt::Debug for TableCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |t| t.len());
+        write!(f, "TableCache({n})")
+    }
 }
 
 /// Options of [`Calibration::load`].
@@ -213,18 +233,29 @@ impl Calibration {
             rect,
             rect_given,
             files: files.to_vec(),
+            tables: TableCache::default(),
         })
     }
 
     /// Raw source pixel of rectified pixel `(u, v)` of camera 0 (left) or 1 (right); `None` if
     /// the ray points behind the camera.
     pub fn source(&self, cam: usize, u: f64, v: f64) -> Option<Vector2<f64>> {
-        let (camera, r, p) = self.view(cam);
-        let m = p.fixed_view::<3, 3>(0, 0) * r;
-        let ray = m.try_inverse()? * Vector3::new(u, v, 1.0);
+        self.source_through(cam, &self.unrectify(cam)?, u, v)
+    }
+
+    /// Rectified pixel to ray in camera `cam`'s frame (`(P R)^-1` of its 3x3 part).
+    fn unrectify(&self, cam: usize) -> Option<Matrix3<f64>> {
+        let (_, r, p) = self.view(cam);
+        (p.fixed_view::<3, 3>(0, 0) * r).try_inverse()
+    }
+
+    /// [`source`](Self::source) with camera `cam`'s [`unrectify`](Self::unrectify) matrix.
+    fn source_through(&self, cam: usize, m: &Matrix3<f64>, u: f64, v: f64) -> Option<Vector2<f64>> {
+        let ray = m * Vector3::new(u, v, 1.0);
         if ray.z <= 0.0 {
             return None;
         }
+        let (camera, _, _) = self.view(cam);
         Some(camera.distort(Vector2::new(ray.x / ray.z, ray.y / ray.z)))
     }
 
@@ -247,8 +278,22 @@ impl Calibration {
     /// The core's remap table of camera `cam` for a rectified image the raw size, grid step
     /// `2^step_log2`: `(dx, dy)` per node in 1/64 px, fitted (least squares) to the exact map
     /// over every pixel whose source lies in or near the raw image.
+    /// Fitted once per calibration (and its clones).
     pub fn remap_table(&self, cam: usize, step_log2: u8) -> Result<(TableShape, Vec<i16>), Error> {
-        self.remap_table_shifted(cam, step_log2, &|_, _| 0.0)
+        let key = (cam, step_log2);
+        let cached = |t: &Vec<Cached>| {
+            t.iter()
+                .find(|(k, _)| *k == key)
+                .map(|(_, table)| table.clone())
+        };
+        if let Some(table) = self.tables.0.lock().ok().and_then(|t| cached(&t)) {
+            return Ok(table);
+        }
+        let table = self.remap_table_shifted(cam, step_log2, &|_, _| 0.0)?;
+        if let Ok(mut t) = self.tables.0.lock() {
+            t.push((key, table.clone()));
+        }
+        Ok(table)
     }
 
     /// [`remap_table`](Self::remap_table) with rectified pixel `(u, v)` taken from
@@ -259,7 +304,7 @@ impl Calibration {
         &self,
         cam: usize,
         step_log2: u8,
-        shift: &dyn Fn(f64, f64) -> f64,
+        shift: &(dyn Fn(f64, f64) -> f64 + Sync),
     ) -> Result<(TableShape, Vec<i16>), Error> {
         let shape = TableShape {
             width: self.width,
@@ -267,9 +312,11 @@ impl Calibration {
             step_log2,
         };
         let name = if cam == 0 { "left" } else { "right" };
+        let m = self.unrectify(cam);
         let source = |u: usize, v: usize| {
             let (u, v) = (u as f64, v as f64);
-            self.source(cam, u - shift(u, v), v).ok_or_else(|| {
+            let s = m.and_then(|m| self.source_through(cam, &m, u - shift(u, v), v));
+            s.ok_or_else(|| {
                 Error(format!(
                     "calibration: {name} rectified pixel ({u}, {v}) looks behind the camera"
                 ))

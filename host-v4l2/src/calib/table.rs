@@ -20,7 +20,7 @@ const ITERATIONS: usize = 40;
 pub fn fit(
     shape: TableShape,
     raw: (usize, usize),
-    source: impl Fn(usize, usize) -> Result<Vector2<f64>, Error>,
+    source: impl Fn(usize, usize) -> Result<Vector2<f64>, Error> + Sync,
 ) -> Result<Vec<f64>, Error> {
     let grid = Grid::new(shape);
     let mut targets = [Vec::new(), Vec::new()];
@@ -36,42 +36,71 @@ pub fn fit(
             targets[1].push(s.y - v as f64);
         }
     }
+    // The two axes are independent fits: one thread each.
+    let fits: Vec<Result<Vec<f64>, Error>> = std::thread::scope(|scope| {
+        let (grid, weights, source) = (&grid, &weights, &source);
+        let jobs: Vec<_> = targets
+            .iter()
+            .enumerate()
+            .map(|(axis, target)| {
+                scope.spawn(move || fit_axis(grid, axis, target, weights, source))
+            })
+            .collect();
+        jobs.into_iter()
+            .map(|job| {
+                job.join()
+                    .unwrap_or_else(|_| Err(Error("remap table fit failed".into())))
+            })
+            .collect()
+    });
     let mut out = vec![0.0; shape.entries()];
-    for (axis, target) in targets.iter().enumerate() {
-        let mut nodes = Vec::with_capacity(grid.len());
-        for row in 0..shape.rows() {
-            for col in 0..shape.cols() {
-                let (u, v) = (col * shape.step(), row * shape.step());
-                let s = source(u, v)?;
-                nodes.push(if axis == 0 {
-                    s.x - u as f64
-                } else {
-                    s.y - v as f64
-                });
-            }
-        }
-        grid.solve(&mut nodes, target, &weights, ITERATIONS);
-        // Lawson's reweighting turns the least-squares fit towards the smallest worst error.
-        let mut w = weights.clone();
-        for _ in 0..LAWSON_ROUNDS {
-            let mut total = 0.0;
-            for (i, wi) in w.iter_mut().enumerate() {
-                let e = (grid.at(&nodes, i) - target[i]).abs();
-                *wi *= e;
-                total += *wi;
-            }
-            if total <= 0.0 {
-                break;
-            }
-            let norm = w.iter().filter(|x| **x > 0.0).count() as f64 / total;
-            w.iter_mut().for_each(|x| *x *= norm);
-            grid.solve(&mut nodes, target, &w, ITERATIONS / 4);
-        }
-        for (i, n) in nodes.into_iter().enumerate() {
+    for (axis, nodes) in fits.into_iter().enumerate() {
+        for (i, n) in nodes?.into_iter().enumerate() {
             out[2 * i + axis] = n;
         }
     }
     Ok(out)
+}
+
+/// One axis's node offsets (`axis` 0: x, 1: y) fitted to `target`, the exact offsets per pixel.
+fn fit_axis(
+    grid: &Grid,
+    axis: usize,
+    target: &[f64],
+    weights: &[f64],
+    source: &impl Fn(usize, usize) -> Result<Vector2<f64>, Error>,
+) -> Result<Vec<f64>, Error> {
+    let shape = grid.shape;
+    let mut nodes = Vec::with_capacity(grid.len());
+    for row in 0..shape.rows() {
+        for col in 0..shape.cols() {
+            let (u, v) = (col * shape.step(), row * shape.step());
+            let s = source(u, v)?;
+            nodes.push(if axis == 0 {
+                s.x - u as f64
+            } else {
+                s.y - v as f64
+            });
+        }
+    }
+    grid.solve(&mut nodes, target, weights, ITERATIONS);
+    // Lawson's reweighting turns the least-squares fit towards the smallest worst error.
+    let mut w = weights.to_vec();
+    for _ in 0..LAWSON_ROUNDS {
+        let mut total = 0.0;
+        for (i, wi) in w.iter_mut().enumerate() {
+            let e = (grid.at(&nodes, i) - target[i]).abs();
+            *wi *= e;
+            total += *wi;
+        }
+        if total <= 0.0 {
+            break;
+        }
+        let norm = w.iter().filter(|x| **x > 0.0).count() as f64 / total;
+        w.iter_mut().for_each(|x| *x *= norm);
+        grid.solve(&mut nodes, target, &w, ITERATIONS / 4);
+    }
+    Ok(nodes)
 }
 
 /// The bilinear interpolation operator of a table shape.
