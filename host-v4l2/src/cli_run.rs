@@ -949,6 +949,7 @@ struct Summary {
     frames_matched_whole: usize,
     frames_matched_in_window: usize,
     window_rows_mean: Option<f64>,
+    window_columns_mean: Option<f64>,
     window_misses: usize,
     relocks: usize,
     /// With `--spec`: the spec and how many profiles passed, failed, went unmeasured.
@@ -1508,6 +1509,8 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         frames_matched_in_window: pipeline.matched.windows,
         window_rows_mean: (pipeline.matched.windows > 0)
             .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
+        window_columns_mean: (pipeline.matched.windows > 0)
+            .then(|| pipeline.matched.window_columns as f64 / pipeline.matched.windows as f64),
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
         latency: clock.summary(dropped, interrupted),

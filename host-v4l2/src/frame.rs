@@ -90,25 +90,35 @@ impl FrameMatcher {
         right: &Grey,
         seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<u16>, Error> {
-        self.run_raw_rows(rect, left, right, 0..usize::MAX, seen)
+        self.run_raw_rows(rect, left, right, 0..usize::MAX, 0..usize::MAX, seen)
     }
 
-    /// [`run_raw_with`](Self::run_raw_with) matching only the rectified rows in `rows` (every
-    /// row still goes to `seen`); rows outside are [`INVALID`]. The matcher sees the window as an
-    /// image of its own, so its first rows lack the semi-global paths from above.
+    /// [`run_raw_with`](Self::run_raw_with) matching only the rectified rows in `rows` and the
+    /// columns in `columns` (every row still goes to `seen` whole); pixels outside are
+    /// [`INVALID`]. The matcher sees the window as an image of its own, so its first rows lack
+    /// the semi-global paths from above, and its first columns those from the left.
     pub fn run_raw_rows(
         &mut self,
         rect: &mut FrameRectifier,
         left: &Grey,
         right: &Grey,
         rows: core::ops::Range<usize>,
+        columns: core::ops::Range<usize>,
         mut seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<u16>, Error> {
-        let mut matcher = StereoMatcher::new(self.cfg, &mut self.storage)?;
         let w = self.cfg.width;
+        let columns = columns.start.min(w)..columns.end.min(w);
+        let cfg = StereoConfig {
+            width: columns.len(),
+            ..self.cfg
+        };
+        let mut matcher = StereoMatcher::new(cfg, &mut self.storage)?;
         let mut disp = Vec::new();
-        let mut row = vec![0u16; w];
+        let mut row = vec![INVALID; w];
         let mut failed = None;
+        fn cut<'r>(r: &'r [u8], c: &core::ops::Range<usize>) -> &'r [u8] {
+            r.get(c.clone()).unwrap_or_default()
+        }
         rect.run_window(left, right, rows.clone(), |r| {
             seen(&r);
             let y = r.y as usize;
@@ -118,7 +128,10 @@ impl FrameMatcher {
                 }
                 return;
             }
-            match matcher.push_row_masked(r.left, r.right, r.left_valid, r.right_valid, &mut row) {
+            let (l, r_) = (cut(r.left, &columns), cut(r.right, &columns));
+            let (lv, rv) = (cut(r.left_valid, &columns), cut(r.right_valid, &columns));
+            let out = row.get_mut(columns.clone()).unwrap_or_default();
+            match matcher.push_row_masked(l, r_, lv, rv, out) {
                 Ok(Some(_)) => disp.extend_from_slice(&row),
                 Ok(None) => {}
                 Err(e) => {
@@ -131,7 +144,10 @@ impl FrameMatcher {
         if let Some(e) = failed {
             return Err(e);
         }
-        while matcher.finish(&mut row).is_some() {
+        while matcher
+            .finish(row.get_mut(columns.clone()).unwrap_or_default())
+            .is_some()
+        {
             disp.extend_from_slice(&row);
         }
         disp.resize(rect.height() * w, INVALID);

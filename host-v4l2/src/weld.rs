@@ -221,20 +221,22 @@ impl BandMatcher {
         right: &Grey,
         seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<f32>, Error> {
-        self.run_rows(left, right, 0..usize::MAX, seen)
+        self.run_rows(left, right, 0..usize::MAX, 0..usize::MAX, seen)
     }
 
-    /// [`run`](Self::run) matching only the rectified rows in `rows` (NaN elsewhere).
+    /// [`run`](Self::run) matching only the rectified rows in `rows` and the columns in
+    /// `columns` (NaN elsewhere).
     pub fn run_rows(
         &mut self,
         left: &Grey,
         right: &Grey,
         rows: std::ops::Range<usize>,
+        columns: std::ops::Range<usize>,
         seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<f32>, Error> {
         let raw = self
             .matcher
-            .run_raw_rows(&mut self.rect, left, right, rows, seen)?;
+            .run_raw_rows(&mut self.rect, left, right, rows, columns, seen)?;
         let w = left.width.max(1);
         let shift = self.shift;
         Ok(raw
@@ -391,6 +393,8 @@ struct Window {
     matched: std::ops::Range<usize>,
     /// Rows whose left view is rectified: the matched rows and the last pool's with a margin.
     left: std::ops::Range<usize>,
+    /// Columns band-matched.
+    columns: std::ops::Range<usize>,
 }
 
 impl Window {
@@ -401,6 +405,12 @@ impl Window {
             || (self.left.end < height && pool.rows.1 as usize + 1 >= self.left.end)
     }
 }
+
+/// Plate kept on each side of the bead (a fillet's toe and edge) in a window's columns, mm.
+const SIDE_MM: f32 = 8.0;
+/// Columns of margin on each side of a window's columns, for the bead's drift between frames
+/// and the semi-global paths to settle.
+const COLUMN_MARGIN: usize = 24;
 
 /// A weld along the plate's `along` axis.
 const STRAIGHT: (f32, f32) = (0.0, 1.0);
@@ -468,10 +478,12 @@ pub struct FrameResult {
     pub pool_mm: Option<(f32, f32)>,
     /// Bead centre from the image centre column, mm, positive to the image's right.
     pub center_offset_mm: Option<f32>,
-    /// Valid 3D points on the profile row.
+    /// Valid 3D points on the profile row, over the columns matched (all, or a window's).
     pub valid_fraction: f32,
     /// Rows the cross-section's points came from.
     pub section_rows: Option<std::ops::Range<usize>>,
+    /// Columns of the section's points within [`SIDE_MM`] of the measured bead (or fillet).
+    pub section_columns: Option<std::ops::Range<usize>>,
     /// What went wrong, if anything.
     pub flags: Status,
     /// The resampled profile: lateral position and height above the plate line, mm.
@@ -487,6 +499,8 @@ pub struct Matched {
     pub windows: usize,
     /// Rows matched over all windows.
     pub window_rows: usize,
+    /// Columns matched over all windows.
+    pub window_columns: usize,
     /// Windows that gave no measures, so the frame was matched whole again.
     pub window_misses: usize,
     /// New plate searches after frames without measures.
@@ -525,6 +539,8 @@ pub struct WeldPipeline {
     /// Match only a window of rows after a measured frame (on by default).
     pub tracking: bool,
     window: Option<Window>,
+    /// The columns the frame in hand was matched in.
+    columns: std::ops::Range<usize>,
     since_whole: usize,
     /// Frames in a row without measures, and how many make a new plate search.
     lost: usize,
@@ -572,6 +588,7 @@ impl WeldPipeline {
             given_disparity: None,
             tracking: true,
             window: None,
+            columns: 0..usize::MAX,
             since_whole: 0,
             lost: 0,
             relock_at: RELOCK_AFTER,
@@ -655,7 +672,12 @@ impl WeldPipeline {
         {
             let n = window.matched.len();
             self.band.set_left_rows(window.left.clone());
-            let out = self.match_rows(left, right, window.matched.clone(), Some(self.travel));
+            let out = self.match_rows(
+                left,
+                right,
+                (window.matched.clone(), window.columns.clone()),
+                Some(self.travel),
+            );
             self.band.set_left_rows(0..usize::MAX);
             let mut out = out?;
             if out.pool.is_some_and(|p| window.clips(&p, self.cal.height)) {
@@ -663,6 +685,7 @@ impl WeldPipeline {
             }
             self.matched.windows += 1;
             self.matched.window_rows += n;
+            self.matched.window_columns += window.columns.len();
             if out.measures.is_some() || out.fillet.is_some() {
                 self.window = self.next_window(&out);
                 return Ok(out);
@@ -671,7 +694,7 @@ impl WeldPipeline {
         }
         self.since_whole = 0;
         self.matched.whole += 1;
-        let out = self.match_rows(left, right, 0..usize::MAX, None)?;
+        let out = self.match_rows(left, right, (0..usize::MAX, 0..usize::MAX), None)?;
         if let Some(p) = out.pool {
             self.travel = p.travel;
         }
@@ -681,23 +704,24 @@ impl WeldPipeline {
         Ok(out)
     }
 
-    /// Match `rows` of a raw pair and analyse the frame; `travel` overrides the bead's side
-    /// (a window does not show the rows that decide it).
+    /// Match `rows` and `columns` of a raw pair and analyse the frame; `travel` overrides the
+    /// bead's side (a window does not show the rows that decide it).
     fn match_rows(
         &mut self,
         left: &Grey,
         right: &Grey,
-        rows: std::ops::Range<usize>,
+        (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
         travel: Option<Travel>,
     ) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
+        self.columns = columns.start.min(w)..columns.end.min(w);
         // The rectified left rows are kept for the pool as they pass into the matcher.
         let mut last = std::mem::take(&mut self.last);
         last.left.clear();
         last.right.clear();
         last.left.reserve(w * h);
         let keep_right = self.keep_rectified;
-        last.disparity = self.band.run_rows(left, right, rows, |r| {
+        last.disparity = self.band.run_rows(left, right, rows, columns, |r| {
             last.left.extend_from_slice(r.left);
             if keep_right {
                 last.right.extend_from_slice(r.right);
@@ -740,7 +764,21 @@ impl WeldPipeline {
         Some(Window {
             matched: start..end,
             left,
+            columns: self.window_columns(out),
         })
+    }
+
+    /// The columns the next frame's section needs: those of this frame's section points within
+    /// [`SIDE_MM`] of the bead (a fillet's toe and edge), [`COLUMN_MARGIN`] more on each side
+    /// and, on the left, the band's disparities, where the matcher gives nothing. All columns
+    /// when the section gave none.
+    fn window_columns(&self, out: &FrameResult) -> std::ops::Range<usize> {
+        let w = self.cal.width;
+        let Some(c) = out.section_columns.clone().filter(|c| !c.is_empty()) else {
+            return 0..w;
+        };
+        let left = usize::from(self.setup.num) + COLUMN_MARGIN;
+        c.start.saturating_sub(left)..(c.end + COLUMN_MARGIN).min(w)
     }
 
     /// The last frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's
@@ -1057,10 +1095,17 @@ impl WeldPipeline {
     ) -> Option<SectionPoints> {
         let w = self.cal.width;
         let on_row = |r: usize| {
-            (0..w).filter_map(move |u| {
+            self.columns.clone().filter_map(move |u| {
                 let d = disp.get(r * w + u).copied().unwrap_or(f32::NAN);
                 let p = self.reproject.point(u as f32, r as f32, d)?;
-                Some((u, frame.point([p.x, p.y, p.z], self.plate.height(p))))
+                let point = frame.point([p.x, p.y, p.z], self.plate.height(p));
+                Some((
+                    u,
+                    SectionPoint {
+                        column: u16::try_from(u).unwrap_or(u16::MAX),
+                        ..point
+                    },
+                ))
             })
         };
         let seen: Vec<(usize, SectionPoint)> = on_row(row).collect();
@@ -1087,7 +1132,7 @@ impl WeldPipeline {
         Some(SectionPoints {
             pts,
             rows,
-            valid_fraction: seen.len() as f32 / w.max(1) as f32,
+            valid_fraction: seen.len() as f32 / self.columns.len().max(1) as f32,
         })
     }
 
@@ -1155,22 +1200,23 @@ impl WeldPipeline {
         }
         let bins = section.finish();
         let cfg = MeasureConfig::default();
-        let (measured, plate) = match self.joint {
+        let (measured, plate, extent) = match self.joint {
             Joint::Bead => match measure(bins, lo, spacing, &cfg) {
                 Ok(m) => {
                     out.measures = Some(m);
-                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate)
+                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate, m.toes)
                 }
-                Err(why) => (Err(why), Default::default()),
+                Err(why) => (Err(why), Default::default(), (0.0, 0.0)),
             },
             Joint::Lap { .. } => match measure_fillet(bins, lo, spacing, &cfg) {
                 Ok(m) => {
                     out.fillet = Some(m);
-                    (Ok(m.edge), m.lower)
+                    (Ok(m.edge), m.lower, (m.toe.min(m.edge), m.toe.max(m.edge)))
                 }
-                Err(why) => (Err(why), Default::default()),
+                Err(why) => (Err(why), Default::default(), (0.0, 0.0)),
             },
         };
+        out.section_columns = columns_within(&pts, (extent.0 - SIDE_MM, extent.1 + SIDE_MM));
         let line = match measured {
             Ok(line) => line,
             Err(why) => {
@@ -1198,6 +1244,17 @@ impl WeldPipeline {
         let along = near.iter().sum::<f32>() / near.len().max(1) as f32;
         (!near.is_empty()).then(|| frame.on_plate(line, along))
     }
+}
+
+/// The image columns of the points lying `across` within `range`, `None` when none does.
+fn columns_within(pts: &[SectionPoint], range: (f32, f32)) -> Option<std::ops::Range<usize>> {
+    let inside = pts
+        .iter()
+        .filter(|p| (range.0..=range.1).contains(&p.across));
+    let (lo, hi) = inside.fold((u16::MAX, 0), |(lo, hi), p| {
+        (lo.min(p.column), hi.max(p.column))
+    });
+    (lo <= hi).then(|| usize::from(lo)..usize::from(hi) + 1)
 }
 
 /// Where a cross-section is cut: `behind` mm along the weld from the freeze line's point on
@@ -1229,6 +1286,8 @@ struct SectionPoint {
     across: f32,
     along: f32,
     height: f32,
+    /// The image column it was seen in.
+    column: u16,
 }
 
 /// The points of one cross-section, the rows they came from, and the valid fraction of the
@@ -1263,6 +1322,7 @@ impl Frame {
             across: wt * s - ws * t,
             along: ws * s + wt * t,
             height,
+            column: 0,
         }
     }
 

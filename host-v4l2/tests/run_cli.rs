@@ -293,6 +293,13 @@ fn recorded_session_goes_on_past_a_bad_frame() {
         let (a, b) = (col(rows[2], k), col(whole_rows[2], k));
         assert!((a - b).abs() < 0.1, "column {k}: window {a}, whole {b}");
     }
+    // The window is narrow too: the 8 mm bead, 8 mm of plate each side and the margins, not
+    // the 640 columns.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames_matched_in_window"], 1, "{summary}");
+    let columns = summary["window_columns_mean"].as_f64().unwrap();
+    assert!((200.0..480.0).contains(&columns), "{summary}");
 }
 
 #[test]
