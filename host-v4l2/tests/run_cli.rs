@@ -904,12 +904,13 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         share > 0.0 && share <= 10.0 && weld["verdict"] == "pass",
         "{weld}"
     );
-    // Nominal 3 mm: nothing undersized. Nominal 8 mm (3 mm allowed): the upper leg (about
-    // 4.75 mm) is further under than the underrun, and every profile fails.
+    // Nominal 3 mm: nothing undersized. Nominal 9 mm (3 mm allowed): the upper leg (about
+    // 4.75 mm) is further under than the underrun, and every profile fails. (At 8 mm the limit
+    // is 5 mm, within a single frame's leg error of the truth: frame 10 read 5.16 mm.)
     let (_, weld) = judge(3.0, "20", 2);
     assert_eq!(weld["verdict"], "pass", "{weld}");
     assert_eq!(weld["undersized"]["percent"].as_f64(), Some(0.0), "{weld}");
-    let (profiles, _) = judge(8.0, "20", 3);
+    let (profiles, _) = judge(9.0, "20", 3);
     for (v, flags) in &profiles {
         assert!(
             v == "fail" && flags.contains("undersized-fillet"),
