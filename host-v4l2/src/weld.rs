@@ -1204,19 +1204,26 @@ impl WeldPipeline {
             Joint::Bead => match measure(bins, lo, spacing, &cfg) {
                 Ok(m) => {
                     out.measures = Some(m);
-                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate, m.toes)
+                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate, Some(m.toes))
                 }
-                Err(why) => (Err(why), Default::default(), (0.0, 0.0)),
+                Err(why) => (Err(why), Default::default(), None),
             },
             Joint::Lap { .. } => match measure_fillet(bins, lo, spacing, &cfg) {
                 Ok(m) => {
                     out.fillet = Some(m);
-                    (Ok(m.edge), m.lower, (m.toe.min(m.edge), m.toe.max(m.edge)))
+                    (
+                        Ok(m.edge),
+                        m.lower,
+                        Some((m.toe.min(m.edge), m.toe.max(m.edge))),
+                    )
                 }
-                Err(why) => (Err(why), Default::default(), (0.0, 0.0)),
+                Err(why) => (Err(why), Default::default(), None),
             },
         };
-        out.section_columns = columns_within(&pts, (extent.0 - SIDE_MM, extent.1 + SIDE_MM));
+        // Unmeasured, the section has no bead to keep the columns around: the next window
+        // matches all of them.
+        out.section_columns =
+            extent.and_then(|(a, b)| columns_within(&pts, (a - SIDE_MM, b + SIDE_MM)));
         let line = match measured {
             Ok(line) => line,
             Err(why) => {
