@@ -543,15 +543,25 @@ fn cost_row<W: Word>(
                 .get(start..start + valid)
                 .unwrap_or_default(),
         };
-        let done = crate::BLOCKS
-            && head.len().is_multiple_of(LANES)
-            && span.right_px.len() == head.len()
-            && whole_blocks(l, &span, head);
-        if !done {
-            let right = right_reversed.get(start..start + valid).unwrap_or_default();
-            for ((c, &r), &p) in head.iter_mut().zip(right).zip(span.right_px) {
-                *c = l.distance(r) + pixels.ad.term(span.left_px, p);
+        // Whole blocks first (all of a pixel's disparities but near the left edge), then the
+        // scalar rest.
+        let blocks = if crate::BLOCKS {
+            valid / LANES * LANES
+        } else {
+            0
+        };
+        let mut done = 0;
+        if let (Some(whole), Some(right_px)) = (head.get_mut(..blocks), span.right_px.get(..blocks))
+        {
+            let span = Span { right_px, ..span };
+            if blocks > 0 && whole_blocks(l, &span, whole) {
+                done = blocks;
             }
+        }
+        let right = right_reversed.get(start..start + valid).unwrap_or_default();
+        let rest = head.iter_mut().zip(right).zip(span.right_px).skip(done);
+        for ((c, &r), &p) in rest {
+            *c = l.distance(r) + pixels.ad.term(span.left_px, p);
         }
         tail.fill(max_cost);
     }
@@ -717,23 +727,42 @@ fn plane_distances_blocks<const P: usize>(
     ad: AbsDiff,
     out: &mut [u8],
 ) {
-    let (shift, cap) = (ad.shift.min(7), ad.cap);
     let mut n = out.len().min(rp.len());
     for p in planes {
         n = n.min(p.len());
     }
-    let (o, _) = out.split_at_mut(n).0.as_chunks_mut::<LANES>();
-    let (r, _) = rp.split_at(n).0.as_chunks::<LANES>();
-    let p = planes.map(|p| p.split_at(n).0.as_chunks::<LANES>().0);
+    // Double blocks fill a 256-bit vector of bytes; a single block finishes the row.
+    let wide = n / (2 * LANES) * (2 * LANES);
+    let (o, o_rest) = out.split_at_mut(n).0.split_at_mut(wide);
+    let (r, r_rest) = rp.split_at(n).0.split_at(wide);
+    let p = planes.map(|p| p.split_at(n).0.split_at(wide));
+    plane_distances::<P, { 2 * LANES }>(l, p.map(|p| p.0), lp, r, ad, o);
+    plane_distances::<P, LANES>(l, p.map(|p| p.1), lp, r_rest, ad, o_rest);
+}
+
+/// [`plane_distances_blocks`] in blocks of `B` bytes; every slice is `out.len()` long.
+#[inline(always)]
+fn plane_distances<const P: usize, const B: usize>(
+    l: [u8; P],
+    planes: [&[u8]; P],
+    lp: u8,
+    rp: &[u8],
+    ad: AbsDiff,
+    out: &mut [u8],
+) {
+    let (shift, cap) = (ad.shift.min(7), ad.cap);
+    let (o, _) = out.as_chunks_mut::<B>();
+    let (r, _) = rp.as_chunks::<B>();
+    let p = planes.map(|p| p.as_chunks::<B>().0);
     for (j, (o, r)) in o.iter_mut().zip(r).enumerate() {
-        let mut h = [0u8; LANES];
+        let mut h = [0u8; B];
         for (k, plane) in p.iter().enumerate() {
             let Some(b) = plane.get(j) else { return };
-            for i in 0..LANES {
+            for i in 0..B {
                 h[i] += (l[k] ^ b[i]).count_ones() as u8;
             }
         }
-        for i in 0..LANES {
+        for i in 0..B {
             o[i] = h[i] + ((lp.max(r[i]) - lp.min(r[i])) >> shift).min(cap);
         }
     }

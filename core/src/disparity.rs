@@ -123,8 +123,9 @@ impl<'a> Select<'a> {
         Ok(Self {
             cfg,
             multiplier: rival_multiplier(cfg.uniqueness_percent),
-            right_cost: carver.take(width)?,
-            right_disp: carver.take(width)?,
+            // Padded by `num` so that a left-edge pixel's whole blocks fit.
+            right_cost: carver.take(width + usize::from(cfg.num))?,
+            right_disp: carver.take(width + usize::from(cfg.num))?,
             left_best: carver.take(width)?,
         })
     }
@@ -152,13 +153,32 @@ impl<'a> Select<'a> {
         let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
         let s = sums.get(..valid).unwrap_or_default();
         let start = (width - 1).saturating_sub(x) + usize::from(self.cfg.min);
-        let range = start..start + valid;
-        let (rc, rd) = (
-            self.right_cost.get_mut(range.clone()),
-            self.right_disp.get_mut(range),
+        let whole = (
+            sums.get(..num),
+            self.right_cost.get_mut(start..start + num),
+            self.right_disp.get_mut(start..start + num),
         );
-        let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
-        let (best, mut disp) = choose(&self.cfg, self.multiplier, s, least);
+        let (best, mut disp) = match whole {
+            (Some(all), Some(rc), Some(rd)) if crate::BLOCKS && num.is_multiple_of(LANES) => {
+                let scan = scan_pixel(all, valid as u16, rc, rd);
+                if scan.cost == u16::MAX {
+                    // Saturated or no costs: the general path's tie rules, nothing to fold.
+                    choose(&self.cfg, self.multiplier, s, scan.cost)
+                } else {
+                    let is_unique = scan.unique(self.cfg.uniqueness_percent, self.multiplier);
+                    refine(&self.cfg, s, scan.best, scan.cost, is_unique)
+                }
+            }
+            _ => {
+                let range = start..start + valid;
+                let (rc, rd) = (
+                    self.right_cost.get_mut(range.clone()),
+                    self.right_disp.get_mut(range),
+                );
+                let least = update_right(s, rc.unwrap_or_default(), rd.unwrap_or_default());
+                choose(&self.cfg, self.multiplier, s, least)
+            }
+        };
         if self.cfg.full_range && valid < num {
             disp = INVALID;
         }
@@ -260,6 +280,12 @@ fn choose(cfg: &Selection, multiplier: u64, s: &[u16], cost: u16) -> (u16, u16) 
             None => (usize::MAX, false),
         }
     };
+    refine(cfg, s, best, cost, is_unique)
+}
+
+/// The output of a pixel whose winner is `best` (at `cost`): INVALID unless unique, else the
+/// winner refined to 1/16 px.
+fn refine(cfg: &Selection, s: &[u16], best: usize, cost: u16, is_unique: bool) -> (u16, u16) {
     if !is_unique || best >= s.len() {
         return (u16::MAX, INVALID);
     }
@@ -272,6 +298,93 @@ fn choose(cfg: &Selection, multiplier: u64, s: &[u16], cost: u16) -> (u16, u16) 
     let whole = (i32::from(cfg.min) + best as i32) * scale;
     let disp = (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16;
     (best as u16, disp)
+}
+
+/// What one pass over a pixel's costs finds: the winner and its cost, and the cheapest rival
+/// more than one step from it (`u16::MAX` when there is none).
+struct Scan {
+    best: usize,
+    cost: u16,
+    rival: u16,
+}
+
+impl Scan {
+    /// The uniqueness test of [`unique`] on the scanned rival.
+    fn unique(&self, percent: u8, multiplier: u64) -> bool {
+        percent == 0 || self.cost == 0 || self.rival > rival_limit(self.cost, multiplier)
+    }
+}
+
+/// Selection of one pixel over whole blocks of its `num` costs (`s`, `rc` and `rd` equally
+/// long, a multiple of [`LANES`]); the costs at `valid` and above are ignored. One pass finds
+/// the winner and folds the costs into the right view's winners as [`update_right`] does; a
+/// second finds the rival.
+#[inline(never)]
+fn scan_pixel(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
+    let mut index = lane_index(0);
+    let (mut least, mut first) = ([u16::MAX; LANES], [u16::MAX; LANES]);
+    let blocks = s
+        .chunks_exact(LANES)
+        .zip(rc.chunks_exact_mut(LANES))
+        .zip(rd.chunks_exact_mut(LANES));
+    for ((b, c), d) in blocks {
+        let (Ok(b), Ok(c), Ok(d)) = (
+            <&[u16; LANES]>::try_from(b),
+            <&mut [u16; LANES]>::try_from(c),
+            <&mut [u16; LANES]>::try_from(d),
+        ) else {
+            break;
+        };
+        for i in 0..LANES {
+            let v = b[i] | 0u16.wrapping_sub(u16::from(index[i] >= valid));
+            let lower = v.min(c[i]);
+            let keep = 0u16.wrapping_sub(u16::from(lower == c[i]));
+            d[i] = (d[i] & keep) | (index[i] & !keep);
+            c[i] = lower;
+            let earlier = 0u16.wrapping_sub(u16::from(v < least[i]));
+            first[i] = (first[i] & !earlier) | (index[i] & earlier);
+            least[i] = least[i].min(v);
+            index[i] = index[i].wrapping_add(LANES as u16);
+        }
+    }
+    let (cost, best) = pick(&least, &first);
+    Scan {
+        best: usize::from(best),
+        cost,
+        rival: rival(s, valid, best),
+    }
+}
+
+/// The smallest cost across the lanes and its first index.
+// Out of line: inlined after the block loop, the compiler unpacks the lanes into scalars.
+#[inline(never)]
+fn pick(least: &[u16; LANES], first: &[u16; LANES]) -> (u16, u16) {
+    let cost = fold_min(least);
+    let mut at = [0u16; LANES];
+    for i in 0..LANES {
+        at[i] = first[i] | !0u16.wrapping_sub(u16::from(least[i] == cost));
+    }
+    (cost, fold_min(&at))
+}
+
+/// The cheapest of the first `valid` costs more than one step from `best`.
+#[inline(always)]
+fn rival(s: &[u16], valid: u16, best: u16) -> u16 {
+    let mut index = lane_index(0);
+    let mut least = [u16::MAX; LANES];
+    for b in s.chunks_exact(LANES) {
+        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
+            break;
+        };
+        for i in 0..LANES {
+            // |index - best| <= 1 as one unsigned comparison.
+            let near = index[i].wrapping_sub(best).wrapping_add(1) <= 2;
+            let skip = 0u16.wrapping_sub(u16::from(near | (index[i] >= valid)));
+            least[i] = least[i].min(b[i] | skip);
+            index[i] = index[i].wrapping_add(LANES as u16);
+        }
+    }
+    fold_min(&least)
 }
 
 /// Index and cost of the cheapest disparity (the smallest index among equal costs).
@@ -441,13 +554,18 @@ fn lane_index(start: u16) -> [u16; LANES] {
     v
 }
 
+/// The smallest lane, folded as a tree of halves (which compiles to vector minima).
 #[inline(always)]
 fn fold_min<T: Copy + Ord>(m: &[T; LANES]) -> T {
-    let mut r = m[0];
-    for &v in m {
-        r = r.min(v);
+    let mut v = *m;
+    let mut half = LANES / 2;
+    while half > 0 {
+        for i in 0..half {
+            v[i] = v[i].min(v[i + half]);
+        }
+        half /= 2;
     }
-    r
+    v[0]
 }
 
 /// Smallest value of `v` (`u16::MAX` when empty), in whole blocks plus a short tail.
@@ -613,6 +731,55 @@ fn replicate_ends(v: &mut [u16]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_pass_scan_agrees_with_the_general_path() {
+        let mut seed = 7u32;
+        let mut next = |m: u32| {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) % m
+        };
+        for case in 0..20_000 {
+            let num = LANES * (1 + next(4) as usize);
+            let valid = next(num as u32 + 1) as usize;
+            // Few distinct costs, so ties and close rivals are common; sometimes saturated.
+            let range = [3, 8, 60, 2][case % 4];
+            let s: [u16; 4 * LANES] = core::array::from_fn(|_| match range {
+                2 => u16::MAX - next(2) as u16,
+                r => next(r) as u16,
+            });
+            let cfg = Selection {
+                min: 0,
+                num: num as u16,
+                uniqueness_percent: [0, 5, 15, 40][next(4) as usize],
+                lr_max_diff: Some(1),
+                subpixel: Subpixel::Equiangular,
+                full_range: false,
+                fill_occlusions: false,
+            };
+            let m = rival_multiplier(cfg.uniqueness_percent);
+            let rc0: [u16; 4 * LANES] = core::array::from_fn(|_| next(70) as u16);
+            let rd0: [u16; 4 * LANES] = core::array::from_fn(|_| next(64) as u16);
+            let (mut rc, mut rd) = (rc0, rd0);
+            let (mut rc2, mut rd2) = (rc0, rd0);
+            let scan = scan_pixel(&s[..num], valid as u16, &mut rc[..num], &mut rd[..num]);
+            let got = if scan.cost == u16::MAX {
+                choose(&cfg, m, &s[..valid], scan.cost)
+            } else {
+                let unique = scan.unique(cfg.uniqueness_percent, m);
+                refine(&cfg, &s[..valid], scan.best, scan.cost, unique)
+            };
+            let least = update_right(&s[..valid], &mut rc2[..valid], &mut rd2[..valid]);
+            let want = choose(&cfg, m, &s[..valid], least);
+            assert_eq!(
+                got,
+                want,
+                "case {case}: valid {valid} of {num}, {:?}",
+                &s[..num]
+            );
+            assert_eq!((rc, rd), (rc2, rd2), "case {case}: right view");
+        }
+    }
 
     #[test]
     fn rival_limit_is_exact_division() {
