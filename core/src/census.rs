@@ -558,12 +558,19 @@ fn cost_row<W: Word>(
                 done = blocks;
             }
         }
-        let right = right_reversed.get(start..start + valid).unwrap_or_default();
-        let rest = head.iter_mut().zip(right).zip(span.right_px).skip(done);
-        for ((c, &r), &p) in rest {
+        let right = right_reversed
+            .get(start + done..start + valid)
+            .unwrap_or_default();
+        let (rest, right_px) = (
+            head.get_mut(done..).unwrap_or_default(),
+            span.right_px.get(done..).unwrap_or_default(),
+        );
+        for ((c, &r), &p) in rest.iter_mut().zip(right).zip(right_px) {
             *c = l.distance(r) + pixels.ad.term(span.left_px, p);
         }
-        tail.fill(max_cost);
+        if !tail.is_empty() {
+            tail.fill(max_cost);
+        }
     }
 }
 
