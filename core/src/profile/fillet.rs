@@ -50,7 +50,7 @@ impl FilletMeasures {
 /// Face bins skipped next to the edge: the bin there mixes the edge's vertical face in.
 const EDGE_SKIP_MM: f32 = 0.15;
 /// Face length next to the edge whose line gives the upper leg, mm.
-const EDGE_FACE_MM: f32 = 1.0;
+const EDGE_FACE_MM: f32 = 1.5;
 
 /// Measure a lap fillet's section `bins` (heights above a reference plane, NaN = empty; bin `i`
 /// at `start + i * spacing`), or why it cannot be measured.

@@ -1,0 +1,216 @@
+#!/usr/bin/env python3
+"""Weld-profile accuracy on synthetic sessions the defaults were not tuned on (a tool, not CI).
+
+Each session is a preset with overrides (fresh seeds, fresh bead, pool and rig parameters),
+rendered by `weldstereo synth`, measured by `weldstereo run` with default settings and scored
+by `weldstereo eval-profiles`. Prints, per measure, the share of frames within the issue's
+tolerance over all sessions (an unmeasured frame counts as outside), the error distribution
+over all frames, and the per-session shares.
+
+    cargo build --release -p weldstereo-host
+    python3 benches/eval_weld.py [--exe target/release/weldstereo] [--frames 10] [--jobs 2]
+"""
+import argparse, json, os, subprocess, sys, tempfile, tomllib
+from concurrent.futures import ThreadPoolExecutor
+
+# The sessions the defaults were tuned on: the presets' seeds 1, 7 and 11.
+TUNE = {f"{short}-s{seed}": (preset, {"seed": seed})
+        for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
+                              ("fillet", "fillet-lap")]
+        for seed in (1, 7, 11)}
+
+# Fresh sessions, name: (preset, overrides as {"section.key": value}).
+SESSIONS = {
+    "bead-s3001": ("bead-on-plate", {"seed": 3001}),
+    "bead-s3002": ("bead-on-plate", {"seed": 3002}),
+    "undercut-s3001": ("undercut", {"seed": 3001}),
+    "undercut-s3002": ("undercut", {"seed": 3002}),
+    "fillet-s3001": ("fillet-lap", {"seed": 3001}),
+    "fillet-s3002": ("fillet-lap", {"seed": 3002}),
+    "undersize-s3001": ("undersize-run", {"seed": 3001}),
+    "undersize-s3002": ("undersize-run", {"seed": 3002}),
+    "E1": ("bead-on-plate", {"seed": 5001, "bead.width_mm": 6.5, "bead.height_mm": 1.6,
+                             "bead.shape": 2.5, "rig.elevation_deg": 60.0,
+                             "rig.distance_mm": 160.0}),
+    "E2": ("bead-on-plate", {"seed": 5002, "bead.width_mm": 9.5, "bead.height_mm": 2.6,
+                             "bead.shape": 3.5, "rig.elevation_deg": 50.0,
+                             "rig.baseline_mm": 30.0}),
+    "E3": ("undercut", {"seed": 5003, "bead.undercut_mm": 0.3, "rig.elevation_deg": 65.0,
+                        "rig.distance_mm": 200.0, "rig.focal_px": 2000.0}),
+    "E4": ("undercut", {"seed": 5004, "bead.undercut_mm": 0.6, "bead.undercut_width_mm": 1.0,
+                        "bead.height_mm": 2.4, "rig.azimuth_deg": 10.0}),
+    "E5": ("fillet-lap", {"seed": 5005, "bead.leg_horizontal_mm": 5.0,
+                          "bead.leg_vertical_mm": 4.0, "bead.plate_thickness_mm": 5.0}),
+    "E6": ("fillet-lap", {"seed": 5006, "bead.leg_horizontal_mm": 7.0,
+                          "bead.leg_vertical_mm": 6.0, "bead.plate_thickness_mm": 7.0,
+                          "rig.distance_mm": 190.0, "rig.baseline_mm": 50.0}),
+    "W1": ("bead-on-plate", {"seed": 5007, "bead.width_mm": 16.0, "bead.height_mm": 3.0}),
+    "W2": ("bead-on-plate", {"seed": 5008, "bead.offset_mm": 6.0, "rig.azimuth_deg": 15.0}),
+}
+
+# Held out: run once, after a change was settled on the tuning sessions (and the fresh ones).
+HOLDOUT = {f"{short}-s{seed}": (preset, {"seed": seed})
+           for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
+                                 ("fillet", "fillet-lap"), ("undersize", "undersize-run")]
+           for seed in (7001, 7002)}
+HOLDOUT.update({
+    "H1": ("bead-on-plate", {"seed": 7101, "bead.width_mm": 7.5, "bead.height_mm": 2.0,
+                             "bead.shape": 3.0, "rig.distance_mm": 185.0,
+                             "rig.elevation_deg": 58.0}),
+    "H2": ("undercut", {"seed": 7102, "bead.undercut_mm": 0.45, "bead.undercut_width_mm": 0.7,
+                        "rig.baseline_mm": 45.0, "rig.azimuth_deg": -8.0}),
+    "H3": ("fillet-lap", {"seed": 7103, "bead.leg_horizontal_mm": 6.0,
+                          "bead.leg_vertical_mm": 6.0, "rig.distance_mm": 165.0,
+                          "rig.elevation_deg": 52.0}),
+    "H4": ("fillet-lap", {"seed": 7104, "bead.leg_horizontal_mm": 4.5,
+                          "bead.leg_vertical_mm": 5.5, "bead.plate_thickness_mm": 6.5,
+                          "rig.focal_px": 1900.0}),
+    "H5": ("bead-on-plate", {"seed": 7105, "bead.width_mm": 5.5, "bead.height_mm": 1.2,
+                             "bead.shape": 2.0, "rig.baseline_mm": 35.0, "rig.k1": -0.12}),
+    "H6": ("undersize-run", {"seed": 7106, "rig.distance_mm": 210.0, "rig.focal_px": 2100.0}),
+})
+
+MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
+            "undercut_right_mm"]
+FILLET = ["throat_mm", "convexity_mm"]
+
+
+def value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(value(x) for x in v) + "]"
+    return repr(v)
+
+
+def tables(v):
+    return isinstance(v, list) and v and all(isinstance(x, dict) for x in v)
+
+
+def dump(scene):
+    """TOML for a scene of scalars, one level of tables and arrays of tables in them."""
+    lines = [f"{k} = {value(v)}" for k, v in scene.items() if not isinstance(v, dict)]
+    for k, table in scene.items():
+        if not isinstance(table, dict):
+            continue
+        lines += ["", f"[{k}]"]
+        lines += [f"{kk} = {value(vv)}" for kk, vv in table.items() if not tables(vv)]
+        for kk, vv in table.items():
+            if tables(vv):
+                for item in vv:
+                    lines += ["", f"[[{k}.{kk}]]"] + [f"{a} = {value(b)}" for a, b in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+def scene_file(exe, preset, overrides, tmp):
+    base = os.path.join(tmp, f"preset-{preset}")
+    if not os.path.exists(os.path.join(base, "scene.toml")):
+        subprocess.run([exe, "synth", "--scene", preset, "--frames", "1", "--out", base],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    with open(os.path.join(base, "scene.toml"), "rb") as f:
+        scene = tomllib.load(f)
+    for key, v in overrides.items():
+        *path, last = key.split(".")
+        table = scene
+        for p in path:
+            table = table[p]
+        if last not in table:
+            raise SystemExit(f"eval_weld: scene {preset} has no key {key}")
+        table[last] = v
+    return dump(scene)
+
+
+def session(exe, name, preset, overrides, frames, tmp):
+    d = os.path.join(tmp, name)
+    os.makedirs(d, exist_ok=True)
+    path = os.path.join(d, "scene.toml")
+    with open(path, "w") as f:
+        f.write(scene_file(exe, preset, overrides, tmp))
+    rec = os.path.join(d, "rec")
+    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames), "--out", rec],
+                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    out = os.path.join(d, "out")
+    subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out], check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    report = subprocess.run([exe, "eval-profiles", "--truth", os.path.join(rec, "truth.csv"),
+                             "--profiles", os.path.join(out, "profiles.csv"), "--json"],
+                            check=True, capture_output=True, text=True).stdout
+    errors = {}
+    for m, (t_csv, g_csv) in [(m, ("truth.csv", "profiles.csv")) for m in MEASURES] + \
+            [(m, ("truth_measures.csv", "measures.csv")) for m in FILLET]:
+        truth = read_csv(os.path.join(rec, t_csv))
+        got = {r["frame"]: r for r in read_csv(os.path.join(out, g_csv))}
+        errs = []
+        for t in truth:
+            if not t.get(m):
+                continue
+            g = got.get(t["frame"], {}).get(m)
+            errs.append(float(g) - float(t[m]) if g else None)
+        errors[m] = errs
+    return name, {r["metric"]: r for r in json.loads(report)}, errors
+
+
+def read_csv(path):
+    with open(path) as f:
+        head = f.readline().strip().split(",")
+        return [dict(zip(head, line.rstrip("\n").split(","))) for line in f]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--exe", default="target/release/weldstereo")
+    ap.add_argument("--frames", type=int, default=10)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", choices=["fresh", "tune", "holdout"], default="fresh",
+                    help="fresh sessions (the default), the tuning sessions or the held-out ones")
+    ap.add_argument("--only", nargs="*", help="session names to run")
+    a = ap.parse_args()
+    if a.set != "fresh":
+        chosen = TUNE if a.set == "tune" else HOLDOUT
+        SESSIONS.clear()
+        SESSIONS.update(chosen)
+    names = a.only or list(SESSIONS)
+    tol = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        # Presets first, so parallel sessions do not render the same one twice.
+        for preset in {SESSIONS[n][0] for n in names}:
+            scene_file(a.exe, preset, {}, tmp)
+        with ThreadPoolExecutor(a.jobs) as pool:
+            results = list(pool.map(
+                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp), names))
+    print(f"{len(names)} sessions of {a.frames} frames; within = share of frames within "
+          "tolerance (unmeasured frames count as outside)")
+    print(f"{'session':<17}" + "".join(f"{m[:-3]:>14}" for m in MEASURES + FILLET))
+    totals = {m: [] for m in MEASURES + FILLET}
+    for name, report, errors in results:
+        cells = []
+        for m in MEASURES + FILLET:
+            r = report.get(m)
+            if r and r["frames"]:
+                tol[m] = r["tolerance"]
+                cells.append(f"{100 * r['within']:13.0f}%")
+                totals[m] += errors[m]
+            else:
+                cells.append(f"{'-':>14}")
+        print(f"{name:<17}" + "".join(cells))
+    print()
+    print(f"{'measure':<19}{'frames':>7}{'within':>8}{'bias':>9}{'sd':>8}{'p95':>8}{'max':>8}")
+    for m, errs in totals.items():
+        if not errs:
+            continue
+        got = [e for e in errs if e is not None]
+        inside = sum(1 for e in got if abs(e) <= tol[m])
+        n = len(got)
+        bias = sum(got) / n if n else float("nan")
+        sd = (sum((e - bias) ** 2 for e in got) / n) ** 0.5 if n else float("nan")
+        absd = sorted(abs(e) for e in got)
+        p95 = absd[round((n - 1) * 0.95)] if n else float("nan")
+        mx = absd[-1] if n else float("nan")
+        print(f"{m:<19}{len(errs):7d}{100 * inside / len(errs):7.1f}%{bias:+9.3f}{sd:8.3f}"
+              f"{p95:8.3f}{mx:8.3f}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
