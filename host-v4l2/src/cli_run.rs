@@ -22,7 +22,7 @@ use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::queue::{Queue, WhenFull};
 use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
-use weldstereo_host::weld::{FrameResult, LastFrame, ProfileSettings, WeldPipeline};
+use weldstereo_host::weld::{Band, FrameResult, LastFrame, ProfileSettings, WeldPipeline};
 use weldstereo_host::Error;
 
 #[derive(Args, Clone)]
@@ -55,6 +55,15 @@ pub struct RunArgs {
     /// thicker averages more of the matcher's noise away, thinner resolves shorter defects.
     #[arg(long, default_value_t = 1.0)]
     slab: f32,
+    /// Depth below the plate that band matching searches, mm (undercut, plate wobble).
+    #[arg(long, default_value_t = 1.5)]
+    band_below: f64,
+    /// Height above the plate that band matching searches, mm: the tallest bead expected. Each
+    /// side also has 6 px of disparity for the plate's fit (2.6 mm at the mock's 175 mm), and a
+    /// lap joint's band reaches 2 mm above its upper plate whatever this says. A narrower band
+    /// matches faster (README: what 5 mm changed on the mock).
+    #[arg(long, default_value_t = 8.0)]
+    band_above: f64,
     /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -1256,6 +1265,18 @@ fn with_config(
     );
     merge(m, "behind", &mut a.behind, weld.behind_mm.as_ref());
     merge(m, "slab", &mut a.slab, weld.slab_mm.as_ref());
+    merge(
+        m,
+        "band_below",
+        &mut a.band_below,
+        weld.band_below_mm.as_ref(),
+    );
+    merge(
+        m,
+        "band_above",
+        &mut a.band_above,
+        weld.band_above_mm.as_ref(),
+    );
     a.link.merge(m, link);
     Ok((a, Some(c)))
 }
@@ -1284,6 +1305,18 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     if !(a.slab.is_finite() && a.slab > 0.0 && a.slab <= 10.0) {
         return Err(Error(format!("--slab: {} mm is outside (0, 10]", a.slab)));
     }
+    if !(a.band_below.is_finite() && (0.0..=20.0).contains(&a.band_below)) {
+        return Err(Error(format!(
+            "--band-below: {} mm is outside 0..20",
+            a.band_below
+        )));
+    }
+    if !(a.band_above.is_finite() && a.band_above > 0.0 && a.band_above <= 50.0) {
+        return Err(Error(format!(
+            "--band-above: {} mm is outside (0, 50]",
+            a.band_above
+        )));
+    }
     // Frame 0 locks the pipeline on, then is processed like the others (read or rendered once).
     let mut first = Some(source.frame(0, a.behind)?);
     let (first_l, first_r) = first
@@ -1293,6 +1326,11 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let settings = ProfileSettings {
         behind_mm: a.behind,
         slab_mm: a.slab,
+        band: Band {
+            below_mm: a.band_below,
+            above_mm: a.band_above,
+            ..Band::default()
+        },
         ..ProfileSettings::default()
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {

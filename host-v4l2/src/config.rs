@@ -95,6 +95,10 @@ pub struct Weld {
     pub behind_mm: Option<f32>,
     /// `run --slab`, mm.
     pub slab_mm: Option<f32>,
+    /// `run --band-below`, mm.
+    pub band_below_mm: Option<f64>,
+    /// `run --band-above`, mm.
+    pub band_above_mm: Option<f64>,
 }
 
 /// `[link]`.

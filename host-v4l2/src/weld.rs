@@ -88,7 +88,8 @@ pub const GLARE: u8 = 250;
 pub struct Band {
     /// Below the plate (undercut, plate wobble).
     pub below_mm: f64,
-    /// Above the plate (bead, fillet's upper plate).
+    /// Above the plate (the bead; a lap joint's band reaches at least 2 mm above its upper
+    /// plate whatever this says).
     pub above_mm: f64,
     /// Extra disparity on each side for the lock's error, px.
     pub margin_px: f64,
@@ -448,6 +449,8 @@ pub struct ProfileSettings {
     pub pool_min_px: u32,
     /// Height above the plate that marks a pixel as bead when finding the bead's side, mm.
     pub raised_mm: f32,
+    /// The heights band matching searches around the plate.
+    pub band: Band,
 }
 
 impl Default for ProfileSettings {
@@ -459,6 +462,7 @@ impl Default for ProfileSettings {
             pool_level: 200,
             pool_min_px: 6,
             raised_mm: 0.3,
+            band: Band::default(),
         }
     }
 }
@@ -569,7 +573,7 @@ impl WeldPipeline {
         let reproject = Reprojection::new(q_rows(&cal))?;
         let (plane, joint) = survey(&cal, &lock, &reproject, left, right)?;
         let lower = Lock { plane, ..lock };
-        let mut heights = Band::default();
+        let mut heights = settings.band;
         if let Joint::Lap { step_mm } = joint {
             heights.above_mm = heights.above_mm.max(f64::from(step_mm) + 2.0);
         }

@@ -324,6 +324,14 @@ fn bad_sources_are_named() {
         (vec!["run", "--frames", "0", "--out", s(&d)], "--frames"),
         (vec!["run", "--slab", "0", "--out", s(&d)], "--slab"),
         (vec!["run", "--behind=-1", "--out", s(&d)], "--behind"),
+        (
+            vec!["run", "--band-above", "0", "--out", s(&d)],
+            "--band-above",
+        ),
+        (
+            vec!["run", "--band-below", "25", "--out", s(&d)],
+            "--band-below",
+        ),
     ] {
         let o = run(&args);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -1082,4 +1090,36 @@ fn a_config_file_gives_the_defaults_and_options_win() {
             "{text:?}: {err}"
         );
     }
+}
+
+#[test]
+fn the_band_heights_set_the_disparities_searched() {
+    let d = tmp("band");
+    let searched = |extra: &[&str], name: &str| {
+        let out = d.join(name);
+        ok(&run(&[
+            &["run", "--frames", "1", "--out", s(&out)][..],
+            extra,
+        ]
+        .concat()));
+        let text = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        let summary: serde_json::Value = serde_json::from_str(&text).unwrap();
+        summary["band_disparities"].as_u64().unwrap()
+    };
+    // The mock at 175 mm: 2.3 px per mm of height, 6 px of margin on each side, in blocks of 16.
+    let default = searched(&[], "default");
+    assert_eq!(default, 48);
+    assert_eq!(searched(&["--band-above", "5"], "above5"), 32);
+    let config = d.join("band.toml");
+    std::fs::write(&config, "[weld]\nband_above_mm = 5.0\n").unwrap();
+    assert_eq!(
+        searched(&["--config", s(&config)], "config"),
+        32,
+        "the file's band"
+    );
+    assert_eq!(
+        searched(&["--config", s(&config), "--band-above", "8"], "option"),
+        default,
+        "the option wins"
+    );
 }
