@@ -725,7 +725,7 @@ fn planes_row<const P: usize>(
 
 /// Byte-plane Hamming distances plus the intensity term over whole blocks; every slice is
 /// `out.len()` long.
-#[inline(never)]
+#[inline(always)]
 fn plane_distances_blocks<const P: usize>(
     l: [u8; P],
     planes: [&[u8]; P],
