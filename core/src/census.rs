@@ -284,22 +284,20 @@ impl<'a> Census<'a> {
         let hh = self.cfg.half_height();
         // Slot of image row `centre + dy`; the newest row is `centre + hh`.
         let slot = |dy: i32| (head + height - hh).wrapping_add_signed(dy as isize) % height;
-        transform(
-            &self.cfg,
-            self.left_rows,
-            stride,
-            slot,
-            self.width,
-            &mut self.left,
-        );
-        transform(
-            &self.cfg,
-            self.right_rows,
-            stride,
-            slot,
-            self.width,
-            &mut self.right_reversed,
-        );
+        // `right_planes` is free until the right view's planes are split below: the byte-plane
+        // transform uses it for both views first.
+        let scratch = &mut *self.right_planes;
+        for (rows, words) in [
+            (&*self.left_rows, &mut self.left),
+            (&*self.right_rows, &mut self.right_reversed),
+        ] {
+            match words {
+                Words::Narrow(w) if crate::BLOCKS => {
+                    transform_planes(&self.cfg, rows, stride, &slot, self.width, scratch, w)
+                }
+                _ => transform(&self.cfg, rows, stride, slot, self.width, words),
+            }
+        }
         let right = pixels(
             self.right_rows,
             stride,
@@ -380,6 +378,45 @@ fn transform_into<W: Word>(
         let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
         for ((w, &pa), &pb) in words.iter_mut().zip(pa).zip(pb) {
             *w = *w | W::bit(pa < pb, bit as u32);
+        }
+    }
+}
+
+/// [`transform_into`] for words of up to 32 bits through byte planes: each comparison sets one
+/// bit of one byte per pixel, 32 pixels to a 256-bit vector instead of 8, then the planes are
+/// joined into words. `planes` holds `ceil(bits / 8)` planes of `width` bytes; the same bits
+/// come out.
+fn transform_planes(
+    cfg: &CensusConfig,
+    rows: &[u8],
+    stride: usize,
+    slot: &impl Fn(i32) -> usize,
+    width: usize,
+    planes: &mut [u8],
+    words: &mut [u32],
+) {
+    let count = planes.len().checked_div(width).unwrap_or(0);
+    if count * 8 < cfg.bits() as usize || width == 0 {
+        return transform_into(cfg, rows, stride, slot, width, words);
+    }
+    planes.fill(0);
+    let hw = cfg.half_width() as i32;
+    for (bit, (a, b)) in cfg.comparisons().enumerate() {
+        let pa = pixels(rows, stride, slot(a.0), (hw + a.1) as usize, width);
+        let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
+        let plane = planes
+            .chunks_exact_mut(width)
+            .nth(bit / 8)
+            .unwrap_or_default();
+        let mask = 1u8 << (bit % 8);
+        for ((p, &pa), &pb) in plane.iter_mut().zip(pa).zip(pb) {
+            *p |= mask & 0u8.wrapping_sub(u8::from(pa < pb));
+        }
+    }
+    words.fill(0);
+    for (k, plane) in planes.chunks_exact(width).enumerate() {
+        for (w, &p) in words.iter_mut().zip(plane) {
+            *w |= u32::from(p) << (8 * k);
         }
     }
 }
