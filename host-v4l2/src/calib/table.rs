@@ -146,11 +146,23 @@ impl Grid {
     /// `A^T W b`.
     fn rhs(&self, b: &[f64], w: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.len()];
-        let width = self.shape.width;
-        for (i, (&bi, &wi)) in b.iter().zip(w).enumerate() {
-            if wi != 0.0 {
-                for (n, a) in self.stencil(i % width, i / width) {
-                    out[n] += a * wi * bi;
+        let width = self.shape.width.max(1);
+        let step = self.shape.step();
+        // As in `matrix`: a cell's run of pixels sums in registers, in pixel order.
+        for (v, (brow, wrow)) in b.chunks(width).zip(w.chunks(width)).enumerate() {
+            for (cell, (bs, ws)) in brow.chunks(step).zip(wrow.chunks(step)).enumerate() {
+                let u0 = cell * step;
+                let nodes = self.stencil(u0, v).map(|(n, _)| n);
+                let mut acc = nodes.map(|n| out[n]);
+                for (du, (&bi, &wi)) in bs.iter().zip(ws).enumerate() {
+                    if wi != 0.0 {
+                        for (s, (_, a)) in acc.iter_mut().zip(self.stencil(u0 + du, v)) {
+                            *s += a * wi * bi;
+                        }
+                    }
+                }
+                for (n, s) in nodes.iter().zip(acc) {
+                    out[*n] = s;
                 }
             }
         }
@@ -165,16 +177,34 @@ impl Grid {
         const AT: [(isize, isize); 4] = [(0, 0), (1, 0), (0, 1), (1, 1)];
         let mut m = vec![[0.0; 9]; self.len()];
         let width = self.shape.width;
+        let step = self.shape.step();
         for (v, row) in w.chunks(width.max(1)).enumerate() {
-            for (u, &wi) in row.iter().enumerate() {
-                if wi == 0.0 {
-                    continue;
+            // The pixels of one cell's run in a row share their four nodes: their sums stay in
+            // registers for the run, added in the same order as one at a time, so the result
+            // is the same to the bit without a chain of stores and reloads per pixel.
+            for (cell, run) in row.chunks(step).enumerate() {
+                let u0 = cell * step;
+                let nodes = self.stencil(u0, v).map(|(n, _)| n);
+                let mut acc = [[0.0f64; 4]; 4];
+                for (i, p) in nodes.iter().enumerate() {
+                    for (j, qa) in AT.iter().enumerate() {
+                        acc[i][j] = m[*p][((qa.1 - AT[i].1 + 1) * 3 + qa.0 - AT[i].0 + 1) as usize];
+                    }
                 }
-                let st = self.stencil(u, v);
-                for (&(p, a), pa) in st.iter().zip(AT) {
-                    for (&(_, c), qa) in st.iter().zip(AT) {
-                        let k = (qa.1 - pa.1 + 1) * 3 + qa.0 - pa.0 + 1;
-                        m[p][k as usize] += a * c * wi;
+                for (du, &wi) in run.iter().enumerate() {
+                    if wi == 0.0 {
+                        continue;
+                    }
+                    let st = self.stencil(u0 + du, v);
+                    for (i, &(_, a)) in st.iter().enumerate() {
+                        for (j, &(_, c)) in st.iter().enumerate() {
+                            acc[i][j] += a * c * wi;
+                        }
+                    }
+                }
+                for (i, p) in nodes.iter().enumerate() {
+                    for (j, qa) in AT.iter().enumerate() {
+                        m[*p][((qa.1 - AT[i].1 + 1) * 3 + qa.0 - AT[i].0 + 1) as usize] = acc[i][j];
                     }
                 }
             }
