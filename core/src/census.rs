@@ -372,10 +372,7 @@ fn transform_into<W: Word>(
     words: &mut [W],
 ) {
     words.fill(W::default());
-    let hw = cfg.half_width() as i32;
-    for (bit, (a, b)) in cfg.comparisons().enumerate() {
-        let pa = pixels(rows, stride, slot(a.0), (hw + a.1) as usize, width);
-        let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
+    for (bit, pa, pb) in compared_rows(cfg, rows, stride, slot, width) {
         for ((w, &pa), &pb) in words.iter_mut().zip(pa).zip(pb) {
             *w = *w | W::bit(pa < pb, bit as u32);
         }
@@ -400,10 +397,7 @@ fn transform_planes(
         return transform_into(cfg, rows, stride, slot, width, words);
     }
     planes.fill(0);
-    let hw = cfg.half_width() as i32;
-    for (bit, (a, b)) in cfg.comparisons().enumerate() {
-        let pa = pixels(rows, stride, slot(a.0), (hw + a.1) as usize, width);
-        let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
+    for (bit, pa, pb) in compared_rows(cfg, rows, stride, slot, width) {
         let plane = planes
             .chunks_exact_mut(width)
             .nth(bit / 8)
@@ -419,6 +413,22 @@ fn transform_planes(
             *w |= u32::from(p) << (8 * k);
         }
     }
+}
+
+/// Each comparison of the window as `(bit, a, b)`: the row of pixels on each side of it.
+fn compared_rows<'r>(
+    cfg: &'r CensusConfig,
+    rows: &'r [u8],
+    stride: usize,
+    slot: &'r impl Fn(i32) -> usize,
+    width: usize,
+) -> impl Iterator<Item = (usize, &'r [u8], &'r [u8])> + 'r {
+    let hw = cfg.half_width() as i32;
+    cfg.comparisons().enumerate().map(move |(bit, (a, b))| {
+        let pa = pixels(rows, stride, slot(a.0), (hw + a.1) as usize, width);
+        let pb = pixels(rows, stride, slot(b.0), (hw + b.1) as usize, width);
+        (bit, pa, pb)
+    })
 }
 
 fn pixels(rows: &[u8], stride: usize, slot: usize, start: usize, width: usize) -> &[u8] {

@@ -337,10 +337,7 @@ fn scan_pixel(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
         };
         for i in 0..LANES {
             let v = b[i] | 0u16.wrapping_sub(u16::from(index[i] >= valid));
-            let lower = v.min(c[i]);
-            let keep = 0u16.wrapping_sub(u16::from(lower == c[i]));
-            d[i] = (d[i] & keep) | (index[i] & !keep);
-            c[i] = lower;
+            fold_right(v, index[i], &mut c[i], &mut d[i]);
             let earlier = 0u16.wrapping_sub(u16::from(v < least[i]));
             first[i] = (first[i] & !earlier) | (index[i] & earlier);
             least[i] = least[i].min(v);
@@ -452,6 +449,16 @@ fn first_index_blocks(s: &[u16], cost: u16) -> usize {
     usize::from(fold_min(&first))
 }
 
+/// One lane of the right view's update: cost `v` at disparity `index` replaces the right
+/// pixel's best `(cost, disp)` when strictly lower (the smallest disparity wins ties), branch-free.
+#[inline(always)]
+fn fold_right(v: u16, index: u16, cost: &mut u16, disp: &mut u16) {
+    let lower = v.min(*cost);
+    let keep = 0u16.wrapping_sub(u16::from(lower == *cost));
+    *disp = (*disp & keep) | (index & !keep);
+    *cost = lower;
+}
+
 /// [`update_right`] for lengths that are a multiple of [`LANES`], branch-free.
 #[inline(never)]
 fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
@@ -471,10 +478,7 @@ fn update_right_blocks(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
         };
         for i in 0..LANES {
             least[i] = least[i].min(b[i]);
-            let lower = b[i].min(c[i]);
-            let keep = 0u16.wrapping_sub(u16::from(lower == c[i]));
-            d[i] = (d[i] & keep) | (index[i] & !keep);
-            c[i] = lower;
+            fold_right(b[i], index[i], &mut c[i], &mut d[i]);
             index[i] = index[i].wrapping_add(LANES as u16);
         }
     }
