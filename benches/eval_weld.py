@@ -70,6 +70,30 @@ HOLDOUT.update({
     "H6": ("undersize-run", {"seed": 7106, "rig.distance_mm": 210.0, "rig.focal_px": 2100.0}),
 })
 
+# A second held-out set, made after the noise-scaled toe level was settled on the tuning and
+# fresh sessions (the first held-out set's H6 showed the shelf it fixes): run once.
+HOLDOUT2 = {f"{short}-s{seed}": (preset, {"seed": seed})
+            for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
+                                  ("fillet", "fillet-lap"), ("undersize", "undersize-run")]
+            for seed in (9001, 9002)}
+HOLDOUT2.update({
+    "J1": ("bead-on-plate", {"seed": 9101, "bead.width_mm": 8.5, "bead.height_mm": 1.8,
+                             "rig.distance_mm": 175.0, "rig.elevation_deg": 62.0,
+                             "rig.k1": -0.08}),
+    "J2": ("undercut", {"seed": 9102, "bead.undercut_mm": 0.35, "bead.undercut_width_mm": 0.9,
+                        "rig.baseline_mm": 40.0, "rig.azimuth_deg": 6.0}),
+    "J3": ("fillet-lap", {"seed": 9103, "bead.leg_horizontal_mm": 5.5,
+                          "bead.leg_vertical_mm": 4.5, "bead.plate_thickness_mm": 6.0,
+                          "rig.distance_mm": 180.0}),
+    "J4": ("fillet-lap", {"seed": 9104, "bead.leg_horizontal_mm": 6.5,
+                          "bead.leg_vertical_mm": 5.0, "bead.plate_thickness_mm": 8.0,
+                          "rig.elevation_deg": 56.0, "rig.focal_px": 2200.0}),
+    "J5": ("bead-on-plate", {"seed": 9105, "bead.width_mm": 10.5, "bead.height_mm": 2.2,
+                             "bead.shape": 2.8, "rig.distance_mm": 195.0,
+                             "rig.baseline_mm": 42.0}),
+    "J6": ("undersize-run", {"seed": 9106, "rig.distance_mm": 155.0, "rig.elevation_deg": 64.0}),
+})
+
 MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
             "undercut_right_mm"]
 FILLET = ["throat_mm", "convexity_mm"]
@@ -163,12 +187,12 @@ def main():
     ap.add_argument("--exe", default="target/release/weldstereo")
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--set", choices=["fresh", "tune", "holdout"], default="fresh",
-                    help="fresh sessions (the default), the tuning sessions or the held-out ones")
+    ap.add_argument("--set", choices=["fresh", "tune", "holdout", "holdout2"], default="fresh",
+                    help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
     a = ap.parse_args()
     if a.set != "fresh":
-        chosen = TUNE if a.set == "tune" else HOLDOUT
+        chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2}[a.set]
         SESSIONS.clear()
         SESSIONS.update(chosen)
     names = a.only or list(SESSIONS)

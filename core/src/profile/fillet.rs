@@ -133,7 +133,8 @@ pub fn measure_fillet(
     if from < 0 {
         return Err(Unmeasured::OnePlate);
     }
-    let toe_bin = walk(&h, from as usize, inward, cfg.toe_level, n).ok_or(Unmeasured::OnePlate)?;
+    let level = super::toe_level(&h, n, cfg);
+    let toe_bin = walk(&h, from as usize, inward, level, n).ok_or(Unmeasured::OnePlate)?;
     let beside = |toe: usize| {
         let outward = (0..n).filter(|&i| (i as isize - toe as isize) * inward > 0);
         outward.filter(|&i| h(i).abs() <= band).count() as f32 * spacing

@@ -377,6 +377,11 @@ impl Measures {
 pub struct MeasureConfig {
     /// Height above the plate line that counts as bead, mm (above the noise).
     pub toe_level: f32,
+    /// The toe level rises to this many times the plate's scatter (the RMS height of the plate
+    /// line's inlier bins) where that is higher: a rig with less depth resolution, or a
+    /// matcher's rounding of the toe's corner, leaves a low shelf beside the face that a fixed
+    /// level would walk onto.
+    pub toe_noise: f32,
     /// Plate inlier band for the plate line, mm.
     pub plate_band: f32,
     /// How far beside a toe undercut is looked for, mm.
@@ -425,6 +430,7 @@ impl Default for MeasureConfig {
     fn default() -> Self {
         Self {
             toe_level: 0.08,
+            toe_noise: 3.0,
             plate_band: 0.12,
             undercut_reach: 1.5,
             min_height: 0.3,
@@ -474,8 +480,9 @@ pub fn measure(
     if top < cfg.min_height {
         return Err(Unmeasured::NoBead);
     }
-    let toe_left = walk(&h, crest, -1, cfg.toe_level, bins.len()).ok_or(Unmeasured::OpenSide)?;
-    let toe_right = walk(&h, crest, 1, cfg.toe_level, bins.len()).ok_or(Unmeasured::OpenSide)?;
+    let level = toe_level(&h, bins.len(), cfg);
+    let toe_left = walk(&h, crest, -1, level, bins.len()).ok_or(Unmeasured::OpenSide)?;
+    let toe_right = walk(&h, crest, 1, level, bins.len()).ok_or(Unmeasured::OpenSide)?;
     // A bead on a plate has plate on both sides; a fillet's upper plate on one side does not.
     let plate_beside = |range: core::ops::Range<usize>| {
         range.filter(|&i| h(i).abs() <= cfg.plate_band).count() as f32 * spacing
@@ -512,6 +519,21 @@ pub fn measure(
         ),
         plate,
     })
+}
+
+/// The height a toe walk stops below: [`MeasureConfig::toe_level`], or
+/// [`MeasureConfig::toe_noise`] times the RMS height of the plate line's inlier bins (`h` over
+/// `n` bins) where that is higher.
+fn toe_level(h: &impl Fn(usize) -> f32, n: usize, cfg: &MeasureConfig) -> f32 {
+    let (mut sum, mut count) = (0.0f32, 0u32);
+    for v in (0..n).map(h).filter(|v| v.abs() <= cfg.plate_band) {
+        sum += v * v;
+        count += 1;
+    }
+    if count == 0 {
+        return cfg.toe_level;
+    }
+    cfg.toe_level.max(cfg.toe_noise * sqrt(sum / count as f32))
 }
 
 /// The median of the seen bins among the eleven around `i` (NaN when fewer than six are seen).
