@@ -749,6 +749,26 @@ fn planes_row<const P: usize>(
     out: &mut [u8],
 ) {
     let ad = pixels.ad;
+    // Pixels whose every disparity lands in the image take whole blocks of 32 costs in one
+    // tight loop; the left edge's the general frame.
+    let (n, width) = (usize::from(num), left.len());
+    let edge = (usize::from(min) + n).saturating_sub(1).min(width);
+    let (out, interior) = if crate::BLOCKS && n >= 2 * LANES {
+        out.split_at_mut((edge * n).min(out.len()))
+    } else {
+        (out, &mut [][..])
+    };
+    let rows = interior
+        .chunks_exact_mut(n)
+        .zip(left.get(edge..).unwrap_or_default());
+    for (x, (costs, &l)) in (edge..).zip(rows) {
+        let start = width - 1 - x + usize::from(min);
+        let bytes = core::array::from_fn(|k| (l >> (8 * k)) as u8);
+        let lp = pixels.left.get(x).copied().unwrap_or(0);
+        let rp = pixels.right_reversed.get(start..).unwrap_or_default();
+        let at = planes.map(|p| p.get(start..).unwrap_or_default());
+        pixel_costs(bytes, at, lp, rp, ad, costs);
+    }
     cost_row(
         left,
         right_reversed,
@@ -768,6 +788,67 @@ fn planes_row<const P: usize>(
             true
         },
     );
+}
+
+/// One pixel's `out.len()` (at least 32) costs in blocks of 32, the last block ending at the
+/// end (it recomputes some costs, to the same bits): `planes` and `rp` start at disparity 0
+/// and reach at least as far.
+#[inline(always)]
+fn pixel_costs<const P: usize>(
+    l: [u8; P],
+    planes: [&[u8]; P],
+    lp: u8,
+    rp: &[u8],
+    ad: AbsDiff,
+    out: &mut [u8],
+) {
+    const B: usize = 2 * LANES;
+    let n = out.len();
+    let mut next = 0;
+    while next < n {
+        let at = next.min(n.saturating_sub(B));
+        next = at + B;
+        pixel_block::<P, B>(l, planes, lp, rp, ad, at, out);
+    }
+}
+
+/// The `B` costs of [`pixel_costs`] from disparity `at`.
+#[inline(always)]
+fn pixel_block<const P: usize, const B: usize>(
+    l: [u8; P],
+    planes: [&[u8]; P],
+    lp: u8,
+    rp: &[u8],
+    ad: AbsDiff,
+    at: usize,
+    out: &mut [u8],
+) {
+    let (shift, cap) = (ad.shift.min(7), ad.cap);
+    let (Some(o), Some(r)) = (
+        out.get_mut(at..at + B)
+            .and_then(|b| b.first_chunk_mut::<B>()),
+        block::<B>(rp, at),
+    ) else {
+        return;
+    };
+    let mut h = [0u8; B];
+    for (k, plane) in planes.iter().enumerate() {
+        let Some(b) = block::<B>(plane, at) else {
+            return;
+        };
+        for i in 0..B {
+            h[i] += (l[k] ^ b[i]).count_ones() as u8;
+        }
+    }
+    for i in 0..B {
+        o[i] = h[i] + ((lp.max(r[i]) - lp.min(r[i])) >> shift).min(cap);
+    }
+}
+
+/// The `B` bytes of `v` from `at`.
+#[inline(always)]
+fn block<const B: usize>(v: &[u8], at: usize) -> Option<&[u8; B]> {
+    v.get(at..at + B).and_then(|b| b.first_chunk::<B>())
 }
 
 /// Byte-plane Hamming distances plus the intensity term over whole blocks; every slice is
