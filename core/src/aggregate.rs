@@ -827,9 +827,23 @@ fn box_each(
     for x in 1..width {
         let add = col((x + radius).min(width - 1));
         let sub = col(x.saturating_sub(radius + 1));
-        for ((o, &a), &s) in acc.iter_mut().zip(add).zip(sub) {
-            *o = *o + a - s;
-        }
+        slide(acc, add, sub);
         each(x, acc);
+    }
+}
+
+/// `acc += add - sub`, entry by entry: whole blocks of [`LANES`], then the rest.
+#[inline(always)]
+fn slide(acc: &mut [u16], add: &[u16], sub: &[u16]) {
+    let (blocks, rest) = acc.as_chunks_mut::<LANES>();
+    let (add_blocks, add_rest) = add.as_chunks::<LANES>();
+    let (sub_blocks, sub_rest) = sub.as_chunks::<LANES>();
+    for ((o, a), s) in blocks.iter_mut().zip(add_blocks).zip(sub_blocks) {
+        for i in 0..LANES {
+            o[i] = o[i] + a[i] - s[i];
+        }
+    }
+    for ((o, &a), &s) in rest.iter_mut().zip(add_rest).zip(sub_rest) {
+        *o = *o + a - s;
     }
 }
