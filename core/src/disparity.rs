@@ -150,6 +150,9 @@ impl<'a> Select<'a> {
     pub fn pixel(&mut self, x: usize, sums: &[u16]) -> u16 {
         let width = self.left_best.len();
         let num = usize::from(self.cfg.num);
+        if let Some(disp) = self.interior(x, sums) {
+            return disp;
+        }
         let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
         let s = sums.get(..valid).unwrap_or_default();
         let start = (width - 1).saturating_sub(x) + usize::from(self.cfg.min);
@@ -160,7 +163,7 @@ impl<'a> Select<'a> {
         );
         let (best, mut disp) = match whole {
             (Some(all), Some(rc), Some(rd)) if crate::BLOCKS && num.is_multiple_of(LANES) => {
-                let scan = scan_pixel(all, valid as u16, rc, rd);
+                let scan = scan_pixel::<true>(all, valid as u16, rc, rd);
                 if scan.cost == u16::MAX {
                     // Saturated or no costs: the general path's tie rules, nothing to fold.
                     choose(&self.cfg, self.multiplier, s, scan.cost)
@@ -186,6 +189,31 @@ impl<'a> Select<'a> {
             *b = best;
         }
         disp
+    }
+
+    /// [`pixel`](Self::pixel) for a pixel whose every disparity lands in the image, on whole
+    /// blocks; `None` leaves the pixel to the general path.
+    #[inline(always)]
+    fn interior(&mut self, x: usize, sums: &[u16]) -> Option<u16> {
+        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
+        if !crate::BLOCKS || !num.is_multiple_of(LANES) || x + 1 < min + num {
+            return None;
+        }
+        let start = self.left_best.len().checked_sub(x + 1)? + min;
+        let all = sums.get(..num)?;
+        let rc = self.right_cost.get_mut(start..start + num)?;
+        let rd = self.right_disp.get_mut(start..start + num)?;
+        let scan = scan_pixel::<false>(all, num as u16, rc, rd);
+        if scan.cost == u16::MAX {
+            // Saturated: the general path's tie rules (folding the costs again changes nothing).
+            return None;
+        }
+        let is_unique = scan.unique(self.cfg.uniqueness_percent, self.multiplier);
+        let (best, disp) = refine(&self.cfg, all, scan.best, scan.cost, is_unique);
+        if let Some(b) = self.left_best.get_mut(x) {
+            *b = best;
+        }
+        Some(disp)
     }
 
     /// Finish a row: the left-right check over the row's disparities.
@@ -319,8 +347,9 @@ impl Scan {
 /// long, a multiple of [`LANES`]); the costs at `valid` and above are ignored. One pass finds
 /// the winner and folds the costs into the right view's winners as [`update_right`] does; a
 /// second finds the rival.
+/// `MASKED` ignores the costs at `valid` and above; without it every cost counts.
 #[inline(never)]
-fn scan_pixel(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
+fn scan_pixel<const MASKED: bool>(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
     let mut index = lane_index(0);
     let (mut least, mut first) = ([u16::MAX; LANES], [u16::MAX; LANES]);
     let blocks = s
@@ -336,7 +365,11 @@ fn scan_pixel(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
             break;
         };
         for i in 0..LANES {
-            let v = b[i] | 0u16.wrapping_sub(u16::from(index[i] >= valid));
+            let v = if MASKED {
+                b[i] | 0u16.wrapping_sub(u16::from(index[i] >= valid))
+            } else {
+                b[i]
+            };
             fold_right(v, index[i], &mut c[i], &mut d[i]);
             let earlier = 0u16.wrapping_sub(u16::from(v < least[i]));
             first[i] = (first[i] & !earlier) | (index[i] & earlier);
@@ -766,7 +799,7 @@ mod tests {
             let rd0: [u16; 4 * LANES] = core::array::from_fn(|_| next(64) as u16);
             let (mut rc, mut rd) = (rc0, rd0);
             let (mut rc2, mut rd2) = (rc0, rd0);
-            let scan = scan_pixel(&s[..num], valid as u16, &mut rc[..num], &mut rd[..num]);
+            let scan = scan_pixel::<true>(&s[..num], valid as u16, &mut rc[..num], &mut rd[..num]);
             let got = if scan.cost == u16::MAX {
                 choose(&cfg, m, &s[..valid], scan.cost)
             } else {
