@@ -381,7 +381,7 @@ fn scan_pixel<const MASKED: bool>(s: &[u16], valid: u16, rc: &mut [u16], rd: &mu
     Scan {
         best: usize::from(best),
         cost,
-        rival: rival(s, valid, best),
+        rival: rival::<MASKED>(s, valid, best),
     }
 }
 
@@ -399,7 +399,7 @@ fn pick(least: &[u16; LANES], first: &[u16; LANES]) -> (u16, u16) {
 
 /// The cheapest of the first `valid` costs more than one step from `best`.
 #[inline(always)]
-fn rival(s: &[u16], valid: u16, best: u16) -> u16 {
+fn rival<const MASKED: bool>(s: &[u16], valid: u16, best: u16) -> u16 {
     let mut index = lane_index(0);
     let mut least = [u16::MAX; LANES];
     for b in s.chunks_exact(LANES) {
@@ -409,7 +409,8 @@ fn rival(s: &[u16], valid: u16, best: u16) -> u16 {
         for i in 0..LANES {
             // |index - best| <= 1 as one unsigned comparison.
             let near = index[i].wrapping_sub(best).wrapping_add(1) <= 2;
-            let skip = 0u16.wrapping_sub(u16::from(near | (index[i] >= valid)));
+            let out = MASKED && index[i] >= valid;
+            let skip = 0u16.wrapping_sub(u16::from(near | out));
             least[i] = least[i].min(b[i] | skip);
             index[i] = index[i].wrapping_add(LANES as u16);
         }
