@@ -759,10 +759,11 @@ fn shifted(v: &[u16], k: usize, w: usize) -> &[u16] {
 
 /// Copy the second and the second-to-last value to the ends.
 fn replicate_ends(v: &mut [u16]) {
-    let n = v.len();
-    if n >= 3 {
-        v[0] = v[1];
-        v[n - 1] = v[n - 2];
+    if let [first, second, _, ..] = v {
+        *first = *second;
+    }
+    if let [.., _, before_last, last] = v {
+        *last = *before_last;
     }
 }
 

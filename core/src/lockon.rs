@@ -249,29 +249,24 @@ impl<'a> LockOn<'a> {
         let wc = self.cfg.coarse_width();
         let area = (self.cfg.factor * self.cfg.factor) as u32;
         let p = &mut self.parts;
-        let (pixels, validity) = p.rows.split_at_mut(2 * wc);
-        let (lp, rp) = pixels.split_at_mut(wc);
-        let (lv, rv) = validity.split_at_mut(wc);
-        for x in 0..wc {
-            let mean = |side: usize, x: usize| {
-                let s = u32::from(p.sums.get(side * wc + x).copied().unwrap_or(0));
-                ((s + area / 2) / area) as u8
-            };
-            let ok = |side: usize, x: usize| p.bad.get(side * wc + x).is_some_and(|b| *b == 0);
-            lp[x] = mean(0, x);
-            lv[x] = u8::from(ok(0, x));
+        let (pixels, validity) = p.rows.split_at_mut((2 * wc).min(p.rows.len()));
+        let (lp, rp) = pixels.split_at_mut(wc.min(pixels.len()));
+        let (lv, rv) = validity.split_at_mut(wc.min(validity.len()));
+        let mean = |side: usize, x: usize| {
+            let s = u32::from(p.sums.get(side * wc + x).copied().unwrap_or(0));
+            ((s + area / 2) / area) as u8
+        };
+        let ok = |side: usize, x: usize| p.bad.get(side * wc + x).is_some_and(|b| *b == 0);
+        let left = lp.iter_mut().zip(lv.iter_mut());
+        for (x, ((l, lok), (r, rok))) in left.zip(rp.iter_mut().zip(rv.iter_mut())).enumerate() {
+            *l = mean(0, x);
+            *lok = u8::from(ok(0, x));
             // right'(x) = right(x - shift): a disparity d becomes d - shift.
             let src = x as i64 - i64::from(self.shift);
-            match usize::try_from(src).ok().filter(|&s| s < wc) {
-                Some(s) => {
-                    rp[x] = mean(1, s);
-                    rv[x] = u8::from(ok(1, s));
-                }
-                None => {
-                    rp[x] = 0;
-                    rv[x] = 0;
-                }
-            }
+            (*r, *rok) = match usize::try_from(src).ok().filter(|&s| s < wc) {
+                Some(s) => (mean(1, s), u8::from(ok(1, s))),
+                None => (0, 0),
+            };
         }
         p.sums.fill(0);
         p.bad.fill(0);

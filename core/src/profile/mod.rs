@@ -699,7 +699,7 @@ fn plate_line(bins: &[f32], start: f32, spacing: f32, band: f32) -> Option<Line>
         let mut seen = 0;
         for j in 0..n {
             let i = if from_end { n - 1 - j } else { j };
-            if bins[i].is_finite() {
+            if bins.get(i).is_some_and(|v| v.is_finite()) {
                 if seen == k {
                     return Some(i);
                 }
@@ -718,12 +718,15 @@ fn plate_line(bins: &[f32], start: f32, spacing: f32, band: f32) -> Option<Line>
     let step = (finite / 64).max(1);
     for a in (0..finite / 3).step_by(step) {
         for b in (0..finite / 3).step_by(step * 4) {
-            let (Some(i), Some(j)) = (pick(a, false), pick(b, true)) else {
+            let (Some((i, vi)), Some((j, vj))) = (
+                pick(a, false).and_then(|i| Some((i, *bins.get(i)?))),
+                pick(b, true).and_then(|j| Some((j, *bins.get(j)?))),
+            ) else {
                 continue;
             };
             let mut fit = LineFit::default();
-            fit.add(at(i), bins[i]);
-            fit.add(at(j), bins[j]);
+            fit.add(at(i), vi);
+            fit.add(at(j), vj);
             if let Some(l) = fit.solve() {
                 let c = inliers(&l);
                 if best.is_none_or(|(k, _)| c > k) {
