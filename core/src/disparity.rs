@@ -53,13 +53,31 @@ impl Subpixel {
         // clamped to +-8. Binary lifting finds the largest q in -8..=8 with q * 2 denom <= n,
         // without a division.
         let (n, step) = ((m - p) * scale + denom, 2 * denom);
-        let mut q = -scale / 2;
-        for lift in [8, 4, 2, 1, 1] {
-            let t = q + lift;
-            q = if t * step <= n { t } else { q };
+        if crate::BLOCKS {
+            // One division where it is cheap; the same q.
+            divided(n, step)
+        } else {
+            lifted(n, step)
         }
-        q
     }
+}
+
+/// The largest `q` in `-8..=8` with `q * step <= n` (`step > 0`) by binary lifting, without a
+/// division.
+fn lifted(n: i32, step: i32) -> i32 {
+    let half = i32::from(SUBPIXEL_SCALE) / 2;
+    let mut q = -half;
+    for lift in [8, 4, 2, 1, 1] {
+        let t = q + lift;
+        q = if t * step <= n { t } else { q };
+    }
+    q
+}
+
+/// [`lifted`] as one floor division, clamped.
+fn divided(n: i32, step: i32) -> i32 {
+    let half = i32::from(SUBPIXEL_SCALE) / 2;
+    n.div_euclid(step).clamp(-half, half)
 }
 
 /// Settings of the selection stage.
@@ -769,6 +787,28 @@ fn replicate_ends(v: &mut [u16]) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_subpixel_division_equals_the_lifting() {
+        // Every numerator and denominator the fit gives for costs up to 1023, and a sparse grid
+        // up to the u16 costs' reach.
+        let check = |diff: i32, denom: i32| {
+            let (n, step) = (diff * 16 + denom, 2 * denom);
+            assert_eq!(
+                super::divided(n, step),
+                super::lifted(n, step),
+                "{n} / {step}"
+            );
+        };
+        for denom in 1..=1023 {
+            (-1023..=1023).for_each(|diff| check(diff, denom));
+        }
+        for denom in (1..=65535).step_by(257) {
+            (-65535..=65535)
+                .step_by(263)
+                .for_each(|diff| check(diff, denom));
+        }
+    }
+
     use super::*;
 
     #[test]
