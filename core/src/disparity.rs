@@ -64,6 +64,7 @@ impl Subpixel {
 
 /// The largest `q` in `-8..=8` with `q * step <= n` (`step > 0`) by binary lifting, without a
 /// division.
+#[inline(always)]
 fn lifted(n: i32, step: i32) -> i32 {
     let half = i32::from(SUBPIXEL_SCALE) / 2;
     let mut q = -half;
@@ -75,6 +76,7 @@ fn lifted(n: i32, step: i32) -> i32 {
 }
 
 /// [`lifted`] as one floor division, clamped.
+#[inline(always)]
 fn divided(n: i32, step: i32) -> i32 {
     let half = i32::from(SUBPIXEL_SCALE) / 2;
     n.div_euclid(step).clamp(-half, half)
