@@ -812,7 +812,7 @@ fn pixel_costs<const P: usize>(
     }
 }
 
-/// The `B` costs of [`pixel_costs`] from disparity `at`.
+/// The `B` costs of [`pixel_costs`] and [`plane_distances`] from disparity `at`.
 #[inline(always)]
 fn pixel_block<const P: usize, const B: usize>(
     l: [u8; P],
@@ -885,21 +885,8 @@ fn plane_distances<const P: usize, const B: usize>(
     ad: AbsDiff,
     out: &mut [u8],
 ) {
-    let (shift, cap) = (ad.shift.min(7), ad.cap);
-    let (o, _) = out.as_chunks_mut::<B>();
-    let (r, _) = rp.as_chunks::<B>();
-    let p = planes.map(|p| p.as_chunks::<B>().0);
-    for (j, (o, r)) in o.iter_mut().zip(r).enumerate() {
-        let mut h = [0u8; B];
-        for (k, plane) in p.iter().enumerate() {
-            let Some(b) = plane.get(j) else { return };
-            for i in 0..B {
-                h[i] += (l[k] ^ b[i]).count_ones() as u8;
-            }
-        }
-        for i in 0..B {
-            o[i] = h[i] + ((lp.max(r[i]) - lp.min(r[i])) >> shift).min(cap);
-        }
+    for at in (0..out.len() / B * B).step_by(B) {
+        pixel_block::<P, B>(l, planes, lp, rp, ad, at, out);
     }
 }
 
