@@ -170,9 +170,6 @@ impl<'a> Select<'a> {
     pub fn pixel(&mut self, x: usize, sums: &[u16]) -> u16 {
         let width = self.left_best.len();
         let num = usize::from(self.cfg.num);
-        if let Some(disp) = self.interior(x, sums) {
-            return disp;
-        }
         let valid = (x + 1).saturating_sub(usize::from(self.cfg.min)).min(num);
         let s = sums.get(..valid).unwrap_or_default();
         let start = (width - 1).saturating_sub(x) + usize::from(self.cfg.min);
@@ -183,7 +180,12 @@ impl<'a> Select<'a> {
         );
         let (best, mut disp) = match whole {
             (Some(all), Some(rc), Some(rd)) if crate::BLOCKS && num.is_multiple_of(LANES) => {
-                let scan = scan_pixel::<true>(all, valid as u16, rc, rd);
+                // A pixel whose every disparity lands in the image needs no range mask.
+                let scan = if valid == num {
+                    scan_pixel::<false>(all, valid as u16, rc, rd)
+                } else {
+                    scan_pixel::<true>(all, valid as u16, rc, rd)
+                };
                 if scan.cost == u16::MAX {
                     // Saturated or no costs: the general path's tie rules, nothing to fold.
                     choose(&self.cfg, self.multiplier, s, scan.cost)
@@ -209,31 +211,6 @@ impl<'a> Select<'a> {
             *b = best;
         }
         disp
-    }
-
-    /// [`pixel`](Self::pixel) for a pixel whose every disparity lands in the image, on whole
-    /// blocks; `None` leaves the pixel to the general path.
-    #[inline(always)]
-    fn interior(&mut self, x: usize, sums: &[u16]) -> Option<u16> {
-        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
-        if !crate::BLOCKS || !num.is_multiple_of(LANES) || x + 1 < min + num {
-            return None;
-        }
-        let start = self.left_best.len().checked_sub(x + 1)? + min;
-        let all = sums.get(..num)?;
-        let rc = self.right_cost.get_mut(start..start + num)?;
-        let rd = self.right_disp.get_mut(start..start + num)?;
-        let scan = scan_pixel::<false>(all, num as u16, rc, rd);
-        if scan.cost == u16::MAX {
-            // Saturated: the general path's tie rules (folding the costs again changes nothing).
-            return None;
-        }
-        let is_unique = scan.unique(self.cfg.uniqueness_percent, self.multiplier);
-        let (best, disp) = refine(&self.cfg, all, scan.best, scan.cost, is_unique);
-        if let Some(b) = self.left_best.get_mut(x) {
-            *b = best;
-        }
-        Some(disp)
     }
 
     /// Finish a row: the left-right check over the row's disparities.
