@@ -13,22 +13,22 @@ over all frames, and the per-session shares.
 import argparse, json, os, subprocess, sys, tempfile, tomllib
 from concurrent.futures import ThreadPoolExecutor
 
+PRESETS = [("bead", "bead-on-plate"), ("undercut", "undercut"), ("fillet", "fillet-lap"),
+           ("undersize", "undersize-run")]
+
+
+def seeded(seeds, presets=PRESETS):
+    """A session for each preset and seed, named like bead-s7001."""
+    return {f"{short}-s{seed}": (preset, {"seed": seed})
+            for short, preset in presets for seed in seeds}
+
+
 # The sessions the defaults were tuned on: the presets' seeds 1, 7 and 11.
-TUNE = {f"{short}-s{seed}": (preset, {"seed": seed})
-        for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
-                              ("fillet", "fillet-lap")]
-        for seed in (1, 7, 11)}
+TUNE = seeded((1, 7, 11), PRESETS[:3])
 
 # Fresh sessions, name: (preset, overrides as {"section.key": value}).
 SESSIONS = {
-    "bead-s3001": ("bead-on-plate", {"seed": 3001}),
-    "bead-s3002": ("bead-on-plate", {"seed": 3002}),
-    "undercut-s3001": ("undercut", {"seed": 3001}),
-    "undercut-s3002": ("undercut", {"seed": 3002}),
-    "fillet-s3001": ("fillet-lap", {"seed": 3001}),
-    "fillet-s3002": ("fillet-lap", {"seed": 3002}),
-    "undersize-s3001": ("undersize-run", {"seed": 3001}),
-    "undersize-s3002": ("undersize-run", {"seed": 3002}),
+    **seeded((3001, 3002)),
     "E1": ("bead-on-plate", {"seed": 5001, "bead.width_mm": 6.5, "bead.height_mm": 1.6,
                              "bead.shape": 2.5, "rig.elevation_deg": 60.0,
                              "rig.distance_mm": 160.0}),
@@ -49,10 +49,7 @@ SESSIONS = {
 }
 
 # Held out: run once, after a change was settled on the tuning sessions (and the fresh ones).
-HOLDOUT = {f"{short}-s{seed}": (preset, {"seed": seed})
-           for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
-                                 ("fillet", "fillet-lap"), ("undersize", "undersize-run")]
-           for seed in (7001, 7002)}
+HOLDOUT = seeded((7001, 7002))
 HOLDOUT.update({
     "H1": ("bead-on-plate", {"seed": 7101, "bead.width_mm": 7.5, "bead.height_mm": 2.0,
                              "bead.shape": 3.0, "rig.distance_mm": 185.0,
@@ -72,10 +69,7 @@ HOLDOUT.update({
 
 # A second held-out set, made after the noise-scaled toe level was settled on the tuning and
 # fresh sessions (the first held-out set's H6 showed the shelf it fixes): run once.
-HOLDOUT2 = {f"{short}-s{seed}": (preset, {"seed": seed})
-            for short, preset in [("bead", "bead-on-plate"), ("undercut", "undercut"),
-                                  ("fillet", "fillet-lap"), ("undersize", "undersize-run")]
-            for seed in (9001, 9002)}
+HOLDOUT2 = seeded((9001, 9002))
 HOLDOUT2.update({
     "J1": ("bead-on-plate", {"seed": 9101, "bead.width_mm": 8.5, "bead.height_mm": 1.8,
                              "rig.distance_mm": 175.0, "rig.elevation_deg": 62.0,
