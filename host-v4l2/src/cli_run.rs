@@ -1361,6 +1361,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         );
     }
     pipeline.keep_rectified = a.save.contains(&Save::Rectified);
+    pipeline.keep_frames = !a.save.is_empty();
     pipeline.tracking = !a.whole;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");

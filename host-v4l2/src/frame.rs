@@ -104,8 +104,29 @@ impl FrameMatcher {
         right: &Grey,
         rows: core::ops::Range<usize>,
         columns: core::ops::Range<usize>,
-        mut seen: impl FnMut(&RectifiedRow<'_>),
+        seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<u16>, Error> {
+        let w = self.cfg.width;
+        let mut disp = vec![INVALID; rect.height() * w];
+        self.stream_raw_rows(rect, left, right, (rows, columns), seen, |y, row| {
+            if let Some(d) = disp.get_mut(y * w..(y + 1) * w) {
+                d.copy_from_slice(row);
+            }
+        })?;
+        Ok(disp)
+    }
+
+    /// [`run_raw_rows`](Self::run_raw_rows) handing each disparity row to `emit` with its
+    /// rectified row number as the matcher gives it out, instead of collecting a frame.
+    pub fn stream_raw_rows(
+        &mut self,
+        rect: &mut FrameRectifier,
+        left: &Grey,
+        right: &Grey,
+        (rows, columns): (core::ops::Range<usize>, core::ops::Range<usize>),
+        mut seen: impl FnMut(&RectifiedRow<'_>),
+        mut emit: impl FnMut(usize, &[u16]),
+    ) -> Result<(), Error> {
         let w = self.cfg.width;
         let columns = columns.start.min(w)..columns.end.min(w);
         let cfg = StereoConfig {
@@ -113,26 +134,25 @@ impl FrameMatcher {
             ..self.cfg
         };
         let mut matcher = StereoMatcher::new(cfg, &mut self.storage)?;
-        let mut disp = Vec::new();
         let mut row = vec![INVALID; w];
+        let mut next = rows.start;
         let mut failed = None;
         fn cut<'r>(r: &'r [u8], c: &core::ops::Range<usize>) -> &'r [u8] {
             r.get(c.clone()).unwrap_or_default()
         }
         rect.run_window(left, right, rows.clone(), |r| {
             seen(&r);
-            let y = r.y as usize;
-            if !rows.contains(&y) {
-                if y < rows.start {
-                    disp.resize(disp.len() + w, INVALID);
-                }
+            if !rows.contains(&(r.y as usize)) {
                 return;
             }
             let (l, r_) = (cut(r.left, &columns), cut(r.right, &columns));
             let (lv, rv) = (cut(r.left_valid, &columns), cut(r.right_valid, &columns));
             let out = row.get_mut(columns.clone()).unwrap_or_default();
             match matcher.push_row_masked(l, r_, lv, rv, out) {
-                Ok(Some(_)) => disp.extend_from_slice(&row),
+                Ok(Some(_)) => {
+                    emit(next, &row);
+                    next += 1;
+                }
                 Ok(None) => {}
                 Err(e) => {
                     if failed.is_none() {
@@ -148,10 +168,10 @@ impl FrameMatcher {
             .finish(row.get_mut(columns.clone()).unwrap_or_default())
             .is_some()
         {
-            disp.extend_from_slice(&row);
+            emit(next, &row);
+            next += 1;
         }
-        disp.resize(rect.height() * w, INVALID);
-        Ok(disp)
+        Ok(())
     }
 }
 

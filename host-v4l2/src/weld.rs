@@ -11,10 +11,11 @@ use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
-use weldstereo_core::profile::{
-    measure, measure_fillet, FilletMeasures, MeasureConfig, Measures, PlatePlane, Pool,
-    PoolTracker, Section, Travel,
+use weldstereo_core::profile::section::{
+    Disparities, FrameDisparities, Pinhole, RowStore, Scene, SectionConfig, SectionPoint,
+    SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
 };
+use weldstereo_core::profile::{FilletMeasures, Measures, PlatePlane, Pool, PoolTracker, Travel};
 use weldstereo_core::rectify::RectifiedRow;
 use weldstereo_core::wire::Status;
 use weldstereo_core::StereoConfig;
@@ -168,7 +169,8 @@ pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
 
 /// Band matching: the right view's table shifted by the band, and a matcher over the band.
 pub struct BandMatcher {
-    shift: Plane,
+    /// The band's start: the disparity its first searched value stands for, px.
+    pub shift: Plane,
     rect: FrameRectifier,
     matcher: FrameMatcher,
 }
@@ -223,6 +225,20 @@ impl BandMatcher {
         seen: impl FnMut(&RectifiedRow<'_>),
     ) -> Result<Vec<f32>, Error> {
         self.run_rows(left, right, 0..usize::MAX, 0..usize::MAX, seen)
+    }
+
+    /// Match `rows` and `columns` of a raw pair, handing each rectified row to `seen` and each
+    /// disparity row (1/16 px over [`shift`](Self::shift), with its row number) to `emit`.
+    pub fn stream_rows(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        window: (std::ops::Range<usize>, std::ops::Range<usize>),
+        seen: impl FnMut(&RectifiedRow<'_>),
+        emit: impl FnMut(usize, &[u16]),
+    ) -> Result<(), Error> {
+        self.matcher
+            .stream_raw_rows(&mut self.rect, left, right, window, seen, emit)
     }
 
     /// [`run`](Self::run) matching only the rectified rows in `rows` and the columns in
@@ -407,32 +423,12 @@ impl Window {
     }
 }
 
-/// Plate kept on each side of the bead (a fillet's toe and edge) in a window's columns, mm.
-const SIDE_MM: f32 = 8.0;
 /// Columns of margin on each side of a window's columns, for the bead's drift between frames
 /// and the semi-global paths to settle.
 const COLUMN_MARGIN: usize = 24;
 
-/// A weld along the plate's `along` axis.
-const STRAIGHT: (f32, f32) = (0.0, 1.0);
-/// Distances beyond the section (behind the freeze line) of the two rows whose centres give the
-/// weld's direction, mm.
-const DIRECTION_MM: (f32, f32) = (1.0, 4.0);
-
 /// Heights around the current plate that the next frame's plate refit may use, mm.
 const REFINE_REACH_MM: f32 = 2.0;
-
-/// How far the section may step back from its set distance, in steps of [`STEP_BACK_MM`].
-const STEPS_BACK: usize = 8;
-/// Step of the section's retreat when a toe is hidden, mm.
-const STEP_BACK_MM: f32 = 0.25;
-
-/// Height above the profile row's highest point that the section's rows allow for, mm.
-const SECTION_HEADROOM_MM: f32 = 0.5;
-/// Rows behind the freeze line whose bead points give the freeze line's height.
-const FREEZE_ROWS: i64 = 15;
-/// Most rows on each side of the profile row that a cross-section draws points from.
-const SECTION_ROWS_MAX: usize = 160;
 
 /// Settings of the profile stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -486,7 +482,7 @@ pub struct FrameResult {
     pub valid_fraction: f32,
     /// Rows the cross-section's points came from.
     pub section_rows: Option<std::ops::Range<usize>>,
-    /// Columns of the section's points within [`SIDE_MM`] of the measured bead (or fillet).
+    /// Columns of the section's points within [`SIDE_MM`](weldstereo_core::profile::section::SIDE_MM) of the measured bead (or fillet).
     pub section_columns: Option<std::ops::Range<usize>>,
     /// What went wrong, if anything.
     pub flags: Status,
@@ -509,6 +505,31 @@ pub struct Matched {
     pub window_misses: usize,
     /// New plate searches after frames without measures.
     pub relocks: usize,
+    /// Section points beyond the section buffer's capacity, not measured.
+    pub points_dropped: usize,
+}
+
+/// Section points kept per image column: 32 rows' worth, six times the most seen (5,335 points
+/// on 640 columns over the four presets' 40-frame sessions).
+const SECTION_POINTS_PER_COLUMN: usize = 32;
+/// Bins of a resampled section: 819 mm at the default 0.1 mm.
+const SECTION_BINS: usize = 8192;
+
+/// The core section stage's memory: points and bins.
+struct SectionBuffers {
+    points: Vec<SectionPoint>,
+    heights: Vec<f32>,
+    counts: Vec<u16>,
+}
+
+impl SectionBuffers {
+    fn new(width: usize) -> Self {
+        Self {
+            points: vec![SectionPoint::default(); width * SECTION_POINTS_PER_COLUMN],
+            heights: vec![0.0; SECTION_BINS],
+            counts: vec![0; SECTION_BINS],
+        }
+    }
 }
 
 /// What the pipeline keeps of the last frame.
@@ -557,6 +578,12 @@ pub struct WeldPipeline {
     plate: PlatePlane,
     settings: ProfileSettings,
     band_heights: Band,
+    buffers: SectionBuffers,
+    /// The window's disparity rows (a [`RowStore`]'s storage).
+    kept_rows: Vec<u16>,
+    /// Keep every frame's disparities and rectified left view for [`last`](Self::last)
+    /// (`--save`); off, a window frame keeps only its own rows' disparities, row by row.
+    pub keep_frames: bool,
 }
 
 impl WeldPipeline {
@@ -581,6 +608,7 @@ impl WeldPipeline {
         let band = BandMatcher::new(&cal, &setup)?;
         let plate = plate_plane(&reproject, &plane, &cal)
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
+        let cal_width = cal.width;
         Ok(Self {
             cal,
             setup,
@@ -603,6 +631,9 @@ impl WeldPipeline {
             plate,
             settings,
             band_heights: heights,
+            buffers: SectionBuffers::new(cal_width),
+            kept_rows: Vec::new(),
+            keep_frames: false,
         })
     }
 
@@ -646,6 +677,7 @@ impl WeldPipeline {
             let keep = (
                 self.tracking,
                 self.keep_rectified,
+                self.keep_frames,
                 self.matched,
                 self.relock_at,
                 self.given_disparity.take(),
@@ -654,6 +686,7 @@ impl WeldPipeline {
             (
                 self.tracking,
                 self.keep_rectified,
+                self.keep_frames,
                 self.matched,
                 self.relock_at,
                 self.given_disparity,
@@ -719,6 +752,9 @@ impl WeldPipeline {
     ) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
         self.columns = columns.start.min(w)..columns.end.min(w);
+        if let (Some(travel), false, None) = (travel, self.keep_frames, &self.given_disparity) {
+            return self.stream_window(left, right, (rows, columns), travel);
+        }
         // The rectified left rows are kept for the pool as they pass into the matcher.
         let mut last = std::mem::take(&mut self.last);
         last.left.clear();
@@ -739,6 +775,45 @@ impl WeldPipeline {
         Ok(out)
     }
 
+    /// A window frame row by row: each rectified left row goes to the pool tracker as it
+    /// passes into the matcher, and each disparity row into a store of the window's rows; the
+    /// section is cut from those at the frame's end. No frame-sized buffer is filled.
+    fn stream_window(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
+        travel: Travel,
+    ) -> Result<FrameResult, Error> {
+        let w = self.cal.width;
+        let kept = rows.start.min(self.cal.height)..rows.end.min(self.cal.height);
+        let scene = self.scene();
+        let mut storage = std::mem::take(&mut self.kept_rows);
+        storage.resize(storage.len().max(kept.len() * w), INVALID);
+        let mut store = RowStore::new(&mut storage, w, self.band.shift);
+        store.start(kept);
+        let mut tracker = PoolTracker::default();
+        let mut refused = None;
+        self.band.stream_rows(
+            left,
+            right,
+            (rows, columns),
+            |r| scene.track_row(&mut tracker, r.left, r.y as usize, None),
+            |y, row| {
+                if let Err(y) = store.push_row(y, row) {
+                    refused.get_or_insert(y);
+                }
+            },
+        )?;
+        if let Some(y) = refused {
+            return Err(Error(format!("disparity row {y} came out of order")));
+        }
+        self.last = LastFrame::default();
+        let out = self.section(&scene, tracker.finish(), &store, Some(travel));
+        self.kept_rows = storage;
+        Ok(out)
+    }
+
     /// The rows the next frame's section needs, from this frame's freeze line: the section and
     /// its step-back range, a margin for the pool's drift, and
     /// [`WARM_ROWS`] above for the matcher's semi-global paths to settle.
@@ -746,11 +821,8 @@ impl WeldPipeline {
         let pool = out.pool?;
         let behind = self.settings.behind_mm;
         let far = behind + STEPS_BACK as f32 * STEP_BACK_MM;
-        let rows = [
-            self.profile_row(&pool, behind)?,
-            self.profile_row(&pool, far)?,
-        ];
-        let (lo, hi) = (rows[0].min(rows[1]) as usize, rows[0].max(rows[1]) as usize);
+        let (lo, hi) = self.scene().profile_rows(&pool, behind, far)?;
+        let (lo, hi) = (lo as usize, hi as usize);
         // The cross-sections draw on rows around their profile rows as this frame's did.
         let (before, after) = match (&out.section_rows, out.profile_row) {
             (Some(r), Some(p)) => (
@@ -773,7 +845,7 @@ impl WeldPipeline {
     }
 
     /// The columns the next frame's section needs: those of this frame's section points within
-    /// [`SIDE_MM`] of the bead (a fillet's toe and edge), [`COLUMN_MARGIN`] more on each side
+    /// [`SIDE_MM`](weldstereo_core::profile::section::SIDE_MM) of the bead (a fillet's toe and edge), [`COLUMN_MARGIN`] more on each side
     /// and, on the left, the band's disparities, where the matcher gives nothing. All columns
     /// when the section gave none.
     fn window_columns(&self, out: &FrameResult) -> std::ops::Range<usize> {
@@ -843,64 +915,97 @@ impl WeldPipeline {
         travel: Option<Travel>,
     ) -> FrameResult {
         let (w, h) = (self.cal.width, self.cal.height);
+        let scene = self.scene();
+        let frame = FrameDisparities::new(disp, w);
         let mut tracker = PoolTracker::default();
         for v in 0..h {
             let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
                 break;
             };
-            let level = self.settings.pool_level;
             // A window's frame keeps the bead's side it is given: no raised pixels needed.
-            let raised = if travel.is_none() {
-                self.raised(row, v, disp)
-            } else {
-                0
-            };
-            tracker.push_pixels(row, level, raised, self.settings.pool_min_px);
+            let raised = travel.is_none().then_some(&frame as &dyn Disparities);
+            scene.track_row(&mut tracker, row, v, raised);
         }
-        let mut out = FrameResult {
-            pool: tracker.finish().map(|mut p| {
-                p.travel = travel.unwrap_or(p.travel);
-                p
-            }),
-            ..FrameResult::default()
+        self.section(&scene, tracker.finish(), &frame, travel)
+    }
+
+    /// The section of a frame whose pool the tracker found, converted for the host.
+    fn section(
+        &mut self,
+        scene: &Scene,
+        pool: Option<Pool>,
+        disp: &dyn Disparities,
+        travel: Option<Travel>,
+    ) -> FrameResult {
+        let buffers = &mut self.buffers;
+        let mut store = SectionStorage {
+            points: &mut buffers.points,
+            heights: &mut buffers.heights,
+            counts: &mut buffers.counts,
         };
-        let Some(pool) = out.pool else {
-            out.flags.insert(Status::NO_POOL);
-            return out;
+        let outcome = scene.finish(
+            pool,
+            disp,
+            self.columns.clone(),
+            travel,
+            &mut self.weld_direction,
+            &mut store,
+        );
+        self.matched.points_dropped += outcome.dropped;
+        let points = match outcome.profile {
+            Some((lo, n, plate)) => buffers
+                .heights
+                .get(..n)
+                .unwrap_or_default()
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(i, v)| {
+                    let s = lo + i as f32 * scene.cfg.spacing_mm;
+                    (s, v - plate.at(s))
+                })
+                .collect(),
+            None => Vec::new(),
         };
-        out.pool_mm = self.pool_size(&pool);
-        let freeze = self.freeze_point(&pool, disp);
-        // The direction needs rows 4 mm beyond the section: only whole frames match them.
-        if travel.is_none() {
-            if let Some(d) = self.direction(&pool, freeze, disp) {
-                self.weld_direction = d;
-            }
+        FrameResult {
+            pool: outcome.pool,
+            profile_row: outcome.profile_row,
+            measures: outcome.measures,
+            fillet: outcome.fillet,
+            pool_mm: outcome.pool_mm,
+            center_offset_mm: outcome.center_offset_mm,
+            valid_fraction: outcome.valid_fraction,
+            section_rows: outcome.section_rows,
+            section_columns: outcome.section_columns,
+            flags: outcome.flags,
+            points,
         }
-        // The section `behind_mm` behind the freeze line; where glare or the pool's halo hides a
-        // toe there, step back over solid metal until both toes are seen.
-        for k in 0..=STEPS_BACK {
-            let behind = self.settings.behind_mm + k as f32 * STEP_BACK_MM;
-            let Some(cut) = self.cut(&pool, behind, freeze) else {
-                break;
-            };
-            let mut attempt = FrameResult {
-                pool: out.pool,
-                pool_mm: out.pool_mm,
-                flags: Status::default(),
-                ..FrameResult::default()
-            };
-            attempt.profile_row = Some(cut.row);
-            self.measure_row(cut, disp, &mut attempt, self.weld_direction);
-            let hidden = attempt.flags.contains(Status::TOE_HIDDEN);
-            if !hidden || k == STEPS_BACK {
-                if k > 0 && !hidden {
-                    attempt.flags.insert(Status::MOVED_BACK);
-                }
-                return attempt;
-            }
+    }
+
+    /// The camera and plate as the core's section stage sees them.
+    fn scene(&self) -> Scene {
+        let p1 = &self.cal.rect.p1;
+        let s = &self.settings;
+        Scene {
+            reproject: self.reproject,
+            plate: self.plate,
+            camera: Pinhole {
+                f: p1[(0, 0)] as f32,
+                cx: p1[(0, 2)] as f32,
+                cy: p1[(1, 2)] as f32,
+            },
+            size: (self.cal.width, self.cal.height),
+            lap: matches!(self.joint, Joint::Lap { .. }),
+            cfg: SectionConfig {
+                behind_mm: s.behind_mm,
+                slab_mm: s.slab_mm,
+                spacing_mm: s.spacing_mm,
+                pool_level: s.pool_level,
+                pool_min_px: s.pool_min_px,
+                raised_mm: s.raised_mm,
+                floor_mm: self.band_heights.below_mm as f32,
+            },
         }
-        out.flags.insert(Status::NO_PROFILE_ROW);
-        out
     }
 
     /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel) near the
@@ -922,425 +1027,6 @@ impl WeldPipeline {
                 self.plate = plate;
             }
         }
-    }
-
-    /// Where the ray through rectified left pixel `(u, v)` meets the plate.
-    fn on_plate(&self, u: f32, v: f32) -> Option<[f32; 3]> {
-        self.at_height(u, v, 0.0)
-    }
-
-    /// Where to cut the section `behind` mm behind the freeze line (seen at `freeze`).
-    fn cut(&self, pool: &Pool, behind: f32, freeze: Option<[f32; 3]>) -> Option<Cut> {
-        let row = self.profile_row(pool, behind)?;
-        // At the freeze point's height: seen from low, the plate under the profile row can lie
-        // nearer the pool than the crest at the freeze line.
-        let height = freeze.map_or(0.0, |p| dot3(self.plate.normal, p) - self.plate.offset);
-        Some(Cut {
-            row,
-            column: pool.column,
-            freeze,
-            away: self.at_height(pool.column, row as f32, height),
-            behind,
-        })
-    }
-
-    /// The freeze line's point on the bead: the ray through the pool's trailing edge at its
-    /// column, met at the height of the solid bead just behind it (the pool itself is glare,
-    /// unmatched). `None` when too little of the bead there was matched.
-    fn freeze_point(&self, pool: &Pool, disp: &[f32]) -> Option<[f32; 3]> {
-        let (w, h) = (self.cal.width as i64, self.cal.height as i64);
-        let freeze = i64::from(pool.freeze_row());
-        let step = match pool.travel {
-            Travel::BeadBelow => 1,
-            Travel::BeadAbove => -1,
-        };
-        let column = pool.column.round() as i64;
-        let mut heights = Vec::new();
-        for r in (1..=FREEZE_ROWS)
-            .map(|k| freeze + step * k)
-            .filter(|r| (0..h).contains(r))
-        {
-            for u in (column - 3..=column + 3).filter(|u| (0..w).contains(u)) {
-                let d = disp.get((r * w + u) as usize).copied().unwrap_or(f32::NAN);
-                if let Some(p) = self.reproject.point(u as f32, r as f32, d) {
-                    heights.push(self.plate.height(p));
-                }
-            }
-        }
-        if heights.len() < 5 {
-            return None;
-        }
-        heights.sort_by(f32::total_cmp);
-        let top = heights[heights.len() / 2];
-
-        self.at_height(pool.column, freeze as f32, top)
-    }
-
-    /// The first row `behind_mm` behind the freeze line, on the bead's side.
-    fn profile_row(&self, pool: &Pool, behind_mm: f32) -> Option<u32> {
-        let freeze = pool.freeze_row();
-        let origin = self.on_plate(pool.column, freeze as f32)?;
-        let step: i64 = match pool.travel {
-            Travel::BeadBelow => 1,
-            Travel::BeadAbove => -1,
-        };
-        let mut r = i64::from(freeze);
-        loop {
-            r += step;
-            if r < 1 || r >= self.cal.height as i64 - 1 {
-                return None;
-            }
-            let p = self.on_plate(pool.column, r as f32)?;
-            let d = ((p[0] - origin[0]).powi(2)
-                + (p[1] - origin[1]).powi(2)
-                + (p[2] - origin[2]).powi(2))
-            .sqrt();
-            if d >= behind_mm {
-                return Some(r as u32);
-            }
-        }
-    }
-
-    /// Pixels of rectified row `v` that are not pool-bright and stand clearly above the plate.
-    fn raised(&self, row: &[u8], v: usize, disp: &[f32]) -> u32 {
-        let w = self.cal.width;
-        let disp = disp.get(v * w..(v + 1) * w).unwrap_or(&[]);
-        let level = self.settings.pool_level;
-        row.iter()
-            .zip(disp)
-            .enumerate()
-            .filter(|(u, (&p, &d))| {
-                p < level
-                    && self
-                        .reproject
-                        .point(*u as f32, v as f32, d)
-                        .is_some_and(|pt| self.plate.height(pt) > self.settings.raised_mm)
-            })
-            .count() as u32
-    }
-
-    /// The pool's length (first to last row, at its mean column) and width (its widest row's
-    /// pixels, at its middle row) on the plate, mm.
-    fn pool_size(&self, pool: &Pool) -> Option<(f32, f32)> {
-        let dist = |a: [f32; 3], b: [f32; 3]| {
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-        };
-        let (first, last) = (pool.rows.0 as f32, pool.rows.1 as f32);
-        let length = dist(
-            self.on_plate(pool.column, first)?,
-            self.on_plate(pool.column, last)?,
-        );
-        let (mid, half) = ((first + last) / 2.0, pool.width_px as f32 / 2.0);
-        let width = dist(
-            self.on_plate(pool.column - half, mid)?,
-            self.on_plate(pool.column + half, mid)?,
-        );
-        Some((length, width))
-    }
-
-    /// The plate's in-plane axes: lateral (the camera's x laid on the plate) and along (normal
-    /// x lateral).
-    fn axes(&self) -> ([f32; 3], [f32; 3]) {
-        let (n, l) = (self.plate.normal, self.plate.lateral());
-        let along = [
-            n[1] * l[2] - n[2] * l[1],
-            n[2] * l[0] - n[0] * l[2],
-            n[0] * l[1] - n[1] * l[0],
-        ];
-        (l, along)
-    }
-
-    /// The weld's direction on the plate from its centre on two rows behind the freeze line, as
-    /// `(lateral, along)` components with `along > 0`; `None` when either row is unmeasured or
-    /// the weld runs more than 45 degrees off the image's columns.
-    fn direction(&self, pool: &Pool, freeze: Option<[f32; 3]>, disp: &[f32]) -> Option<(f32, f32)> {
-        let centre = |behind: f32| {
-            let cut = self.cut(pool, behind, freeze)?;
-            let mut probe = FrameResult::default();
-            self.measure_row(cut, disp, &mut probe, STRAIGHT)
-        };
-        let a = centre(self.settings.behind_mm + DIRECTION_MM.0)?;
-        let b = centre(self.settings.behind_mm + DIRECTION_MM.1)?;
-        let (ds, dt) = (b.0 - a.0, b.1 - a.1);
-        let len = (ds * ds + dt * dt).sqrt();
-        if len.is_nan() || len <= 0.5 || ds.abs() > dt.abs() {
-            return None;
-        }
-        let sign = dt.signum();
-        Some((sign * ds / len, sign * dt / len))
-    }
-
-    /// Where the ray through rectified left pixel `(u, v)` meets the plane `h` mm above the
-    /// plate.
-    fn at_height(&self, u: f32, v: f32, h: f32) -> Option<[f32; 3]> {
-        let p1 = &self.cal.rect.p1;
-        let (f, cx, cy) = (p1[(0, 0)] as f32, p1[(0, 2)] as f32, p1[(1, 2)] as f32);
-        let dir = [(u - cx) / f, (v - cy) / f, 1.0];
-        let along = dot3(self.plate.normal, dir);
-        if along.abs() < 1e-9 {
-            return None;
-        }
-        let t = (self.plate.offset + h) / along;
-        (t > 0.0).then(|| [dir[0] * t, dir[1] * t, dir[2] * t])
-    }
-
-    /// The cross-section's points: every valid 3D point within half the slab's thickness along the
-    /// weld of the surface point seen at `(column, row)` (the bead's centre line, or a fillet
-    /// face's middle), from as many rows as reach it. A row is not a cross-section: seen from
-    /// behind and above, lower surfaces on one row lie further forward, so the toes and an
-    /// undercut's floor at the crest's position are seen on rows further back.
-    fn section_points(
-        &self,
-        row: usize,
-        column: f32,
-        disp: &[f32],
-        frame: &Frame,
-        at: Option<f32>,
-    ) -> Option<SectionPoints> {
-        let w = self.cal.width;
-        let on_row = |r: usize| {
-            self.columns.clone().filter_map(move |u| {
-                let d = disp.get(r * w + u).copied().unwrap_or(f32::NAN);
-                let p = self.reproject.point(u as f32, r as f32, d)?;
-                let point = frame.point([p.x, p.y, p.z], self.plate.height(p));
-                Some((
-                    u,
-                    SectionPoint {
-                        column: u16::try_from(u).unwrap_or(u16::MAX),
-                        ..point
-                    },
-                ))
-            })
-        };
-        let seen: Vec<(usize, SectionPoint)> = on_row(row).collect();
-        let top = seen.iter().map(|p| p.1.height).fold(0f32, f32::max);
-        // Without a freeze point, the surface seen at the pool's column (a little wider when
-        // glare hides it) places the section.
-        let at = at.or_else(|| {
-            [3.0, 20.0].into_iter().find_map(|reach| {
-                let mut centre: Vec<f32> = seen
-                    .iter()
-                    .filter(|(u, _)| (*u as f32 - column).abs() <= reach)
-                    .map(|p| p.1.along)
-                    .collect();
-                centre.sort_by(f32::total_cmp);
-                centre.get(centre.len() / 2).copied()
-            })
-        })?;
-        let rows = self.section_rows(row, at, frame, top + SECTION_HEADROOM_MM);
-        let pts = rows
-            .clone()
-            .flat_map(|r| on_row(r).map(|(_, p)| p))
-            .filter(|p| (p.along - at).abs() <= self.settings.slab_mm / 2.0)
-            .collect();
-        Some(SectionPoints {
-            pts,
-            rows,
-            valid_fraction: seen.len() as f32 / self.columns.len().max(1) as f32,
-        })
-    }
-
-    /// The rows around `row` that can show a surface point `at` along the weld with a height
-    /// between the band's floor and `top` mm above the plate.
-    fn section_rows(&self, row: usize, at: f32, frame: &Frame, top: f32) -> std::ops::Range<usize> {
-        let w = self.cal.width as f32 - 1.0;
-        let floor = -(self.band_heights.below_mm as f32);
-        let reaches = |r: usize| {
-            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for u in [0.0, w / 2.0, w] {
-                for h in [floor, top] {
-                    if let Some(p) = self.at_height(u, r as f32, h) {
-                        let a = frame.point(p, h).along;
-                        (lo, hi) = (lo.min(a), hi.max(a));
-                    }
-                }
-            }
-            lo - self.settings.slab_mm / 2.0 <= at && at <= hi + self.settings.slab_mm / 2.0
-        };
-        let lo = row.saturating_sub(SECTION_ROWS_MAX);
-        let hi = (row + SECTION_ROWS_MAX).min(self.cal.height.saturating_sub(1));
-        let mut reached = (lo..=hi).filter(|r| reaches(*r));
-        let start = reached.next().unwrap_or(row);
-        let end = reached.next_back().unwrap_or(start);
-        start..end + 1
-    }
-
-    /// Section and measures at rectified row `row`: the cross-section through the surface point
-    /// seen at `(column, row)`, across a weld running in `direction` (`(lateral, along)` on the
-    /// plate), so a weld slanted in the image is not measured too wide either.
-    /// Returns the weld's centre line point `(lateral, along)` on the plate's axes.
-    fn measure_row(
-        &self,
-        cut: Cut,
-        disp: &[f32],
-        out: &mut FrameResult,
-        direction: (f32, f32),
-    ) -> Option<(f32, f32)> {
-        let frame = Frame::new(self.axes(), direction);
-        let row = cut.row as usize;
-        let at = cut.along(&frame);
-        let Some(section) = self.section_points(row, cut.column, disp, &frame, at) else {
-            out.flags.insert(Status::TOO_FEW_POINTS);
-            return None;
-        };
-        out.valid_fraction = section.valid_fraction;
-        out.section_rows = Some(section.rows.clone());
-        let pts = section.pts;
-        if pts.len() < 20 {
-            out.flags.insert(Status::TOO_FEW_POINTS);
-            return None;
-        }
-        let spacing = self.settings.spacing_mm;
-        let lo = pts.iter().map(|p| p.across).fold(f32::INFINITY, f32::min);
-        let hi = pts
-            .iter()
-            .map(|p| p.across)
-            .fold(f32::NEG_INFINITY, f32::max);
-        let n = (((hi - lo) / spacing).ceil() as usize + 1).min(8192);
-        let (mut heights, mut counts) = (vec![0f32; n], vec![0u16; n]);
-        let mut section = Section::new(lo, spacing, &mut heights, &mut counts);
-        for p in &pts {
-            section.add(p.across, p.height);
-        }
-        let bins = section.finish();
-        let cfg = MeasureConfig::default();
-        let (measured, plate, extent) = match self.joint {
-            Joint::Bead => match measure(bins, lo, spacing, &cfg) {
-                Ok(m) => {
-                    out.measures = Some(m);
-                    (Ok((m.toes.0 + m.toes.1) / 2.0), m.plate, Some(m.toes))
-                }
-                Err(why) => (Err(why), Default::default(), None),
-            },
-            Joint::Lap { .. } => match measure_fillet(bins, lo, spacing, &cfg) {
-                Ok(m) => {
-                    out.fillet = Some(m);
-                    (
-                        Ok(m.edge),
-                        m.lower,
-                        Some((m.toe.min(m.edge), m.toe.max(m.edge))),
-                    )
-                }
-                Err(why) => (Err(why), Default::default(), None),
-            },
-        };
-        // Unmeasured, the section has no bead to keep the columns around: the next window
-        // matches all of them.
-        out.section_columns =
-            extent.and_then(|(a, b)| columns_within(&pts, (a - SIDE_MM, b + SIDE_MM)));
-        let line = match measured {
-            Ok(line) => line,
-            Err(why) => {
-                out.flags.insert(why.into());
-                return None;
-            }
-        };
-        let centre = self.on_plate(self.cal.rect.p1[(0, 2)] as f32, row as f32);
-        out.center_offset_mm = centre.map(|c| line - frame.point(c, 0.0).across);
-        out.points = bins
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| v.is_finite())
-            .map(|(i, v)| {
-                let s = lo + i as f32 * spacing;
-                (s, v - plate.at(s))
-            })
-            .collect();
-        // The centre line's along-weld position: the mean of the points beside it.
-        let near: Vec<f32> = pts
-            .iter()
-            .filter(|p| (p.across - line).abs() < 0.5)
-            .map(|p| p.along)
-            .collect();
-        let along = near.iter().sum::<f32>() / near.len().max(1) as f32;
-        (!near.is_empty()).then(|| frame.on_plate(line, along))
-    }
-}
-
-/// The image columns of the points lying `across` within `range`, `None` when none does.
-fn columns_within(pts: &[SectionPoint], range: (f32, f32)) -> Option<std::ops::Range<usize>> {
-    let inside = pts
-        .iter()
-        .filter(|p| (range.0..=range.1).contains(&p.across));
-    let (lo, hi) = inside.fold((u16::MAX, 0), |(lo, hi), p| {
-        (lo.min(p.column), hi.max(p.column))
-    });
-    (lo <= hi).then(|| usize::from(lo)..usize::from(hi) + 1)
-}
-
-/// Where a cross-section is cut: `behind` mm along the weld from the freeze line's point on
-/// the bead, away from the pool; its rows are found around `row`, the plate's row that far
-/// behind. Without the freeze point, the surface seen at `(column, row)` places it.
-#[derive(Clone, Copy, Debug)]
-struct Cut {
-    row: u32,
-    column: f32,
-    freeze: Option<[f32; 3]>,
-    /// A point on the profile row at the freeze point's height: which way is away from the pool.
-    away: Option<[f32; 3]>,
-    behind: f32,
-}
-
-impl Cut {
-    /// The section's position along the weld in `frame`.
-    fn along(&self, frame: &Frame) -> Option<f32> {
-        let f = frame.point(self.freeze?, 0.0).along;
-        let a = frame.point(self.away?, 0.0).along;
-        Some(f + (a - f).signum() * self.behind)
-    }
-}
-
-/// A point of the cross-section, mm: across and along the weld on the plate, and its height
-/// above the plate.
-#[derive(Clone, Copy, Debug)]
-struct SectionPoint {
-    across: f32,
-    along: f32,
-    height: f32,
-    /// The image column it was seen in.
-    column: u16,
-}
-
-/// The points of one cross-section, the rows they came from, and the valid fraction of the
-/// profile row.
-struct SectionPoints {
-    pts: Vec<SectionPoint>,
-    rows: std::ops::Range<usize>,
-    valid_fraction: f32,
-}
-
-/// The plate's in-plane axes turned to a weld running in `(lateral, along)` on them.
-struct Frame {
-    lateral: [f32; 3],
-    along: [f32; 3],
-    direction: (f32, f32),
-}
-
-impl Frame {
-    fn new((lateral, along): ([f32; 3], [f32; 3]), direction: (f32, f32)) -> Self {
-        Self {
-            lateral,
-            along,
-            direction,
-        }
-    }
-
-    /// A 3D point `height` mm above the plate, across and along the weld.
-    fn point(&self, p: [f32; 3], height: f32) -> SectionPoint {
-        let (s, t) = (dot3(self.lateral, p), dot3(self.along, p));
-        let (ws, wt) = self.direction;
-        SectionPoint {
-            across: wt * s - ws * t,
-            along: ws * s + wt * t,
-            height,
-            column: 0,
-        }
-    }
-
-    /// The plate axes' `(lateral, along)` of a point `across` and `along` the weld.
-    fn on_plate(&self, across: f32, along: f32) -> (f32, f32) {
-        let (ws, wt) = self.direction;
-        (wt * across + ws * along, -ws * across + wt * along)
     }
 }
 

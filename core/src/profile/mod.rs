@@ -5,11 +5,13 @@
 //! above the plate), so the freeze line is the pool's edge on that side. [`Section`] turns one
 //! row of 3D points into a cross-section: heights above the plate plane against lateral
 //! position, resampled to a fixed spacing in a caller-sized buffer. [`measure`] finds the plate
-//! line, the toes, and the bead's measures.
+//! line, the toes, and the bead's measures. [`section`] cuts the cross-section behind the freeze
+//! line from the rows that show it and measures it.
 
 use crate::geometry::{Line, LineFit, PlaneFit, Point};
 
 mod fillet;
+pub mod section;
 pub use fillet::{measure_fillet, FilletMeasures};
 
 /// Where the bead lies relative to the pool in the image.
