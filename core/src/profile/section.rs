@@ -124,7 +124,7 @@ impl<'a> RowStore<'a> {
         self.shift = shift;
     }
 
-    /// Offer matcher row `v` (1/16 px, [`INVALID`](crate::disparity::INVALID) = none); kept
+    /// Offer matcher row `v` (1/16 px, [`INVALID`] = none); kept
     /// when `v` is in the span. Rows must come in order; a row out of order is refused with
     /// its number.
     pub fn push_row(&mut self, v: usize, row: &[u16]) -> Result<(), usize> {
