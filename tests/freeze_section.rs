@@ -3,8 +3,8 @@
 
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::profile::section::{
-    Disparities, FrameDisparities, Outcome, Pinhole, RowStore, Scene, SectionConfig, SectionPoint,
-    SectionStorage,
+    Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
+    SectionPoint, SectionStorage,
 };
 use weldstereo_core::profile::{PlatePlane, PoolTracker, Travel};
 
@@ -191,23 +191,15 @@ fn a_store_of_the_section_rows_cuts_the_same_section_as_the_whole_frame() {
             b: 0.0,
             c: BAND,
         };
-        let mut store = RowStore::new(&mut storage, W, shift);
-        assert_eq!(store.start(span.clone()), span);
+        let mut section = FrameSection::new(scene(), RowStore::new(&mut storage, W, shift));
+        assert_eq!(section.start(span.clone()), span);
         for v in 0..H {
+            section.push_left(v, &left_row(v, false));
             let row: Vec<u16> = (0..W).map(|u| disparity16(u, v, false)).collect();
-            store.push_row(v, &row).unwrap();
+            section.push_disparity(v, &row).unwrap();
         }
-        assert!(store.at(0, span.start.saturating_sub(1)).is_nan());
         let mut direction = (0.0, 1.0);
-        let scene = scene();
-        scene.finish(
-            Some(pool),
-            &store as &dyn Disparities,
-            0..W,
-            Some(pool.travel),
-            &mut direction,
-            &mut buffers.storage(),
-        )
+        section.finish(0..W, pool.travel, &mut direction, &mut buffers.storage())
     };
     let kept = streamed(span.clone(), &mut buffers);
     assert_eq!(kept, whole);

@@ -12,8 +12,8 @@ use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::section::{
-    Disparities, FrameDisparities, Pinhole, RowStore, Scene, SectionConfig, SectionPoint,
-    SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
+    Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
+    SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
 };
 use weldstereo_core::profile::{FilletMeasures, Measures, PlatePlane, Pool, PoolTracker, Travel};
 use weldstereo_core::rectify::RectifiedRow;
@@ -788,19 +788,20 @@ impl WeldPipeline {
         let w = self.cal.width;
         let kept = rows.start.min(self.cal.height)..rows.end.min(self.cal.height);
         let scene = self.scene();
-        let mut storage = std::mem::take(&mut self.kept_rows);
-        storage.resize(storage.len().max(kept.len() * w), INVALID);
-        let mut store = RowStore::new(&mut storage, w, self.band.shift);
-        store.start(kept);
-        let mut tracker = PoolTracker::default();
-        let mut refused = None;
+        let mut kept_rows = std::mem::take(&mut self.kept_rows);
+        kept_rows.resize(kept_rows.len().max(kept.len() * w), INVALID);
+        let mut section =
+            FrameSection::new(scene, RowStore::new(&mut kept_rows, w, self.band.shift));
+        section.start(kept);
+        let (mut refused, mut direction) = (None, self.weld_direction);
+        let cell = std::cell::RefCell::new(&mut section);
         self.band.stream_rows(
             left,
             right,
             (rows, columns),
-            |r| scene.track_row(&mut tracker, r.left, r.y as usize, None),
+            |r| cell.borrow_mut().push_left(r.y as usize, r.left),
             |y, row| {
-                if let Err(y) = store.push_row(y, row) {
+                if let Err(y) = cell.borrow_mut().push_disparity(y, row) {
                     refused.get_or_insert(y);
                 }
             },
@@ -809,9 +810,20 @@ impl WeldPipeline {
             return Err(Error(format!("disparity row {y} came out of order")));
         }
         self.last = LastFrame::default();
-        let out = self.section(&scene, tracker.finish(), &store, Some(travel));
-        self.kept_rows = storage;
-        Ok(out)
+        let buffers = &mut self.buffers;
+        let outcome = section.finish(
+            self.columns.clone(),
+            travel,
+            &mut direction,
+            &mut SectionStorage {
+                points: &mut buffers.points,
+                heights: &mut buffers.heights,
+                counts: &mut buffers.counts,
+            },
+        );
+        self.kept_rows = kept_rows;
+        self.weld_direction = direction;
+        Ok(self.result(outcome, scene.cfg.spacing_mm))
     }
 
     /// The rows the next frame's section needs, from this frame's freeze line: the section and
@@ -938,22 +950,28 @@ impl WeldPipeline {
         travel: Option<Travel>,
     ) -> FrameResult {
         let buffers = &mut self.buffers;
-        let mut store = SectionStorage {
-            points: &mut buffers.points,
-            heights: &mut buffers.heights,
-            counts: &mut buffers.counts,
-        };
         let outcome = scene.finish(
             pool,
             disp,
             self.columns.clone(),
             travel,
             &mut self.weld_direction,
-            &mut store,
+            &mut SectionStorage {
+                points: &mut buffers.points,
+                heights: &mut buffers.heights,
+                counts: &mut buffers.counts,
+            },
         );
+        self.result(outcome, scene.cfg.spacing_mm)
+    }
+
+    /// The host's frame result from the core's, the profile resampled at `spacing` mm read
+    /// from the section buffers.
+    fn result(&mut self, outcome: Outcome, spacing: f32) -> FrameResult {
         self.matched.points_dropped += outcome.dropped;
         let points = match outcome.profile {
-            Some((lo, n, plate)) => buffers
+            Some((lo, n, plate)) => self
+                .buffers
                 .heights
                 .get(..n)
                 .unwrap_or_default()
@@ -961,7 +979,7 @@ impl WeldPipeline {
                 .enumerate()
                 .filter(|(_, v)| v.is_finite())
                 .map(|(i, v)| {
-                    let s = lo + i as f32 * scene.cfg.spacing_mm;
+                    let s = lo + i as f32 * spacing;
                     (s, v - plate.at(s))
                 })
                 .collect(),

@@ -796,6 +796,57 @@ impl Scene {
     }
 }
 
+/// One frame's section stage row by row, for a frame whose bead side is known (a row window
+/// after a measured frame): each rectified left row goes to the pool tracker as it comes, each
+/// matcher row into the [`RowStore`] (kept when in its span), and [`finish`](Self::finish)
+/// cuts the section at the frame's end. Memory: the store's, and a few counters.
+pub struct FrameSection<'a> {
+    scene: Scene,
+    tracker: PoolTracker,
+    store: RowStore<'a>,
+}
+
+impl<'a> FrameSection<'a> {
+    /// The stage for `scene`, keeping disparity rows in `store`.
+    pub fn new(scene: Scene, store: RowStore<'a>) -> Self {
+        Self {
+            scene,
+            tracker: PoolTracker::default(),
+            store,
+        }
+    }
+
+    /// Start a frame whose section lies in `rows`; returns the rows the store can keep.
+    pub fn start(&mut self, rows: Range<usize>) -> Range<usize> {
+        self.tracker.reset();
+        self.store.start(rows)
+    }
+
+    /// Rectified left row `v` (rows in order from 0).
+    pub fn push_left(&mut self, v: usize, row: &[u8]) {
+        self.scene.track_row(&mut self.tracker, row, v, None);
+    }
+
+    /// Matcher row `v`, as [`RowStore::push_row`].
+    pub fn push_disparity(&mut self, v: usize, row: &[u16]) -> Result<(), usize> {
+        self.store.push_row(v, row)
+    }
+
+    /// The frame's section over the matched `columns`, with the bead on the `travel` side and
+    /// the weld running in `direction` on the plate.
+    pub fn finish(
+        &mut self,
+        columns: Range<usize>,
+        travel: Travel,
+        direction: &mut (f32, f32),
+        storage: &mut SectionStorage<'_>,
+    ) -> Outcome {
+        let pool = self.tracker.finish();
+        self.scene
+            .finish(pool, &self.store, columns, Some(travel), direction, storage)
+    }
+}
+
 /// A frame's disparities and the columns matched in it.
 struct Along<'a> {
     disp: &'a dyn Disparities,
