@@ -16,7 +16,7 @@
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
 //! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
-//! | [`profile`] | pool and freeze line per row; cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters, the caller's bins |
+//! | [`profile`] | pool and freeze line per row; the section behind the freeze line ([`profile::section`]: freeze point, cut, slab points from the rows that show it, kept row by row in a [`profile::section::RowStore`]); cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters; the caller's store rows, points and bins |
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
 //! | [`selftest`] | a built-in frame and bead section, and checksums of the matcher's rows and the measures: firmware and host must agree | the caller's storage |

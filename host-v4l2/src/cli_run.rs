@@ -954,6 +954,11 @@ struct Summary {
     px_per_mm_height: Option<f64>,
     plate_disparity_plane: [f32; 3],
     working_memory_bytes: usize,
+    /// The core section stage's memory: the largest window's row store, points and bins.
+    section_memory_bytes: usize,
+    /// Section points beyond the points buffer, not measured (0 unless a rig shows sections
+    /// far denser than the presets').
+    section_points_dropped: usize,
     process_ms_median: f64,
     frames_matched_whole: usize,
     frames_matched_in_window: usize,
@@ -1532,6 +1537,13 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     times.sort_by(f64::total_cmp);
     let p = pipeline.plate_disparity;
+    if pipeline.matched.points_dropped > 0 {
+        eprintln!(
+            "weldstereo: warning: {} section points did not fit the section buffer and were not \
+             measured (summary.json: section_points_dropped)",
+            pipeline.matched.points_dropped
+        );
+    }
     let summary = Summary {
         joint,
         frames: n,
@@ -1543,6 +1555,8 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],
         working_memory_bytes: pipeline.working_memory_bytes(),
+        section_memory_bytes: pipeline.section_memory_bytes(),
+        section_points_dropped: pipeline.matched.points_dropped,
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),
         frames_matched_whole: pipeline.matched.whole,
         frames_matched_in_window: pipeline.matched.windows,

@@ -509,9 +509,9 @@ pub struct Matched {
     pub points_dropped: usize,
 }
 
-/// Section points kept per image column: 32 rows' worth, six times the most seen (5,335 points
-/// on 640 columns over the four presets' 40-frame sessions).
-const SECTION_POINTS_PER_COLUMN: usize = 32;
+/// Section points kept per image column: 16 rows' worth, twice the most seen (5,335 points on
+/// 640 columns over the four presets' 40-frame sessions). More are counted as dropped.
+const SECTION_POINTS_PER_COLUMN: usize = 16;
 /// Bins of a resampled section: 819 mm at the default 0.1 mm.
 const SECTION_BINS: usize = 8192;
 
@@ -649,6 +649,16 @@ impl WeldPipeline {
     /// Working memory of the core stages (rectifier with tables, matcher), bytes.
     pub fn working_memory_bytes(&self) -> usize {
         self.band.working_memory_bytes()
+    }
+
+    /// Memory of the core's section stage, bytes: the row store as large as the largest window
+    /// so far, the section's points and bins.
+    pub fn section_memory_bytes(&self) -> usize {
+        let b = &self.buffers;
+        self.kept_rows.len() * std::mem::size_of::<u16>()
+            + b.points.len() * std::mem::size_of::<SectionPoint>()
+            + b.heights.len() * std::mem::size_of::<f32>()
+            + b.counts.len() * std::mem::size_of::<u16>()
     }
 
     /// Process one raw frame pair. After a measured frame only the rows the next section needs
