@@ -18,8 +18,13 @@
 //! assert!(a.valid > a.rows * 40);
 //! ```
 
+use crate::disparity::SUBPIXEL_SCALE;
+use crate::geometry::{Plane, Reprojection};
 use crate::pipeline::{StereoConfig, StereoMatcher};
-use crate::profile::{measure, MeasureConfig, Measures, Unmeasured};
+use crate::profile::section::{
+    FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig, SectionPoint, SectionStorage,
+};
+use crate::profile::{measure, MeasureConfig, Measures, PlatePlane, Travel, Unmeasured};
 use crate::quality::{Joint, Judgement, Measured, Rules, SpecError, SpecSource};
 use crate::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
 use crate::ConfigError;
@@ -50,6 +55,9 @@ pub struct Checksums {
     /// FNV-1a over the rectified rows (left, right, both validities) of the frame through
     /// [`rectify`]'s tables.
     pub rectified: u32,
+    /// FNV-1a over the built-in weld frame's section, streamed row by row through
+    /// [`FrameSection`] (see [`section_checksum`]).
+    pub section: u32,
 }
 
 /// The self-test's remap table shape: the frame, an 8 px grid.
@@ -178,6 +186,7 @@ pub fn run(storage: &mut [u64]) -> Result<Checksums, ConfigError> {
     sums.profile = profile_checksum();
     let mut rect = [0u64; RECTIFY_WORDS];
     sums.rectified = rectify(&mut rect)?;
+    sums.section = section_checksum();
     Ok(sums)
 }
 
@@ -297,4 +306,141 @@ pub fn judge(source: &SpecSource) -> Result<(Judgement, u32), SpecError> {
         h = fnv(h, &f.by.to_bits().to_le_bytes());
     }
     Ok((j, h))
+}
+
+/// Width of the built-in weld frame, px.
+pub const WELD_WIDTH: usize = 192;
+/// Height of the built-in weld frame, rows.
+pub const WELD_HEIGHT: usize = 96;
+/// Rows of the weld frame the section's store keeps: the row window a measured frame predicts.
+pub const WELD_ROWS: core::ops::Range<usize> = 40..80;
+/// Section points the self-test keeps at most.
+pub const WELD_POINTS: usize = 4096;
+/// The weld frame's camera: focal length px, baseline mm, plate distance mm.
+const WELD_RIG: (f32, f32, f32) = (2400.0, 40.0, 200.0);
+/// The band's start in the weld frame, px.
+const WELD_BAND: f32 = 470.0;
+/// The pool's rows and columns in the weld frame.
+const WELD_POOL: ((usize, usize), (usize, usize)) = ((20, 40), (88, 104));
+
+/// Height of the weld frame's bead at lateral position `x` mm: 8 mm wide, 1.8 mm high.
+fn weld_bead(x: f32) -> f32 {
+    let half = 4.0;
+    (1.8 * (1.0 - (x / half) * (x / half))).max(0.0)
+}
+
+/// The weld frame's disparity at `(u, v)`, 1/16 px over the band: a camera looking straight
+/// down at the plate, the bead on the rows after the pool, found by ray casting.
+pub fn weld_disparity(u: usize, v: usize) -> u16 {
+    let (f, baseline, plate) = WELD_RIG;
+    let ray = (u as f32 - WELD_WIDTH as f32 / 2.0) / f;
+    let mut z = plate;
+    if v > WELD_POOL.0 .1 {
+        for _ in 0..24 {
+            z = plate - weld_bead(ray * z);
+        }
+    }
+    let d = (f * baseline / z - WELD_BAND) * f32::from(SUBPIXEL_SCALE);
+    libm::roundf(d.max(0.0)) as u16
+}
+
+/// Rectified left row `v` of the weld frame: the bright pool on a grey plate.
+pub fn weld_row(v: usize, out: &mut [u8; WELD_WIDTH]) {
+    let ((top, bottom), (left, right)) = WELD_POOL;
+    for (u, p) in out.iter_mut().enumerate() {
+        let pool = (top..=bottom).contains(&v) && (left..=right).contains(&u);
+        *p = if pool { 250 } else { 90 };
+    }
+}
+
+/// The weld frame's scene: the camera, and the plate facing it.
+pub fn weld_scene() -> Result<Scene, ConfigError> {
+    let (f, baseline, plate) = WELD_RIG;
+    let (cx, cy) = (WELD_WIDTH as f32 / 2.0, WELD_HEIGHT as f32 / 2.0);
+    let q = [
+        [1.0, 0.0, 0.0, -f64::from(cx)],
+        [0.0, 1.0, 0.0, -f64::from(cy)],
+        [0.0, 0.0, 0.0, f64::from(f)],
+        [0.0, 0.0, 1.0 / f64::from(baseline), 0.0],
+    ];
+    Ok(Scene {
+        reproject: Reprojection::new(q)?,
+        plate: PlatePlane {
+            normal: [0.0, 0.0, -1.0],
+            offset: -plate,
+        },
+        camera: Pinhole { f, cx, cy },
+        size: (WELD_WIDTH, WELD_HEIGHT),
+        lap: false,
+        cfg: SectionConfig::default(),
+    })
+}
+
+/// The weld frame streamed row by row through [`FrameSection`], as a row window after a
+/// measured frame: each left row to the pool tracker, each disparity row to a store of
+/// [`WELD_ROWS`], the section cut at the end.
+///
+/// ```
+/// use weldstereo_core::selftest;
+/// let out = selftest::weld_section().unwrap();
+/// let m = out.measures.unwrap();
+/// assert!((m.width - 8.0).abs() < 0.3 && (m.height - 1.8).abs() < 0.05, "{m:?}");
+/// assert_eq!((out.dropped, out.flags), (0, Default::default()));
+/// ```
+pub fn weld_section() -> Result<Outcome, ConfigError> {
+    let mut kept = [0u16; WELD_WIDTH * (WELD_ROWS.end - WELD_ROWS.start)];
+    let shift = Plane {
+        a: 0.0,
+        b: 0.0,
+        c: WELD_BAND,
+    };
+    let mut section = FrameSection::new(weld_scene()?, RowStore::new(&mut kept, WELD_WIDTH, shift));
+    section.start(WELD_ROWS);
+    // The bead runs along the columns: two rows of disparities make the frame.
+    let (mut plate, mut bead) = ([0u16; WELD_WIDTH], [0u16; WELD_WIDTH]);
+    for (u, (p, b)) in plate.iter_mut().zip(bead.iter_mut()).enumerate() {
+        (*p, *b) = (weld_disparity(u, 0), weld_disparity(u, WELD_HEIGHT - 1));
+    }
+    let mut left = [0u8; WELD_WIDTH];
+    for v in 0..WELD_HEIGHT {
+        weld_row(v, &mut left);
+        section.push_left(v, &left);
+        let disp = if v > WELD_POOL.0 .1 { &bead } else { &plate };
+        // Rows come in order, so none is refused.
+        let _ = section.push_disparity(v, disp);
+    }
+    let mut points = [SectionPoint::default(); WELD_POINTS];
+    let (mut heights, mut counts) = ([0f32; BINS * 2], [0u16; BINS * 2]);
+    let mut storage = SectionStorage {
+        points: &mut points,
+        heights: &mut heights,
+        counts: &mut counts,
+    };
+    let mut direction = crate::profile::section::STRAIGHT;
+    Ok(section.finish(
+        0..WELD_WIDTH,
+        Travel::BeadBelow,
+        &mut direction,
+        &mut storage,
+    ))
+}
+
+/// FNV-1a over the weld frame's section (see [`Checksums::section`]): profile row, valid
+/// fraction's bits and the measures' bits, or of `0xFFFF_FFFF` when it was not measured.
+pub fn section_checksum() -> u32 {
+    match weld_section() {
+        Ok(Outcome {
+            measures: Some(m),
+            profile_row: Some(row),
+            valid_fraction,
+            ..
+        }) => {
+            let h = fnv(FNV_START, &row.to_le_bytes());
+            let h = fnv(h, &valid_fraction.to_bits().to_le_bytes());
+            m.values()
+                .iter()
+                .fold(h, |h, v| fnv(h, &v.to_bits().to_le_bytes()))
+        }
+        _ => fnv(FNV_START, &u32::MAX.to_le_bytes()),
+    }
 }

@@ -30,6 +30,10 @@ pub struct Board {
     /// Instructions per rectified pixel pair (both cameras' remap and interpolation).
     #[serde(default)]
     pub instructions_per_rectified_pixel: f64,
+    /// Instructions of the section stage on the self-test's weld frame (192 x 96, streamed
+    /// row by row to its measures); the firmware's boards check it, the model does not use it.
+    #[serde(default)]
+    pub instructions_per_section: f64,
     /// Cycles per instruction (an assumption per board, see its file).
     pub cycles_per_instruction: f64,
     /// FPGA: disparities computed per fabric clock.

@@ -71,8 +71,8 @@ pub fn verdict_line(source: &SpecSource) -> Result<String, String> {
 
 fn line(c: &Checksums) -> String {
     format!(
-        "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x}",
-        c.rows, c.valid, c.disparity, c.profile, c.rectified
+        "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x} section={:08x}",
+        c.rows, c.valid, c.disparity, c.profile, c.rectified, c.section
     )
 }
 
@@ -88,6 +88,9 @@ pub struct Calibration {
     pub per_profile: f64,
     /// Per rectified pixel pair (both cameras).
     pub per_rectified_pixel: f64,
+    /// The built-in weld frame's section stage, row by row to its measures
+    /// ([`selftest::weld_section`]).
+    pub per_section: f64,
     /// Measured instructions of each stage over the frame: `(stage, instructions)`.
     pub stages: Vec<(&'static str, f64)>,
     /// Configurations the fit did not see: (disparities, the model's prediction, measured).
@@ -103,7 +106,7 @@ pub struct Calibration {
 /// use weldstereo_sim::firmware::calibration;
 /// let line = "instructions base=1000000 d24=1250000 d32=1500000 d48=2000000 no_median=900000 \
 ///             no_lr=950000 no_subpixel=990000 four_paths=800000 profile=7 rectify=4608 \
-///             loop_2000000=2000000";
+///             section=9 loop_2000000=2000000";
 /// let c = calibration(line).unwrap();
 /// assert!((c.per_cell - 500000.0 / (96.0 * 48.0 * 16.0)).abs() < 1e-9);
 /// assert!(c.held_out.iter().all(|(_, p, m)| (p - m).abs() < 1.0));
@@ -148,6 +151,7 @@ pub fn calibration(line: &str) -> Result<Calibration, String> {
         per_cell,
         per_profile: field("profile")?,
         per_rectified_pixel: field("rectify")? / pixels,
+        per_section: field("section")?,
         stages,
         held_out,
     })
@@ -181,6 +185,7 @@ pub fn check(
             c.per_rectified_pixel,
             board.instructions_per_rectified_pixel,
         ),
+        ("per section", c.per_section, board.instructions_per_section),
     ] {
         if (got - want).abs() > tolerance * want {
             off.push(format!(
@@ -200,8 +205,8 @@ pub fn check(
         format!("{host}: equal to the firmware's"),
         format!("{verdict}: equal to the firmware's"),
         format!(
-            "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}, per rectified pixel pair {:.1}",
-            c.per_pixel, c.per_cell, c.per_profile, c.per_rectified_pixel
+            "instructions per pixel {:.1}, per cell {:.1}, per profile {:.0}, per rectified pixel pair {:.1}, per section {:.0}",
+            c.per_pixel, c.per_cell, c.per_profile, c.per_rectified_pixel, c.per_section
         ),
     ];
     for (stage, n) in &c.stages {

@@ -67,6 +67,9 @@ fn main() -> ! {
     let t = ticks();
     let rectified = selftest::rectify(&mut rect_storage);
     let rectify_count = (ticks() - t) * 5;
+    let t = ticks();
+    let section = selftest::section_checksum();
+    let section_count = (ticks() - t) * 5;
     // A known count: 1 M iterations of a 2-instruction loop (subs, bne).
     let n: u32 = 1_000_000;
     let t = ticks();
@@ -76,14 +79,20 @@ fn main() -> ! {
     }
     let loop_count = (ticks() - t) * 5;
     match sums {
-        Ok(c) if ok && c.profile == profile && rectified == Ok(c.rectified) => {
+        Ok(c)
+            if ok
+                && c.profile == profile
+                && rectified == Ok(c.rectified)
+                && c.section == section =>
+        {
             hprintln!(
-                "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x}",
+                "selftest rows={} valid={} disparity={:08x} profile={:08x} rectified={:08x} section={:08x}",
                 c.rows,
                 c.valid,
                 c.disparity,
                 c.profile,
-                c.rectified
+                c.rectified,
+                c.section
             );
             // Under -icount shift=3 an instruction takes 8 ns and SysTick counts at 25 MHz:
             // 5 instructions per tick. The loop checks it.
@@ -92,9 +101,10 @@ fn main() -> ! {
                 hprint!(" {}={}", name, count);
             }
             hprintln!(
-                " profile={} rectify={} loop_2000000={}",
+                " profile={} rectify={} section={} loop_2000000={}",
                 profile_count,
                 rectify_count,
+                section_count,
                 loop_count
             );
             verdict()
