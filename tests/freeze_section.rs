@@ -199,7 +199,12 @@ fn a_store_of_the_section_rows_cuts_the_same_section_as_the_whole_frame() {
             section.push_disparity(v, &row).unwrap();
         }
         let mut direction = (0.0, 1.0);
-        section.finish(0..W, pool.travel, &mut direction, &mut buffers.storage())
+        section.finish(
+            0..W,
+            Some(pool.travel),
+            &mut direction,
+            &mut buffers.storage(),
+        )
     };
     let kept = streamed(span.clone(), &mut buffers);
     assert_eq!(kept, whole);
@@ -241,4 +246,50 @@ fn a_section_with_more_points_than_its_storage_says_how_many_it_dropped() {
     let small = whole_frame(false, &mut buffers);
     assert_eq!(whole.dropped, 0);
     assert!(small.dropped > 0, "{small:?}");
+}
+
+/// The whole frame streamed through a [`FrameSection`] that finds the bead's side, the
+/// disparity rows `lag` rows behind the left rows (the matcher's latency), left rows waiting in
+/// `slots` rows.
+fn streamed_whole(
+    above: bool,
+    lag: usize,
+    slots: usize,
+    buffers: &mut Buffers,
+) -> Result<Outcome, usize> {
+    let mut storage = vec![0u16; H * W];
+    let mut waiting = vec![0u8; slots * W];
+    let shift = Plane {
+        a: 0.0,
+        b: 0.0,
+        c: BAND,
+    };
+    let store = RowStore::new(&mut storage, W, shift);
+    let mut section = FrameSection::finding_side(scene(), store, &mut waiting);
+    section.start(0..H);
+    let disparity_row =
+        |v: usize| -> Vec<u16> { (0..W).map(|u| disparity16(u, v, above)).collect() };
+    for v in 0..H + lag {
+        if v < H {
+            section.push_left(v, &left_row(v, above));
+        }
+        if let Some(d) = v.checked_sub(lag) {
+            section.push_disparity(d, &disparity_row(d))?;
+        }
+    }
+    let mut direction = (0.0, 1.0);
+    Ok(section.finish(0..W, None, &mut direction, &mut buffers.storage()))
+}
+
+#[test]
+fn a_whole_frame_streamed_finds_the_bead_side_and_cuts_the_same_section() {
+    for above in [false, true] {
+        let mut buffers = Buffers::new();
+        let whole = whole_frame(above, &mut buffers);
+        let streamed = streamed_whole(above, 3, 4, &mut buffers).unwrap();
+        assert_eq!(streamed, whole);
+    }
+    // A left row that no longer waits when its disparity row comes is refused, not guessed.
+    let mut buffers = Buffers::new();
+    assert_eq!(streamed_whole(false, 5, 4, &mut buffers), Err(0));
 }

@@ -419,7 +419,7 @@ pub fn weld_section() -> Result<Outcome, ConfigError> {
     let mut direction = crate::profile::section::STRAIGHT;
     Ok(section.finish(
         0..WELD_WIDTH,
-        Travel::BeadBelow,
+        Some(Travel::BeadBelow),
         &mut direction,
         &mut storage,
     ))

@@ -1100,6 +1100,8 @@ fn process_frames(
         let p = match frame {
             Ok((l, r, us, truth)) => {
                 let start = Instant::now();
+                // The first frame's views and disparities go into report.html.
+                pipeline.keep_frames = f == 0 || !a.save.is_empty();
                 let res = given_disparity(a, f, &cal_size)
                     .map(|d| pipeline.given_disparity = d)
                     .and_then(|()| pipeline.process(&l, &r));
@@ -1366,7 +1368,6 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         );
     }
     pipeline.keep_rectified = a.save.contains(&Save::Rectified);
-    pipeline.keep_frames = !a.save.is_empty();
     pipeline.tracking = !a.whole;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");

@@ -15,6 +15,11 @@ pub struct FrameMatcher {
 }
 
 impl FrameMatcher {
+    /// The matcher's configuration.
+    pub fn config(&self) -> &StereoConfig {
+        &self.cfg
+    }
+
     /// Allocate the storage `cfg` needs.
     pub fn new(cfg: StereoConfig) -> Result<Self, Error> {
         let words = cfg.working_memory_words()?;

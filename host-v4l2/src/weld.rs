@@ -211,6 +211,11 @@ impl BandMatcher {
         self.rect.memory().total_bytes + self.matcher.working_memory_bytes()
     }
 
+    /// Rows between a rectified row going in and its disparity row coming out.
+    pub fn latency_rows(&self) -> usize {
+        self.matcher.config().latency_rows()
+    }
+
     /// Rectify the left view only in these rows in the next runs (all by default).
     pub fn set_left_rows(&mut self, rows: std::ops::Range<usize>) {
         self.rect.set_left_rows(rows);
@@ -313,12 +318,15 @@ const LAP_STEP_MM: (f32, f32) = (1.0, 12.0);
 /// Largest angle between the two plates of a lap joint, degrees.
 const LAP_TILT_DEG: f32 = 5.0;
 
-/// Disparity samples (every 4th pixel of every 4th row) of a row-major disparity image.
-fn samples(disp: &[f32], w: usize) -> Vec<[f32; 3]> {
-    disp.iter()
-        .enumerate()
-        .filter(|(i, d)| d.is_finite() && (i % w).is_multiple_of(4) && (i / w).is_multiple_of(4))
-        .map(|(i, d)| [(i % w) as f32, (i / w) as f32, *d])
+/// Disparity samples (every 4th pixel of every 4th row) of a `(width, height)` frame, row by row.
+fn samples(disp: &dyn Disparities, (w, h): (usize, usize)) -> Vec<[f32; 3]> {
+    (0..h)
+        .step_by(4)
+        .flat_map(|v| (0..w).step_by(4).map(move |u| (u, v)))
+        .filter_map(|(u, v)| {
+            let d = disp.at(u, v);
+            d.is_finite().then_some([u as f32, v as f32, d])
+        })
         .collect()
 }
 
@@ -339,7 +347,10 @@ fn survey(
     };
     let setup = band(cal, lock, wide)?;
     let disp = band_disparities(cal, &setup, left, right)?;
-    let all = samples(&disp, cal.width);
+    let all = samples(
+        &FrameDisparities::new(&disp, cal.width),
+        (cal.width, cal.height),
+    );
     let threshold = (0.15 * setup.px_per_mm).max(0.5) as f32;
     let Some(first) = fit_plane_robust(&all, 3, threshold) else {
         return Ok((lock.plane, Joint::Bead));
@@ -581,6 +592,8 @@ pub struct WeldPipeline {
     buffers: SectionBuffers,
     /// The window's disparity rows (a [`RowStore`]'s storage).
     kept_rows: Vec<u16>,
+    /// Left rows waiting for their disparity rows on whole frames.
+    waiting_rows: Vec<u8>,
     /// Keep every frame's disparities and rectified left view for [`last`](Self::last)
     /// (`--save`); off, a window frame keeps only its own rows' disparities, row by row.
     pub keep_frames: bool,
@@ -633,6 +646,7 @@ impl WeldPipeline {
             band_heights: heights,
             buffers: SectionBuffers::new(cal_width),
             kept_rows: Vec::new(),
+            waiting_rows: Vec::new(),
             keep_frames: false,
         })
     }
@@ -762,8 +776,8 @@ impl WeldPipeline {
     ) -> Result<FrameResult, Error> {
         let (w, h) = (self.cal.width, self.cal.height);
         self.columns = columns.start.min(w)..columns.end.min(w);
-        if let (Some(travel), false, None) = (travel, self.keep_frames, &self.given_disparity) {
-            return self.stream_window(left, right, (rows, columns), travel);
+        if let (false, None) = (self.keep_frames, &self.given_disparity) {
+            return self.stream(left, right, (rows, columns), travel);
         }
         // The rectified left rows are kept for the pool as they pass into the matcher.
         let mut last = std::mem::take(&mut self.last);
@@ -785,25 +799,33 @@ impl WeldPipeline {
         Ok(out)
     }
 
-    /// A window frame row by row: each rectified left row goes to the pool tracker as it
-    /// passes into the matcher, and each disparity row into a store of the window's rows; the
-    /// section is cut from those at the frame's end. No frame-sized buffer is filled.
-    fn stream_window(
+    /// A frame row by row: each rectified left row goes to the pool tracker as it passes into
+    /// the matcher, and each disparity row into a store of `rows`; the section is cut from those
+    /// at the frame's end. A window frame (`travel` given) keeps only its rows. A whole frame
+    /// (`None`) keeps every row, holds each left row back until its disparity row shows which
+    /// pixels stand above the plate (the bead's side), and refits the plate to the kept rows
+    /// before the section.
+    fn stream(
         &mut self,
         left: &Grey,
         right: &Grey,
         (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
-        travel: Travel,
+        travel: Option<Travel>,
     ) -> Result<FrameResult, Error> {
-        let w = self.cal.width;
-        let kept = rows.start.min(self.cal.height)..rows.end.min(self.cal.height);
+        let (w, h) = (self.cal.width, self.cal.height);
+        let kept = rows.start.min(h)..rows.end.min(h);
         let scene = self.scene();
         let mut kept_rows = std::mem::take(&mut self.kept_rows);
         kept_rows.resize(kept_rows.len().max(kept.len() * w), INVALID);
-        let mut section =
-            FrameSection::new(scene, RowStore::new(&mut kept_rows, w, self.band.shift));
+        let mut waiting = std::mem::take(&mut self.waiting_rows);
+        waiting.resize((self.band.latency_rows() + 2) * w, 0);
+        let store = RowStore::new(&mut kept_rows, w, self.band.shift);
+        let mut section = match travel {
+            Some(_) => FrameSection::new(scene, store),
+            None => FrameSection::finding_side(scene, store, &mut waiting),
+        };
         section.start(kept);
-        let (mut refused, mut direction) = (None, self.weld_direction);
+        let mut refused = None;
         let cell = std::cell::RefCell::new(&mut section);
         self.band.stream_rows(
             left,
@@ -817,10 +839,20 @@ impl WeldPipeline {
             },
         )?;
         if let Some(y) = refused {
-            return Err(Error(format!("disparity row {y} came out of order")));
+            return Err(Error(format!(
+                "disparity row {y} came out of order or too late for its left row"
+            )));
         }
         self.last = LastFrame::default();
+        // The plate refitted to a whole frame is kept only if the frame measures: a frame of
+        // nothing (the lens covered, the arc out) must not move the plate.
+        let kept_plate = (self.plate_disparity, self.plate);
+        if travel.is_none() {
+            self.refine_plate(section.store());
+            section.set_plate(self.plate);
+        }
         let buffers = &mut self.buffers;
+        let mut direction = self.weld_direction;
         let outcome = section.finish(
             self.columns.clone(),
             travel,
@@ -832,7 +864,11 @@ impl WeldPipeline {
             },
         );
         self.kept_rows = kept_rows;
+        self.waiting_rows = waiting;
         self.weld_direction = direction;
+        if outcome.measures.is_none() && outcome.fillet.is_none() {
+            (self.plate_disparity, self.plate) = kept_plate;
+        }
         Ok(self.result(outcome, scene.cfg.spacing_mm))
     }
 
@@ -921,7 +957,7 @@ impl WeldPipeline {
         // nothing (the lens covered, the arc out) must not move the plate.
         let kept = (self.plate_disparity, self.plate);
         if travel.is_none() {
-            self.refine_plate(disp);
+            self.refine_plate(&FrameDisparities::new(disp, self.cal.width));
         }
         let out = self.analyse_refined(disp, rectified_left, travel);
         if out.measures.is_none() && out.fillet.is_none() {
@@ -1038,13 +1074,13 @@ impl WeldPipeline {
 
     /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel) near the
     /// current plane, so a bead or a lap joint's upper plate cannot take its place.
-    fn refine_plate(&mut self, disp: &[f32]) {
+    fn refine_plate(&mut self, disp: &dyn Disparities) {
         let reach = match self.joint {
             Joint::Bead => REFINE_REACH_MM,
             Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
         } * self.setup.px_per_mm as f32;
         let current = self.plate_disparity;
-        let near: Vec<[f32; 3]> = samples(disp, self.cal.width)
+        let near: Vec<[f32; 3]> = samples(disp, (self.cal.width, self.cal.height))
             .into_iter()
             .filter(|s| (s[2] - current.at(s[0], s[1])).abs() <= reach)
             .collect();

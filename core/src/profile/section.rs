@@ -796,54 +796,146 @@ impl Scene {
     }
 }
 
-/// One frame's section stage row by row, for a frame whose bead side is known (a row window
-/// after a measured frame): each rectified left row goes to the pool tracker as it comes, each
-/// matcher row into the [`RowStore`] (kept when in its span), and [`finish`](Self::finish)
-/// cuts the section at the frame's end. Memory: the store's, and a few counters.
+/// Most rows a [`FrameSection`] that finds the bead's side holds back for their disparities.
+pub const MAX_WAITING_ROWS: usize = 16;
+
+/// One frame's section stage row by row: each rectified left row goes to the pool tracker, each
+/// matcher row into the [`RowStore`] (kept when in its span), and [`finish`](Self::finish) cuts
+/// the section at the frame's end. Memory: the store's, a few counters and, when the bead's
+/// side is to be found, the left rows waiting for their disparity rows.
+///
+/// A frame whose bead side is known (a row window after a measured frame) tracks each left row
+/// as it comes ([`new`](Self::new)). One that must find it ([`finding_side`](Self::finding_side))
+/// holds each left row until the matcher gives its disparity row, then counts the row's pixels
+/// standing above the plate (the bead's side is the side whose rows stand out).
 pub struct FrameSection<'a> {
     scene: Scene,
     tracker: PoolTracker,
     store: RowStore<'a>,
+    waiting: Option<(&'a mut [u8], [usize; MAX_WAITING_ROWS])>,
 }
 
 impl<'a> FrameSection<'a> {
-    /// The stage for `scene`, keeping disparity rows in `store`.
+    /// The stage for `scene`, keeping disparity rows in `store`, for a frame whose bead side
+    /// is known.
     pub fn new(scene: Scene, store: RowStore<'a>) -> Self {
         Self {
             scene,
             tracker: PoolTracker::default(),
             store,
+            waiting: None,
+        }
+    }
+
+    /// The stage for a frame whose bead side is to be found: left rows wait in `rows`, whole
+    /// rows of the scene's width, at most [`MAX_WAITING_ROWS`] (the matcher's latency in rows
+    /// plus one is enough).
+    pub fn finding_side(scene: Scene, store: RowStore<'a>, rows: &'a mut [u8]) -> Self {
+        Self {
+            waiting: Some((rows, [usize::MAX; MAX_WAITING_ROWS])),
+            ..Self::new(scene, store)
         }
     }
 
     /// Start a frame whose section lies in `rows`; returns the rows the store can keep.
     pub fn start(&mut self, rows: Range<usize>) -> Range<usize> {
         self.tracker.reset();
+        if let Some((_, tags)) = &mut self.waiting {
+            tags.fill(usize::MAX);
+        }
         self.store.start(rows)
     }
 
     /// Rectified left row `v` (rows in order from 0).
     pub fn push_left(&mut self, v: usize, row: &[u8]) {
-        self.scene.track_row(&mut self.tracker, row, v, None);
+        let width = self.scene.size.0;
+        match &mut self.waiting {
+            None => self.scene.track_row(&mut self.tracker, row, v, None),
+            Some((rows, tags)) => {
+                let slots = (rows.len() / width.max(1)).clamp(1, MAX_WAITING_ROWS);
+                let k = v % slots;
+                if let (Some(slot), Some(tag)) =
+                    (rows.get_mut(k * width..(k + 1) * width), tags.get_mut(k))
+                {
+                    for (s, &p) in slot
+                        .iter_mut()
+                        .zip(row.iter().chain(core::iter::repeat(&0)))
+                    {
+                        *s = p;
+                    }
+                    *tag = v;
+                }
+            }
+        }
     }
 
-    /// Matcher row `v`, as [`RowStore::push_row`].
+    /// Matcher row `v`, as [`RowStore::push_row`]. Finding the bead's side, the left row `v`
+    /// must still be waiting: a row the waiting rows no longer hold is refused with its number.
     pub fn push_disparity(&mut self, v: usize, row: &[u16]) -> Result<(), usize> {
-        self.store.push_row(v, row)
+        self.store.push_row(v, row)?;
+        let Some((rows, tags)) = &self.waiting else {
+            return Ok(());
+        };
+        let width = self.scene.size.0;
+        let slots = (rows.len() / width.max(1)).clamp(1, MAX_WAITING_ROWS);
+        let k = v % slots;
+        let left = rows.get(k * width..(k + 1) * width);
+        let (Some(left), Some(&tag)) = (left, tags.get(k)) else {
+            return Err(v);
+        };
+        if tag != v {
+            return Err(v);
+        }
+        let one = OneRow {
+            row,
+            v,
+            shift: self.store.shift,
+        };
+        self.scene.track_row(&mut self.tracker, left, v, Some(&one));
+        Ok(())
     }
 
-    /// The frame's section over the matched `columns`, with the bead on the `travel` side and
-    /// the weld running in `direction` on the plate.
+    /// The disparity rows kept so far.
+    pub fn store(&self) -> &RowStore<'a> {
+        &self.store
+    }
+
+    /// Replace the plate (a refit from the frame's own rows) before [`finish`](Self::finish).
+    pub fn set_plate(&mut self, plate: PlatePlane) {
+        self.scene.plate = plate;
+    }
+
+    /// The frame's section over the matched `columns`, with the bead on the `travel` side
+    /// (`None`: the side the tracker found, and the weld's `direction` measured anew where the
+    /// frame shows it).
     pub fn finish(
         &mut self,
         columns: Range<usize>,
-        travel: Travel,
+        travel: Option<Travel>,
         direction: &mut (f32, f32),
         storage: &mut SectionStorage<'_>,
     ) -> Outcome {
         let pool = self.tracker.finish();
         self.scene
-            .finish(pool, &self.store, columns, Some(travel), direction, storage)
+            .finish(pool, &self.store, columns, travel, direction, storage)
+    }
+}
+
+/// One matcher row as disparities (the rows around it read as NaN).
+struct OneRow<'r> {
+    row: &'r [u16],
+    v: usize,
+    shift: Plane,
+}
+
+impl Disparities for OneRow<'_> {
+    fn at(&self, u: usize, v: usize) -> f32 {
+        match self.row.get(u) {
+            Some(&d) if v == self.v && d != INVALID => {
+                f32::from(d) / f32::from(SUBPIXEL_SCALE) + self.shift.at(u as f32, v as f32)
+            }
+            _ => f32::NAN,
+        }
     }
 }
 
