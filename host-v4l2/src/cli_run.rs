@@ -8,6 +8,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use weldstereo_core::profile::section::SectionConfig;
 use weldstereo_core::quality::{
     Joint, Judgement, Measured, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict,
     WeldJudge,
@@ -1331,14 +1332,16 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         .map(|f| (&f.0, &f.1))
         .ok_or_else(|| Error("no frames".into()))?;
     let settings = ProfileSettings {
-        behind_mm: a.behind,
-        slab_mm: a.slab,
+        section: SectionConfig {
+            behind_mm: a.behind,
+            slab_mm: a.slab,
+            ..SectionConfig::default()
+        },
         band: Band {
             below_mm: a.band_below,
             above_mm: a.band_above,
             ..Band::default()
         },
-        ..ProfileSettings::default()
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
         return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));

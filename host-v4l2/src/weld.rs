@@ -442,36 +442,12 @@ const COLUMN_MARGIN: usize = 24;
 const REFINE_REACH_MM: f32 = 2.0;
 
 /// Settings of the profile stage.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ProfileSettings {
-    /// Distance of the cross-section behind the freeze line, mm.
-    pub behind_mm: f32,
-    /// Thickness along the weld of the slab of points that makes a cross-section, mm.
-    pub slab_mm: f32,
-    /// Lateral spacing of the resampled profile, mm.
-    pub spacing_mm: f32,
-    /// Grey level from which a rectified pixel belongs to the pool.
-    pub pool_level: u8,
-    /// Pool pixels a row needs to count as a pool row.
-    pub pool_min_px: u32,
-    /// Height above the plate that marks a pixel as bead when finding the bead's side, mm.
-    pub raised_mm: f32,
+    /// The core section stage's (its `floor_mm` is the band's depth below the plate).
+    pub section: SectionConfig,
     /// The heights band matching searches around the plate.
     pub band: Band,
-}
-
-impl Default for ProfileSettings {
-    fn default() -> Self {
-        Self {
-            behind_mm: 2.0,
-            slab_mm: 1.0,
-            spacing_mm: 0.1,
-            pool_level: 200,
-            pool_min_px: 6,
-            raised_mm: 0.3,
-            band: Band::default(),
-        }
-    }
 }
 
 /// One frame's result.
@@ -877,7 +853,7 @@ impl WeldPipeline {
     /// [`WARM_ROWS`] above for the matcher's semi-global paths to settle.
     fn next_window(&self, out: &FrameResult) -> Option<Window> {
         let pool = out.pool?;
-        let behind = self.settings.behind_mm;
+        let behind = self.settings.section.behind_mm;
         let far = behind + STEPS_BACK as f32 * STEP_BACK_MM;
         let (lo, hi) = self.scene().profile_rows(&pool, behind, far)?;
         let (lo, hi) = (lo as usize, hi as usize);
@@ -1049,7 +1025,6 @@ impl WeldPipeline {
     /// The camera and plate as the core's section stage sees them.
     fn scene(&self) -> Scene {
         let p1 = &self.cal.rect.p1;
-        let s = &self.settings;
         Scene {
             reproject: self.reproject,
             plate: self.plate,
@@ -1061,13 +1036,8 @@ impl WeldPipeline {
             size: (self.cal.width, self.cal.height),
             lap: matches!(self.joint, Joint::Lap { .. }),
             cfg: SectionConfig {
-                behind_mm: s.behind_mm,
-                slab_mm: s.slab_mm,
-                spacing_mm: s.spacing_mm,
-                pool_level: s.pool_level,
-                pool_min_px: s.pool_min_px,
-                raised_mm: s.raised_mm,
                 floor_mm: self.band_heights.below_mm as f32,
+                ..self.settings.section
             },
         }
     }
