@@ -1123,3 +1123,43 @@ fn the_band_heights_set_the_disparities_searched() {
         "the option wins"
     );
 }
+
+#[test]
+fn frames_streamed_row_by_row_measure_as_whole_frame_buffers_do() {
+    // `--save` keeps every frame's disparities and views, so it runs the whole-frame path;
+    // without it frames stream through the core's row store (window frames, and with
+    // `--whole` whole frames after the first).
+    for (name, extra) in [("window", &[][..]), ("whole", &["--whole"][..])] {
+        let (streamed, buffered) = (
+            tmp(&format!("stream-{name}")),
+            tmp(&format!("buffer-{name}")),
+        );
+        for (dir, save) in [
+            (&streamed, &[][..]),
+            (&buffered, &["--save", "disparity"][..]),
+        ] {
+            let mut args = vec![
+                "run",
+                "--source",
+                "mock:fillet-lap",
+                "--frames",
+                "4",
+                "--out",
+                s(dir),
+            ];
+            args.extend_from_slice(extra);
+            args.extend_from_slice(save);
+            ok(&run(&args));
+        }
+        for file in ["profiles.csv", "profiles.jsonl", "measures.csv"] {
+            let a = std::fs::read(streamed.join(file)).unwrap();
+            let b = std::fs::read(buffered.join(file)).unwrap();
+            assert!(a == b, "{name}: {file} differs");
+        }
+        let summary = std::fs::read_to_string(streamed.join("summary.json")).unwrap();
+        assert!(
+            summary.contains("\"section_points_dropped\": 0"),
+            "{summary}"
+        );
+    }
+}
