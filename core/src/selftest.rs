@@ -318,8 +318,8 @@ pub const WELD_ROWS: core::ops::Range<usize> = 40..80;
 pub const WELD_POINTS: usize = 4096;
 /// The weld frame's camera: focal length px, baseline mm, plate distance mm.
 const WELD_RIG: (f32, f32, f32) = (2400.0, 40.0, 200.0);
-/// The band's start in the weld frame, px.
-const WELD_BAND: f32 = 470.0;
+/// The band's start in the weld frame, px: [`weld_disparity`] is 1/16 px above it.
+pub const WELD_BAND: f32 = 470.0;
 /// The pool's rows and columns in the weld frame.
 const WELD_POOL: ((usize, usize), (usize, usize)) = ((20, 40), (88, 104));
 

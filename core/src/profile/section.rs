@@ -808,6 +808,36 @@ pub const MAX_WAITING_ROWS: usize = 16;
 /// as it comes ([`new`](Self::new)). One that must find it ([`finding_side`](Self::finding_side))
 /// holds each left row until the matcher gives its disparity row, then counts the row's pixels
 /// standing above the plate (the bead's side is the side whose rows stand out).
+///
+/// ```
+/// use weldstereo_core::geometry::Plane;
+/// use weldstereo_core::profile::section::*;
+/// use weldstereo_core::profile::Travel;
+/// use weldstereo_core::selftest::{self, WELD_BAND, WELD_HEIGHT, WELD_WIDTH as W};
+/// // The self-test's weld frame: a bead below a bright pool, seen straight down.
+/// let mut kept = [0u16; 40 * W];
+/// let shift = Plane { a: 0.0, b: 0.0, c: WELD_BAND };
+/// let store = RowStore::new(&mut kept, W, shift);
+/// let mut section = FrameSection::new(selftest::weld_scene().unwrap(), store);
+/// assert_eq!(section.start(40..80), 40..80);
+/// let (mut left, mut disp) = ([0u8; W], [0u16; W]);
+/// for v in 0..WELD_HEIGHT {
+///     selftest::weld_row(v, &mut left);
+///     section.push_left(v, &left);
+///     for (u, d) in disp.iter_mut().enumerate() {
+///         *d = selftest::weld_disparity(u, v);
+///     }
+///     section.push_disparity(v, &disp).unwrap();
+/// }
+/// let mut points = vec![SectionPoint::default(); 4096];
+/// let (mut heights, mut counts) = (vec![0.0; 512], vec![0; 512]);
+/// let mut storage = SectionStorage { points: &mut points, heights: &mut heights, counts: &mut counts };
+/// let mut direction = STRAIGHT;
+/// let out = section.finish(0..W, Some(Travel::BeadBelow), &mut direction, &mut storage);
+/// let m = out.measures.unwrap(); // an 8 mm wide, 1.8 mm high bead
+/// assert!((m.width - 8.0).abs() < 0.3 && (m.height - 1.8).abs() < 0.05, "{m:?}");
+/// assert_eq!(out.section_rows, Some(58..71));
+/// ```
 pub struct FrameSection<'a> {
     scene: Scene,
     tracker: PoolTracker,
