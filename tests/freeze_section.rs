@@ -293,3 +293,37 @@ fn a_whole_frame_streamed_finds_the_bead_side_and_cuts_the_same_section() {
     let mut buffers = Buffers::new();
     assert_eq!(streamed_whole(false, 5, 4, &mut buffers), Err(0));
 }
+
+#[test]
+fn settings_out_of_range_give_flags_not_panics() {
+    let values = frame(false);
+    let disp = FrameDisparities::new(&values, W);
+    let mut tracker = PoolTracker::default();
+    let base = scene();
+    for v in 0..H {
+        base.track_row(&mut tracker, &left_row(v, false), v, Some(&disp));
+    }
+    for (spacing, slab, behind) in [
+        (0.0, 1.0, 2.0),
+        (-0.1, 1.0, 2.0),
+        (f32::NAN, 1.0, 2.0),
+        (0.1, -1.0, 2.0),
+        (0.1, 1.0, f32::NAN),
+        (0.1, 1.0, 1e9),
+    ] {
+        let mut s = scene();
+        (s.cfg.spacing_mm, s.cfg.slab_mm, s.cfg.behind_mm) = (spacing, slab, behind);
+        let mut buffers = Buffers::new();
+        let mut direction = (0.0, 1.0);
+        let out = s.finish(
+            tracker.finish(),
+            &disp,
+            0..W,
+            None,
+            &mut direction,
+            &mut buffers.storage(),
+        );
+        assert!(out.measures.is_none(), "{spacing} {slab} {behind}: {out:?}");
+        assert_ne!(out.flags, Default::default());
+    }
+}

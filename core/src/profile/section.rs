@@ -746,7 +746,8 @@ impl Scene {
             .iter()
             .map(|p| p.across)
             .fold(f32::NEG_INFINITY, f32::max);
-        let bins = (libm::ceilf((hi - lo) / spacing) as usize + 1)
+        let bins = (libm::ceilf((hi - lo) / spacing) as usize)
+            .saturating_add(1)
             .min(store.heights.len())
             .min(store.counts.len());
         let (Some(heights), Some(counts)) =
