@@ -510,6 +510,15 @@ struct SectionBuffers {
 }
 
 impl SectionBuffers {
+    /// The buffers as the core's section stage takes them.
+    fn storage(&mut self) -> SectionStorage<'_> {
+        SectionStorage {
+            points: &mut self.points,
+            heights: &mut self.heights,
+            counts: &mut self.counts,
+        }
+    }
+
     fn new(width: usize) -> Self {
         Self {
             points: vec![SectionPoint::default(); width * SECTION_POINTS_PER_COLUMN],
@@ -827,17 +836,12 @@ impl WeldPipeline {
             self.refine_plate(section.store());
             section.set_plate(self.plate);
         }
-        let buffers = &mut self.buffers;
         let mut direction = self.weld_direction;
         let outcome = section.finish(
             self.columns.clone(),
             travel,
             &mut direction,
-            &mut SectionStorage {
-                points: &mut buffers.points,
-                heights: &mut buffers.heights,
-                counts: &mut buffers.counts,
-            },
+            &mut self.buffers.storage(),
         );
         self.kept_rows = kept_rows;
         self.waiting_rows = waiting;
@@ -971,18 +975,13 @@ impl WeldPipeline {
         disp: &dyn Disparities,
         travel: Option<Travel>,
     ) -> FrameResult {
-        let buffers = &mut self.buffers;
         let outcome = scene.finish(
             pool,
             disp,
             self.columns.clone(),
             travel,
             &mut self.weld_direction,
-            &mut SectionStorage {
-                points: &mut buffers.points,
-                heights: &mut buffers.heights,
-                counts: &mut buffers.counts,
-            },
+            &mut self.buffers.storage(),
         );
         self.result(outcome, scene.cfg.spacing_mm)
     }
