@@ -89,7 +89,8 @@ fn census_and_costs_match_the_full_frame_reference() {
             (3, 1, false),
         ] {
             let cfg = CensusConfig::new(cw, ch, sym);
-            // 11: remainder loops; 16: whole-block kernels.
+            // 11: remainder loops; 16: whole-block kernels; 33 and 40: the interior pixels'
+            // kernel (32 or more disparities, the last block overlapping).
             // Census only, the default intensity term, and one that saturates often.
             let ads = [
                 AbsDiff::OFF,
@@ -100,6 +101,8 @@ fn census_and_costs_match_the_full_frame_reference() {
                 .into_iter()
                 .zip(ads.into_iter().cycle())
                 .chain([((0, 16), ads[2]), ((3, 5), ads[1])])
+                .chain([((0, 33), ads[1]), ((4, 40), ads[2]), ((1, 32), ads[0])])
+                .filter(|((min, num), _)| usize::from(min + num) <= l.w)
             {
                 let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num, ad);
                 let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));

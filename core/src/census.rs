@@ -748,27 +748,23 @@ fn planes_row<const P: usize>(
     max_cost: u8,
     out: &mut [u8],
 ) {
-    let ad = pixels.ad;
     // Pixels whose every disparity lands in the image take whole blocks of 32 costs in one
     // tight loop; the left edge's the general frame.
     let (n, width) = (usize::from(num), left.len());
     let edge = (usize::from(min) + n).saturating_sub(1).min(width);
-    let (out, interior) = if crate::BLOCKS && n >= 2 * LANES {
+    let fits = |v: &[u8]| v.len() >= width;
+    let tight = crate::BLOCKS
+        && n >= 2 * LANES
+        && planes.iter().all(|p| fits(p))
+        && fits(pixels.left)
+        && fits(pixels.right_reversed);
+    let (out, interior) = if tight {
         out.split_at_mut((edge * n).min(out.len()))
     } else {
         (out, &mut [][..])
     };
-    let rows = interior
-        .chunks_exact_mut(n)
-        .zip(left.get(edge..).unwrap_or_default());
-    for (x, (costs, &l)) in (edge..).zip(rows) {
-        let start = width - 1 - x + usize::from(min);
-        let bytes = core::array::from_fn(|k| (l >> (8 * k)) as u8);
-        let lp = pixels.left.get(x).copied().unwrap_or(0);
-        let rp = pixels.right_reversed.get(start..).unwrap_or_default();
-        let at = planes.map(|p| p.get(start..).unwrap_or_default());
-        pixel_costs(bytes, at, lp, rp, ad, costs);
-    }
+    interior_costs(planes, left, pixels, (usize::from(min), n, edge), interior);
+    let ad = pixels.ad;
     cost_row(
         left,
         right_reversed,
@@ -788,6 +784,37 @@ fn planes_row<const P: usize>(
             true
         },
     );
+}
+
+/// The costs of the interior pixels `edge..width` (`edge = min + n - 1`, so that each has all
+/// `n` disparities in the image) into `out`. Pixel `edge + i` reads the `n`-long window of the
+/// reversed right rows that starts at `width - n - i`, so the windows run back from the far end;
+/// every slice the blocks read is `n` long, which lets the compiler drop the per-block checks.
+fn interior_costs<const P: usize>(
+    planes: [&[u8]; P],
+    left: &[u32],
+    pixels: RowPixels<'_>,
+    (min, n, edge): (usize, usize, usize),
+    out: &mut [u8],
+) {
+    let width = left.len();
+    let lefts = left.iter().zip(pixels.left).skip(edge);
+    let rows = out.chunks_exact_mut(n.max(1)).zip(lefts);
+    for (i, (costs, (&l, &lp))) in rows.enumerate() {
+        let start = width.saturating_sub(n + i).max(min);
+        let Some(rp) = pixels.right_reversed.get(start..start + n) else {
+            return;
+        };
+        let mut at = [rp; P];
+        for (a, p) in at.iter_mut().zip(planes) {
+            match p.get(start..start + n) {
+                Some(w) => *a = w,
+                None => return,
+            }
+        }
+        let bytes: [u8; P] = core::array::from_fn(|k| (l >> (8 * k)) as u8);
+        pixel_costs(bytes, at, lp, rp, pixels.ad, costs);
+    }
 }
 
 /// One pixel's `out.len()` (at least 32) costs in blocks of 32, the last block ending at the
