@@ -342,13 +342,14 @@ impl Scan {
 
 /// Selection of one pixel over whole blocks of its `num` costs (`s`, `rc` and `rd` equally
 /// long, a multiple of [`LANES`]); the costs at `valid` and above are ignored. One pass finds
-/// the winner and folds the costs into the right view's winners as [`update_right`] does; a
-/// second finds the rival.
+/// the winner and its rival (see [`pick`]) and folds the costs into the right view's winners as
+/// [`update_right`] does.
 /// `MASKED` ignores the costs at `valid` and above; without it every cost counts.
 #[inline(never)]
 fn scan_pixel<const MASKED: bool>(s: &[u16], valid: u16, rc: &mut [u16], rd: &mut [u16]) -> Scan {
     let mut index = lane_index(0);
-    let (mut least, mut first) = ([u16::MAX; LANES], [u16::MAX; LANES]);
+    let mut least = [u16::MAX; LANES];
+    let (mut second, mut first) = (least, least);
     let blocks = s
         .chunks_exact(LANES)
         .zip(rc.chunks_exact_mut(LANES))
@@ -369,50 +370,43 @@ fn scan_pixel<const MASKED: bool>(s: &[u16], valid: u16, rc: &mut [u16], rd: &mu
             };
             fold_right(v, index[i], &mut c[i], &mut d[i]);
             let earlier = 0u16.wrapping_sub(u16::from(v < least[i]));
+            second[i] = (least[i] & earlier) | (second[i].min(v) & !earlier);
             first[i] = (first[i] & !earlier) | (index[i] & earlier);
             least[i] = least[i].min(v);
             index[i] = index[i].wrapping_add(LANES as u16);
         }
     }
-    let (cost, best) = pick(&least, &first);
+    let (cost, best, rival) = pick(&least, &second, &first);
     Scan {
         best: usize::from(best),
         cost,
-        rival: rival::<MASKED>(s, valid, best),
+        rival,
     }
 }
 
-/// The smallest cost across the lanes and its first index.
+/// From the lanes of one pass: the smallest cost, its first index, and the rival (the cheapest
+/// cost more than one step from that index).
+///
+/// Lane `i` holds the indices `i, i + 16, ..`, so at most one of them is within one step of the
+/// winner. When that one is the lane's first minimum (`first`), the lane's rival is the minimum
+/// of its other entries (`second`); otherwise the lane's minimum (`least`) is far enough.
 // Out of line: inlined after the block loop, the compiler unpacks the lanes into scalars.
 #[inline(never)]
-fn pick(least: &[u16; LANES], first: &[u16; LANES]) -> (u16, u16) {
+fn pick(least: &[u16; LANES], second: &[u16; LANES], first: &[u16; LANES]) -> (u16, u16, u16) {
     let cost = fold_min(least);
     let mut at = [0u16; LANES];
     for i in 0..LANES {
         at[i] = first[i] | !0u16.wrapping_sub(u16::from(least[i] == cost));
     }
-    (cost, fold_min(&at))
-}
-
-/// The cheapest of the first `valid` costs more than one step from `best`.
-#[inline(always)]
-fn rival<const MASKED: bool>(s: &[u16], valid: u16, best: u16) -> u16 {
-    let mut index = lane_index(0);
-    let mut least = [u16::MAX; LANES];
-    for b in s.chunks_exact(LANES) {
-        let Ok(b) = <&[u16; LANES]>::try_from(b) else {
-            break;
-        };
-        for i in 0..LANES {
-            // |index - best| <= 1 as one unsigned comparison.
-            let near = index[i].wrapping_sub(best).wrapping_add(1) <= 2;
-            let out = MASKED && index[i] >= valid;
-            let skip = 0u16.wrapping_sub(u16::from(near | out));
-            least[i] = least[i].min(b[i] | skip);
-            index[i] = index[i].wrapping_add(LANES as u16);
-        }
+    let best = fold_min(&at);
+    let mut rivals = [0u16; LANES];
+    for i in 0..LANES {
+        // |first - best| <= 1 as one unsigned comparison.
+        let near = first[i].wrapping_sub(best).wrapping_add(1) <= 2;
+        let near = 0u16.wrapping_sub(u16::from(near));
+        rivals[i] = (second[i] & near) | (least[i] & !near);
     }
-    fold_min(&least)
+    (cost, best, fold_min(&rivals))
 }
 
 /// Index and cost of the cheapest disparity (the smallest index among equal costs).
