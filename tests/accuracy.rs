@@ -63,9 +63,9 @@ macro_rules! scene_test {
 scene_test!(tsukuba_sgm, "tsukuba", 16, false, 0.044);
 scene_test!(venus_sgm, "venus", 32, false, 0.038);
 scene_test!(motorcycle_sgm, "motorcycle", 80, false, 0.103);
-scene_test!(tsukuba_local, "tsukuba", 16, true, 0.088);
-scene_test!(venus_local, "venus", 32, true, 0.060);
-scene_test!(motorcycle_local, "motorcycle", 80, true, 0.137);
+scene_test!(tsukuba_local, "tsukuba", 16, true, 0.087);
+scene_test!(venus_local, "venus", 32, true, 0.059);
+scene_test!(motorcycle_local, "motorcycle", 80, true, 0.135);
 
 /// The occlusion fill's share: without it tsukuba's invalid occlusions count as bad again.
 #[test]

@@ -108,18 +108,20 @@ impl StereoConfig {
         }
     }
 
-    /// The default configuration of the `local` (box sum) mode. A box sum spreads no information
-    /// across textureless areas, so it uses a wider census window than SGM (measured best on the
-    /// Middlebury scenes: centre-symmetric 9x7 with a 9x9 box).
+    /// The default configuration of the `local` (box sum) mode: a centre-symmetric 9x3 census
+    /// (13 bits, two byte planes) with a 9x9 box. A box sum spreads no information across
+    /// textureless areas, so the census is wider than SGM's; the box gives the vertical extent.
+    /// On the three Middlebury scenes it measured better than centre-symmetric 9x7 (bad-2 0.0857
+    /// / 0.0574 / 0.1337 against 0.0862 / 0.0582 / 0.1354) at 9 % fewer instructions.
     ///
     /// ```
     /// use weldstereo_core::pipeline::StereoConfig;
     /// let cfg = StereoConfig::local(640, 64);
-    /// assert_eq!(cfg.latency_rows(), 3 + 4 + 1);
+    /// assert_eq!(cfg.latency_rows(), 1 + 4 + 1);
     /// ```
     pub const fn local(width: usize, num_disparities: u16) -> Self {
         let mut cfg = Self::new(width, num_disparities);
-        cfg.census = CensusConfig::new(9, 7, true);
+        cfg.census = CensusConfig::new(9, 3, true);
         cfg.aggregation = Aggregation::Local {
             width: 9,
             height: 9,

@@ -100,7 +100,7 @@ struct MatchOptions {
     /// Aggregation: semi-global (4 causal paths and the path from the right) or a local box sum.
     #[arg(long, value_enum, default_value_t = Mode::Sgm)]
     mode: Mode,
-    /// Census window WxH (odd sides), e.g. 5x5, 7x7, 9x7 [default: 5x5 for sgm; 9x7
+    /// Census window WxH (odd sides), e.g. 5x5, 7x7, 9x7 [default: 5x5 for sgm; 9x3
     /// centre-symmetric for local].
     #[arg(long)]
     census: Option<String>,
