@@ -178,3 +178,74 @@ fn band_matching_reconstructs_the_surface() {
         );
     }
 }
+
+/// The joint survey streams the band-matched rows into samples: the same samples as the whole
+/// frame's disparities give, and a lap joint's step within 0.1 mm of the upper plate's thickness.
+#[test]
+fn the_survey_samples_rows_as_the_whole_frame_does_and_finds_the_joint() {
+    use weldstereo_core::geometry::Reprojection;
+    use weldstereo_core::lockon::survey::{survey, Joint, Samples};
+    use weldstereo_host::weld::{band, band_disparities, q_rows, Band, BandMatcher};
+    for preset in ["fillet-lap", "bead-on-plate"] {
+        let scene = Scene::preset(preset).unwrap();
+        let s = session(&format!("survey-{preset}"), &scene);
+        let wide = Band {
+            below_mm: 12.0,
+            above_mm: 12.0,
+            ..Band::default()
+        };
+        let setup = band(&s.cal, &s.lock, wide).unwrap();
+        let (w, h) = (s.cal.width, s.cal.height);
+        let disp = band_disparities(&s.cal, &setup, &s.left, &s.right).unwrap();
+        let mut frame_buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
+        let mut from_frame = Samples::new(&mut frame_buf);
+        for v in 0..h {
+            from_frame.push_row(v, w, |u| disp[v * w + u]);
+        }
+        let mut row_buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
+        let mut from_rows = Samples::new(&mut row_buf);
+        let all = 0..usize::MAX;
+        let mut matcher = BandMatcher::new(&s.cal, &setup).unwrap();
+        let push = |v: usize, row: &[u16]| from_rows.push_raw_row(v, row, &setup.shift);
+        matcher
+            .stream_rows(&s.left, &s.right, (all.clone(), all), |_| {}, push)
+            .unwrap();
+        assert!(
+            from_rows.as_slice().len() > 1000,
+            "{preset}: too few samples"
+        );
+        assert_eq!(from_rows.as_slice(), from_frame.as_slice(), "{preset}");
+        assert_eq!(from_rows.dropped(), 0);
+        let n = from_rows.as_slice().len();
+        let reproject = Reprojection::new(q_rows(&s.cal)).unwrap();
+        let threshold = (0.15 * setup.px_per_mm).max(0.5) as f32;
+        let found = survey(&mut row_buf[..n], threshold, &reproject, (w, h));
+        match (preset, found.map(|f| f.1)) {
+            ("fillet-lap", Some(Joint::Lap { step_mm })) => {
+                let want = scene.bead.plate_thickness_mm as f32;
+                eprintln!("{preset}: step {step_mm:.3} mm, upper plate {want} mm");
+                assert!(
+                    (step_mm - want).abs() < 0.1,
+                    "step {step_mm} mm, plate {want} mm"
+                );
+            }
+            ("bead-on-plate", Some(Joint::Bead)) => {}
+            (_, got) => panic!("{preset}: survey found {got:?}"),
+        }
+        let _ = std::fs::remove_dir_all(&s.dir);
+    }
+}
+
+/// A buffer too small for the frame keeps the first samples and counts the rest.
+#[test]
+fn samples_past_the_buffer_are_counted_not_lost_silently() {
+    use weldstereo_core::lockon::survey::Samples;
+    let mut buf = [[0.0f32; 3]; 5];
+    let mut s = Samples::new(&mut buf);
+    for v in 0..16 {
+        s.push_row(v, 16, |u| u as f32);
+    }
+    assert_eq!(s.as_slice().len(), 5);
+    assert_eq!(s.dropped(), 16 - 5);
+    assert_eq!(s.as_slice()[4], [0.0, 4.0, 0.0]);
+}

@@ -10,6 +10,7 @@ use crate::Error;
 use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
+use weldstereo_core::lockon::survey::{self, plate_plane, Samples};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::section::{
     Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
@@ -286,48 +287,20 @@ pub fn band_disparities(
     BandMatcher::new(cal, setup)?.run(left, right, |_| {})
 }
 
-/// The joint the pipeline found at lock-on.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Joint {
-    /// One plate: a bead on plate (or a butt joint's flush plates).
-    Bead,
-    /// Two parallel plates one above the other: a lap joint's fillet, with the upper plate
-    /// `step_mm` above the lower one.
-    Lap {
-        /// Height of the upper plate above the lower, mm.
-        step_mm: f32,
-    },
-}
-
-impl Joint {
-    /// A short name for outputs.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Bead => "bead",
-            Self::Lap { .. } => "lap-fillet",
-        }
-    }
-}
+pub use weldstereo_core::lockon::survey::Joint;
 
 /// Heights searched around the lock when looking for a lap joint's second plate, mm.
 const SURVEY_MM: f64 = 12.0;
-/// Share of the samples a second plate needs.
-const SECOND_PLATE_SHARE: f64 = 0.1;
-/// Steps between two plates a lap joint may have, mm.
-const LAP_STEP_MM: (f32, f32) = (1.0, 12.0);
-/// Largest angle between the two plates of a lap joint, degrees.
-const LAP_TILT_DEG: f32 = 5.0;
-
 /// Disparity samples (every 4th pixel of every 4th row) of a `(width, height)` frame, row by row.
 fn samples(disp: &dyn Disparities, (w, h): (usize, usize)) -> Vec<[f32; 3]> {
-    (0..h)
-        .step_by(4)
-        .flat_map(|v| (0..w).step_by(4).map(move |u| (u, v)))
-        .filter_map(|(u, v)| {
-            let d = disp.at(u, v);
-            d.is_finite().then_some([u as f32, v as f32, d])
-        })
-        .collect()
+    let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
+    let mut samples = Samples::new(&mut buf);
+    for v in 0..h {
+        samples.push_row(v, w, |u| disp.at(u, v));
+    }
+    let n = samples.as_slice().len();
+    buf.truncate(n);
+    buf
 }
 
 /// Look around the lock for a second, parallel plate: match one frame in a wide band, fit the
@@ -346,53 +319,26 @@ fn survey(
         ..Band::default()
     };
     let setup = band(cal, lock, wide)?;
-    let disp = band_disparities(cal, &setup, left, right)?;
-    let all = samples(
-        &FrameDisparities::new(&disp, cal.width),
-        (cal.width, cal.height),
-    );
+    let (w, h) = (cal.width, cal.height);
+    let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
+    let mut samples = Samples::new(&mut buf);
+    let all = 0..usize::MAX;
+    BandMatcher::new(cal, &setup)?.stream_rows(
+        left,
+        right,
+        (all.clone(), all),
+        |_| {},
+        |v, row| samples.push_raw_row(v, row, &setup.shift),
+    )?;
+    let n = samples.as_slice().len();
     let threshold = (0.15 * setup.px_per_mm).max(0.5) as f32;
-    let Some(first) = fit_plane_robust(&all, 3, threshold) else {
-        return Ok((lock.plane, Joint::Bead));
-    };
-    let off: Vec<[f32; 3]> = all
-        .iter()
-        .filter(|s| (s[2] - first.at(s[0], s[1])).abs() > 3.0 * threshold)
-        .copied()
-        .collect();
-    let second = fit_plane_robust(&off, 3, threshold).filter(|p| {
-        let near = off
-            .iter()
-            .filter(|s| (s[2] - p.at(s[0], s[1])).abs() <= threshold)
-            .count();
-        near as f64 >= SECOND_PLATE_SHARE * all.len() as f64
-    });
-    let planes = (
-        plate_plane(reproject, &first, cal),
-        second.and_then(|p| plate_plane(reproject, &p, cal).map(|q| (p, q))),
+    let found = survey::survey(
+        buf.get_mut(..n).unwrap_or_default(),
+        threshold,
+        reproject,
+        (w, h),
     );
-    let (Some(a), Some((second, b))) = planes else {
-        return Ok((first, Joint::Bead));
-    };
-    let tilt = dot3(a.normal, b.normal)
-        .clamp(-1.0, 1.0)
-        .acos()
-        .to_degrees();
-    // Height of the second plate above the first, at the image centre.
-    let (u, v) = (cal.width as f32 / 2.0, cal.height as f32 / 2.0);
-    let step = reproject
-        .point(u, v, second.at(u, v))
-        .map_or(f32::NAN, |p| a.height(p));
-    let lap = tilt <= LAP_TILT_DEG && (LAP_STEP_MM.0..=LAP_STEP_MM.1).contains(&step.abs());
-    Ok(match (lap, step > 0.0) {
-        (false, _) => (first, Joint::Bead),
-        (true, true) => (first, Joint::Lap { step_mm: step }),
-        (true, false) => (second, Joint::Lap { step_mm: -step }),
-    })
-}
-
-fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    Ok(found.unwrap_or((lock.plane, Joint::Bead)))
 }
 
 /// Frames in a row without measures before the plate is searched for again.
@@ -604,7 +550,7 @@ impl WeldPipeline {
         }
         let setup = band(&cal, &lower, heights)?;
         let band = BandMatcher::new(&cal, &setup)?;
-        let plate = plate_plane(&reproject, &plane, &cal)
+        let plate = plate_plane(&reproject, &plane, (cal.width, cal.height))
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
         let cal_width = cal.width;
         Ok(Self {
@@ -1055,21 +1001,11 @@ impl WeldPipeline {
             .collect();
         let threshold = (0.15 * self.setup.px_per_mm).max(0.5) as f32;
         if let Some(p) = fit_plane_robust(&near, 3, threshold) {
-            if let Some(plate) = plate_plane(&self.reproject, &p, &self.cal) {
+            if let Some(plate) = plate_plane(&self.reproject, &p, (self.cal.width, self.cal.height))
+            {
                 self.plate_disparity = p;
                 self.plate = plate;
             }
         }
     }
-}
-
-/// The plate's 3D plane from its disparity plane, through three well-spread image points.
-fn plate_plane(reproject: &Reprojection, plane: &Plane, cal: &Calibration) -> Option<PlatePlane> {
-    let (w, h) = (cal.width as f32, cal.height as f32);
-    let at = |u: f32, v: f32| reproject.point(u, v, plane.at(u, v));
-    PlatePlane::through(
-        at(0.1 * w, 0.1 * h)?,
-        at(0.9 * w, 0.1 * h)?,
-        at(0.5 * w, 0.9 * h)?,
-    )
 }

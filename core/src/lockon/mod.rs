@@ -8,6 +8,8 @@
 //! [`LockOn::finish`] fits the plate's plane `d = a u + b v + c` in full-resolution pixels
 //! robustly, so a bead or a pool on the plate does not pull it. The caller sweeps windows over
 //! the working-distance range and keeps the plane with the most support.
+//!
+//! [`survey`] then looks around the lock for a lap joint's second plate.
 
 use crate::aggregate::Aggregation;
 use crate::disparity::{INVALID, SUBPIXEL_SCALE};
@@ -15,6 +17,8 @@ use crate::error::{ConfigError, RowError};
 use crate::geometry::{fit_plane_robust, Plane};
 use crate::pipeline::{StereoConfig, StereoMatcher};
 use crate::storage::Carver;
+
+pub mod survey;
 
 /// Shape of the lock-on search.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
