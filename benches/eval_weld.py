@@ -88,6 +88,28 @@ HOLDOUT2.update({
     "J6": ("undersize-run", {"seed": 9106, "rig.distance_mm": 155.0, "rig.elevation_deg": 64.0}),
 })
 
+# A third held-out set, made to judge a three-bin crest height (2026-12-18; fresh sessions'
+# height 97.5 -> 98.8 %, the tuning sessions' unchanged). Run once with and once without it:
+# height 94.3 % either way, so it was not kept; see README for the set's other figures.
+HOLDOUT3 = seeded((9301, 9302))
+HOLDOUT3.update({
+    "K1": ("bead-on-plate", {"seed": 9401, "bead.width_mm": 7.0, "bead.height_mm": 1.5,
+                             "rig.distance_mm": 170.0, "rig.elevation_deg": 60.0,
+                             "rig.k1": -0.10}),
+    "K2": ("undercut", {"seed": 9402, "bead.undercut_mm": 0.4, "bead.undercut_width_mm": 0.8,
+                        "rig.baseline_mm": 38.0, "rig.azimuth_deg": -5.0}),
+    "K3": ("fillet-lap", {"seed": 9403, "bead.leg_horizontal_mm": 5.0,
+                          "bead.leg_vertical_mm": 5.0, "bead.plate_thickness_mm": 7.0,
+                          "rig.distance_mm": 185.0}),
+    "K4": ("fillet-lap", {"seed": 9404, "bead.leg_horizontal_mm": 6.0,
+                          "bead.leg_vertical_mm": 4.5, "bead.plate_thickness_mm": 6.0,
+                          "rig.elevation_deg": 58.0, "rig.focal_px": 2000.0}),
+    "K5": ("bead-on-plate", {"seed": 9405, "bead.width_mm": 9.0, "bead.height_mm": 2.4,
+                             "bead.shape": 2.5, "rig.distance_mm": 160.0,
+                             "rig.baseline_mm": 44.0}),
+    "K6": ("undersize-run", {"seed": 9406, "rig.distance_mm": 190.0, "rig.elevation_deg": 61.0}),
+})
+
 MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
             "undercut_right_mm"]
 FILLET = ["throat_mm", "convexity_mm"]
@@ -181,12 +203,13 @@ def main():
     ap.add_argument("--exe", default="target/release/weldstereo")
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--set", choices=["fresh", "tune", "holdout", "holdout2"], default="fresh",
+    ap.add_argument("--set", choices=["fresh", "tune", "holdout", "holdout2", "holdout3"], default="fresh",
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
     a = ap.parse_args()
     if a.set != "fresh":
-        chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2}[a.set]
+        chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2,
+                  "holdout3": HOLDOUT3}[a.set]
         SESSIONS.clear()
         SESSIONS.update(chosen)
     names = a.only or list(SESSIONS)
