@@ -15,7 +15,7 @@
 //! | [`aggregate`] | local box sum or SGM (4 causal paths, and by default the path from the right) | box: ring of cost rows; SGM: previous row of path costs (and the row's right-path costs) |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
-//! | [`lockon`] | plate plane from a coarse, shifted wide search | a small coarse matcher, samples |
+//! | [`lockon`] | plate plane from a coarse, shifted wide search; [`lockon::survey`]: the joint (bead or lap) from a wide band's rows | a small coarse matcher, samples; the survey's caller-provided samples |
 //! | [`profile`] | pool and freeze line per row; the section behind the freeze line ([`profile::section`]: freeze point, cut, slab points from the rows that show it, kept row by row in a [`profile::section::RowStore`]); cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters; the caller's store rows, points and bins |
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
