@@ -128,6 +128,22 @@ impl Plane {
     pub fn at(&self, u: f32, v: f32) -> f32 {
         self.a * u + self.b * v + self.c
     }
+
+    /// A band matcher's disparity `d` at pixel `(u, v)`, px: `d` counts 1/16 px above this
+    /// plane (the band's start); NaN where `d` is [`INVALID`].
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Plane;
+    /// let band = Plane { a: 0.0, b: 0.5, c: 10.0 };
+    /// assert_eq!(band.disparity_above(8, 3, 4), 12.5);
+    /// assert!(band.disparity_above(0xffff, 3, 4).is_nan());
+    /// ```
+    pub fn disparity_above(&self, d: u16, u: usize, v: usize) -> f32 {
+        if d == INVALID {
+            return f32::NAN;
+        }
+        f32::from(d) / f32::from(SUBPIXEL_SCALE) + self.at(u as f32, v as f32)
+    }
 }
 
 /// Least-squares sums for a [`Plane`] through `(u, v, d)` samples.

@@ -8,7 +8,7 @@ use crate::image_io::Grey;
 use crate::rectify::FrameRectifier;
 use crate::Error;
 use weldstereo_core::aggregate::Aggregation;
-use weldstereo_core::disparity::{INVALID, SUBPIXEL_SCALE};
+use weldstereo_core::disparity::INVALID;
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::survey::{self, plate_plane, Samples};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
@@ -265,14 +265,7 @@ impl BandMatcher {
         Ok(raw
             .iter()
             .enumerate()
-            .map(|(i, &d)| {
-                if d == INVALID {
-                    f32::NAN
-                } else {
-                    let (u, v) = ((i % w) as f32, (i / w) as f32);
-                    f32::from(d) / f32::from(SUBPIXEL_SCALE) + shift.at(u, v)
-                }
-            })
+            .map(|(i, &d)| shift.disparity_above(d, i % w, i / w))
             .collect())
     }
 }

@@ -3,7 +3,6 @@
 //! frame). [`survey`] then fits the dominant plane, a second plane to what lies off it, and
 //! tells a bead on one plate from a lap joint's two parallel plates.
 
-use crate::disparity::{INVALID, SUBPIXEL_SCALE};
 use crate::geometry::{fit_plane_robust, Plane, Reprojection};
 use crate::profile::PlatePlane;
 
@@ -72,7 +71,7 @@ impl<'a> Samples<'a> {
     }
 
     /// [`push_row`](Self::push_row) from a matcher's row: 1/16 px above the band's `shift`
-    /// plane, [`INVALID`] where there is none.
+    /// plane, [`INVALID`](crate::disparity::INVALID) where there is none.
     ///
     /// ```
     /// use weldstereo_core::geometry::Plane;
@@ -84,10 +83,9 @@ impl<'a> Samples<'a> {
     /// assert_eq!(s.as_slice(), &[[0.0, 0.0, 10.5]]);
     /// ```
     pub fn push_raw_row(&mut self, v: usize, row: &[u16], shift: &Plane) {
-        let scale = f32::from(SUBPIXEL_SCALE);
-        self.push_row(v, row.len(), |u| match row.get(u) {
-            Some(&d) if d != INVALID => f32::from(d) / scale + shift.at(u as f32, v as f32),
-            _ => f32::NAN,
+        self.push_row(v, row.len(), |u| {
+            row.get(u)
+                .map_or(f32::NAN, |&d| shift.disparity_above(d, u, v))
         });
     }
 

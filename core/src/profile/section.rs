@@ -16,7 +16,7 @@ use super::{
     measure, measure_fillet, FilletMeasures, MeasureConfig, Measures, PlatePlane, Pool,
     PoolTracker, Section, Travel,
 };
-use crate::disparity::{INVALID, SUBPIXEL_SCALE};
+use crate::disparity::INVALID;
 use crate::geometry::{Line, Plane, Reprojection};
 use crate::wire::Status;
 use core::ops::Range;
@@ -155,12 +155,9 @@ impl Disparities for RowStore<'_> {
             return f32::NAN;
         }
         let at = (v - self.rows.start) * self.width + u;
-        match self.storage.get(at) {
-            Some(&d) if d != INVALID => {
-                f32::from(d) / f32::from(SUBPIXEL_SCALE) + self.shift.at(u as f32, v as f32)
-            }
-            _ => f32::NAN,
-        }
+        self.storage
+            .get(at)
+            .map_or(f32::NAN, |&d| self.shift.disparity_above(d, u, v))
     }
 }
 
@@ -883,8 +880,7 @@ impl<'a> FrameSection<'a> {
         match &mut self.waiting {
             None => self.scene.track_row(&mut self.tracker, row, v, None),
             Some((rows, tags)) => {
-                let slots = (rows.len() / width.max(1)).clamp(1, MAX_WAITING_ROWS);
-                let k = v % slots;
+                let k = waiting_slot(rows.len(), width, v);
                 if let (Some(slot), Some(tag)) =
                     (rows.get_mut(k * width..(k + 1) * width), tags.get_mut(k))
                 {
@@ -908,8 +904,7 @@ impl<'a> FrameSection<'a> {
             return Ok(());
         };
         let width = self.scene.size.0;
-        let slots = (rows.len() / width.max(1)).clamp(1, MAX_WAITING_ROWS);
-        let k = v % slots;
+        let k = waiting_slot(rows.len(), width, v);
         let left = rows.get(k * width..(k + 1) * width);
         let (Some(left), Some(&tag)) = (left, tags.get(k)) else {
             return Err(v);
@@ -952,6 +947,11 @@ impl<'a> FrameSection<'a> {
     }
 }
 
+/// The waiting slot of left row `v` in `len` bytes of `width`-pixel rows.
+fn waiting_slot(len: usize, width: usize, v: usize) -> usize {
+    v % (len / width.max(1)).clamp(1, MAX_WAITING_ROWS)
+}
+
 /// One matcher row as disparities (the rows around it read as NaN).
 struct OneRow<'r> {
     row: &'r [u16],
@@ -962,9 +962,7 @@ struct OneRow<'r> {
 impl Disparities for OneRow<'_> {
     fn at(&self, u: usize, v: usize) -> f32 {
         match self.row.get(u) {
-            Some(&d) if v == self.v && d != INVALID => {
-                f32::from(d) / f32::from(SUBPIXEL_SCALE) + self.shift.at(u as f32, v as f32)
-            }
+            Some(&d) if v == self.v => self.shift.disparity_above(d, u, v),
             _ => f32::NAN,
         }
     }
