@@ -162,7 +162,7 @@ def scene_file(exe, preset, overrides, tmp):
     return dump(scene)
 
 
-def session(exe, name, preset, overrides, frames, tmp):
+def session(exe, name, preset, overrides, frames, tmp, run_args=()):
     d = os.path.join(tmp, name)
     os.makedirs(d, exist_ok=True)
     path = os.path.join(d, "scene.toml")
@@ -172,7 +172,7 @@ def session(exe, name, preset, overrides, frames, tmp):
     subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames), "--out", rec],
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     out = os.path.join(d, "out")
-    subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out], check=True,
+    subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out, *run_args], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     report = subprocess.run([exe, "eval-profiles", "--truth", os.path.join(rec, "truth.csv"),
                              "--profiles", os.path.join(out, "profiles.csv"), "--json"],
@@ -206,6 +206,8 @@ def main():
     ap.add_argument("--set", choices=["fresh", "tune", "holdout", "holdout2", "holdout3"], default="fresh",
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
+    ap.add_argument("--run-arg", action="append", default=[],
+                    help="an argument for `run` (repeat for more), e.g. --run-arg=--whole")
     a = ap.parse_args()
     if a.set != "fresh":
         chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2,
@@ -220,7 +222,7 @@ def main():
             scene_file(a.exe, preset, {}, tmp)
         with ThreadPoolExecutor(a.jobs) as pool:
             results = list(pool.map(
-                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp), names))
+                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg), names))
     print(f"{len(names)} sessions of {a.frames} frames; within = share of frames within "
           "tolerance (unmeasured frames count as outside)")
     print(f"{'session':<17}" + "".join(f"{m[:-3]:>14}" for m in MEASURES + FILLET))

@@ -4,7 +4,7 @@
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::profile::section::{
     Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
-    SectionPoint, SectionStorage,
+    SectionPoint, SectionStorage, STRAIGHT,
 };
 use weldstereo_core::profile::{PlatePlane, PoolTracker, Travel};
 
@@ -123,16 +123,26 @@ fn frame(above: bool) -> Vec<f32> {
         .collect()
 }
 
+/// A weld direction 11.5 degrees off the true one, which a whole frame measures anew: a
+/// section cut across it measures the bead 2 % too wide. (The rings of a streamed whole frame
+/// are laid out for the true one, [`STRAIGHT`].)
+const SLANTED: (f32, f32) = (0.2, 0.979_795_9);
+
 /// Track the pool over the whole frame (finding the bead's side) and cut the section.
 fn whole_frame(above: bool, buffers: &mut Buffers) -> Outcome {
+    whole_frame_of(above, &|v| left_row(v, above), buffers)
+}
+
+/// [`whole_frame`] of the left rows `left` gives.
+fn whole_frame_of(above: bool, left: &dyn Fn(usize) -> Vec<u8>, buffers: &mut Buffers) -> Outcome {
     let scene = scene();
     let values = frame(above);
     let disp = FrameDisparities::new(&values, W);
     let mut tracker = PoolTracker::default();
     for v in 0..H {
-        scene.track_row(&mut tracker, &left_row(v, above), v, Some(&disp));
+        scene.track_row(&mut tracker, &left(v), v, Some(&disp));
     }
-    let mut direction = (0.0, 1.0);
+    let mut direction = SLANTED;
     scene.finish(
         tracker.finish(),
         &disp,
@@ -257,7 +267,18 @@ fn streamed_whole(
     slots: usize,
     buffers: &mut Buffers,
 ) -> Result<Outcome, usize> {
-    let mut storage = vec![0u16; H * W];
+    streamed_in(above, &|v| left_row(v, above), (lag, slots, H), buffers)
+}
+
+/// [`streamed_whole`] of the left rows `left` gives, with the disparity rows kept in `kept`
+/// rows of store.
+fn streamed_in(
+    above: bool,
+    left: &dyn Fn(usize) -> Vec<u8>,
+    (lag, slots, kept): (usize, usize, usize),
+    buffers: &mut Buffers,
+) -> Result<Outcome, usize> {
+    let mut storage = vec![0u16; kept * W];
     let mut waiting = vec![0u8; slots * W];
     let shift = Plane {
         a: 0.0,
@@ -265,19 +286,19 @@ fn streamed_whole(
         c: BAND,
     };
     let store = RowStore::new(&mut storage, W, shift);
-    let mut section = FrameSection::finding_side(scene(), store, &mut waiting);
+    let mut section = FrameSection::finding_side(scene(), store, &mut waiting, STRAIGHT);
     section.start(0..H);
     let disparity_row =
         |v: usize| -> Vec<u16> { (0..W).map(|u| disparity16(u, v, above)).collect() };
     for v in 0..H + lag {
         if v < H {
-            section.push_left(v, &left_row(v, above));
+            section.push_left(v, &left(v));
         }
         if let Some(d) = v.checked_sub(lag) {
             section.push_disparity(d, &disparity_row(d))?;
         }
     }
-    let mut direction = (0.0, 1.0);
+    let mut direction = SLANTED;
     Ok(section.finish(0..W, None, &mut direction, &mut buffers.storage()))
 }
 
@@ -292,6 +313,48 @@ fn a_whole_frame_streamed_finds_the_bead_side_and_cuts_the_same_section() {
     // A left row that no longer waits when its disparity row comes is refused, not guessed.
     let mut buffers = Buffers::new();
     assert_eq!(streamed_whole(false, 5, 4, &mut buffers), Err(0));
+}
+
+#[test]
+fn a_whole_frame_in_two_rings_of_rows_cuts_the_same_section() {
+    for above in [false, true] {
+        let mut buffers = Buffers::new();
+        let whole = whole_frame(above, &mut buffers);
+        let left = |v| left_row(v, above);
+        // Two rings as the scene sizes them, which hold the section 20 rows behind the freeze
+        // line and the weld's direction 60 rows behind (10 px per mm).
+        let rows = scene().ring_rows(STRAIGHT);
+        assert!((100..130).contains(&rows), "{rows}");
+        let ringed = streamed_in(above, &left, (3, 4, 2 * rows), &mut buffers).unwrap();
+        assert_eq!(ringed, whole, "bead above: {above}");
+        // Rings too short for the direction's rows measure across the old direction.
+        let short = streamed_in(above, &left, (3, 4, 96), &mut buffers).unwrap();
+        let (short, whole) = (short.measures.unwrap(), whole.measures.unwrap());
+        assert!(short.width > whole.width * 1.015, "{short:?} {whole:?}");
+        // Rings too short for the section's rows lose it rather than read the wrong rows.
+        let shorter = streamed_in(above, &left, (3, 4, 48), &mut buffers).unwrap();
+        assert_eq!(shorter.measures, None);
+    }
+}
+
+#[test]
+fn a_trailing_edge_that_moves_on_lets_the_ring_go() {
+    // A spark on the bead's centre line 90 rows past the pool: the tracker's pool ends there,
+    // after the trailing ring was held, so the section is cut behind the spark.
+    let spark = |v: usize| {
+        let mut row = left_row(v, false);
+        if (290..293).contains(&v) {
+            row[310..330].fill(250);
+        }
+        row
+    };
+    let mut buffers = Buffers::new();
+    let whole = whole_frame_of(false, &spark, &mut buffers);
+    assert_eq!(whole.pool.map(|p| p.centre_rows.1), Some(292));
+    let rows = scene().ring_rows(STRAIGHT);
+    let ringed = streamed_in(false, &spark, (3, 4, 2 * rows), &mut buffers).unwrap();
+    assert_eq!(ringed, whole);
+    assert!(whole.measures.is_some());
 }
 
 #[test]

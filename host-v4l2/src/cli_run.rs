@@ -960,6 +960,9 @@ struct Summary {
     /// Section points beyond the points buffer, not measured (0 unless a rig shows sections
     /// far denser than the presets').
     section_points_dropped: usize,
+    /// Rows of whole frames' sections that the rings of rows did not keep (0 unless a rig
+    /// shows sections far longer in rows than its geometry predicts).
+    section_rows_unkept: usize,
     process_ms_median: f64,
     frames_matched_whole: usize,
     frames_matched_in_window: usize,
@@ -1548,6 +1551,13 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
             pipeline.matched.points_dropped
         );
     }
+    if pipeline.matched.rows_unkept > 0 {
+        eprintln!(
+            "weldstereo: warning: {} rows of whole frames' sections were not kept and read as \
+             unmatched (summary.json: section_rows_unkept)",
+            pipeline.matched.rows_unkept
+        );
+    }
     let summary = Summary {
         joint,
         frames: n,
@@ -1561,6 +1571,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         working_memory_bytes: pipeline.working_memory_bytes(),
         section_memory_bytes: pipeline.section_memory_bytes(),
         section_points_dropped: pipeline.matched.points_dropped,
+        section_rows_unkept: pipeline.matched.rows_unkept,
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),
         frames_matched_whole: pipeline.matched.whole,
         frames_matched_in_window: pipeline.matched.windows,

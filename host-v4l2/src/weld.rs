@@ -287,7 +287,7 @@ const SURVEY_MM: f64 = 12.0;
 /// Disparity samples (every 4th pixel of every 4th row) of a `(width, height)` frame, row by row.
 fn samples(disp: &dyn Disparities, (w, h): (usize, usize)) -> Vec<[f32; 3]> {
     let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
-    let mut samples = Samples::new(&mut buf);
+    let mut samples = Samples::for_frame(&mut buf, w, h);
     for v in 0..h {
         samples.push_row(v, w, |u| disp.at(u, v));
     }
@@ -314,7 +314,7 @@ fn survey(
     let setup = band(cal, lock, wide)?;
     let (w, h) = (cal.width, cal.height);
     let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
-    let mut samples = Samples::new(&mut buf);
+    let mut samples = Samples::for_frame(&mut buf, w, h);
     let all = 0..usize::MAX;
     BandMatcher::new(cal, &setup)?.stream_rows(
         left,
@@ -433,6 +433,9 @@ pub struct Matched {
     pub relocks: usize,
     /// Section points beyond the section buffer's capacity, not measured.
     pub points_dropped: usize,
+    /// Rows of whole frames' sections that their rings of rows did not keep (read as
+    /// unmatched).
+    pub rows_unkept: usize,
 }
 
 /// Section points kept per image column: 16 rows' worth, twice the most seen (5,335 points on
@@ -518,6 +521,8 @@ pub struct WeldPipeline {
     kept_rows: Vec<u16>,
     /// Left rows waiting for their disparity rows on whole frames.
     waiting_rows: Vec<u8>,
+    /// A whole frame's disparity samples for the plate's refit (a [`Samples`]' storage).
+    plate_samples: Vec<[f32; 3]>,
     /// Keep every frame's disparities and rectified left view for [`last`](Self::last)
     /// (`--save`); off, a window frame keeps only its own rows' disparities, row by row.
     pub keep_frames: bool,
@@ -571,6 +576,7 @@ impl WeldPipeline {
             buffers: SectionBuffers::new(cal_width),
             kept_rows: Vec::new(),
             waiting_rows: Vec::new(),
+            plate_samples: Vec::new(),
             keep_frames: false,
         })
     }
@@ -590,10 +596,12 @@ impl WeldPipeline {
     }
 
     /// Memory of the core's section stage, bytes: the row store as large as the largest window
-    /// so far, the section's points and bins.
+    /// or a whole frame's two rings so far, a whole frame's plate samples, the section's points
+    /// and bins.
     pub fn section_memory_bytes(&self) -> usize {
         let b = &self.buffers;
         self.kept_rows.len() * std::mem::size_of::<u16>()
+            + self.plate_samples.len() * std::mem::size_of::<[f32; 3]>()
             + b.points.len() * std::mem::size_of::<SectionPoint>()
             + b.heights.len() * std::mem::size_of::<f32>()
             + b.counts.len() * std::mem::size_of::<u16>()
@@ -739,18 +747,28 @@ impl WeldPipeline {
         let (w, h) = (self.cal.width, self.cal.height);
         let kept = rows.start.min(h)..rows.end.min(h);
         let scene = self.scene();
+        // A whole frame keeps two rings of rows around the pool's edges, sized by the camera,
+        // the plate and the weld's slant, not by the frame's height (or all its rows, if fewer).
+        let store_rows = match travel {
+            Some(_) => kept.len(),
+            None => (2 * scene.ring_rows(self.weld_direction)).min(kept.len()),
+        };
         let mut kept_rows = std::mem::take(&mut self.kept_rows);
-        kept_rows.resize(kept_rows.len().max(kept.len() * w), INVALID);
+        kept_rows.resize(kept_rows.len().max(store_rows * w), INVALID);
         let mut waiting = std::mem::take(&mut self.waiting_rows);
         waiting.resize((self.band.latency_rows() + 2) * w, 0);
+        let mut sampled = std::mem::take(&mut self.plate_samples);
+        sampled.resize(Samples::capacity_for(w, h), [0.0; 3]);
+        let mut samples = Samples::for_frame(&mut sampled, w, h);
         let store = RowStore::new(&mut kept_rows, w, self.band.shift);
         let mut section = match travel {
             Some(_) => FrameSection::new(scene, store),
-            None => FrameSection::finding_side(scene, store, &mut waiting),
+            None => FrameSection::finding_side(scene, store, &mut waiting, self.weld_direction),
         };
         section.start(kept);
         let mut refused = None;
         let cell = std::cell::RefCell::new(&mut section);
+        let shift = self.band.shift;
         self.band.stream_rows(
             left,
             right,
@@ -759,6 +777,9 @@ impl WeldPipeline {
             |y, row| {
                 if let Err(y) = cell.borrow_mut().push_disparity(y, row) {
                     refused.get_or_insert(y);
+                }
+                if travel.is_none() {
+                    samples.push_raw_row(y, row, &shift);
                 }
             },
         )?;
@@ -772,7 +793,8 @@ impl WeldPipeline {
         // nothing (the lens covered, the arc out) must not move the plate.
         let kept_plate = (self.plate_disparity, self.plate);
         if travel.is_none() {
-            self.refine_plate(section.store());
+            let n = samples.as_slice().len();
+            self.refine_plate(sampled.get(..n).unwrap_or_default());
             section.set_plate(self.plate);
         }
         let mut direction = self.weld_direction;
@@ -782,8 +804,13 @@ impl WeldPipeline {
             &mut direction,
             &mut self.buffers.storage(),
         );
+        if travel.is_none() {
+            let rows = outcome.section_rows.clone().unwrap_or(0..0);
+            self.matched.rows_unkept += rows.filter(|v| !section.store().holds(*v)).count();
+        }
         self.kept_rows = kept_rows;
         self.waiting_rows = waiting;
+        self.plate_samples = sampled;
         self.weld_direction = direction;
         if outcome.measures.is_none() && outcome.fillet.is_none() {
             (self.plate_disparity, self.plate) = kept_plate;
@@ -876,7 +903,8 @@ impl WeldPipeline {
         // nothing (the lens covered, the arc out) must not move the plate.
         let kept = (self.plate_disparity, self.plate);
         if travel.is_none() {
-            self.refine_plate(&FrameDisparities::new(disp, self.cal.width));
+            let frame = FrameDisparities::new(disp, self.cal.width);
+            self.refine_plate(&samples(&frame, (self.cal.width, self.cal.height)));
         }
         let out = self.analyse_refined(disp, rectified_left, travel);
         if out.measures.is_none() && out.fillet.is_none() {
@@ -975,6 +1003,7 @@ impl WeldPipeline {
             lap: matches!(self.joint, Joint::Lap { .. }),
             cfg: SectionConfig {
                 floor_mm: self.band_heights.below_mm as f32,
+                top_mm: self.band_heights.above_mm as f32,
                 ..self.settings.section
             },
         }
@@ -982,14 +1011,15 @@ impl WeldPipeline {
 
     /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel) near the
     /// current plane, so a bead or a lap joint's upper plate cannot take its place.
-    fn refine_plate(&mut self, disp: &dyn Disparities) {
+    fn refine_plate(&mut self, samples: &[[f32; 3]]) {
         let reach = match self.joint {
             Joint::Bead => REFINE_REACH_MM,
             Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
         } * self.setup.px_per_mm as f32;
         let current = self.plate_disparity;
-        let near: Vec<[f32; 3]> = samples(disp, (self.cal.width, self.cal.height))
-            .into_iter()
+        let near: Vec<[f32; 3]> = samples
+            .iter()
+            .copied()
             .filter(|s| (s[2] - current.at(s[0], s[1])).abs() <= reach)
             .collect();
         let threshold = (0.15 * self.setup.px_per_mm).max(0.5) as f32;

@@ -9,8 +9,12 @@ use crate::profile::PlatePlane;
 /// Pixels (and rows) from one sample to the next.
 pub const SAMPLE_STEP: usize = 4;
 
+/// Most rows of samples [`Samples::capacity_for`] provides: 480 image rows.
+pub const SAMPLE_ROWS: usize = 120;
+
 /// Disparity samples `[u, v, d]` (px) of one frame: every [`SAMPLE_STEP`]th pixel of every
-/// [`SAMPLE_STEP`]th row, in row order, kept in caller memory as the rows go by.
+/// [`SAMPLE_STEP`]th row (or, [`for_frame`](Samples::for_frame), of rows further apart where a
+/// tall frame needs it), in row order, kept in caller memory as the rows go by.
 ///
 /// ```
 /// use weldstereo_core::lockon::survey::Samples;
@@ -26,6 +30,8 @@ pub struct Samples<'a> {
     buf: &'a mut [[f32; 3]],
     len: usize,
     dropped: usize,
+    /// Rows from one sampled row to the next.
+    row_step: usize,
 }
 
 impl<'a> Samples<'a> {
@@ -35,24 +41,58 @@ impl<'a> Samples<'a> {
             buf,
             len: 0,
             dropped: 0,
+            row_step: SAMPLE_STEP,
         }
     }
 
-    /// The buffer length that holds every sample of a `width` x `height` frame.
+    /// An empty set over `buf` for a `width` x `height` frame: every [`SAMPLE_STEP`]th row
+    /// where the buffer holds them all, else every row a multiple of that apart so that it
+    /// does (a buffer of [`capacity_for`](Self::capacity_for) fits any height).
+    ///
+    /// ```
+    /// use weldstereo_core::lockon::survey::Samples;
+    /// let mut buf = vec![[0.0f32; 3]; Samples::capacity_for(8, 4000)];
+    /// assert_eq!(buf.len(), 2 * 120);
+    /// let mut s = Samples::for_frame(&mut buf, 8, 4000);
+    /// for v in 0..4000 {
+    ///     s.push_row(v, 8, |_| 1.0);
+    /// }
+    /// // Every 36th row: 112 rows of 2 samples.
+    /// assert_eq!((s.as_slice().len(), s.dropped()), (224, 0));
+    /// assert_eq!(s.as_slice()[2], [0.0, 36.0, 1.0]);
+    /// ```
+    pub fn for_frame(buf: &'a mut [[f32; 3]], width: usize, height: usize) -> Self {
+        let rows = (buf.len() / width.div_ceil(SAMPLE_STEP).max(1)).max(1);
+        let row_step = SAMPLE_STEP * height.div_ceil(SAMPLE_STEP).div_ceil(rows).max(1);
+        Self {
+            row_step,
+            ..Self::new(buf)
+        }
+    }
+
+    /// The buffer length that holds every sample of a `width` x `height` frame, up to
+    /// [`SAMPLE_ROWS`] rows of samples: the memory stops growing with the height there.
     ///
     /// ```
     /// use weldstereo_core::lockon::survey::Samples;
     /// assert_eq!(Samples::capacity_for(640, 480), 160 * 120);
+    /// assert_eq!(Samples::capacity_for(640, 1080), 160 * 120);
     /// ```
     pub const fn capacity_for(width: usize, height: usize) -> usize {
-        width.div_ceil(SAMPLE_STEP) * height.div_ceil(SAMPLE_STEP)
+        let rows = height.div_ceil(SAMPLE_STEP);
+        let rows = if rows < SAMPLE_ROWS {
+            rows
+        } else {
+            SAMPLE_ROWS
+        };
+        width.div_ceil(SAMPLE_STEP) * rows
     }
 
     /// Sample row `v` of a `width`-pixel frame from `at(u)`, the true disparity (px; NaN where
     /// there is none). Rows off the sampling grid are skipped; samples past the buffer's end are
     /// counted in [`dropped`](Self::dropped).
     pub fn push_row(&mut self, v: usize, width: usize, at: impl Fn(usize) -> f32) {
-        if !v.is_multiple_of(SAMPLE_STEP) {
+        if !v.is_multiple_of(self.row_step) {
             return;
         }
         for u in (0..width).step_by(SAMPLE_STEP) {

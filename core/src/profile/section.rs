@@ -62,9 +62,12 @@ impl Disparities for FrameDisparities<'_> {
     }
 }
 
-/// The matcher's rows (1/16 px over the band's [`Plane`] shift) for a fixed span of rows, kept
-/// as they stream past; every other row reads as NaN. The memory is the caller's: `rows x
-/// width` values, whatever the frame's height.
+/// The matcher's rows (1/16 px over the band's [`Plane`] shift), kept as they stream past in
+/// caller memory of `rows x width` values, whatever the frame's height; every row not kept
+/// reads as NaN. It keeps either a fixed span of rows ([`start`](Self::start): a row window
+/// whose section is predicted) or, for a frame whose section is not known in advance, two
+/// rings ([`start_rings`](Self::start_rings)) that a [`FrameSection`] holds around the pool's
+/// two ends as the frame goes by.
 ///
 /// ```
 /// use weldstereo_core::geometry::Plane;
@@ -86,9 +89,14 @@ pub struct RowStore<'a> {
     storage: &'a mut [u16],
     width: usize,
     shift: Plane,
+    /// Rows offered that are kept at all.
     rows: Range<usize>,
-    /// Rows of `rows` pushed so far (a row not pushed reads as NaN).
-    filled: Range<usize>,
+    /// The next row of `rows` expected.
+    next: usize,
+    /// The rows up to just past the pool's leading edge (rings mode; no slots for a span).
+    lead: Ring,
+    /// The latest rows, held from just past the pool's trailing edge (a span's only ring).
+    trail: Ring,
 }
 
 impl<'a> RowStore<'a> {
@@ -100,7 +108,9 @@ impl<'a> RowStore<'a> {
             width,
             shift,
             rows: 0..0,
-            filled: 0..0,
+            next: 0,
+            lead: Ring::default(),
+            trail: Ring::default(),
         }
     }
 
@@ -115,8 +125,58 @@ impl<'a> RowStore<'a> {
             .end
             .min(rows.start.saturating_add(self.capacity_rows()));
         self.rows = rows.start..end.max(rows.start);
-        self.filled = self.rows.start..self.rows.start;
+        self.next = self.rows.start;
+        self.lead = Ring::default();
+        self.trail = Ring::new(0, self.rows.len());
         self.rows.clone()
+    }
+
+    /// Start a frame of `rows` kept in two rings of half the capacity each: both take every
+    /// row until [`hold`](Self::hold) keeps what they have.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Plane;
+    /// use weldstereo_core::profile::section::{Disparities, RowStore};
+    /// let mut storage = [0u16; 4 * 2];
+    /// let mut store = RowStore::new(&mut storage, 2, Plane { a: 0.0, b: 0.0, c: 0.0 });
+    /// assert_eq!(store.ring_rows(), 0);
+    /// store.start_rings(0..100);
+    /// assert_eq!(store.ring_rows(), 2);
+    /// for v in 0..100 {
+    ///     store.push_row(v, &[16 * v as u16; 2]).unwrap();
+    ///     // Keep rows 9 and 10 in the first ring, and the rows from 50 on in the second.
+    ///     store.hold(v >= 10, v >= 51);
+    /// }
+    /// assert_eq!(store.at(0, 10), 10.0);
+    /// assert_eq!(store.at(1, 51), 51.0);
+    /// assert!(store.at(0, 8).is_nan() && store.at(0, 52).is_nan() && store.at(0, 99).is_nan());
+    /// assert!(store.holds(9) && store.holds(50) && !store.holds(11));
+    /// ```
+    pub fn start_rings(&mut self, rows: Range<usize>) -> Range<usize> {
+        let half = self.capacity_rows() / 2;
+        self.rows = rows.clone();
+        self.next = rows.start;
+        self.lead = Ring::new(0, half);
+        self.trail = Ring::new(half, half);
+        rows
+    }
+
+    /// Rows each ring holds in rings mode; 0 for a span.
+    pub fn ring_rows(&self) -> usize {
+        self.lead.slots
+    }
+
+    /// Hold the rings (`true`): a held ring takes no more rows and keeps those it has. The
+    /// first ring, once held, stays held until the next start; the second is released by
+    /// `false` and starts again from the next row.
+    pub fn hold(&mut self, lead: bool, trail: bool) {
+        self.lead.holding |= lead;
+        self.trail.holding = trail;
+    }
+
+    /// Whether row `v` is kept.
+    pub fn holds(&self, v: usize) -> bool {
+        self.lead.held.contains(&v) || self.trail.held.contains(&v)
     }
 
     /// Set the band's shift (after a new lock-on).
@@ -131,33 +191,82 @@ impl<'a> RowStore<'a> {
         if !self.rows.contains(&v) {
             return Ok(());
         }
-        if v != self.filled.end {
+        if v != self.next {
             return Err(v);
         }
-        let at = (v - self.rows.start) * self.width;
-        let Some(slot) = self.storage.get_mut(at..at + self.width) else {
-            return Err(v);
-        };
-        for (s, &d) in slot
-            .iter_mut()
-            .zip(row.iter().chain(core::iter::repeat(&INVALID)))
+        self.next = v + 1;
+        for slot in [self.lead.take(v), self.trail.take(v)]
+            .into_iter()
+            .flatten()
         {
-            *s = d;
+            let at = slot * self.width;
+            let Some(slot) = self.storage.get_mut(at..at + self.width) else {
+                return Err(v);
+            };
+            for (s, &d) in slot
+                .iter_mut()
+                .zip(row.iter().chain(core::iter::repeat(&INVALID)))
+            {
+                *s = d;
+            }
         }
-        self.filled.end = v + 1;
         Ok(())
     }
 }
 
 impl Disparities for RowStore<'_> {
     fn at(&self, u: usize, v: usize) -> f32 {
-        if u >= self.width || !self.filled.contains(&v) {
+        let Some(slot) = self.trail.slot(v).or_else(|| self.lead.slot(v)) else {
+            return f32::NAN;
+        };
+        if u >= self.width {
             return f32::NAN;
         }
-        let at = (v - self.rows.start) * self.width + u;
         self.storage
-            .get(at)
+            .get(slot * self.width + u)
             .map_or(f32::NAN, |&d| self.shift.disparity_above(d, u, v))
+    }
+}
+
+/// Rows kept in `slots` storage rows from row `first`: the last `slots` rows taken, until held.
+#[derive(Clone, Debug, Default)]
+struct Ring {
+    first: usize,
+    slots: usize,
+    held: Range<usize>,
+    holding: bool,
+}
+
+impl Ring {
+    fn new(first: usize, slots: usize) -> Self {
+        Self {
+            first,
+            slots,
+            ..Self::default()
+        }
+    }
+
+    /// Take row `v`, returning its storage row; a row after a gap starts the ring again.
+    fn take(&mut self, v: usize) -> Option<usize> {
+        if self.holding || self.slots == 0 {
+            return None;
+        }
+        if self.held.end != v {
+            self.held = v..v;
+        }
+        self.held.end = v + 1;
+        self.held.start = self
+            .held
+            .start
+            .max(self.held.end.saturating_sub(self.slots));
+        Some(self.first + v % self.slots)
+    }
+
+    /// The storage row holding row `v`.
+    fn slot(&self, v: usize) -> Option<usize> {
+        self.held
+            .contains(&v)
+            .then(|| self.first + v % self.slots.max(1))
     }
 }
 
@@ -189,6 +298,8 @@ pub struct SectionConfig {
     pub raised_mm: f32,
     /// Depth below the plate the band reaches, mm: the lowest surface a section can show.
     pub floor_mm: f32,
+    /// Height above the plate the band reaches, mm: the highest surface a section can show.
+    pub top_mm: f32,
 }
 
 impl Default for SectionConfig {
@@ -201,6 +312,7 @@ impl Default for SectionConfig {
             pool_min_px: 6,
             raised_mm: 0.3,
             floor_mm: 2.0,
+            top_mm: 8.0,
         }
     }
 }
@@ -449,6 +561,87 @@ impl Scene {
             self.profile_row(pool, far)?,
         );
         Some((a.min(b), a.max(b)))
+    }
+
+    /// Rows each of a whole frame's two rings ([`RowStore::start_rings`]) must hold for a weld
+    /// running in `direction`: the [`ring_reach`](Self::ring_reach) on both sides of a pool's
+    /// edge and the edge's row. Depends on the camera, the plate, the band's heights and the
+    /// weld's slant in the image, not on the frame's height.
+    pub fn ring_rows(&self, direction: (f32, f32)) -> usize {
+        let (pool, bead) = self.ring_reach(direction);
+        pool + bead + 1
+    }
+
+    /// Rows from a pool's edge, towards the pool and away from it, that a section (at its set
+    /// distance, stepped back, or a weld direction's second row) can draw on for surfaces
+    /// between the band's floor and top, with [`RING_MARGIN_ROWS`] more on each side: the
+    /// most for an edge on any eighth of the image's rows, either way round, and a freeze
+    /// point at the floor, on the plate, or half or all the way up to the top; for a weld
+    /// running in `direction` (`(lateral, along)` on the plate) or [`RING_TURN`] either side of
+    /// it. A weld askew of the image's columns draws on more rows: its section's slab crosses
+    /// the rows diagonally out to the image's sides.
+    pub fn ring_reach(&self, direction: (f32, f32)) -> (usize, usize) {
+        let cfg = &self.cfg;
+        let far = cfg.behind_mm + (STEPS_BACK as f32 * STEP_BACK_MM).max(DIRECTION_MM.1);
+        let h = self.size.1;
+        let (s, c) = direction;
+        let (ts, tc) = (RING_TURN, libm::sqrtf(1.0 - RING_TURN * RING_TURN));
+        let directions = [
+            direction,
+            (s * tc + c * ts, c * tc - s * ts),
+            (s * tc - c * ts, c * tc + s * ts),
+        ];
+        let (mut pool_side, mut bead_side) = (0, 0);
+        for edge in (1..8).map(|k| k * h / 8) {
+            for (travel, axes) in [Travel::BeadBelow, Travel::BeadAbove]
+                .into_iter()
+                .flat_map(|t| directions.map(|d| (t, self.axes(d))))
+            {
+                let heights = [-cfg.floor_mm, 0.0, cfg.top_mm / 2.0, cfg.top_mm];
+                for (behind, freeze) in [cfg.behind_mm, far]
+                    .into_iter()
+                    .flat_map(|b| heights.map(|h| (b, h)))
+                {
+                    let Some(rows) = self.rows_behind(edge, travel, (behind, freeze), &axes) else {
+                        continue;
+                    };
+                    let (before, after) = (
+                        edge.saturating_sub(rows.start),
+                        rows.end.saturating_sub(edge + 1),
+                    );
+                    let (towards, away) = match travel {
+                        Travel::BeadBelow => (before, after),
+                        Travel::BeadAbove => (after, before),
+                    };
+                    pool_side = pool_side.max(towards);
+                    bead_side = bead_side.max(away);
+                }
+            }
+        }
+        (pool_side + RING_MARGIN_ROWS, bead_side + RING_MARGIN_ROWS)
+    }
+
+    /// The rows of a section `behind` mm behind a pool's `edge` row at the image's middle
+    /// column, its freeze point `freeze` mm above the plate, for surfaces up to the band's top.
+    fn rows_behind(
+        &self,
+        edge: usize,
+        travel: Travel,
+        (behind, freeze): (f32, f32),
+        axes: &WeldAxes,
+    ) -> Option<Range<usize>> {
+        let column = self.size.0 as f32 / 2.0;
+        let pool = Pool {
+            rows: (edge as u32, edge as u32),
+            centre_rows: (edge as u32, edge as u32),
+            width_px: 0,
+            column,
+            travel,
+        };
+        let freeze = self.at_height(column, edge as f32, freeze);
+        let cut = self.cut(&pool, behind, freeze)?;
+        let at = cut.along(axes)?;
+        Some(self.section_rows(cut.row as usize, at, axes, self.cfg.top_mm))
     }
 
     /// Where the ray through rectified left pixel `(u, v)` meets the plane `h` mm above the
@@ -797,6 +990,14 @@ impl Scene {
 /// Most rows a [`FrameSection`] that finds the bead's side holds back for their disparities.
 pub const MAX_WAITING_ROWS: usize = 16;
 
+/// Rows a whole frame's rings keep beyond the reach [`Scene::ring_reach`] computes, on each
+/// side: for a weld slanted in the image and a pool's edge off its middle column.
+pub const RING_MARGIN_ROWS: usize = 8;
+
+/// The sine of the turn of the weld's direction, either way, from the one last measured that a
+/// whole frame's rings allow for (3 degrees).
+pub const RING_TURN: f32 = 0.052;
+
 /// One frame's section stage row by row: each rectified left row goes to the pool tracker, each
 /// matcher row into the [`RowStore`] (kept when in its span), and [`finish`](Self::finish) cuts
 /// the section at the frame's end. Memory: the store's, a few counters and, when the bead's
@@ -841,6 +1042,8 @@ pub struct FrameSection<'a> {
     tracker: PoolTracker,
     store: RowStore<'a>,
     waiting: Option<(&'a mut [u8], [usize; MAX_WAITING_ROWS])>,
+    /// Rows each ring keeps on the pool's side of its edge ([`Scene::ring_reach`]).
+    pool_side: usize,
 }
 
 impl<'a> FrameSection<'a> {
@@ -852,26 +1055,45 @@ impl<'a> FrameSection<'a> {
             tracker: PoolTracker::default(),
             store,
             waiting: None,
+            pool_side: 0,
         }
     }
 
     /// The stage for a frame whose bead side is to be found: left rows wait in `rows`, whole
     /// rows of the scene's width, at most [`MAX_WAITING_ROWS`] (the matcher's latency in rows
-    /// plus one is enough).
-    pub fn finding_side(scene: Scene, store: RowStore<'a>, rows: &'a mut [u8]) -> Self {
+    /// plus one is enough); the store's rings are laid out for a weld running in `direction`
+    /// (the one last measured, [`STRAIGHT`] when none was).
+    pub fn finding_side(
+        scene: Scene,
+        store: RowStore<'a>,
+        rows: &'a mut [u8],
+        direction: (f32, f32),
+    ) -> Self {
         Self {
             waiting: Some((rows, [usize::MAX; MAX_WAITING_ROWS])),
+            pool_side: scene.ring_reach(direction).0,
             ..Self::new(scene, store)
         }
     }
 
-    /// Start a frame whose section lies in `rows`; returns the rows the store can keep.
+    /// Start a frame whose section lies in `rows`; returns the rows the store can keep. A
+    /// frame finding the bead's side keeps all its rows where the store holds them, else
+    /// keeps them in the store's two rings ([`RowStore::start_rings`], each best
+    /// [`Scene::ring_rows`] long): one held the reach on the pool's side
+    /// ([`Scene::ring_reach`]) past the pool's leading edge (a bead above the pool lies in the
+    /// rows before it), the other the rest of its rows past the trailing edge (a bead below).
     pub fn start(&mut self, rows: Range<usize>) -> Range<usize> {
         self.tracker.reset();
-        if let Some((_, tags)) = &mut self.waiting {
-            tags.fill(usize::MAX);
+        match &mut self.waiting {
+            Some((_, tags)) => {
+                tags.fill(usize::MAX);
+                if self.store.capacity_rows() >= rows.len() {
+                    return self.store.start(rows);
+                }
+                self.store.start_rings(rows)
+            }
+            None => self.store.start(rows),
         }
-        self.store.start(rows)
     }
 
     /// Rectified left row `v` (rows in order from 0).
@@ -918,7 +1140,20 @@ impl<'a> FrameSection<'a> {
             shift: self.store.shift,
         };
         self.scene.track_row(&mut self.tracker, left, v, Some(&one));
+        self.hold_rings(v);
         Ok(())
+    }
+
+    /// Hold the store's rings around the pool seen up to row `v`. The trailing ring lets go
+    /// when the pool's trailing edge moves on.
+    fn hold_rings(&mut self, v: usize) {
+        let Some(pool) = self.tracker.finish().filter(|_| self.store.ring_rows() > 0) else {
+            return;
+        };
+        let (lead, trail) = (pool.centre_rows.0 as usize, pool.centre_rows.1 as usize);
+        let after = self.store.ring_rows().saturating_sub(self.pool_side + 1);
+        self.store
+            .hold(v >= lead + self.pool_side, v >= trail + after);
     }
 
     /// The disparity rows kept so far.
