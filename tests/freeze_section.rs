@@ -3,8 +3,8 @@
 
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::profile::section::{
-    Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
-    SectionPoint, SectionStorage, STRAIGHT,
+    ring_rows, Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene,
+    SectionConfig, SectionPoint, SectionStorage, STRAIGHT,
 };
 use weldstereo_core::profile::{PlatePlane, PoolTracker, Travel};
 
@@ -286,7 +286,8 @@ fn streamed_in(
         c: BAND,
     };
     let store = RowStore::new(&mut storage, W, shift);
-    let mut section = FrameSection::finding_side(scene(), store, &mut waiting, STRAIGHT);
+    let mut section =
+        FrameSection::finding_side(scene(), store, &mut waiting, scene().ring_reach(STRAIGHT));
     section.start(0..H);
     let disparity_row =
         |v: usize| -> Vec<u16> { (0..W).map(|u| disparity16(u, v, above)).collect() };
@@ -323,7 +324,7 @@ fn a_whole_frame_in_two_rings_of_rows_cuts_the_same_section() {
         let left = |v| left_row(v, above);
         // Two rings as the scene sizes them, which hold the section 20 rows behind the freeze
         // line and the weld's direction 60 rows behind (10 px per mm).
-        let rows = scene().ring_rows(STRAIGHT);
+        let rows = ring_rows(scene().ring_reach(STRAIGHT));
         assert!((100..130).contains(&rows), "{rows}");
         let ringed = streamed_in(above, &left, (3, 4, 2 * rows), &mut buffers).unwrap();
         assert_eq!(ringed, whole, "bead above: {above}");
@@ -351,7 +352,7 @@ fn a_trailing_edge_that_moves_on_lets_the_ring_go() {
     let mut buffers = Buffers::new();
     let whole = whole_frame_of(false, &spark, &mut buffers);
     assert_eq!(whole.pool.map(|p| p.centre_rows.1), Some(292));
-    let rows = scene().ring_rows(STRAIGHT);
+    let rows = ring_rows(scene().ring_reach(STRAIGHT));
     let ringed = streamed_in(false, &spark, (3, 4, 2 * rows), &mut buffers).unwrap();
     assert_eq!(ringed, whole);
     assert!(whole.measures.is_some());

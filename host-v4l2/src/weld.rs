@@ -13,8 +13,8 @@ use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::survey::{self, plate_plane, Samples};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::section::{
-    Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene, SectionConfig,
-    SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
+    ring_rows, Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene,
+    SectionConfig, SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
 };
 use weldstereo_core::profile::{FilletMeasures, Measures, PlatePlane, Pool, PoolTracker, Travel};
 use weldstereo_core::rectify::RectifiedRow;
@@ -749,9 +749,13 @@ impl WeldPipeline {
         let scene = self.scene();
         // A whole frame keeps two rings of rows around the pool's edges, sized by the camera,
         // the plate and the weld's slant, not by the frame's height (or all its rows, if fewer).
+        let reach = match travel {
+            Some(_) => (0, 0),
+            None => scene.ring_reach(self.weld_direction),
+        };
         let store_rows = match travel {
             Some(_) => kept.len(),
-            None => (2 * scene.ring_rows(self.weld_direction)).min(kept.len()),
+            None => (2 * ring_rows(reach)).min(kept.len()),
         };
         let mut kept_rows = std::mem::take(&mut self.kept_rows);
         kept_rows.resize(kept_rows.len().max(store_rows * w), INVALID);
@@ -763,7 +767,7 @@ impl WeldPipeline {
         let store = RowStore::new(&mut kept_rows, w, self.band.shift);
         let mut section = match travel {
             Some(_) => FrameSection::new(scene, store),
-            None => FrameSection::finding_side(scene, store, &mut waiting, self.weld_direction),
+            None => FrameSection::finding_side(scene, store, &mut waiting, reach),
         };
         section.start(kept);
         let mut refused = None;

@@ -563,15 +563,6 @@ impl Scene {
         Some((a.min(b), a.max(b)))
     }
 
-    /// Rows each of a whole frame's two rings ([`RowStore::start_rings`]) must hold for a weld
-    /// running in `direction`: the [`ring_reach`](Self::ring_reach) on both sides of a pool's
-    /// edge and the edge's row. Depends on the camera, the plate, the band's heights and the
-    /// weld's slant in the image, not on the frame's height.
-    pub fn ring_rows(&self, direction: (f32, f32)) -> usize {
-        let (pool, bead) = self.ring_reach(direction);
-        pool + bead + 1
-    }
-
     /// Rows from a pool's edge, towards the pool and away from it, that a section (at its set
     /// distance, stepped back, or a weld direction's second row) can draw on for surfaces
     /// between the band's floor and top, with [`RING_MARGIN_ROWS`] more on each side: the
@@ -1061,17 +1052,18 @@ impl<'a> FrameSection<'a> {
 
     /// The stage for a frame whose bead side is to be found: left rows wait in `rows`, whole
     /// rows of the scene's width, at most [`MAX_WAITING_ROWS`] (the matcher's latency in rows
-    /// plus one is enough); the store's rings are laid out for a weld running in `direction`
-    /// (the one last measured, [`STRAIGHT`] when none was).
+    /// plus one is enough); the store's rings are laid out for `reach`, the scene's
+    /// [`ring_reach`](Scene::ring_reach) for the weld direction last measured ([`STRAIGHT`]
+    /// when none was), which also sizes the store.
     pub fn finding_side(
         scene: Scene,
         store: RowStore<'a>,
         rows: &'a mut [u8],
-        direction: (f32, f32),
+        reach: (usize, usize),
     ) -> Self {
         Self {
             waiting: Some((rows, [usize::MAX; MAX_WAITING_ROWS])),
-            pool_side: scene.ring_reach(direction).0,
+            pool_side: reach.0,
             ..Self::new(scene, store)
         }
     }
@@ -1079,7 +1071,7 @@ impl<'a> FrameSection<'a> {
     /// Start a frame whose section lies in `rows`; returns the rows the store can keep. A
     /// frame finding the bead's side keeps all its rows where the store holds them, else
     /// keeps them in the store's two rings ([`RowStore::start_rings`], each best
-    /// [`Scene::ring_rows`] long): one held the reach on the pool's side
+    /// [`ring_rows`] long): one held the reach on the pool's side
     /// ([`Scene::ring_reach`]) past the pool's leading edge (a bead above the pool lies in the
     /// rows before it), the other the rest of its rows past the trailing edge (a bead below).
     pub fn start(&mut self, rows: Range<usize>) -> Range<usize> {
@@ -1180,6 +1172,18 @@ impl<'a> FrameSection<'a> {
         self.scene
             .finish(pool, &self.store, columns, travel, direction, storage)
     }
+}
+
+/// Rows each of a whole frame's two rings ([`RowStore::start_rings`]) must hold for a
+/// [`Scene::ring_reach`]: the reach on both sides of a pool's edge and the edge's row. It
+/// depends on the camera, the plate, the band's heights and the weld's slant in the image, not
+/// on the frame's height.
+///
+/// ```
+/// assert_eq!(weldstereo_core::profile::section::ring_rows((20, 60)), 81);
+/// ```
+pub fn ring_rows(reach: (usize, usize)) -> usize {
+    reach.0 + reach.1 + 1
 }
 
 /// The waiting slot of left row `v` in `len` bytes of `width`-pixel rows.
