@@ -110,6 +110,27 @@ HOLDOUT3.update({
     "K6": ("undersize-run", {"seed": 9406, "rig.distance_mm": 190.0, "rig.elevation_deg": 61.0}),
 })
 
+# A fourth held-out set (2026-12-18), written before a change to how a fillet's upper edge is
+# found (the first three sets' misses were mostly there) and run once after it.
+HOLDOUT4 = seeded((9601, 9602))
+HOLDOUT4.update({
+    "L1": ("bead-on-plate", {"seed": 9701, "bead.width_mm": 7.8, "bead.height_mm": 1.7,
+                             "rig.distance_mm": 178.0, "rig.elevation_deg": 57.0,
+                             "rig.k1": -0.06}),
+    "L2": ("undercut", {"seed": 9702, "bead.undercut_mm": 0.5, "bead.undercut_width_mm": 0.75,
+                        "rig.baseline_mm": 36.0, "rig.azimuth_deg": 4.0}),
+    "L3": ("fillet-lap", {"seed": 9703, "bead.leg_horizontal_mm": 5.5,
+                          "bead.leg_vertical_mm": 5.5, "bead.plate_thickness_mm": 6.5,
+                          "rig.distance_mm": 172.0}),
+    "L4": ("fillet-lap", {"seed": 9704, "bead.leg_horizontal_mm": 6.5,
+                          "bead.leg_vertical_mm": 5.0, "bead.plate_thickness_mm": 6.0,
+                          "rig.elevation_deg": 60.0, "rig.focal_px": 1900.0}),
+    "L5": ("fillet-lap", {"seed": 9705, "bead.leg_horizontal_mm": 4.5,
+                          "bead.leg_vertical_mm": 4.0, "bead.plate_thickness_mm": 5.0,
+                          "rig.azimuth_deg": -8.0, "rig.baseline_mm": 45.0}),
+    "L6": ("undersize-run", {"seed": 9706, "rig.distance_mm": 168.0, "rig.elevation_deg": 59.0}),
+})
+
 MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
             "undercut_right_mm"]
 FILLET = ["throat_mm", "convexity_mm"]
@@ -203,7 +224,8 @@ def main():
     ap.add_argument("--exe", default="target/release/weldstereo")
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--set", choices=["fresh", "tune", "holdout", "holdout2", "holdout3"], default="fresh",
+    ap.add_argument("--set", default="fresh",
+                    choices=["fresh", "tune", "holdout", "holdout2", "holdout3", "holdout4"],
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
     ap.add_argument("--run-arg", action="append", default=[],
@@ -211,7 +233,7 @@ def main():
     a = ap.parse_args()
     if a.set != "fresh":
         chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2,
-                  "holdout3": HOLDOUT3}[a.set]
+                  "holdout3": HOLDOUT3, "holdout4": HOLDOUT4}[a.set]
         SESSIONS.clear()
         SESSIONS.update(chosen)
     names = a.only or list(SESSIONS)
