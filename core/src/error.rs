@@ -90,6 +90,13 @@ pub enum ConfigError {
         /// Words given.
         given: usize,
     },
+    /// A measures smoothing window outside `1..=`[`SMOOTH_MAX`](crate::profile::smooth::SMOOTH_MAX).
+    SmoothWindow {
+        /// Requested window, frames.
+        frames: usize,
+        /// Largest window.
+        max: usize,
+    },
     /// An image (raw or rectified) is smaller than 2x2 pixels.
     ImageTooSmall {
         /// Width in pixels.
@@ -221,6 +228,9 @@ impl fmt::Display for ConfigError {
                     f,
                     "storage has {given} words, the configuration needs {needed}"
                 )
+            }
+            Self::SmoothWindow { frames, max } => {
+                write!(f, "smoothing window of {frames} frames is outside 1..={max}")
             }
         }
     }

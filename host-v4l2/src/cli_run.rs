@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use weldstereo_core::profile::section::SectionConfig;
+use weldstereo_core::profile::smooth::SMOOTH_MAX;
 use weldstereo_core::quality::{
     Joint, Judgement, Measured, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict,
     WeldJudge,
@@ -23,7 +24,9 @@ use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::queue::{Queue, WhenFull};
 use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
-use weldstereo_host::weld::{Band, FrameResult, LastFrame, ProfileSettings, WeldPipeline};
+use weldstereo_host::weld::{
+    Band, FrameResult, LastFrame, ProfileSettings, WeldPipeline, SMOOTH_FRAMES,
+};
 use weldstereo_host::Error;
 
 #[derive(Args, Clone)]
@@ -56,6 +59,12 @@ pub struct RunArgs {
     /// thicker averages more of the matcher's noise away, thinner resolves shorter defects.
     #[arg(long, default_value_t = 1.0)]
     slab: f32,
+    /// Frames each reported measure is the median of (this frame and the ones before it; 1 =
+    /// each frame's own). The default 5 is 1 mm of weld at 30 fps and 6 mm/s, the slab's
+    /// thickness: about slab x fps / travel speed suits other rigs. profiles.jsonl keeps each
+    /// frame's own measures as `raw`.
+    #[arg(long, default_value_t = SMOOTH_FRAMES)]
+    smooth: usize,
     /// Depth below the plate that band matching searches, mm (undercut, plate wobble).
     #[arg(long, default_value_t = 1.5)]
     band_below: f64,
@@ -950,6 +959,8 @@ struct Summary {
     flagged: usize,
     width_mm_mean: Option<f64>,
     height_mm_mean: Option<f64>,
+    /// Frames each reported measure is the median of (`--smooth`).
+    smooth_frames: usize,
     band_disparities: u16,
     /// Disparity per mm of height on the plate at the image centre, px.
     px_per_mm_height: Option<f64>,
@@ -1276,6 +1287,7 @@ fn with_config(
     );
     merge(m, "behind", &mut a.behind, weld.behind_mm.as_ref());
     merge(m, "slab", &mut a.slab, weld.slab_mm.as_ref());
+    merge(m, "smooth", &mut a.smooth, weld.smooth_frames.as_ref());
     merge(
         m,
         "band_below",
@@ -1316,6 +1328,12 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     if !(a.slab.is_finite() && a.slab > 0.0 && a.slab <= 10.0) {
         return Err(Error(format!("--slab: {} mm is outside (0, 10]", a.slab)));
     }
+    if !(1..=SMOOTH_MAX).contains(&a.smooth) {
+        return Err(Error(format!(
+            "--smooth: {} frames is outside 1..={SMOOTH_MAX}",
+            a.smooth
+        )));
+    }
     if !(a.band_below.is_finite() && (0.0..=20.0).contains(&a.band_below)) {
         return Err(Error(format!(
             "--band-below: {} mm is outside 0..20",
@@ -1345,6 +1363,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
             above_mm: a.band_above,
             ..Band::default()
         },
+        smooth_frames: a.smooth,
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
         return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));
@@ -1515,7 +1534,20 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                 for (i, (s, h)) in result.points.iter().enumerate() {
                     let _ = write!(line, "{}[{s:.3},{h:.4}]", if i > 0 { "," } else { "" });
                 }
-                line.push_str("]}\n");
+                line.push(']');
+                if let Some(raw) = result.raw {
+                    line.push_str(",\"raw\":[");
+                    for (i, v) in raw.iter().enumerate() {
+                        let sep = if i > 0 { "," } else { "" };
+                        let _ = if v.is_finite() {
+                            write!(line, "{sep}{v:.4}")
+                        } else {
+                            write!(line, "{sep}null")
+                        };
+                    }
+                    line.push(']');
+                }
+                line.push_str("}\n");
                 put(&mut jsonl, &jsonl_path, &line)?;
                 clock.add(at.elapsed());
                 bar.set_message(clock.status(acquired.dropped() + processed.dropped()));
@@ -1565,6 +1597,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         flagged,
         width_mm_mean: mean(&widths),
         height_mm_mean: mean(&heights),
+        smooth_frames: a.smooth,
         band_disparities: pipeline.setup.num,
         px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],

@@ -95,6 +95,8 @@ pub struct Weld {
     pub behind_mm: Option<f32>,
     /// `run --slab`, mm.
     pub slab_mm: Option<f32>,
+    /// `run --smooth`, frames.
+    pub smooth_frames: Option<usize>,
     /// `run --band-below`, mm.
     pub band_below_mm: Option<f64>,
     /// `run --band-above`, mm.

@@ -16,6 +16,7 @@ use weldstereo_core::profile::section::{
     ring_rows, Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene,
     SectionConfig, SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
 };
+use weldstereo_core::profile::smooth::{Shape, Smoother};
 use weldstereo_core::profile::{FilletMeasures, Measures, PlatePlane, Pool, PoolTracker, Travel};
 use weldstereo_core::rectify::RectifiedRow;
 use weldstereo_core::wire::Status;
@@ -380,13 +381,29 @@ const COLUMN_MARGIN: usize = 24;
 /// Heights around the current plate that the next frame's plate refit may use, mm.
 const REFINE_REACH_MM: f32 = 2.0;
 
+/// Frames each reported measure is the median of, by default: 1 mm of weld at 30 fps and
+/// 6 mm/s, the default slab's thickness.
+pub const SMOOTH_FRAMES: usize = 5;
+
 /// Settings of the profile stage.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileSettings {
     /// The core section stage's (its `floor_mm` is the band's depth below the plate).
     pub section: SectionConfig,
     /// The heights band matching searches around the plate.
     pub band: Band,
+    /// Frames each measure's median is taken over (1 = every frame's own measures).
+    pub smooth_frames: usize,
+}
+
+impl Default for ProfileSettings {
+    fn default() -> Self {
+        Self {
+            section: SectionConfig::default(),
+            band: Band::default(),
+            smooth_frames: SMOOTH_FRAMES,
+        }
+    }
 }
 
 /// One frame's result.
@@ -414,6 +431,9 @@ pub struct FrameResult {
     pub flags: Status,
     /// The resampled profile: lateral position and height above the plate line, mm.
     pub points: Vec<(f32, f32)>,
+    /// This frame's own measures before the median over frames (`values()` of the bead's
+    /// or the fillet's measures).
+    pub raw: Option<[f32; 7]>,
 }
 
 /// How frames were matched: whole, or in a row window.
@@ -526,6 +546,8 @@ pub struct WeldPipeline {
     /// Keep every frame's disparities and rectified left view for [`last`](Self::last)
     /// (`--save`); off, a window frame keeps only its own rows' disparities, row by row.
     pub keep_frames: bool,
+    /// Each measure's median over the last frames.
+    smooth: Smoother,
 }
 
 impl WeldPipeline {
@@ -551,6 +573,8 @@ impl WeldPipeline {
         let plate = plate_plane(&reproject, &plane, (cal.width, cal.height))
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
         let cal_width = cal.width;
+        let smooth =
+            Smoother::new(settings.smooth_frames).map_err(|e| Error(format!("smoothing: {e}")))?;
         Ok(Self {
             cal,
             setup,
@@ -578,6 +602,7 @@ impl WeldPipeline {
             waiting_rows: Vec::new(),
             plate_samples: Vec::new(),
             keep_frames: false,
+            smooth,
         })
     }
 
@@ -615,7 +640,32 @@ impl WeldPipeline {
     /// After [`RELOCK_AFTER`] frames in a row without measures the plate is searched for again
     /// (lock-on and joint survey on this frame, flagged `relocked`): the work may have moved out
     /// of the band. A search that brings no measures back doubles the frames before the next.
+    ///
+    /// The measures reported are each one's median over the last
+    /// [`ProfileSettings::smooth_frames`] frames ([`FrameResult::raw`] keeps the frame's own);
+    /// a new plate search starts the window again.
     pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
+        let mut out = self.process_tracked(left, right)?;
+        self.smooth_measures(&mut out);
+        Ok(out)
+    }
+
+    fn smooth_measures(&mut self, out: &mut FrameResult) {
+        if let Some(m) = out.measures.as_mut() {
+            out.raw = Some(m.values());
+            m.set_values(self.smooth.push(Shape::Bead, m.values()));
+        } else if let Some(f) = out.fillet.as_mut() {
+            out.raw = Some(f.values());
+            let shape = Shape::Fillet {
+                upper_on_right: f.upper_on_right(),
+            };
+            f.set_values(self.smooth.push(shape, f.values()));
+        } else {
+            self.smooth.skip();
+        }
+    }
+
+    fn process_tracked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         let mut out = self.process_locked(left, right)?;
         if out.measures.is_some() || out.fillet.is_some() {
             self.lost = 0;
@@ -989,6 +1039,7 @@ impl WeldPipeline {
             section_columns: outcome.section_columns,
             flags: outcome.flags,
             points,
+            raw: None,
         }
     }
 

@@ -302,6 +302,59 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     assert!((200.0..480.0).contains(&columns), "{summary}");
 }
 
+/// Each frame's reported width (profiles.csv) and its own width (profiles.jsonl's `raw`).
+fn widths(dir: &Path) -> Vec<(f64, f64)> {
+    let csv = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
+    let jsonl = std::fs::read_to_string(dir.join("profiles.jsonl")).unwrap();
+    csv.lines()
+        .skip(1)
+        .zip(jsonl.lines())
+        .map(|(row, line)| {
+            let width: f64 = row.split(',').nth(4).unwrap().parse().unwrap();
+            let v: serde_json::Value = serde_json::from_str(line).unwrap();
+            (width, v["raw"][0].as_f64().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn reported_measures_are_the_median_of_the_last_frames() {
+    let d = tmp("smooth");
+    let args = ["run", "--source", "mock", "--seed", "31", "--frames", "9"];
+    ok(&run(&[&args[..], &["--out", s(&d)]].concat()));
+    let got = widths(&d);
+    assert_eq!(got.len(), 9);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["smooth_frames"], 5);
+    let mut moved = 0;
+    for (k, &(reported, _)) in got.iter().enumerate() {
+        let mut window: Vec<f64> = got[k.saturating_sub(4)..=k].iter().map(|w| w.1).collect();
+        window.sort_by(f64::total_cmp);
+        let n = window.len();
+        let median = (window[(n - 1) / 2] + window[n / 2]) / 2.0;
+        // profiles.csv has 3 decimals, the raw values 4.
+        assert!((reported - median).abs() < 0.0011, "frame {k}: {got:?}");
+        moved += usize::from((reported - got[k].1).abs() > 0.002);
+    }
+    assert!(moved > 0, "no frame's width moved: {got:?}");
+    // One frame's window: each frame's own measures.
+    let own = d.join("own");
+    ok(&run(
+        &[&args[..], &["--smooth", "1", "--out", s(&own)]].concat()
+    ));
+    for (k, (reported, raw)) in widths(&own).into_iter().enumerate() {
+        assert!(
+            (reported - raw).abs() < 0.0006,
+            "frame {k}: {reported} {raw}"
+        );
+        assert!(
+            (raw - got[k].1).abs() < 1e-9,
+            "frame {k}: same frames, same own width"
+        );
+    }
+}
+
 #[test]
 fn bad_sources_are_named() {
     let d = tmp("bad");
@@ -323,6 +376,8 @@ fn bad_sources_are_named() {
         (vec!["run", "--source", "mock:nope", "--out", s(&d)], "nope"),
         (vec!["run", "--frames", "0", "--out", s(&d)], "--frames"),
         (vec!["run", "--slab", "0", "--out", s(&d)], "--slab"),
+        (vec!["run", "--smooth", "0", "--out", s(&d)], "--smooth"),
+        (vec!["run", "--smooth", "16", "--out", s(&d)], "--smooth"),
         (vec!["run", "--behind=-1", "--out", s(&d)], "--behind"),
         (
             vec!["run", "--band-above", "0", "--out", s(&d)],
@@ -973,6 +1028,8 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     let text = format!("standard = \"iso5817:C:10\"\nthroat_nominal_mm = {a}\n");
     std::fs::write(&spec, text).unwrap();
     let source = format!("frames:{}", s(&shot));
+    // Each frame's own throat (`--smooth 1`): the rule is under test here, and the median over
+    // frames would move the step two frames later.
     let judge = |out: &str, travel: &[&str]| {
         let out = d.join(out);
         let args = [
@@ -981,6 +1038,8 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
             &source,
             "--spec",
             s(&spec),
+            "--smooth",
+            "1",
             "--out",
             s(&out),
         ];

@@ -45,6 +45,44 @@ impl FilletMeasures {
     pub fn upper_on_right(&self) -> bool {
         self.edge > self.toe
     }
+
+    /// The scalar measures: lower and upper leg, throat, convexity, toe angle, area, undercut.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::FilletMeasures;
+    /// let f = FilletMeasures { leg_lower: 6.0, throat: 4.2, ..FilletMeasures::default() };
+    /// assert_eq!((f.values()[0], f.values()[2]), (6.0, 4.2));
+    /// ```
+    pub fn values(&self) -> [f32; 7] {
+        [
+            self.leg_lower,
+            self.leg_upper,
+            self.throat,
+            self.convexity,
+            self.toe_angle,
+            self.area,
+            self.undercut,
+        ]
+    }
+
+    /// Set the scalar measures from [`values`](Self::values)' order.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::FilletMeasures;
+    /// let mut f = FilletMeasures::default();
+    /// f.set_values([6.0, 5.0, 3.9, 0.3, 140.0, 16.0, 0.0]);
+    /// assert_eq!((f.leg_upper, f.toe_angle), (5.0, 140.0));
+    /// ```
+    pub fn set_values(&mut self, v: [f32; 7]) {
+        let [leg_lower, leg_upper, throat, convexity, toe_angle, area, undercut] = v;
+        self.leg_lower = leg_lower;
+        self.leg_upper = leg_upper;
+        self.throat = throat;
+        self.convexity = convexity;
+        self.toe_angle = toe_angle;
+        self.area = area;
+        self.undercut = undercut;
+    }
 }
 
 /// Face bins skipped next to the edge: the bin there mixes the edge's vertical face in.

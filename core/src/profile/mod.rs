@@ -6,12 +6,14 @@
 //! row of 3D points into a cross-section: heights above the plate plane against lateral
 //! position, resampled to a fixed spacing in a caller-sized buffer. [`measure`] finds the plate
 //! line, the toes, and the bead's measures. [`section`] cuts the cross-section behind the freeze
-//! line from the rows that show it and measures it.
+//! line from the rows that show it and measures it. [`smooth`] takes each measure's median over
+//! the last few frames.
 
 use crate::geometry::{Line, LineFit, PlaneFit, Point};
 
 mod fillet;
 pub mod section;
+pub mod smooth;
 pub use fillet::{measure_fillet, FilletMeasures};
 
 /// Where the bead lies relative to the pool in the image.
@@ -371,6 +373,23 @@ impl Measures {
             self.undercut.0,
             self.undercut.1,
         ]
+    }
+
+    /// Set the scalar measures from [`values`](Self::values)' order.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::Measures;
+    /// let mut m = Measures::default();
+    /// m.set_values([8.0, 2.0, 150.0, 140.0, 12.0, 0.1, 0.2]);
+    /// assert_eq!((m.width, m.toe_angles.1, m.undercut.0), (8.0, 140.0, 0.1));
+    /// ```
+    pub fn set_values(&mut self, v: [f32; 7]) {
+        let [width, height, toe_left, toe_right, area, undercut_left, undercut_right] = v;
+        self.width = width;
+        self.height = height;
+        self.toe_angles = (toe_left, toe_right);
+        self.area = area;
+        self.undercut = (undercut_left, undercut_right);
     }
 }
 

@@ -1,0 +1,110 @@
+//! The measures' median over frames against a plain reference: the window's values sorted.
+
+mod common;
+use common::Lcg;
+use weldstereo_core::profile::smooth::{Shape, Smoother, SMOOTH_MAX, VALUES};
+
+/// The reference: over the frames of the current run of one shape, the last `window` entries
+/// (a skipped frame is an entry of no values); per value, the median of those present, NaN
+/// when this frame has none.
+fn reference(history: &[Option<[f32; VALUES]>], window: usize) -> [f32; VALUES] {
+    let now = history
+        .last()
+        .copied()
+        .flatten()
+        .unwrap_or([f32::NAN; VALUES]);
+    let recent = &history[history.len().saturating_sub(window)..];
+    let mut out = [f32::NAN; VALUES];
+    for k in 0..VALUES {
+        if !now[k].is_finite() {
+            continue;
+        }
+        let mut v: Vec<f32> = recent
+            .iter()
+            .flatten()
+            .map(|f| f[k])
+            .filter(|x| x.is_finite())
+            .collect();
+        v.sort_by(f32::total_cmp);
+        let n = v.len();
+        out[k] = if !n.is_multiple_of(2) {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        };
+    }
+    out
+}
+
+#[test]
+fn smoother_matches_the_sorted_window() {
+    let mut rng = Lcg(17);
+    for window in 1..=SMOOTH_MAX {
+        let mut s = Smoother::new(window).unwrap();
+        // The frames since a push's shape last changed.
+        let mut history: Vec<Option<[f32; VALUES]>> = Vec::new();
+        let mut shape = Shape::Bead;
+        let mut pushed = None;
+        for frame in 0..300 {
+            let r = rng.next();
+            if r.is_multiple_of(23) {
+                shape = match shape {
+                    Shape::Bead => Shape::Fillet {
+                        upper_on_right: r.is_multiple_of(2),
+                    },
+                    _ => Shape::Bead,
+                };
+            }
+            if r.is_multiple_of(7) {
+                s.skip();
+                if !history.is_empty() {
+                    history.push(None);
+                }
+                continue;
+            }
+            let mut v = [0.0f32; VALUES];
+            for x in v.iter_mut() {
+                let u = rng.next();
+                // Quarter-millimetre steps, some missing: ties and gaps both occur.
+                *x = if u.is_multiple_of(11) {
+                    f32::NAN
+                } else {
+                    (u % 40) as f32 * 0.25
+                };
+            }
+            // A push of another shape than the last push starts a new series.
+            if pushed != Some(shape) {
+                history.clear();
+                pushed = Some(shape);
+            }
+            history.push(Some(v));
+            let got = s.push(shape, v);
+            let want = reference(&history, window);
+            for k in 0..VALUES {
+                assert!(
+                    got[k] == want[k] || (got[k].is_nan() && want[k].is_nan()),
+                    "window {window}, frame {frame}, value {k}: {} against {}",
+                    got[k],
+                    want[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_step_is_followed_within_half_the_window() {
+    let mut s = Smoother::new(5).unwrap();
+    let widths: Vec<f32> = (0..10)
+        .map(|f| {
+            let w = if f < 5 { 8.0 } else { 6.0 };
+            s.push(Shape::Bead, [w; VALUES])[0]
+        })
+        .collect();
+    // The median holds the old width for two frames after the step, then takes the new one.
+    assert_eq!(
+        widths,
+        [8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 6.0, 6.0, 6.0],
+        "{widths:?}"
+    );
+}
