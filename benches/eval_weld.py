@@ -110,8 +110,8 @@ HOLDOUT3.update({
     "K6": ("undersize-run", {"seed": 9406, "rig.distance_mm": 190.0, "rig.elevation_deg": 61.0}),
 })
 
-# A fourth held-out set (2026-12-18), written before a change to how a fillet's upper edge is
-# found (the first three sets' misses were mostly there) and run once after it.
+# A fourth held-out set (2026-12-18), written before the median over frames (`run --smooth`)
+# was built, and run once with it and once without (`--run-arg=--smooth --run-arg=1`).
 HOLDOUT4 = seeded((9601, 9602))
 HOLDOUT4.update({
     "L1": ("bead-on-plate", {"seed": 9701, "bead.width_mm": 7.8, "bead.height_mm": 1.7,
