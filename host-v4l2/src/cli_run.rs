@@ -1130,6 +1130,7 @@ fn process_frames(
                     }
                     Err(e) => {
                         warn(f, &e);
+                        pipeline.skip_frame();
                         failed(Status::BAD_FRAME)
                     }
                 };
@@ -1146,6 +1147,7 @@ fn process_frames(
             }
             Err(e) => {
                 warn(f, &e);
+                pipeline.skip_frame();
                 Processed {
                     f,
                     result: failed(Status::UNREADABLE),

@@ -650,6 +650,12 @@ impl WeldPipeline {
         Ok(out)
     }
 
+    /// A frame that could not be processed (unreadable, or [`process`](Self::process) failed):
+    /// it takes its place in the measures' window, so older frames leave it.
+    pub fn skip_frame(&mut self) {
+        self.smooth.skip();
+    }
+
     fn smooth_measures(&mut self, out: &mut FrameResult) {
         if let Some(m) = out.measures.as_mut() {
             out.raw = Some(m.values());
