@@ -131,6 +131,27 @@ HOLDOUT4.update({
     "L6": ("undersize-run", {"seed": 9706, "rig.distance_mm": 168.0, "rig.elevation_deg": 59.0}),
 })
 
+# A fifth held-out set (2026-12-18), written before any change to how a fillet's upper edge is
+# found; not yet run.
+HOLDOUT5 = seeded((9801, 9802))
+HOLDOUT5.update({
+    "M1": ("bead-on-plate", {"seed": 9901, "bead.width_mm": 8.8, "bead.height_mm": 2.1,
+                             "rig.distance_mm": 182.0, "rig.elevation_deg": 54.0,
+                             "rig.k1": -0.07}),
+    "M2": ("undercut", {"seed": 9902, "bead.undercut_mm": 0.42, "bead.undercut_width_mm": 0.85,
+                        "rig.baseline_mm": 42.0, "rig.azimuth_deg": -6.0}),
+    "M3": ("fillet-lap", {"seed": 9903, "bead.leg_horizontal_mm": 6.0,
+                          "bead.leg_vertical_mm": 5.5, "bead.plate_thickness_mm": 6.0,
+                          "rig.distance_mm": 176.0}),
+    "M4": ("fillet-lap", {"seed": 9904, "bead.leg_horizontal_mm": 5.0,
+                          "bead.leg_vertical_mm": 4.5, "bead.plate_thickness_mm": 7.0,
+                          "rig.elevation_deg": 57.0, "rig.focal_px": 1850.0}),
+    "M5": ("fillet-lap", {"seed": 9905, "bead.leg_horizontal_mm": 5.5,
+                          "bead.leg_vertical_mm": 5.0, "bead.plate_thickness_mm": 5.5,
+                          "rig.azimuth_deg": 7.0, "rig.baseline_mm": 38.0}),
+    "M6": ("undersize-run", {"seed": 9906, "rig.distance_mm": 172.0, "rig.elevation_deg": 58.0}),
+})
+
 MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
             "undercut_right_mm"]
 FILLET = ["throat_mm", "convexity_mm"]
@@ -225,7 +246,8 @@ def main():
     ap.add_argument("--frames", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", default="fresh",
-                    choices=["fresh", "tune", "holdout", "holdout2", "holdout3", "holdout4"],
+                    choices=["fresh", "tune", "holdout", "holdout2", "holdout3", "holdout4",
+                             "holdout5"],
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
     ap.add_argument("--run-arg", action="append", default=[],
@@ -233,7 +255,8 @@ def main():
     a = ap.parse_args()
     if a.set != "fresh":
         chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2,
-                  "holdout3": HOLDOUT3, "holdout4": HOLDOUT4}[a.set]
+                  "holdout3": HOLDOUT3, "holdout4": HOLDOUT4,
+                  "holdout5": HOLDOUT5}[a.set]
         SESSIONS.clear()
         SESSIONS.update(chosen)
     names = a.only or list(SESSIONS)
