@@ -622,7 +622,7 @@ impl WeldPipeline {
 
     /// Memory of the core's section stage, bytes: the row store as large as the largest window
     /// or a whole frame's two rings so far, a whole frame's plate samples, the section's points
-    /// and bins.
+    /// and bins, and the measures' window over frames.
     pub fn section_memory_bytes(&self) -> usize {
         let b = &self.buffers;
         self.kept_rows.len() * std::mem::size_of::<u16>()
@@ -630,6 +630,7 @@ impl WeldPipeline {
             + b.points.len() * std::mem::size_of::<SectionPoint>()
             + b.heights.len() * std::mem::size_of::<f32>()
             + b.counts.len() * std::mem::size_of::<u16>()
+            + std::mem::size_of::<Smoother>()
     }
 
     /// Process one raw frame pair. After a measured frame only the rows the next section needs
