@@ -131,8 +131,8 @@ HOLDOUT4.update({
     "L6": ("undersize-run", {"seed": 9706, "rig.distance_mm": 168.0, "rig.elevation_deg": 59.0}),
 })
 
-# A fifth held-out set (2026-12-18), written before any change to how a fillet's upper edge is
-# found; not yet run.
+# A fifth held-out set (2026-12-18), written before a try at how a fillet's upper edge is
+# measured (a robust refit, not kept) and run once with and without it; see README.
 HOLDOUT5 = seeded((9801, 9802))
 HOLDOUT5.update({
     "M1": ("bead-on-plate", {"seed": 9901, "bead.width_mm": 8.8, "bead.height_mm": 2.1,
