@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use weldstereo_core::profile::section::SectionConfig;
-use weldstereo_core::profile::smooth::SMOOTH_MAX;
+use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
     Joint, Judgement, Measured, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict,
     WeldJudge,
@@ -1330,12 +1330,8 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     if !(a.slab.is_finite() && a.slab > 0.0 && a.slab <= 10.0) {
         return Err(Error(format!("--slab: {} mm is outside (0, 10]", a.slab)));
     }
-    if !(1..=SMOOTH_MAX).contains(&a.smooth) {
-        return Err(Error(format!(
-            "--smooth: {} frames is outside 1..={SMOOTH_MAX}",
-            a.smooth
-        )));
-    }
+    // The core's own check, before the lock-on, naming the option.
+    Smoother::new(a.smooth).map_err(|e| Error(format!("--smooth: {e}")))?;
     if !(a.band_below.is_finite() && (0.0..=20.0).contains(&a.band_below)) {
         return Err(Error(format!(
             "--band-below: {} mm is outside 0..20",

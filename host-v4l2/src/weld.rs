@@ -659,14 +659,16 @@ impl WeldPipeline {
 
     fn smooth_measures(&mut self, out: &mut FrameResult) {
         if let Some(m) = out.measures.as_mut() {
-            out.raw = Some(m.values());
-            m.set_values(self.smooth.push(Shape::Bead, m.values()));
+            let raw = m.values();
+            out.raw = Some(raw);
+            m.set_values(self.smooth.push(Shape::Bead, raw));
         } else if let Some(f) = out.fillet.as_mut() {
-            out.raw = Some(f.values());
+            let raw = f.values();
+            out.raw = Some(raw);
             let shape = Shape::Fillet {
                 upper_on_right: f.upper_on_right(),
             };
-            f.set_values(self.smooth.push(shape, f.values()));
+            f.set_values(self.smooth.push(shape, raw));
         } else {
             self.smooth.skip();
         }
