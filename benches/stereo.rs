@@ -56,8 +56,23 @@ struct Frame {
     census_r: Vec<Vec<u32>>,
     right_reversed: Vec<Vec<u8>>,
     costs: Vec<u8>,
+    /// `costs` laid out by disparity, as the local box stage takes them.
+    costs_by_disparity: Vec<u8>,
     sums: Vec<u16>,
+    /// `sums` laid out by disparity, as the local box stage gives them.
+    sums_by_disparity: Vec<u16>,
     disp: Vec<u16>,
+}
+
+/// Rows of `w * n` entries laid out by pixel (`x * n + d`) turned to by disparity (`d * w + x`).
+fn by_disparity<T: Copy>(rows: &[T], w: usize, n: usize) -> Vec<T> {
+    let mut out = Vec::with_capacity(rows.len());
+    for row in rows.chunks_exact(w * n) {
+        for d in 0..n {
+            out.extend((0..w).map(|x| row[x * n + d]));
+        }
+    }
+    out
 }
 
 /// Every stage's input, computed once through the real stages.
@@ -127,7 +142,9 @@ fn frame() -> Frame {
         census_l,
         census_r,
         right_reversed,
+        costs_by_disparity: by_disparity(&costs, w, n),
         costs,
+        sums_by_disparity: by_disparity(&sums, w, n),
         sums,
         disp,
     }
@@ -183,8 +200,8 @@ fn stages(c: &mut Criterion) {
     });
 
     let mut sums = vec![0u16; w * n];
-    for (name, mode) in [
-        ("sgm 5 paths", cfg.aggregation),
+    for (name, mode, costs) in [
+        ("sgm 5 paths", cfg.aggregation, &f.costs),
         (
             "sgm 4 causal paths",
             Aggregation::Sgm {
@@ -193,6 +210,7 @@ fn stages(c: &mut Criterion) {
                 gamma: 4,
                 from_right: false,
             },
+            &f.costs,
         ),
         (
             "local 9x9",
@@ -200,6 +218,7 @@ fn stages(c: &mut Criterion) {
                 width: 9,
                 height: 9,
             },
+            &f.costs_by_disparity,
         ),
     ] {
         let mut st = storage(|k| {
@@ -208,7 +227,7 @@ fn stages(c: &mut Criterion) {
         g.bench_function(name, |b| {
             let mut agg = Aggregator::new(mode, max, w, n, &mut Carver::new(&mut st)).unwrap();
             b.iter(|| {
-                for (y, c) in f.costs.chunks_exact(w * n).enumerate() {
+                for (y, c) in costs.chunks_exact(w * n).enumerate() {
                     black_box(agg.push(c, f.left.row(y), &mut sums));
                 }
                 while agg.flush(&mut sums) {}
@@ -227,6 +246,16 @@ fn stages(c: &mut Criterion) {
         b.iter(|| {
             for s in f.sums.chunks_exact(w * n) {
                 select.select(s, &mut disp);
+                black_box(&disp);
+            }
+        })
+    });
+
+    g.bench_function("select by disparity (the local box's layout)", |b| {
+        let mut select = Select::new(sel, w, &mut Carver::new(&mut st)).unwrap();
+        b.iter(|| {
+            for s in f.sums_by_disparity.chunks_exact(w * n) {
+                select.select_by_disparity(s, &mut disp);
                 black_box(&disp);
             }
         })

@@ -4,7 +4,9 @@
 mod common;
 use common::*;
 use weldstereo_core::aggregate::{Aggregation, Aggregator};
-use weldstereo_core::census::{match_census_costs, AbsDiff, Census, CensusConfig};
+use weldstereo_core::census::{
+    match_census_costs, match_costs_by_disparity, AbsDiff, Census, CensusConfig, PixelPlanes,
+};
 use weldstereo_core::disparity::{Median, Select, Selection, Subpixel};
 use weldstereo_core::storage::Carver;
 use weldstereo_core::{StereoConfig, StereoMatcher};
@@ -46,16 +48,20 @@ fn stream_census(
     min: u16,
     num: u16,
     ad: AbsDiff,
-) -> (Vec<u64>, Vec<u64>, Vec<u8>) {
+) -> (Vec<u64>, Vec<u64>, Vec<u8>, Vec<u8>) {
     let w = l.w;
     let words = words_for(|c| {
         Census::new(cfg, w, c).unwrap();
+        PixelPlanes::new(&cfg, w, c).unwrap();
     });
     let mut storage = vec![0u64; words];
     let mut carver = Carver::new(&mut storage);
     let mut census = Census::new(cfg, w, &mut carver).unwrap();
+    let mut planes = PixelPlanes::new(&cfg, w, &mut carver).unwrap();
     let (mut wl, mut wr) = (vec![0u64; w * l.h], vec![0u64; w * l.h]);
     let mut cost = vec![0u8; w * l.h * usize::from(num)];
+    let mut by_d = cost.clone();
+    let max_cost = ad.max_cost(cfg.bits()).unwrap();
     let mut take = |y: u32, census: &Census<'_>| {
         let y = y as usize;
         for x in 0..w {
@@ -64,6 +70,9 @@ fn stream_census(
         }
         let n = w * usize::from(num);
         match_census_costs(census, ad, min, num, &mut cost[y * n..(y + 1) * n]);
+        planes.fill(census);
+        let row = &mut by_d[y * n..(y + 1) * n];
+        match_costs_by_disparity(&planes, census.centre_row(), ad, min, num, max_cost, row);
     };
     for y in 0..l.h {
         if let Some(row) = census.push(l.row(y), r.row(y)) {
@@ -73,7 +82,7 @@ fn stream_census(
     while let Some(row) = census.flush() {
         take(row, &census);
     }
-    (wl, wr, cost)
+    (wl, wr, cost, by_d)
 }
 
 #[test]
@@ -104,7 +113,7 @@ fn census_and_costs_match_the_full_frame_reference() {
                 .chain([((0, 33), ads[1]), ((4, 40), ads[2]), ((1, 32), ads[0])])
                 .filter(|((min, num), _)| usize::from(min + num) <= l.w)
             {
-                let (wl, wr, cost) = stream_census(&l, &r, cfg, min, num, ad);
+                let (wl, wr, cost, by_d) = stream_census(&l, &r, cfg, min, num, ad);
                 let (rl, rr) = (census(&l, cw, ch, sym), census(&r, cw, ch, sym));
                 assert_eq!(wl, rl, "{name} left census {cw}x{ch} sym={sym}");
                 assert_eq!(wr, rr, "{name} right census {cw}x{ch} sym={sym}");
@@ -119,6 +128,11 @@ fn census_and_costs_match_the_full_frame_reference() {
                 assert_eq!(
                     cost, rc,
                     "{name} costs {cw}x{ch} sym={sym} num={num} {ad:?}"
+                );
+                assert_eq!(
+                    transpose_rows(&by_d, l.w, num.into()),
+                    rc,
+                    "{name} costs by disparity {cw}x{ch} sym={sym} num={num} {ad:?}"
                 );
             }
         }
@@ -149,6 +163,18 @@ fn stream_aggregate(
     }
     while agg.flush(&mut row) {
         out.extend_from_slice(&row);
+    }
+    out
+}
+
+/// Each row of `a` (`inner * outer` long, `inner` fastest) transposed to `outer` fastest.
+fn transpose_rows<T: Copy>(a: &[T], inner: usize, outer: usize) -> Vec<T> {
+    let n = inner * outer;
+    let mut out = Vec::with_capacity(a.len());
+    for row in a.chunks_exact(n) {
+        for i in 0..inner {
+            out.extend((0..outer).map(|o| row[o * inner + i]));
+        }
     }
     out
 }
@@ -188,12 +214,26 @@ fn local_box_matches_the_naive_box_sum() {
         let (rl, rr) = (census(&l, 5, 5, false), census(&r, 5, 5, false));
         let num = 9;
         let c = costs((&rl, &rr), (&l, &r), 0, num, 24, (0, 0));
-        for (bw, bh) in [(1u8, 1u8), (3, 5), (9, 9), (5, 3)] {
+        // Every box width the stage sums its own way (1 to 15), and one past them.
+        let boxes = [
+            (1u8, 1u8),
+            (3, 5),
+            (9, 9),
+            (5, 3),
+            (7, 1),
+            (11, 3),
+            (13, 1),
+            (15, 3),
+            (17, 1),
+        ];
+        for (bw, bh) in boxes {
             let mode = Aggregation::Local {
                 width: bw,
                 height: bh,
             };
-            let got = stream_aggregate(mode, &c, &l, num, 24);
+            // The box stage takes and gives rows by disparity.
+            let by_d = transpose_rows(&c, num, l.w);
+            let got = transpose_rows(&stream_aggregate(mode, &by_d, &l, num, 24), l.w, num);
             let want = boxsum(&c, l.w, l.h, num, bw.into(), bh.into());
             assert_eq!(got, want, "{name} box {bw}x{bh}");
         }
@@ -203,7 +243,8 @@ fn local_box_matches_the_naive_box_sum() {
 #[test]
 fn selection_matches_the_naive_winner_and_consistency_check() {
     let mut rng = Lcg(99);
-    for &(w, _) in &SIZES {
+    // Widths under 16 take selection by disparity's pixel-by-pixel path.
+    for &(w, _) in SIZES.iter().chain(&[(9, 1), (15, 1)]) {
         for (min, num) in [(0u16, 16u16), (3, 7), (0, 1), (5, 20), (2, 16), (0, 32)] {
             for (uniq, lr, fit, fill) in [
                 (0u8, None, Subpixel::None, true),
@@ -236,6 +277,13 @@ fn selection_matches_the_naive_winner_and_consistency_check() {
                         .collect();
                     let mut got = vec![0u16; w];
                     stage.select(&s, &mut got);
+                    // The same row by disparity, as the local box stage gives it.
+                    let mut by_d = vec![0u16; w];
+                    stage.select_by_disparity(&transpose_rows(&s, num.into(), w), &mut by_d);
+                    assert_eq!(
+                        by_d, got,
+                        "by disparity: w={w} min={min} num={num} trial {trial}"
+                    );
                     let kind = match fit {
                         Subpixel::None => 0,
                         Subpixel::Parabolic => 1,

@@ -1,8 +1,10 @@
 //! Cost aggregation: a local box sum, or semi-global matching over the four causal paths and,
 //! by default, the path from the right.
 //!
-//! Both stages take one row of matching costs (`width * num` bytes, disparity fastest) and
-//! produce one row of aggregated costs (`u16`, same layout).
+//! Both stages take one row of matching costs (`width * num` bytes) and produce one row of
+//! aggregated costs (`u16`, same layout). SGM's rows are laid out by pixel (`x * num + d`,
+//! disparity fastest), since its paths run along the disparities of one pixel; the local box's
+//! by disparity (`d * width + x`), since its sums and the selection after them run along pixels.
 //!
 //! SGM runs the paths that reach a pixel from the left, up-left, up and up-right, so one raster
 //! pass suffices and only the previous row of path costs is kept. The path from the right needs
@@ -136,6 +138,7 @@ impl<'a> Aggregator<'a> {
 
     /// Aggregate one cost row; `guide` is the left image row the costs belong to (SGM's
     /// adaptive penalty reads it). Returns `true` when `out` holds a new aggregated row.
+    /// Rows are by pixel for SGM and by disparity for the local box (see the module docs).
     pub fn push(&mut self, costs: &[u8], guide: &[u8], out: &mut [u16]) -> bool {
         match self {
             Aggregator::Local(a) => a.push(costs, out),
@@ -148,29 +151,6 @@ impl<'a> Aggregator<'a> {
     pub fn flush(&mut self, out: &mut [u16]) -> bool {
         match self {
             Aggregator::Local(a) => a.flush(out),
-            Aggregator::Sgm8(_) | Aggregator::Sgm16(_) => false,
-        }
-    }
-
-    /// [`push`](Self::push), handing each pixel's `num` aggregated costs to `each(x, costs)` in
-    /// pixel order instead of storing the row (they never leave the cache).
-    pub fn push_each(
-        &mut self,
-        costs: &[u8],
-        guide: &[u8],
-        each: impl FnMut(usize, &[u16]),
-    ) -> bool {
-        match self {
-            Aggregator::Local(a) => a.push_each(costs, each),
-            Aggregator::Sgm8(a) => a.push_each(costs, guide, each),
-            Aggregator::Sgm16(a) => a.push_each(costs, guide, each),
-        }
-    }
-
-    /// [`flush`](Self::flush), handing each pixel's aggregated costs to `each(x, costs)`.
-    pub fn flush_each(&mut self, each: impl FnMut(usize, &[u16])) -> bool {
-        match self {
-            Aggregator::Local(a) => a.flush_each(each),
             Aggregator::Sgm8(_) | Aggregator::Sgm16(_) => false,
         }
     }
@@ -665,6 +645,10 @@ fn step<T: PathCost>(
 }
 
 /// Local box aggregation with running column sums over a ring of cost rows.
+///
+/// Rows are laid out by disparity (`d * width + x`, pixel fastest), unlike SGM's: the column
+/// sums are the same either way, and the box's horizontal sum and the selection after it then
+/// run along contiguous pixels, many pixels to a vector.
 pub struct Local<'a> {
     box_width: usize,
     box_height: usize,
@@ -672,8 +656,8 @@ pub struct Local<'a> {
     num: usize,
     ring: &'a mut [u8],
     columns: &'a mut [u16],
-    /// The running horizontal box sum at the pixel in hand.
-    sum: &'a mut [u16],
+    /// A padded row of column sums and a row of partial box sums.
+    scratch: &'a mut [u16],
     head: usize,
     pushed: u32,
     received: u32,
@@ -695,7 +679,7 @@ impl<'a> Local<'a> {
             num,
             ring: carver.take(usize::from(bh) * width * num)?,
             columns: carver.take(width * num)?,
-            sum: carver.take(num)?,
+            scratch: carver.take(2 * (width + usize::from(bw)))?,
             head: 0,
             pushed: 0,
             received: 0,
@@ -715,30 +699,9 @@ impl<'a> Local<'a> {
         self.width * self.num
     }
 
-    /// Push one cost row; returns `true` when `out` holds the box sums of a delayed row.
+    /// Push one cost row (by disparity); returns `true` when `out` holds the box sums of a
+    /// delayed row (by disparity).
     pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
-        let num = self.num;
-        let mut rows = out.chunks_exact_mut(num);
-        self.push_each(costs, |_, s| {
-            if let Some(row) = rows.next() {
-                row.copy_from_slice(s);
-            }
-        })
-    }
-
-    /// At the end of a frame: replicate the last cost row until one more row is produced.
-    pub fn flush(&mut self, out: &mut [u16]) -> bool {
-        let num = self.num;
-        let mut rows = out.chunks_exact_mut(num);
-        self.flush_each(|_, s| {
-            if let Some(row) = rows.next() {
-                row.copy_from_slice(s);
-            }
-        })
-    }
-
-    /// [`push`](Self::push), handing each pixel's box sums to `each(x, sums)` in pixel order.
-    pub fn push_each(&mut self, costs: &[u8], each: impl FnMut(usize, &[u16])) -> bool {
         let n = self.row_len();
         if self.pushed == 0 {
             // Top border: the ring starts as copies of the first row.
@@ -756,18 +719,15 @@ impl<'a> Local<'a> {
                 .chunks_exact_mut(n)
                 .nth(self.head)
                 .unwrap_or_default();
-            for ((col, old), &c) in self.columns.iter_mut().zip(oldest.iter_mut()).zip(costs) {
-                *col = *col - u16::from(*old) + u16::from(c);
-                *old = c;
-            }
+            update_columns(self.columns, oldest, costs);
         }
         self.pushed += 1;
         self.received += 1;
-        self.emit(each)
+        self.emit(out)
     }
 
-    /// [`flush`](Self::flush), handing each pixel's box sums to `each(x, sums)`.
-    pub fn flush_each(&mut self, mut each: impl FnMut(usize, &[u16])) -> bool {
+    /// At the end of a frame: replicate the last cost row until one more row is produced.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
         let n = self.row_len();
         while self.received > self.produced {
             let newest = self.head;
@@ -778,72 +738,95 @@ impl<'a> Local<'a> {
             } else {
                 (&hi[..n], &mut lo[self.head * n..])
             };
-            for ((col, old), &c) in self.columns.iter_mut().zip(dst.iter_mut()).zip(src) {
-                *col = *col - u16::from(*old) + u16::from(c);
-                *old = c;
-            }
+            update_columns(self.columns, dst, src);
             self.pushed += 1;
-            if self.emit(&mut each) {
+            if self.emit(out) {
                 return true;
             }
         }
         false
     }
 
-    fn emit(&mut self, each: impl FnMut(usize, &[u16])) -> bool {
+    fn emit(&mut self, out: &mut [u16]) -> bool {
         let Some(centre) = self.pushed.checked_sub(1 + self.box_height as u32 / 2) else {
             return false;
         };
         if centre >= self.received {
             return false;
         }
-        box_each(self.columns, self.num, self.box_width / 2, self.sum, each);
+        let (w, radius) = (self.width.max(1), self.box_width / 2);
+        for (col, o) in self.columns.chunks_exact(w).zip(out.chunks_exact_mut(w)) {
+            box_row(col, radius, self.scratch, o);
+        }
         self.produced += 1;
         true
     }
 }
 
-/// Horizontal running sum of `radius` columns each side (edges replicated), handed to `each`
-/// pixel by pixel; `acc` (`num` long) carries the sum from one pixel to the next.
-fn box_each(
-    columns: &[u16],
-    num: usize,
-    radius: usize,
-    acc: &mut [u16],
-    mut each: impl FnMut(usize, &[u16]),
-) {
-    let width = columns.len() / num.max(1);
-    let col = |x: usize| columns.get(x * num..(x + 1) * num).unwrap_or_default();
-    acc.fill(0);
-    for j in 0..=2 * radius {
-        let x = j.saturating_sub(radius).min(width.saturating_sub(1));
-        for (o, &c) in acc.iter_mut().zip(col(x)) {
-            *o += c;
-        }
-    }
-    if width > 0 {
-        each(0, acc);
-    }
-    for x in 1..width {
-        let add = col((x + radius).min(width - 1));
-        let sub = col(x.saturating_sub(radius + 1));
-        slide(acc, add, sub);
-        each(x, acc);
+/// Column sums: replace the `oldest` cost row by `newest` (entry by entry, any layout).
+fn update_columns(columns: &mut [u16], oldest: &mut [u8], newest: &[u8]) {
+    for ((col, old), &c) in columns.iter_mut().zip(oldest.iter_mut()).zip(newest) {
+        *col = *col - u16::from(*old) + u16::from(c);
+        *old = c;
     }
 }
 
-/// `acc += add - sub`, entry by entry: whole blocks of [`LANES`], then the rest.
-#[inline(always)]
-fn slide(acc: &mut [u16], add: &[u16], sub: &[u16]) {
-    let (blocks, rest) = acc.as_chunks_mut::<LANES>();
-    let (add_blocks, add_rest) = add.as_chunks::<LANES>();
-    let (sub_blocks, sub_rest) = sub.as_chunks::<LANES>();
-    for ((o, a), s) in blocks.iter_mut().zip(add_blocks).zip(sub_blocks) {
-        for i in 0..LANES {
-            o[i] = o[i] + a[i] - s[i];
+/// One disparity's horizontal box sum: `out[x]` = the sum of `col` over `x - radius ..= x +
+/// radius`, edge columns replicated. `scratch` holds the padded row and a partial sum (two
+/// rows of `col.len() + 2 * radius`).
+fn box_row(col: &[u16], radius: usize, scratch: &mut [u16], out: &mut [u16]) {
+    let (Some(&first), Some(&last)) = (col.first(), col.last()) else {
+        return;
+    };
+    let padded_len = col.len() + 2 * radius;
+    let (padded, partial) = scratch.split_at_mut(padded_len.min(scratch.len()));
+    let (head, rest) = padded.split_at_mut(radius.min(padded.len()));
+    head.fill(first);
+    let (body, tail) = rest.split_at_mut(col.len().min(rest.len()));
+    body.copy_from_slice(col.get(..body.len()).unwrap_or_default());
+    tail.fill(last);
+    let p = &*padded;
+    let at = |k: usize| p.get(k..).unwrap_or_default();
+    match radius {
+        0 => out.copy_from_slice(p.get(..out.len()).unwrap_or_default()),
+        1 => add3(out, at(0), at(1), at(2)),
+        2 => {
+            add3(out, at(0), at(1), at(2));
+            acc2(out, at(3), at(4));
+        }
+        3 => {
+            add3(out, at(0), at(1), at(2));
+            acc2(out, at(3), at(4));
+            acc2(out, at(5), at(6));
+        }
+        // 9 = 3 x 3: threes, then three of them three apart.
+        4 => {
+            let t = partial.get_mut(..padded_len - 2).unwrap_or_default();
+            add3(t, at(0), at(1), at(2));
+            let t = &*t;
+            let tt = |k: usize| t.get(k..).unwrap_or_default();
+            add3(out, tt(0), tt(3), tt(6));
+        }
+        _ => {
+            add3(out, at(0), at(1), at(2));
+            // An odd number of taps: three, then pairs.
+            for k in (3..2 * radius + 1).step_by(2) {
+                acc2(out, at(k), at(k + 1));
+            }
         }
     }
-    for ((o, &a), &s) in rest.iter_mut().zip(add_rest).zip(sub_rest) {
-        *o = *o + a - s;
+}
+
+/// `out[i] = a[i] + b[i] + c[i]`.
+fn add3(out: &mut [u16], a: &[u16], b: &[u16], c: &[u16]) {
+    for (((o, &a), &b), &c) in out.iter_mut().zip(a).zip(b).zip(c) {
+        *o = a + b + c;
+    }
+}
+
+/// `out[i] += a[i] + b[i]`.
+fn acc2(out: &mut [u16], a: &[u16], b: &[u16]) {
+    for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+        *o += a + b;
     }
 }

@@ -935,3 +935,232 @@ pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, 
         _ => out.fill(max_cost),
     }
 }
+
+/// The census stage's current rows as byte planes in pixel order (plane `k` holds bits
+/// `8k..8k + 8` of every word), for cost rows laid out by disparity
+/// ([`match_costs_by_disparity`]): one disparity's costs then read both views' planes as two
+/// contiguous runs of pixels.
+///
+/// Memory: `2 * ceil(bits / 8) + 1` bytes per pixel.
+pub struct PixelPlanes<'a> {
+    width: usize,
+    count: usize,
+    left: &'a mut [u8],
+    right: &'a mut [u8],
+    right_pixels: &'a mut [u8],
+}
+
+impl<'a> PixelPlanes<'a> {
+    /// Planes for `width`-pixel rows of census `cfg`, taking the buffers from `carver`.
+    ///
+    /// ```
+    /// use weldstereo_core::census::{CensusConfig, PixelPlanes};
+    /// use weldstereo_core::storage::Carver;
+    /// let mut storage = [0u64; 16];
+    /// let mut carver = Carver::new(&mut storage);
+    /// // 13 bits: two planes per view (40 bytes each) and the right pixels (20 bytes).
+    /// assert!(PixelPlanes::new(&CensusConfig::new(9, 3, true), 20, &mut carver).is_ok());
+    /// assert_eq!(carver.used(), 5 + 5 + 3);
+    /// ```
+    pub fn new(
+        cfg: &CensusConfig,
+        width: usize,
+        carver: &mut Carver<'a>,
+    ) -> Result<Self, ConfigError> {
+        let count = planes(cfg.bits());
+        Ok(Self {
+            width,
+            count,
+            left: carver.take(count * width)?,
+            right: carver.take(count * width)?,
+            right_pixels: carver.take(width)?,
+        })
+    }
+
+    /// Split the census stage's current words (and copy its right pixel row) into the planes.
+    pub fn fill(&mut self, census: &Census<'_>) {
+        let w = self.width;
+        for k in 0..self.count {
+            let shift = 8 * k as u32;
+            let range = k * w..(k + 1) * w;
+            let (Some(left), Some(right)) =
+                (self.left.get_mut(range.clone()), self.right.get_mut(range))
+            else {
+                return;
+            };
+            for (x, p) in left.iter_mut().enumerate() {
+                *p = (census.left.get(x).unwrap_or(0) >> shift) as u8;
+            }
+            for (x, p) in right.iter_mut().rev().enumerate() {
+                *p = (census.right_reversed.get(x).unwrap_or(0) >> shift) as u8;
+            }
+        }
+        let reversed = census.right_pixels_reversed.iter().rev();
+        for (p, &v) in self.right_pixels.iter_mut().zip(reversed) {
+            *p = v;
+        }
+    }
+
+    fn plane(planes: &[u8], width: usize, k: usize) -> &[u8] {
+        planes.get(k * width..(k + 1) * width).unwrap_or_default()
+    }
+}
+
+/// Cost rows laid out by disparity: `out[d * width + x]` is the Hamming distance between left
+/// pixel `x` and right pixel `x - min - d`, plus the intensity term; disparities whose right
+/// pixel lies left of the image get `max_cost`. The same costs as [`match_costs`], transposed.
+///
+/// `left_pixels` is the left image row the planes were made from.
+///
+/// ```
+/// use weldstereo_core::census::{match_costs_by_disparity, AbsDiff, Census, CensusConfig, PixelPlanes};
+/// use weldstereo_core::storage::Carver;
+/// let cfg = CensusConfig::new(3, 1, false);
+/// let mut storage = [0u64; 64];
+/// let mut carver = Carver::new(&mut storage);
+/// let mut census = Census::new(cfg, 4, &mut carver).unwrap();
+/// let mut planes = PixelPlanes::new(&cfg, 4, &mut carver).unwrap();
+/// let (left, right) = ([10u8, 50, 20, 60], [50u8, 20, 60, 60]); // shifted by one pixel
+/// assert_eq!(census.push(&left, &right), Some(0));
+/// planes.fill(&census);
+/// let mut out = [0u8; 8];
+/// let ad = AbsDiff { shift: 0, cap: 0 };
+/// match_costs_by_disparity(&planes, census.centre_row(), ad, 0, 2, 9, &mut out);
+/// // At disparity 1, pixel 0 has no right pixel and pixels 2 and 3 match exactly.
+/// assert_eq!((out[4], out[6], out[7]), (9, 0, 0));
+/// ```
+pub fn match_costs_by_disparity(
+    planes: &PixelPlanes<'_>,
+    left_pixels: &[u8],
+    ad: AbsDiff,
+    min: u16,
+    num: u16,
+    max_cost: u8,
+    out: &mut [u8],
+) {
+    let w = planes.width;
+    for (d, row) in out
+        .chunks_exact_mut(w.max(1))
+        .take(usize::from(num))
+        .enumerate()
+    {
+        let start = (usize::from(min) + d).min(w);
+        let (off, on) = row.split_at_mut(start);
+        off.fill(max_cost);
+        let n = on.len();
+        let runs = Runs {
+            left_px: left_pixels.get(start..).unwrap_or_default(),
+            right_px: planes.right_pixels.get(..n).unwrap_or_default(),
+            ad,
+        };
+        let l = |k| {
+            PixelPlanes::plane(planes.left, w, k)
+                .get(start..)
+                .unwrap_or_default()
+        };
+        let r = |k| {
+            PixelPlanes::plane(planes.right, w, k)
+                .get(..n)
+                .unwrap_or_default()
+        };
+        match planes.count {
+            1 => runs.costs([l(0)], [r(0)], on),
+            2 => runs.costs([l(0), l(1)], [r(0), r(1)], on),
+            3 => runs.costs([l(0), l(1), l(2)], [r(0), r(1), r(2)], on),
+            4 => runs.costs(
+                core::array::from_fn::<_, 4, _>(l),
+                core::array::from_fn(r),
+                on,
+            ),
+            5 => runs.costs(
+                core::array::from_fn::<_, 5, _>(l),
+                core::array::from_fn(r),
+                on,
+            ),
+            6 => runs.costs(
+                core::array::from_fn::<_, 6, _>(l),
+                core::array::from_fn(r),
+                on,
+            ),
+            7 => runs.costs(
+                core::array::from_fn::<_, 7, _>(l),
+                core::array::from_fn(r),
+                on,
+            ),
+            _ => runs.costs(
+                core::array::from_fn::<_, 8, _>(l),
+                core::array::from_fn(r),
+                on,
+            ),
+        }
+    }
+}
+
+/// The pixel runs one disparity's costs pair up: left pixels from `min + d`, right pixels from 0.
+struct Runs<'r> {
+    left_px: &'r [u8],
+    right_px: &'r [u8],
+    ad: AbsDiff,
+}
+
+impl Runs<'_> {
+    /// `out[i]` = the distance between left plane bytes `i` and right plane bytes `i`, plus the
+    /// intensity term; in blocks of 32 (the last one ending at the end, recomputing some costs
+    /// to the same bits), a run shorter than a block pixel by pixel.
+    fn costs<const P: usize>(&self, left: [&[u8]; P], right: [&[u8]; P], out: &mut [u8]) {
+        const B: usize = 2 * LANES;
+        let n = out.len();
+        let short = |v: &[u8]| v.len() < n;
+        if left.iter().chain(&right).any(|v| short(v))
+            || short(self.left_px)
+            || short(self.right_px)
+        {
+            return;
+        }
+        if n < B {
+            for (i, o) in out.iter_mut().enumerate() {
+                let byte = |v: &[u8]| v.get(i).copied().unwrap_or(0);
+                let h: u32 = (0..P)
+                    .map(|k| (byte(left[k]) ^ byte(right[k])).count_ones())
+                    .sum();
+                *o = h as u8 + self.ad.term(byte(self.left_px), byte(self.right_px));
+            }
+            return;
+        }
+        let mut next = 0;
+        while next < n {
+            let at = next.min(n - B);
+            next = at + B;
+            if let Some(o) = out
+                .get_mut(at..at + B)
+                .and_then(|b| b.first_chunk_mut::<B>())
+            {
+                *o = self.block::<P, B>(left, right, at);
+            }
+        }
+    }
+
+    /// The `B` costs from `at` (every slice reaches `at + B`, checked by the caller).
+    #[inline(always)]
+    fn block<const P: usize, const B: usize>(
+        &self,
+        left: [&[u8]; P],
+        right: [&[u8]; P],
+        at: usize,
+    ) -> [u8; B] {
+        let (shift, cap) = (self.ad.shift.min(7), self.ad.cap);
+        let bytes = |v: &[u8]| *block::<B>(v, at).unwrap_or(&[0; B]);
+        let (lp, rp) = (bytes(self.left_px), bytes(self.right_px));
+        let mut o = [0u8; B];
+        for i in 0..B {
+            o[i] = ((lp[i].max(rp[i]) - lp[i].min(rp[i])) >> shift).min(cap);
+        }
+        for k in 0..P {
+            let (l, r) = (bytes(left[k]), bytes(right[k]));
+            for i in 0..B {
+                o[i] += (l[i] ^ r[i]).count_ones() as u8;
+            }
+        }
+        o
+    }
+}

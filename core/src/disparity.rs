@@ -213,6 +213,121 @@ impl<'a> Select<'a> {
         disp
     }
 
+    /// [`select`](Self::select) for a row laid out by disparity (`sums[d * width + x]`, as the
+    /// local box stage gives it): the same output as `select` on the transposed row.
+    ///
+    /// ```
+    /// use weldstereo_core::disparity::{Select, Selection, Subpixel, INVALID};
+    /// use weldstereo_core::storage::Carver;
+    /// let sel = Selection {
+    ///     min: 0,
+    ///     num: 4,
+    ///     uniqueness_percent: 0,
+    ///     lr_max_diff: None,
+    ///     subpixel: Subpixel::None,
+    ///     full_range: false,
+    ///     fill_occlusions: false,
+    /// };
+    /// let mut storage = [0u64; 16];
+    /// let mut stage = Select::new(sel, 3, &mut Carver::new(&mut storage)).unwrap();
+    /// // Disparity rows of three pixels; pixel 2's cheapest disparity is 1.
+    /// let sums = [9, 9, 9, 9, 9, 1, 9, 9, 5, 9, 9, 9];
+    /// let mut out = [0u16; 3];
+    /// stage.select_by_disparity(&sums, &mut out);
+    /// assert_eq!(out, [0, 0, 16]);
+    /// ```
+    pub fn select_by_disparity(&mut self, sums: &[u16], out: &mut [u16]) {
+        self.row_by_disparity(sums, out);
+        self.end_row(out);
+    }
+
+    /// [`select_by_disparity`](Self::select_by_disparity) before the left-right check: every
+    /// pixel's disparity, and the right view's winners for [`end_row`](Self::end_row).
+    pub fn row_by_disparity(&mut self, sums: &[u16], out: &mut [u16]) {
+        self.right_by_disparity(sums);
+        let width = self.left_best.len().min(out.len());
+        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
+        // Pixels left of `edge` have disparities whose right pixel is off the image.
+        let edge = (min + num).saturating_sub(1);
+        if width < LANES {
+            for x in 0..width {
+                let tile = left_tile::<1, true>(sums, width, x, (min, num));
+                self.finish(&tile, x, out);
+            }
+            return;
+        }
+        let mut next = 0;
+        while next < width {
+            // The last tile ends at the row's end; its overlap recomputes the same outputs.
+            let at = next.min(width - LANES);
+            next = at + LANES;
+            let tile = if at < edge {
+                left_tile::<LANES, true>(sums, width, at, (min, num))
+            } else {
+                left_tile::<LANES, false>(sums, width, at, (min, num))
+            };
+            self.finish(&tile, at, out);
+        }
+    }
+
+    /// The right view's winners from a row by disparity: right pixel `xr` at disparity `d` takes
+    /// the sum of left pixel `xr + min + d`; the smallest disparity wins ties. Stored reversed,
+    /// as [`pixel`](Self::pixel) leaves them.
+    fn right_by_disparity(&mut self, sums: &[u16]) {
+        let width = self.left_best.len();
+        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
+        let (Some(cost), Some(disp)) = (
+            self.right_cost.get_mut(..width),
+            self.right_disp.get_mut(..width),
+        ) else {
+            return;
+        };
+        cost.fill(u16::MAX);
+        disp.fill(u16::MAX);
+        for (d, row) in (0u16..).zip(sums.chunks_exact(width.max(1)).take(num)) {
+            let lefts = row
+                .get((min + usize::from(d)).min(width)..)
+                .unwrap_or_default();
+            for ((&v, c), r) in lefts.iter().zip(cost.iter_mut()).zip(disp.iter_mut()) {
+                fold_right(v, d, c, r);
+            }
+        }
+        cost.reverse();
+        disp.reverse();
+    }
+
+    /// The outputs of the `N` pixels of `tile` from `at`, as [`refine`] gives them.
+    fn finish<const N: usize>(&mut self, tile: &Tile<N>, at: usize, out: &mut [u16]) {
+        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
+        let percent = self.cfg.uniqueness_percent;
+        let keep = 100 - u32::from(percent.min(99));
+        for i in 0..N {
+            let (cost, rival) = (tile.least[i], tile.rival[i]);
+            // `unique`'s test: a rival more than one step away must cost `100 / keep` times more.
+            let unique = percent == 0 || u32::from(rival) * keep >= u32::from(cost) * 100;
+            let (best, mut disp) = if cost == u16::MAX || !unique {
+                (u16::MAX, INVALID)
+            } else {
+                let (m, p) = (tile.before[i], tile.after[i]);
+                let offset = if m == u16::MAX || p == u16::MAX {
+                    0
+                } else {
+                    self.cfg.subpixel.offset(m, cost, p)
+                };
+                let best = tile.first[i];
+                (best, to_output(self.cfg.min, usize::from(best), offset))
+            };
+            let x = at + i;
+            if self.cfg.full_range && (x + 1).saturating_sub(min) < num {
+                disp = INVALID;
+            }
+            if let (Some(o), Some(b)) = (out.get_mut(x), self.left_best.get_mut(x)) {
+                *o = disp;
+                *b = best;
+            }
+        }
+    }
+
     /// Finish a row: the left-right check over the row's disparities.
     pub fn end_row(&mut self, out: &mut [u16]) {
         if let Some(max_diff) = self.cfg.lr_max_diff {
@@ -247,25 +362,28 @@ impl<'a> Select<'a> {
 
     /// Among the pixels that failed the check (marked 1 in `left_best`), keep marked the
     /// occluded ones (see [`Selection::fill_occlusions`]); the others are mismatches.
+    ///
+    /// A failed pixel is a mismatch when some right pixel's winner lands on it, so each right
+    /// pixel marks where its winner lands (bit 2) and the failed pixels left unmarked are the
+    /// occluded ones: one pass over each view, not one over every failed pixel's disparities.
     fn mark_occluded(&mut self) {
         let width = self.left_best.len();
-        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
-        for (x, mark) in self.left_best.iter_mut().enumerate() {
-            if *mark == 0 {
-                continue;
+        let min = usize::from(self.cfg.min);
+        let right = self
+            .right_cost
+            .iter()
+            .zip(self.right_disp.iter())
+            .take(width);
+        for (r, (&cost, &disp)) in right.enumerate() {
+            // Reversed index `r` is right pixel `width - 1 - r`; one no left pixel reached this
+            // row (cost MAX) has no winner.
+            let lands = width - 1 - r + min + usize::from(disp);
+            if let (true, Some(mark)) = (cost != u16::MAX, self.left_best.get_mut(lands)) {
+                *mark |= 2;
             }
-            let fit = (x + 1).saturating_sub(min).min(num);
-            let start = width - 1 - x + min;
-            let range = start..start + fit;
-            let disp = self.right_disp.get(range.clone()).unwrap_or_default();
-            let cost = self.right_cost.get(range).unwrap_or_default();
-            // A right pixel no left pixel reached this row (cost MAX) has no winner.
-            let consistent = disp
-                .iter()
-                .zip(cost)
-                .zip(0u16..)
-                .any(|((&r, &c), d)| c != u16::MAX && r == d);
-            *mark = u16::from(!consistent);
+        }
+        for mark in self.left_best.iter_mut() {
+            *mark = u16::from(*mark == 1);
         }
     }
 
@@ -319,10 +437,93 @@ fn refine(cfg: &Selection, s: &[u16], best: usize, cost: u16, is_unique: bool) -
         (Some(m), Some(p)) => cfg.subpixel.offset(m, cost, p),
         _ => 0,
     };
+    (best as u16, to_output(cfg.min, best, offset))
+}
+
+/// The output disparity (1/16 px) of winner index `best` refined by `offset` (1/16 px).
+fn to_output(min: u16, best: usize, offset: i32) -> u16 {
     let scale = i32::from(SUBPIXEL_SCALE);
-    let whole = (i32::from(cfg.min) + best as i32) * scale;
-    let disp = (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16;
-    (best as u16, disp)
+    let whole = (i32::from(min) + best as i32) * scale;
+    (whole + offset).clamp(0, i32::from(INVALID) - 1) as u16
+}
+
+/// What one pass over a tile of `N` pixels' costs by disparity finds, lane by lane: the winner's
+/// cost and index, its neighbours' costs (`u16::MAX` where absent) and the cheapest rival more
+/// than one step from it.
+struct Tile<const N: usize> {
+    least: [u16; N],
+    first: [u16; N],
+    before: [u16; N],
+    after: [u16; N],
+    rival: [u16; N],
+}
+
+/// `yes` if `c`, else `no`, as a branch-free select that compiles to a vector blend.
+#[inline(always)]
+fn pick_lane(c: bool, yes: u16, no: u16) -> u16 {
+    let m = 0u16.wrapping_sub(u16::from(c));
+    (yes & m) | (no & !m)
+}
+
+/// One pass over the disparity rows of the `N` pixels from `at` (`sums[d * width + at + i]`).
+/// `MASKED` ignores disparities whose right pixel is off the image (needed left of
+/// `min + num - 1`).
+///
+/// The rival is kept without a second pass: `lag` is the minimum of the costs up to two steps
+/// back, which becomes the rival on the winner's left whenever a new winner appears, and `post`
+/// gathers the costs from two steps past the winner.
+#[inline(never)]
+fn left_tile<const N: usize, const MASKED: bool>(
+    sums: &[u16],
+    width: usize,
+    at: usize,
+    (min, num): (usize, usize),
+) -> Tile<N> {
+    let mut valid = [0u16; N];
+    for (i, v) in valid.iter_mut().enumerate() {
+        *v = (at + i + 1).saturating_sub(min).min(num) as u16;
+    }
+    let none = [u16::MAX; N];
+    let (mut least, mut first, mut before, mut after) = (none, none, none, none);
+    let (mut pre, mut post, mut lag, mut prev, mut prev2) = (none, none, none, none, none);
+    for (d, row) in (0u16..).zip(sums.chunks_exact(width.max(1)).take(num)) {
+        let Some(s) = row.get(at..at + N).and_then(|b| b.first_chunk::<N>()) else {
+            break;
+        };
+        for i in 0..N {
+            let v = if MASKED {
+                s[i] | 0u16.wrapping_sub(u16::from(d >= valid[i]))
+            } else {
+                s[i]
+            };
+            lag[i] = lag[i].min(prev2[i]);
+            // The winner is always behind `d`, so "more than one step past it" is "not the next
+            // step" (before any winner, every cost seen was `u16::MAX`, which changes nothing).
+            let next = first[i].wrapping_add(1) == d;
+            let m = least[i].min(v);
+            let keep = m == least[i];
+            let far_min = post[i].min(v);
+            after[i] = pick_lane(keep, pick_lane(next, v, after[i]), u16::MAX);
+            post[i] = pick_lane(keep, pick_lane(next, post[i], far_min), u16::MAX);
+            before[i] = pick_lane(keep, before[i], prev[i]);
+            pre[i] = pick_lane(keep, pre[i], lag[i]);
+            first[i] = pick_lane(keep, first[i], d);
+            least[i] = m;
+            prev2[i] = prev[i];
+            prev[i] = v;
+        }
+    }
+    let mut rival = none;
+    for i in 0..N {
+        rival[i] = pre[i].min(post[i]);
+    }
+    Tile {
+        least,
+        first,
+        before,
+        after,
+        rival,
+    }
 }
 
 /// What one pass over a pixel's costs finds: the winner and its cost, and the cheapest rival

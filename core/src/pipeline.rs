@@ -4,7 +4,7 @@
 //! [`Census`] (ring of `census.height` pixel rows) →
 //! [`match_census_costs`](crate::census::match_census_costs) (one cost row) →
 //! [`Aggregator`] (SGM: no delay; local box: `height / 2` rows), which hands each pixel's
-//! aggregated costs to →
+//! aggregated costs (SGM), or a whole row of box sums by disparity (local), to →
 //! [`Select`] (winner, uniqueness, subpixel; left-right check at the end of the row) →
 //! [`Median`] (one row of delay).
 //!
@@ -12,7 +12,7 @@
 //! of a frame leave through [`StereoMatcher::finish`].
 
 use crate::aggregate::{Aggregation, Aggregator};
-use crate::census::{self, AbsDiff, Census, CensusConfig};
+use crate::census::{self, AbsDiff, Census, CensusConfig, PixelPlanes};
 use crate::disparity::{
     Median, Select, Selection, Subpixel, INVALID, MAX_DISPARITY, SUBPIXEL_SCALE,
 };
@@ -218,8 +218,12 @@ impl StereoConfig {
 /// The stages and their buffers, carved from one storage in a fixed order.
 struct Parts<'a> {
     census: Census<'a>,
+    /// The census words as byte planes in pixel order, for the local box's costs by disparity.
+    planes: Option<PixelPlanes<'a>>,
     costs: &'a mut [u8],
     aggregator: Aggregator<'a>,
+    /// The local box's output row (by disparity); empty for SGM.
+    sums: &'a mut [u16],
     select: Select<'a>,
     raw: &'a mut [u16],
     median: Option<Median<'a>>,
@@ -231,10 +235,17 @@ impl<'a> Parts<'a> {
         cfg.validate()?;
         let (w, n) = (cfg.width, usize::from(cfg.num_disparities));
         let max_cost = cfg.intensity.max_cost(cfg.census.bits())?;
+        let local = matches!(cfg.aggregation, Aggregation::Local { .. });
         Ok(Self {
             census: Census::new(cfg.census, w, carver)?,
+            planes: if local {
+                Some(PixelPlanes::new(&cfg.census, w, carver)?)
+            } else {
+                None
+            },
             costs: carver.take(w * n)?,
             aggregator: Aggregator::new(cfg.aggregation, max_cost, w, n, carver)?,
+            sums: carver.take(if local { w * n } else { 0 })?,
             select: Select::new(cfg.selection(), w, carver)?,
             raw: carver.take(w)?,
             median: if cfg.median {
@@ -458,30 +469,52 @@ impl<'a> StereoMatcher<'a> {
 
     fn after_census(&mut self, out: &mut [u16]) -> Option<u32> {
         let p = &mut self.parts;
-        census::match_census_costs(
-            &p.census,
+        let (ad, min, num) = (
             self.cfg.intensity,
             self.cfg.min_disparity,
             self.cfg.num_disparities,
-            p.costs,
         );
+        let max_cost = ad.max_cost(self.cfg.census.bits()).unwrap_or(u8::MAX);
+        match p.planes.as_mut() {
+            Some(planes) => {
+                planes.fill(&p.census);
+                let left = p.census.centre_row();
+                census::match_costs_by_disparity(planes, left, ad, min, num, max_cost, p.costs);
+            }
+            None => census::match_census_costs(&p.census, ad, min, num, p.costs),
+        }
         if let Some(masks) = p.masks.as_ref() {
-            let max_cost = self
-                .cfg
-                .intensity
-                .max_cost(self.cfg.census.bits())
-                .unwrap_or(u8::MAX);
-            let range = (self.cfg.min_disparity, self.cfg.num_disparities);
-            masks.invalidate_costs(self.next_centre, p.costs, range, max_cost);
+            let by_disparity = p.planes.is_some();
+            masks.invalidate_costs(
+                self.next_centre,
+                p.costs,
+                (min, num),
+                max_cost,
+                by_disparity,
+            );
         }
         self.next_centre += 1;
-        // Each pixel's aggregated costs go straight to selection, so the row of sums is never
-        // stored.
         let (select, raw) = (&mut p.select, &mut *p.raw);
-        select.begin_row();
-        let row = p
-            .aggregator
-            .push_each(p.costs, p.census.centre_row(), select_into(select, raw));
+        let guide = p.census.centre_row();
+        let row = match &mut p.aggregator {
+            Aggregator::Local(a) => {
+                let row = a.push(p.costs, p.sums);
+                if row {
+                    select.row_by_disparity(p.sums, raw);
+                }
+                row
+            }
+            // Each pixel's aggregated costs go straight to selection, so SGM's row of sums is
+            // never stored.
+            Aggregator::Sgm8(a) => {
+                select.begin_row();
+                a.push_each(p.costs, guide, select_into(select, raw))
+            }
+            Aggregator::Sgm16(a) => {
+                select.begin_row();
+                a.push_each(p.costs, guide, select_into(select, raw))
+            }
+        };
         if row {
             self.after_selection(out)
         } else {
@@ -492,9 +525,16 @@ impl<'a> StereoMatcher<'a> {
     /// At the end of a frame: the next delayed row of the aggregator, selected into `raw`.
     fn flush_aggregator(&mut self) -> bool {
         let p = &mut self.parts;
-        let (select, raw) = (&mut p.select, &mut *p.raw);
-        select.begin_row();
-        p.aggregator.flush_each(select_into(select, raw))
+        match &mut p.aggregator {
+            Aggregator::Local(a) => {
+                let row = a.flush(p.sums);
+                if row {
+                    p.select.row_by_disparity(p.sums, p.raw);
+                }
+                row
+            }
+            Aggregator::Sgm8(_) | Aggregator::Sgm16(_) => false,
+        }
     }
 
     fn after_selection(&mut self, out: &mut [u16]) -> Option<u32> {
@@ -593,13 +633,32 @@ impl<'a> Masks<'a> {
     /// Give the matching costs of census row `row` that involve an invalid pixel the cost of an
     /// off-image match, so aggregation carries no information from them: all of an invalid
     /// left pixel's, and those of disparities landing on an invalid right pixel.
-    fn invalidate_costs(&self, row: u32, costs: &mut [u8], (min, num): (u16, u16), max_cost: u8) {
+    /// `by_disparity` says how the cost row is laid out (see [`crate::aggregate`]).
+    fn invalidate_costs(
+        &self,
+        row: u32,
+        costs: &mut [u8],
+        (min, num): (u16, u16),
+        max_cost: u8,
+        by_disparity: bool,
+    ) {
         let at = self.slot(row);
         let w = self.width;
         let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
             return;
         };
         let (min, num) = (usize::from(min), usize::from(num));
+        if by_disparity {
+            for (d, row) in costs.chunks_exact_mut(w.max(1)).take(num).enumerate() {
+                for (x, (c, &ok)) in row.iter_mut().zip(left).enumerate() {
+                    let lands = x.checked_sub(min + d).and_then(|xr| right.get(xr));
+                    if ok == 0 || lands == Some(&0) {
+                        *c = max_cost;
+                    }
+                }
+            }
+            return;
+        }
         // Invalid right pixels among x - min - num + 1 ..= x - min, kept as x advances.
         let mut invalid = 0usize;
         let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
@@ -639,6 +698,40 @@ impl<'a> Masks<'a> {
             if ok == 0 || !matches!(lands, Some(v) if v != 0) {
                 *d = INVALID;
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Invalidation by disparity is invalidation by pixel, transposed.
+    #[test]
+    fn invalidation_is_the_same_in_both_layouts() {
+        let (w, min, num) = (23usize, 2u16, 7u16);
+        let n = usize::from(num);
+        let mut storage = [0u64; 64];
+        let mut carver = Carver::new(&mut storage);
+        let mut masks = Masks::new(w, 1, &mut carver).unwrap_or_else(|e| panic!("{e}"));
+        let left: [u8; 23] = core::array::from_fn(|x| u8::from(x % 5 != 3));
+        let right: [u8; 23] = core::array::from_fn(|x| u8::from(x % 7 != 1));
+        masks.store(0, Some((&left, &right)), (&[0; 23], &[0; 23]), None);
+        let mut seed = 7u32;
+        let mut by_pixel = [0u8; 23 * 7];
+        for c in by_pixel.iter_mut() {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            *c = (seed >> 27) as u8;
+        }
+        let mut by_disparity = [0u8; 23 * 7];
+        for (i, c) in by_disparity.iter_mut().enumerate() {
+            *c = by_pixel[(i % w) * n + i / w];
+        }
+        masks.invalidate_costs(0, &mut by_pixel, (min, num), 99, false);
+        masks.invalidate_costs(0, &mut by_disparity, (min, num), 99, true);
+        assert!(by_pixel.contains(&99));
+        for (i, &c) in by_disparity.iter().enumerate() {
+            assert_eq!(c, by_pixel[(i % w) * n + i / w], "x {} d {}", i % w, i / w);
         }
     }
 }
