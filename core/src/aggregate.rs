@@ -702,6 +702,22 @@ impl<'a> Local<'a> {
     /// Push one cost row (by disparity); returns `true` when `out` holds the box sums of a
     /// delayed row (by disparity).
     pub fn push(&mut self, costs: &[u8], out: &mut [u16]) -> bool {
+        self.push_rows(costs, out, |_, _| {})
+    }
+
+    /// At the end of a frame: replicate the last cost row until one more row is produced.
+    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+        self.flush_rows(out, |_, _| {})
+    }
+
+    /// [`push`](Self::push), handing each disparity's row of box sums to `each(d, row)` as it
+    /// is finished, while it is still in the cache.
+    pub fn push_rows(
+        &mut self,
+        costs: &[u8],
+        out: &mut [u16],
+        each: impl FnMut(usize, &[u16]),
+    ) -> bool {
         let n = self.row_len();
         if self.pushed == 0 {
             // Top border: the ring starts as copies of the first row.
@@ -723,11 +739,11 @@ impl<'a> Local<'a> {
         }
         self.pushed += 1;
         self.received += 1;
-        self.emit(out)
+        self.emit(out, each)
     }
 
-    /// At the end of a frame: replicate the last cost row until one more row is produced.
-    pub fn flush(&mut self, out: &mut [u16]) -> bool {
+    /// [`flush`](Self::flush), handing each disparity's row to `each(d, row)`.
+    pub fn flush_rows(&mut self, out: &mut [u16], mut each: impl FnMut(usize, &[u16])) -> bool {
         let n = self.row_len();
         while self.received > self.produced {
             let newest = self.head;
@@ -740,14 +756,14 @@ impl<'a> Local<'a> {
             };
             update_columns(self.columns, dst, src);
             self.pushed += 1;
-            if self.emit(out) {
+            if self.emit(out, &mut each) {
                 return true;
             }
         }
         false
     }
 
-    fn emit(&mut self, out: &mut [u16]) -> bool {
+    fn emit(&mut self, out: &mut [u16], mut each: impl FnMut(usize, &[u16])) -> bool {
         let Some(centre) = self.pushed.checked_sub(1 + self.box_height as u32 / 2) else {
             return false;
         };
@@ -755,8 +771,10 @@ impl<'a> Local<'a> {
             return false;
         }
         let (w, radius) = (self.width.max(1), self.box_width / 2);
-        for (col, o) in self.columns.chunks_exact(w).zip(out.chunks_exact_mut(w)) {
+        let rows = self.columns.chunks_exact(w).zip(out.chunks_exact_mut(w));
+        for (d, (col, o)) in rows.enumerate() {
             box_row(col, radius, self.scratch, o);
+            each(d, o);
         }
         self.produced += 1;
         true

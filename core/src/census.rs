@@ -1096,6 +1096,16 @@ pub fn match_costs_by_disparity(
     }
 }
 
+/// The first `n` entries of `v` (empty when shorter).
+fn head(v: &[u8], n: usize) -> &[u8] {
+    v.get(..n).unwrap_or_default()
+}
+
+/// `v` from `at` (empty past its end).
+fn from(v: &[u8], at: usize) -> &[u8] {
+    v.get(at..).unwrap_or_default()
+}
+
 /// The pixel runs one disparity's costs pair up: left pixels from `min + d`, right pixels from 0.
 struct Runs<'r> {
     left_px: &'r [u8],
@@ -1117,6 +1127,12 @@ impl Runs<'_> {
         {
             return;
         }
+        if let ([l0, l1], [r0, r1]) = (left.as_slice(), right.as_slice()) {
+            if n >= B {
+                self.costs2((l0, l1), (r0, r1), out);
+                return;
+            }
+        }
         if n < B {
             for (i, o) in out.iter_mut().enumerate() {
                 let byte = |v: &[u8]| v.get(i).copied().unwrap_or(0);
@@ -1137,6 +1153,39 @@ impl Runs<'_> {
             {
                 *o = self.block::<P, B>(left, right, at);
             }
+        }
+    }
+
+    /// [`costs`](Self::costs) for two planes (census windows of 9 to 16 bits, the local
+    /// mode's), with every slice cut to the run first so that the blocks need no checks; the
+    /// last block ends at the end.
+    fn costs2(&self, (l0, l1): (&&[u8], &&[u8]), (r0, r1): (&&[u8], &&[u8]), out: &mut [u8]) {
+        const B: usize = 2 * LANES;
+        let n = out.len();
+        let (l0, l1, r0, r1) = (head(l0, n), head(l1, n), head(r0, n), head(r1, n));
+        let (lp, rp) = (head(self.left_px, n), head(self.right_px, n));
+        let (shift, cap) = (self.ad.shift.min(7), self.ad.cap);
+        let kernel =
+            |o: &mut [u8], l0: &[u8], l1: &[u8], r0: &[u8], r1: &[u8], lp: &[u8], rp: &[u8]| {
+                let cells = o.iter_mut().zip(l0.iter().zip(l1)).zip(r0.iter().zip(r1));
+                for (((o, (&a0, &a1)), (&b0, &b1)), (&x, &y)) in cells.zip(lp.iter().zip(rp)) {
+                    let h = (a0 ^ b0).count_ones() + (a1 ^ b1).count_ones();
+                    *o = h as u8 + ((x.max(y) - x.min(y)) >> shift).min(cap);
+                }
+            };
+        let blocks = out
+            .chunks_exact_mut(B)
+            .zip(l0.chunks_exact(B).zip(l1.chunks_exact(B)))
+            .zip(r0.chunks_exact(B).zip(r1.chunks_exact(B)))
+            .zip(lp.chunks_exact(B).zip(rp.chunks_exact(B)));
+        for (((o, (a0, a1)), (b0, b1)), (x, y)) in blocks {
+            kernel(o, a0, a1, b0, b1, x, y);
+        }
+        if !n.is_multiple_of(B) {
+            let at = n.saturating_sub(B);
+            let o = out.get_mut(at..).unwrap_or_default();
+            let (l0, l1, r0, r1) = (from(l0, at), from(l1, at), from(r0, at), from(r1, at));
+            kernel(o, l0, l1, r0, r1, from(lp, at), from(rp, at));
         }
     }
 

@@ -237,14 +237,59 @@ impl<'a> Select<'a> {
     /// assert_eq!(out, [0, 0, 16]);
     /// ```
     pub fn select_by_disparity(&mut self, sums: &[u16], out: &mut [u16]) {
+        let width = self.left_best.len().max(1);
+        self.begin_by_disparity();
+        for (d, row) in sums
+            .chunks_exact(width)
+            .take(usize::from(self.cfg.num))
+            .enumerate()
+        {
+            self.right_row(d, row);
+        }
         self.row_by_disparity(sums, out);
         self.end_row(out);
     }
 
-    /// [`select_by_disparity`](Self::select_by_disparity) before the left-right check: every
-    /// pixel's disparity, and the right view's winners for [`end_row`](Self::end_row).
+    /// Start a row by disparity: [`right_row`](Self::right_row) for every disparity row (as
+    /// the box stage finishes each, while it is in the cache), then
+    /// [`row_by_disparity`](Self::row_by_disparity) and [`end_row`](Self::end_row).
+    pub fn begin_by_disparity(&mut self) {
+        let width = self.left_best.len();
+        for v in [&mut *self.right_cost, &mut *self.right_disp] {
+            if let Some(v) = v.get_mut(..width) {
+                v.fill(u16::MAX);
+            }
+        }
+    }
+
+    /// Fold disparity row `d` (`width` box sums) into the right view's winners: right pixel
+    /// `xr` takes the sum of left pixel `xr + min + d`; the smallest disparity wins ties.
+    pub fn right_row(&mut self, d: usize, row: &[u16]) {
+        let width = self.left_best.len();
+        let (Some(cost), Some(disp)) = (
+            self.right_cost.get_mut(..width),
+            self.right_disp.get_mut(..width),
+        ) else {
+            return;
+        };
+        let lefts = run(row, usize::from(self.cfg.min) + d);
+        let index = d as u16;
+        for (&v, (c, r)) in lefts.iter().zip(cost.iter_mut().zip(disp.iter_mut())) {
+            fold_right(v, index, c, r);
+        }
+    }
+
+    /// Every pixel's disparity from a row by disparity (`sums[d * width + x]`), once every
+    /// disparity row went through [`right_row`](Self::right_row); the left-right check is
+    /// [`end_row`](Self::end_row)'s.
     pub fn row_by_disparity(&mut self, sums: &[u16], out: &mut [u16]) {
-        self.right_by_disparity(sums);
+        // The right view's winners in reverse pixel order, as [`pixel`](Self::pixel) leaves them.
+        let width = self.left_best.len();
+        for v in [&mut *self.right_cost, &mut *self.right_disp] {
+            if let Some(v) = v.get_mut(..width) {
+                v.reverse();
+            }
+        }
         let width = self.left_best.len().min(out.len());
         let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
         // Pixels left of `edge` have disparities whose right pixel is off the image.
@@ -268,32 +313,6 @@ impl<'a> Select<'a> {
             };
             self.finish(&tile, at, out);
         }
-    }
-
-    /// The right view's winners from a row by disparity: right pixel `xr` at disparity `d` takes
-    /// the sum of left pixel `xr + min + d`; the smallest disparity wins ties. Stored reversed,
-    /// as [`pixel`](Self::pixel) leaves them.
-    fn right_by_disparity(&mut self, sums: &[u16]) {
-        let width = self.left_best.len();
-        let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
-        let (Some(cost), Some(disp)) = (
-            self.right_cost.get_mut(..width),
-            self.right_disp.get_mut(..width),
-        ) else {
-            return;
-        };
-        cost.fill(u16::MAX);
-        disp.fill(u16::MAX);
-        for (d, row) in (0u16..).zip(sums.chunks_exact(width.max(1)).take(num)) {
-            let lefts = row
-                .get((min + usize::from(d)).min(width)..)
-                .unwrap_or_default();
-            for ((&v, c), r) in lefts.iter().zip(cost.iter_mut()).zip(disp.iter_mut()) {
-                fold_right(v, d, c, r);
-            }
-        }
-        cost.reverse();
-        disp.reverse();
     }
 
     /// The outputs of the `N` pixels of `tile` from `at`, as [`refine`] gives them.
@@ -458,6 +477,11 @@ struct Tile<const N: usize> {
     rival: [u16; N],
 }
 
+/// `row` from `start` (empty past its end).
+fn run(row: &[u16], start: usize) -> &[u16] {
+    row.get(start.min(row.len())..).unwrap_or_default()
+}
+
 /// `yes` if `c`, else `no`, as a branch-free select that compiles to a vector blend.
 #[inline(always)]
 fn pick_lane(c: bool, yes: u16, no: u16) -> u16 {
@@ -483,46 +507,101 @@ fn left_tile<const N: usize, const MASKED: bool>(
     for (i, v) in valid.iter_mut().enumerate() {
         *v = (at + i + 1).saturating_sub(min).min(num) as u16;
     }
-    let none = [u16::MAX; N];
-    let (mut least, mut first, mut before, mut after) = (none, none, none, none);
-    let (mut pre, mut post, mut lag, mut prev, mut prev2) = (none, none, none, none, none);
-    for (d, row) in (0u16..).zip(sums.chunks_exact(width.max(1)).take(num)) {
-        let Some(s) = row.get(at..at + N).and_then(|b| b.first_chunk::<N>()) else {
+    let w = width.max(1);
+    let lanes = |row: &[u16]| {
+        row.get(at..at + N)
+            .and_then(|b| b.first_chunk::<N>())
+            .copied()
+    };
+    let mut t = Lanes::<N>::new();
+    // Two disparity rows a step: half the loop's bookkeeping.
+    let pairs = sums.get(..num * w).unwrap_or_default().chunks_exact(2 * w);
+    let odd = pairs.remainder();
+    let mut d = 0u16;
+    for pair in pairs {
+        let (a, b) = pair.split_at(w);
+        let (Some(a), Some(b)) = (lanes(a), lanes(b)) else {
             break;
         };
+        t.step::<MASKED>(d, &a, &valid);
+        t.step::<MASKED>(d + 1, &b, &valid);
+        d += 2;
+    }
+    if let Some(s) = lanes(odd) {
+        t.step::<MASKED>(d, &s, &valid);
+    }
+    t.tile()
+}
+
+/// The running state of [`left_tile`], one lane per pixel.
+struct Lanes<const N: usize> {
+    least: [u16; N],
+    first: [u16; N],
+    before: [u16; N],
+    after: [u16; N],
+    pre: [u16; N],
+    post: [u16; N],
+    lag: [u16; N],
+    prev: [u16; N],
+    prev2: [u16; N],
+}
+
+impl<const N: usize> Lanes<N> {
+    fn new() -> Self {
+        let none = [u16::MAX; N];
+        Self {
+            least: none,
+            first: none,
+            before: none,
+            after: none,
+            pre: none,
+            post: none,
+            lag: none,
+            prev: none,
+            prev2: none,
+        }
+    }
+
+    /// Take disparity `d`'s costs `s`; `MASKED` ignores the lanes whose `valid` count it
+    /// reaches.
+    #[inline(always)]
+    fn step<const MASKED: bool>(&mut self, d: u16, s: &[u16; N], valid: &[u16; N]) {
         for i in 0..N {
             let v = if MASKED {
                 s[i] | 0u16.wrapping_sub(u16::from(d >= valid[i]))
             } else {
                 s[i]
             };
-            lag[i] = lag[i].min(prev2[i]);
+            self.lag[i] = self.lag[i].min(self.prev2[i]);
             // The winner is always behind `d`, so "more than one step past it" is "not the next
             // step" (before any winner, every cost seen was `u16::MAX`, which changes nothing).
-            let next = first[i].wrapping_add(1) == d;
-            let m = least[i].min(v);
-            let keep = m == least[i];
-            let far_min = post[i].min(v);
-            after[i] = pick_lane(keep, pick_lane(next, v, after[i]), u16::MAX);
-            post[i] = pick_lane(keep, pick_lane(next, post[i], far_min), u16::MAX);
-            before[i] = pick_lane(keep, before[i], prev[i]);
-            pre[i] = pick_lane(keep, pre[i], lag[i]);
-            first[i] = pick_lane(keep, first[i], d);
-            least[i] = m;
-            prev2[i] = prev[i];
-            prev[i] = v;
+            let next = self.first[i].wrapping_add(1) == d;
+            let m = self.least[i].min(v);
+            let keep = m == self.least[i];
+            let far_min = self.post[i].min(v);
+            self.after[i] = pick_lane(keep, pick_lane(next, v, self.after[i]), u16::MAX);
+            self.post[i] = pick_lane(keep, pick_lane(next, self.post[i], far_min), u16::MAX);
+            self.before[i] = pick_lane(keep, self.before[i], self.prev[i]);
+            self.pre[i] = pick_lane(keep, self.pre[i], self.lag[i]);
+            self.first[i] = pick_lane(keep, self.first[i], d);
+            self.least[i] = m;
+            self.prev2[i] = self.prev[i];
+            self.prev[i] = v;
         }
     }
-    let mut rival = none;
-    for i in 0..N {
-        rival[i] = pre[i].min(post[i]);
-    }
-    Tile {
-        least,
-        first,
-        before,
-        after,
-        rival,
+
+    fn tile(&self) -> Tile<N> {
+        let mut rival = [u16::MAX; N];
+        for (r, (&pre, &post)) in rival.iter_mut().zip(self.pre.iter().zip(&self.post)) {
+            *r = pre.min(post);
+        }
+        Tile {
+            least: self.least,
+            first: self.first,
+            before: self.before,
+            after: self.after,
+            rival,
+        }
     }
 }
 

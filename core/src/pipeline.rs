@@ -498,7 +498,8 @@ impl<'a> StereoMatcher<'a> {
         let guide = p.census.centre_row();
         let row = match &mut p.aggregator {
             Aggregator::Local(a) => {
-                let row = a.push(p.costs, p.sums);
+                select.begin_by_disparity();
+                let row = a.push_rows(p.costs, p.sums, |d, sums| select.right_row(d, sums));
                 if row {
                     select.row_by_disparity(p.sums, raw);
                 }
@@ -527,7 +528,9 @@ impl<'a> StereoMatcher<'a> {
         let p = &mut self.parts;
         match &mut p.aggregator {
             Aggregator::Local(a) => {
-                let row = a.flush(p.sums);
+                let select = &mut p.select;
+                select.begin_by_disparity();
+                let row = a.flush_rows(p.sums, |d, sums| select.right_row(d, sums));
                 if row {
                     p.select.row_by_disparity(p.sums, p.raw);
                 }
