@@ -11,7 +11,7 @@
 //! | module | stage | memory it holds |
 //! |---|---|---|
 //! | [`rectify`] | raw rows to rectified rows through a coarse remap table | ring of raw rows per camera |
-//! | [`census`] | census transform, Hamming cost | `census.height` padded pixel rows per image |
+//! | [`census`] | census transform, Hamming cost (rows by pixel for SGM, by disparity for the box) | `census.height` padded pixel rows per image; for the box, byte planes in pixel order |
 //! | [`aggregate`] | local box sum or SGM (4 causal paths, and by default the path from the right) | box: ring of cost rows; SGM: previous row of path costs (and the row's right-path costs) |
 //! | [`disparity`] | winner, uniqueness, subpixel, left-right check, 3x3 median | a few rows |
 //! | [`geometry`] | disparity to mm through `Q`; robust plane and line fits | none |
@@ -20,7 +20,7 @@
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
 //! | [`selftest`] | a built-in frame and bead section, and checksums of the matcher's rows and the measures: firmware and host must agree | the caller's storage |
-//! | [`pipeline`] | joins the stages; aggregation hands each pixel to selection | one cost row |
+//! | [`pipeline`] | joins the stages; SGM hands each pixel to selection, the box a row by disparity | one cost row; for the box, one row of box sums |
 //!
 //! The rectifier ([`rectify::StereoRectifier`]) hands each rectified row pair, with its
 //! validity, to a sink; feeding it to

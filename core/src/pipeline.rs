@@ -2,7 +2,9 @@
 //!
 //! Stages, in the order rows flow through them:
 //! [`Census`] (ring of `census.height` pixel rows) →
-//! [`match_census_costs`](crate::census::match_census_costs) (one cost row) →
+//! [`match_census_costs`](crate::census::match_census_costs) (SGM) or
+//! [`match_costs_by_disparity`](crate::census::match_costs_by_disparity) (local box) (one cost
+//! row) →
 //! [`Aggregator`] (SGM: no delay; local box: `height / 2` rows), which hands each pixel's
 //! aggregated costs (SGM), or a whole row of box sums by disparity (local), to →
 //! [`Select`] (winner, uniqueness, subpixel; left-right check at the end of the row) →
