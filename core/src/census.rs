@@ -988,12 +988,8 @@ impl<'a> PixelPlanes<'a> {
             else {
                 return;
             };
-            for (x, p) in left.iter_mut().enumerate() {
-                *p = (census.left.get(x).unwrap_or(0) >> shift) as u8;
-            }
-            for (x, p) in right.iter_mut().rev().enumerate() {
-                *p = (census.right_reversed.get(x).unwrap_or(0) >> shift) as u8;
-            }
+            split(&census.left, shift, left.iter_mut());
+            split(&census.right_reversed, shift, right.iter_mut().rev());
         }
         let reversed = census.right_pixels_reversed.iter().rev();
         for (p, &v) in self.right_pixels.iter_mut().zip(reversed) {
@@ -1003,6 +999,18 @@ impl<'a> PixelPlanes<'a> {
 
     fn plane(planes: &[u8], width: usize, k: usize) -> &[u8] {
         planes.get(k * width..(k + 1) * width).unwrap_or_default()
+    }
+}
+
+/// Byte `shift / 8` of each word into `out`, in order.
+fn split<'o>(words: &Words<'_>, shift: u32, out: impl Iterator<Item = &'o mut u8>) {
+    match words {
+        Words::Narrow(w) => out
+            .zip(w.iter())
+            .for_each(|(p, &v)| *p = (v >> shift) as u8),
+        Words::Wide(w) => out
+            .zip(w.iter())
+            .for_each(|(p, &v)| *p = (v >> shift) as u8),
     }
 }
 
