@@ -241,6 +241,28 @@ fn local_box_matches_the_naive_box_sum() {
 }
 
 #[test]
+fn a_box_wider_than_the_row_still_sums_the_replicated_edges() {
+    // Built through `Aggregator::new`, which does not check the box against the width.
+    let (w, h, num) = (4usize, 3usize, 2usize);
+    let c: Vec<u8> = (0..w * h * num).map(|i| (i * 7 % 11) as u8).collect();
+    let guide = Img {
+        w,
+        h,
+        px: vec![0; w * h],
+    };
+    let mode = Aggregation::Local {
+        width: 9,
+        height: 1,
+    };
+    let got = transpose_rows(
+        &stream_aggregate(mode, &transpose_rows(&c, num, w), &guide, num, 24),
+        w,
+        num,
+    );
+    assert_eq!(got, boxsum(&c, w, h, num, 9, 1));
+}
+
+#[test]
 fn selection_matches_the_naive_winner_and_consistency_check() {
     let mut rng = Lcg(99);
     // Widths under 16 take selection by disparity's pixel-by-pixel path.

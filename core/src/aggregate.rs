@@ -656,7 +656,7 @@ pub struct Local<'a> {
     num: usize,
     ring: &'a mut [u8],
     columns: &'a mut [u16],
-    /// A padded row of column sums and a row of partial box sums.
+    /// A row of partial box sums.
     scratch: &'a mut [u16],
     head: usize,
     pushed: u32,
@@ -679,7 +679,7 @@ impl<'a> Local<'a> {
             num,
             ring: carver.take(usize::from(bh) * width * num)?,
             columns: carver.take(width * num)?,
-            scratch: carver.take(2 * (width + usize::from(bw)))?,
+            scratch: carver.take(width)?,
             head: 0,
             pushed: 0,
             received: 0,
@@ -790,23 +790,53 @@ fn update_columns(columns: &mut [u16], oldest: &mut [u8], newest: &[u8]) {
 }
 
 /// One disparity's horizontal box sum: `out[x]` = the sum of `col` over `x - radius ..= x +
-/// radius`, edge columns replicated. `scratch` holds the padded row and a partial sum (two
-/// rows of `col.len() + 2 * radius`).
+/// radius`, edge columns replicated. `scratch` (a row) holds a partial sum.
 fn box_row(col: &[u16], radius: usize, scratch: &mut [u16], out: &mut [u16]) {
     let (Some(&first), Some(&last)) = (col.first(), col.last()) else {
         return;
     };
-    let padded_len = col.len() + 2 * radius;
-    let (padded, partial) = scratch.split_at_mut(padded_len.min(scratch.len()));
-    let (head, rest) = padded.split_at_mut(radius.min(padded.len()));
-    head.fill(first);
-    let (body, tail) = rest.split_at_mut(col.len().min(rest.len()));
-    body.copy_from_slice(col.get(..body.len()).unwrap_or_default());
-    tail.fill(last);
-    let p = &*padded;
+    let w = col.len();
+    if w > 2 * radius && out.len() == w {
+        // The inner pixels straight from `col`, the edges by running sums.
+        let inner = out.get_mut(radius..w - radius).unwrap_or_default();
+        box_taps(col, radius, scratch, inner);
+        box_edges(col, radius, (first, last), out);
+        return;
+    }
+    // A box wider than the row (the configuration check refuses it): every tap clamped.
+    for (x, o) in out.iter_mut().enumerate() {
+        let tap = |j: usize| col.get((x + j).saturating_sub(radius).min(w - 1)).copied();
+        *o = (0..=2 * radius).map(|j| tap(j).unwrap_or(0)).sum();
+    }
+}
+
+/// The `radius` pixels at each end of a row of `w > 2 * radius`: the taps past the row's end are
+/// its end column (`ends`), the rest a running sum.
+fn box_edges(col: &[u16], radius: usize, (first, last): (u16, u16), out: &mut [u16]) {
+    let w = col.len();
+    let at = |j: usize| col.get(j).copied().unwrap_or(0);
+    let mut sum: u16 = (0..radius).map(at).sum();
+    for (x, o) in out.iter_mut().enumerate().take(radius) {
+        sum += at(x + radius);
+        *o = (radius - x) as u16 * first + sum;
+    }
+    let mut sum: u16 = (w - radius..w).map(at).sum();
+    for x in (w - radius..w).rev() {
+        sum += at(x - radius);
+        if let Some(o) = out.get_mut(x) {
+            *o = (x + radius + 1 - w) as u16 * last + sum;
+        }
+    }
+}
+
+/// `out[i]` = the sum of `p[i..i + 2 * radius + 1]`; `partial` holds a partial sum.
+fn box_taps(p: &[u16], radius: usize, partial: &mut [u16], out: &mut [u16]) {
     let at = |k: usize| p.get(k..).unwrap_or_default();
     match radius {
-        0 => out.copy_from_slice(p.get(..out.len()).unwrap_or_default()),
+        0 => {
+            let n = out.len();
+            out.copy_from_slice(p.get(..n).unwrap_or_default())
+        }
         1 => add3(out, at(0), at(1), at(2)),
         2 => {
             add3(out, at(0), at(1), at(2));
@@ -819,7 +849,7 @@ fn box_row(col: &[u16], radius: usize, scratch: &mut [u16], out: &mut [u16]) {
         }
         // 9 = 3 x 3: threes, then three of them three apart.
         4 => {
-            let t = partial.get_mut(..padded_len - 2).unwrap_or_default();
+            let t = partial.get_mut(..out.len() + 6).unwrap_or_default();
             add3(t, at(0), at(1), at(2));
             let t = &*t;
             let tt = |k: usize| t.get(k..).unwrap_or_default();
