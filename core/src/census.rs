@@ -11,6 +11,7 @@
 use crate::error::ConfigError;
 use crate::storage::Carver;
 use crate::LANES;
+use core::array::from_fn;
 
 /// Census window shape.
 ///
@@ -100,6 +101,8 @@ pub trait Word: bytemuck::Pod + Default + core::ops::BitOr<Output = Self> {
     fn bit(set: bool, bit: u32) -> Self;
     /// Hamming distance between two words.
     fn distance(self, other: Self) -> u8;
+    /// The word's bits `shift .. shift + 8`.
+    fn byte(self, shift: u32) -> u8;
 }
 
 impl Word for u32 {
@@ -111,6 +114,10 @@ impl Word for u32 {
     fn distance(self, other: Self) -> u8 {
         (self ^ other).count_ones() as u8
     }
+    #[inline(always)]
+    fn byte(self, shift: u32) -> u8 {
+        self.checked_shr(shift).unwrap_or(0) as u8
+    }
 }
 
 impl Word for u64 {
@@ -121,6 +128,10 @@ impl Word for u64 {
     #[inline(always)]
     fn distance(self, other: Self) -> u8 {
         (self ^ other).count_ones() as u8
+    }
+    #[inline(always)]
+    fn byte(self, shift: u32) -> u8 {
+        self.checked_shr(shift).unwrap_or(0) as u8
     }
 }
 
@@ -139,6 +150,14 @@ impl<'a> Words<'a> {
         } else {
             Words::Wide(carver.take(width)?)
         })
+    }
+
+    /// Byte `shift / 8` of each word into `out`, in order.
+    fn split<'o>(&self, shift: u32, out: impl Iterator<Item = &'o mut u8>) {
+        match self {
+            Words::Narrow(w) => split(w, shift, out),
+            Words::Wide(w) => split(w, shift, out),
+        }
     }
 
     /// The word of pixel `x` widened to 64 bits, if `x` is inside the row.
@@ -500,9 +519,14 @@ fn split_planes(words: &[u32], out: &mut [u8]) {
         return;
     }
     for (k, plane) in out.chunks_exact_mut(width).enumerate() {
-        for (p, &w) in plane.iter_mut().zip(words) {
-            *p = (w >> (8 * k)) as u8;
-        }
+        split(words, 8 * k as u32, plane.iter_mut());
+    }
+}
+
+/// Byte `shift / 8` of each word into `out`, in order.
+fn split<'o, W: Word>(words: &[W], shift: u32, out: impl Iterator<Item = &'o mut u8>) {
+    for (p, &v) in out.zip(words) {
+        *p = v.byte(shift);
     }
 }
 
@@ -988,8 +1012,9 @@ impl<'a> PixelPlanes<'a> {
             else {
                 return;
             };
-            split(&census.left, shift, left.iter_mut());
-            split(&census.right_reversed, shift, right.iter_mut().rev());
+            census.left.split(shift, left.iter_mut());
+            // The right words are reversed; the planes are in pixel order.
+            census.right_reversed.split(shift, right.iter_mut().rev());
         }
         let reversed = census.right_pixels_reversed.iter().rev();
         for (p, &v) in self.right_pixels.iter_mut().zip(reversed) {
@@ -999,18 +1024,6 @@ impl<'a> PixelPlanes<'a> {
 
     fn plane(planes: &[u8], width: usize, k: usize) -> &[u8] {
         planes.get(k * width..(k + 1) * width).unwrap_or_default()
-    }
-}
-
-/// Byte `shift / 8` of each word into `out`, in order.
-fn split<'o>(words: &Words<'_>, shift: u32, out: impl Iterator<Item = &'o mut u8>) {
-    match words {
-        Words::Narrow(w) => out
-            .zip(w.iter())
-            .for_each(|(p, &v)| *p = (v >> shift) as u8),
-        Words::Wide(w) => out
-            .zip(w.iter())
-            .for_each(|(p, &v)| *p = (v >> shift) as u8),
     }
 }
 
@@ -1072,34 +1085,14 @@ pub fn match_costs_by_disparity(
                 .unwrap_or_default()
         };
         match planes.count {
-            1 => runs.costs([l(0)], [r(0)], on),
-            2 => runs.costs([l(0), l(1)], [r(0), r(1)], on),
-            3 => runs.costs([l(0), l(1), l(2)], [r(0), r(1), r(2)], on),
-            4 => runs.costs(
-                core::array::from_fn::<_, 4, _>(l),
-                core::array::from_fn(r),
-                on,
-            ),
-            5 => runs.costs(
-                core::array::from_fn::<_, 5, _>(l),
-                core::array::from_fn(r),
-                on,
-            ),
-            6 => runs.costs(
-                core::array::from_fn::<_, 6, _>(l),
-                core::array::from_fn(r),
-                on,
-            ),
-            7 => runs.costs(
-                core::array::from_fn::<_, 7, _>(l),
-                core::array::from_fn(r),
-                on,
-            ),
-            _ => runs.costs(
-                core::array::from_fn::<_, 8, _>(l),
-                core::array::from_fn(r),
-                on,
-            ),
+            1 => runs.costs::<1>(from_fn(l), from_fn(r), on),
+            2 => runs.costs::<2>(from_fn(l), from_fn(r), on),
+            3 => runs.costs::<3>(from_fn(l), from_fn(r), on),
+            4 => runs.costs::<4>(from_fn(l), from_fn(r), on),
+            5 => runs.costs::<5>(from_fn(l), from_fn(r), on),
+            6 => runs.costs::<6>(from_fn(l), from_fn(r), on),
+            7 => runs.costs::<7>(from_fn(l), from_fn(r), on),
+            _ => runs.costs::<8>(from_fn(l), from_fn(r), on),
         }
     }
 }

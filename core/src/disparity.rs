@@ -254,25 +254,25 @@ impl<'a> Select<'a> {
     /// the box stage finishes each, while it is in the cache), then
     /// [`row_by_disparity`](Self::row_by_disparity) and [`end_row`](Self::end_row).
     pub fn begin_by_disparity(&mut self) {
+        let (cost, disp) = self.right_view();
+        cost.fill(u16::MAX);
+        disp.fill(u16::MAX);
+    }
+
+    /// The right view's best cost and disparity of each of the row's right pixels.
+    fn right_view(&mut self) -> (&mut [u16], &mut [u16]) {
         let width = self.left_best.len();
-        for v in [&mut *self.right_cost, &mut *self.right_disp] {
-            if let Some(v) = v.get_mut(..width) {
-                v.fill(u16::MAX);
-            }
-        }
+        (
+            self.right_cost.get_mut(..width).unwrap_or_default(),
+            self.right_disp.get_mut(..width).unwrap_or_default(),
+        )
     }
 
     /// Fold disparity row `d` (`width` box sums) into the right view's winners: right pixel
     /// `xr` takes the sum of left pixel `xr + min + d`; the smallest disparity wins ties.
     pub fn right_row(&mut self, d: usize, row: &[u16]) {
-        let width = self.left_best.len();
-        let (Some(cost), Some(disp)) = (
-            self.right_cost.get_mut(..width),
-            self.right_disp.get_mut(..width),
-        ) else {
-            return;
-        };
         let lefts = run(row, usize::from(self.cfg.min) + d);
+        let (cost, disp) = self.right_view();
         let index = d as u16;
         for (&v, (c, r)) in lefts.iter().zip(cost.iter_mut().zip(disp.iter_mut())) {
             fold_right(v, index, c, r);
@@ -284,12 +284,9 @@ impl<'a> Select<'a> {
     /// [`end_row`](Self::end_row)'s.
     pub fn row_by_disparity(&mut self, sums: &[u16], out: &mut [u16]) {
         // The right view's winners in reverse pixel order, as [`pixel`](Self::pixel) leaves them.
-        let width = self.left_best.len();
-        for v in [&mut *self.right_cost, &mut *self.right_disp] {
-            if let Some(v) = v.get_mut(..width) {
-                v.reverse();
-            }
-        }
+        let (cost, disp) = self.right_view();
+        cost.reverse();
+        disp.reverse();
         let width = self.left_best.len().min(out.len());
         let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
         // Pixels left of `edge` have disparities whose right pixel is off the image.
@@ -319,11 +316,10 @@ impl<'a> Select<'a> {
     fn finish<const N: usize>(&mut self, tile: &Tile<N>, at: usize, out: &mut [u16]) {
         let (min, num) = (usize::from(self.cfg.min), usize::from(self.cfg.num));
         let percent = self.cfg.uniqueness_percent;
-        let keep = 100 - u32::from(percent.min(99));
+        let keep = keep_percent(percent);
         for i in 0..N {
             let (cost, rival) = (tile.least[i], tile.rival[i]);
-            // `unique`'s test: a rival more than one step away must cost `100 / keep` times more.
-            let unique = percent == 0 || u32::from(rival) * keep >= u32::from(cost) * 100;
+            let unique = percent == 0 || beats_rivals(cost, rival, keep);
             let (best, mut disp) = if cost == u16::MAX || !unique {
                 (u16::MAX, INVALID)
             } else {
@@ -804,8 +800,23 @@ pub fn unique(s: &[u16], best: usize, cost: u16, percent: u8) -> bool {
     }
     let below = s.get(..best.saturating_sub(1)).unwrap_or_default();
     let above = s.get(best + 2..).unwrap_or_default();
-    let rival = slice_min(below).min(slice_min(above));
-    u32::from(rival) * (100 - u32::from(percent)) >= u32::from(cost) * 100
+    beats_rivals(
+        cost,
+        slice_min(below).min(slice_min(above)),
+        keep_percent(percent),
+    )
+}
+
+/// [`unique`]'s test on the cheapest rival, for `percent > 0`: it must cost at least
+/// `cost * 100 / keep`, `keep` being [`keep_percent`].
+#[inline(always)]
+fn beats_rivals(cost: u16, rival: u16, keep: u32) -> bool {
+    u32::from(rival) * keep >= u32::from(cost) * 100
+}
+
+/// `100 - percent` (a percent of 100 and over counts as 99, which a configuration refuses).
+fn keep_percent(percent: u8) -> u32 {
+    100 - u32::from(percent.min(99))
 }
 
 /// Largest cost a rival may have and still break the uniqueness test with `percent` against
@@ -822,7 +833,7 @@ fn rival_limit(cost: u16, multiplier: u64) -> u16 {
 /// `ceil(2^40 / keep)` for `keep = 100 - percent`: multiplying by it and shifting by 40 divides
 /// exactly by `keep` for numerators below `2^40 / keep^2` (more than the 6.6 million needed).
 fn rival_multiplier(percent: u8) -> u64 {
-    (1u64 << 40).div_ceil(100 - u64::from(percent.min(99)))
+    (1u64 << 40).div_ceil(u64::from(keep_percent(percent)))
 }
 
 /// In one pass over whole blocks: the first index holding `cost`, and the first and last index
