@@ -126,6 +126,14 @@ pub enum ConfigError {
     },
     /// Left and right remap tables have different rectified sizes.
     TableMismatch,
+    /// A plane folded into a remap table varies over the image by more than the nodes' +-512 px
+    /// around its mean (a plate tilted steeply across the view).
+    FoldRange {
+        /// Grid column of the node out of reach.
+        col: usize,
+        /// Grid row of the node out of reach.
+        row: usize,
+    },
     /// A `Q` matrix with non-finite entries or without a baseline.
     Reprojection,
     /// The lock-on reduction factor must be 1 to 16.
@@ -219,6 +227,10 @@ impl fmt::Display for ConfigError {
                 write!(f, "Q matrix has non-finite entries or no baseline")
             }
             Self::TableMismatch => write!(f, "left and right remap tables differ in size"),
+            Self::FoldRange { col, row } => write!(
+                f,
+                "the plate's disparity at remap grid node ({col}, {row}) lies more than 512 px from its mean over the image"
+            ),
             Self::RingTooDeep { needed, max } => write!(
                 f,
                 "remap table needs {needed} raw rows in the ring, the maximum is {max}"

@@ -53,6 +53,19 @@ impl Reprojection {
         Ok(Self { q: out })
     }
 
+    /// Focal length times baseline, px mm (`Q[2][3] / Q[3][2]`, unsigned): a disparity `d`
+    /// changes by `f b / z^2` px per mm of depth at depth `z`.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Reprojection;
+    /// let q = [[1.0, 0.0, 0.0, -320.0], [0.0, 1.0, 0.0, -240.0],
+    ///          [0.0, 0.0, 0.0, 1000.0], [0.0, 0.0, 1.0 / 40.0, 0.0]];
+    /// assert_eq!(Reprojection::new(q).unwrap().focal_baseline(), 40_000.0);
+    /// ```
+    pub fn focal_baseline(&self) -> f64 {
+        libm::fabs(f64::from(self.q[2][3]) / f64::from(self.q[3][2]))
+    }
+
     /// The point at rectified left pixel `(u, v)` with disparity `d` px; `None` at or beyond
     /// infinity (`W <= 0`).
     pub fn point(&self, u: f32, v: f32, d: f32) -> Option<Point> {

@@ -59,6 +59,7 @@ pub mod profile;
 pub mod quality;
 pub mod rectify;
 pub mod selftest;
+pub mod sensor;
 pub mod wire;
 
 pub use error::{ConfigError, RowError};

@@ -111,6 +111,9 @@ impl TableShape {
 pub struct RemapTable<'t> {
     shape: TableShape,
     nodes: &'t [i16],
+    /// Added to every node's `dx`, 1/64 px: a table whose offsets share a large common part
+    /// (a plate's disparity folded into the right view) keeps only the rest in its `i16` nodes.
+    dx_base: i32,
 }
 
 impl<'t> RemapTable<'t> {
@@ -132,7 +135,122 @@ impl<'t> RemapTable<'t> {
                 got: nodes.len(),
             });
         }
-        Ok(Self { shape, nodes })
+        Ok(Self {
+            shape,
+            nodes,
+            dx_base: 0,
+        })
+    }
+
+    /// [`new`](Self::new) with `dx_base` (1/64 px) added to every node's `dx`, so offsets far
+    /// beyond the nodes' +-512 px (a near plate's disparity folded into the right table) fit.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RemapTable, TableShape};
+    /// let shape = TableShape { width: 8, height: 8, step_log2: 2 };
+    /// let nodes = [0i16; 2 * 3 * 3];
+    /// let table = RemapTable::with_dx_base(shape, &nodes, -700 * 64).unwrap();
+    /// assert_eq!(table.source(3, 5), Some(((3 - 700) * 256, 5 * 256)));
+    /// assert_eq!(table.dx_base(), -700 * 64);
+    /// ```
+    pub fn with_dx_base(
+        shape: TableShape,
+        nodes: &'t [i16],
+        dx_base: i32,
+    ) -> Result<Self, ConfigError> {
+        let table = Self::new(shape, nodes)?;
+        // Positions plus offsets must still fit i32 at the interpolation's fixed point.
+        let reach = (shape.width.max(shape.height) as u64 + 1024)
+            .saturating_add(u64::from(dx_base.unsigned_abs()) >> NODE_FRAC_BITS);
+        if reach << shape.interp_bits() >= 1 << 31 {
+            return Err(ConfigError::TableRange {
+                width: shape.width,
+                height: shape.height,
+            });
+        }
+        Ok(Self { dx_base, ..table })
+    }
+
+    /// The offset added to every node's `dx`, 1/64 px.
+    pub fn dx_base(&self) -> i32 {
+        self.dx_base
+    }
+
+    /// Fold a horizontal shift into this table: writes into `out` (as long as this table's
+    /// nodes) the nodes of a table whose rectified pixel `(u, v)` is this table's pixel
+    /// `(u - shift(u, v), v)`, and returns the `dx_base` to build it with
+    /// ([`with_dx_base`](Self::with_dx_base)). With a plate's disparity plane as the shift of the
+    /// right table, the plate lands at disparity zero over the whole image. `shift` is in px;
+    /// each node reads this table between its two nearest nodes on the same row (linearly
+    /// beyond the first and last), in integer 1/64 px. A shift varying over the image by more
+    /// than the nodes' +-512 px around its value at the image centre is refused
+    /// ([`ConfigError::FoldRange`]).
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RemapTable, TableShape};
+    /// let shape = TableShape { width: 16, height: 8, step_log2: 2 };
+    /// let identity = vec![0i16; shape.entries()];
+    /// let base = RemapTable::new(shape, &identity).unwrap();
+    /// let mut out = vec![0i16; shape.entries()];
+    /// // A constant shift of 600.5 px, beyond the nodes' own reach.
+    /// let dx_base = base.fold_into(|_, _| 600.5, &mut out).unwrap();
+    /// let folded = RemapTable::with_dx_base(shape, &out, dx_base).unwrap();
+    /// assert_eq!(folded.source(3, 2), Some(((3 * 256) - 600 * 256 - 128, 2 * 256)));
+    /// ```
+    pub fn fold_into(
+        &self,
+        shift: impl Fn(f32, f32) -> f32,
+        out: &mut [i16],
+    ) -> Result<i32, ConfigError> {
+        let shape = self.shape;
+        if out.len() != shape.entries() {
+            return Err(ConfigError::TableLength {
+                expected: shape.entries(),
+                got: out.len(),
+            });
+        }
+        let to_64 = |s: f32| {
+            let q = libm::roundf(s * (1 << NODE_FRAC_BITS) as f32);
+            if q.is_finite() {
+                q.clamp(-((1i64 << 30) as f32), (1i64 << 30) as f32) as i64
+            } else {
+                0
+            }
+        };
+        let centre = to_64(shift(shape.width as f32 / 2.0, shape.height as f32 / 2.0));
+        let dx_base = -centre;
+        let cell = (shape.step() as i64) << NODE_FRAC_BITS;
+        let last_cell = shape.cols().saturating_sub(2) as i64;
+        for row in 0..shape.rows() {
+            for col in 0..shape.cols() {
+                let (u, v) = (col * shape.step(), row * shape.step());
+                let s = to_64(shift(u as f32, v as f32));
+                let x = ((u as i64) << NODE_FRAC_BITS) - s;
+                let k = x.div_euclid(cell).clamp(0, last_cell);
+                let fx = x - k * cell;
+                let (ax, ay) = self.node(k as usize, row);
+                let (bx, by) = self.node(k as usize + 1, row);
+                let lerp = |a: i32, b: i32| {
+                    let (a, b) = (i64::from(a), i64::from(b));
+                    a + ((b - a) * fx).div_euclid(cell)
+                };
+                let dx = lerp(ax, bx) - s - dx_base;
+                let dy = lerp(ay, by);
+                let i = 2 * (row * shape.cols() + col);
+                let range = i64::from(i16::MIN)..=i64::from(i16::MAX);
+                match (
+                    out.get_mut(i..i + 2),
+                    range.contains(&dx) && range.contains(&dy),
+                ) {
+                    (Some([ox, oy]), true) => {
+                        *ox = dx as i16;
+                        *oy = dy as i16;
+                    }
+                    _ => return Err(ConfigError::FoldRange { col, row }),
+                }
+            }
+        }
+        Ok(dx_base as i32)
     }
 
     /// The table's shape.
@@ -172,7 +290,7 @@ impl<'t> RemapTable<'t> {
         let i = 2 * (row * self.shape.cols() + col);
         let dx = self.nodes.get(i).copied().unwrap_or(0);
         let dy = self.nodes.get(i + 1).copied().unwrap_or(0);
-        (i32::from(dx), i32::from(dy))
+        (i32::from(dx) + self.dx_base, i32::from(dy))
     }
 
     /// Column `k`'s node interpolated down to row `v`, in `NODE_FRAC_BITS + step_log2` bits.

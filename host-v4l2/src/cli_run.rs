@@ -11,21 +11,21 @@ use std::time::{Duration, Instant};
 use weldstereo_core::profile::section::SectionConfig;
 use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
-    Joint, Judgement, Measured, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict,
-    WeldJudge,
+    Joint, Judgement, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict, WeldJudge,
 };
-use weldstereo_core::wire::Status;
+use weldstereo_core::sensor::{FrameKind, WeldSensor};
+use weldstereo_core::wire::{Profile, Status};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::camera::live::{expect_size, Camera, Stereo};
 use weldstereo_host::config::{merge, Config};
 use weldstereo_host::image_io::{self, Grey};
-use weldstereo_host::link::{self, columns, toe_side, Outcome};
+use weldstereo_host::link::{self, columns, toe_side};
 use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::queue::{Queue, WhenFull};
 use weldstereo_host::report;
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
 use weldstereo_host::weld::{
-    Band, FrameResult, LastFrame, ProfileSettings, WeldPipeline, SMOOTH_FRAMES,
+    self, Band, FrameResult, LastFrame, ProfileSettings, SensorParts, SMOOTH_FRAMES,
 };
 use weldstereo_host::Error;
 
@@ -289,26 +289,6 @@ fn load_spec_file(path: &Path) -> Result<SpecSource, Error> {
     Ok(source)
 }
 
-/// A frame's measures as the quality rules take them.
-fn quality_input(r: &FrameResult) -> Measured {
-    let some = |v: f32| v.is_finite().then_some(v);
-    if let Some(m) = &r.measures {
-        return Measured::bead(m);
-    }
-    let Some(f) = &r.fillet else {
-        return Measured::default();
-    };
-    Measured {
-        toe_angles: toe_side(f, some(f.toe_angle), None),
-        undercut: toe_side(f, some(f.undercut), None),
-        legs: Some((f.leg_lower, f.leg_upper)),
-        throat: some(f.throat),
-        convexity: some(f.convexity),
-        face_width: some(f.leg_lower.hypot(f.leg_upper)),
-        ..Measured::default()
-    }
-}
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum Save {
     Disparity,
@@ -340,9 +320,14 @@ fn given_disparity(
     Ok(Some(img.values.into_iter().map(finite).collect()))
 }
 
-/// Write the per-frame files `--save` asks for, from the pipeline's last frame.
-fn save_frame(a: &RunArgs, f: usize, pipeline: &WeldPipeline, w: usize) -> Result<(), Error> {
-    let last = pipeline.last();
+/// Write the per-frame files `--save` asks for, from the frame matched whole in the sensor's band.
+fn save_frame(
+    a: &RunArgs,
+    f: usize,
+    sensor: &WeldSensor<'_>,
+    last: &LastFrame,
+    w: usize,
+) -> Result<(), Error> {
     let h = last.disparity.len() / w.max(1);
     let name = format!("{f:06}");
     let file = |sub: &str, ext: &str| -> Result<PathBuf, Error> {
@@ -368,7 +353,7 @@ fn save_frame(a: &RunArgs, f: usize, pipeline: &WeldPipeline, w: usize) -> Resul
             }
             Save::Cloud => {
                 let p = file("cloud", "ply")?;
-                std::fs::write(&p, pipeline.last_cloud_ply())
+                std::fs::write(&p, weld::cloud_ply(sensor, last)?)
                     .map_err(|e| Error::file(&p, format!("cannot write: {e}")))?;
             }
             Save::Rectified => {
@@ -965,9 +950,13 @@ struct Summary {
     /// Disparity per mm of height on the plate at the image centre, px.
     px_per_mm_height: Option<f64>,
     plate_disparity_plane: [f32; 3],
+    /// All of the core weld sensor's memory: its arena and its point buffer, bytes.
     working_memory_bytes: usize,
-    /// The core section stage's memory: the largest window's row store, points and bins.
+    /// The section's share: the row store, the waiting rows, the samples, the bins and the
+    /// points, bytes.
     section_memory_bytes: usize,
+    /// The core weld sensor's memory per stage, bytes.
+    sensor_memory: SensorMemory,
     /// Section points beyond the points buffer, not measured (0 unless a rig shows sections
     /// far denser than the presets').
     section_points_dropped: usize,
@@ -975,6 +964,8 @@ struct Summary {
     /// shows sections far longer in rows than its geometry predicts).
     section_rows_unkept: usize,
     process_ms_median: f64,
+    /// Frames the sensor spent searching for the plate (at the start and on relocks).
+    frames_locking: usize,
     frames_matched_whole: usize,
     frames_matched_in_window: usize,
     window_rows_mean: Option<f64>,
@@ -994,6 +985,45 @@ struct Summary {
     /// With `--spec`: the whole weld's verdict, worst finding and stretches.
     #[serde(skip_serializing_if = "Option::is_none")]
     weld: Option<WeldVerdict>,
+}
+
+/// The core weld sensor's memory per stage, bytes (lock-on and the band matcher share one
+/// region: `shared`).
+#[derive(Serialize)]
+struct SensorMemory {
+    rectifier: usize,
+    folded_table: usize,
+    band_matcher: usize,
+    lock_on_window: usize,
+    shared: usize,
+    row_store: usize,
+    waiting_rows: usize,
+    samples: usize,
+    section_bins: usize,
+    matcher_row: usize,
+    section_points: usize,
+    arena: usize,
+    total: usize,
+}
+
+impl SensorMemory {
+    fn of(m: &weldstereo_core::sensor::Memory) -> Self {
+        Self {
+            rectifier: m.rectifier,
+            folded_table: m.folded_table,
+            band_matcher: m.matcher,
+            lock_on_window: m.lock_on,
+            shared: m.shared(),
+            row_store: m.store,
+            waiting_rows: m.waiting,
+            samples: m.samples,
+            section_bins: m.bins,
+            matcher_row: m.out_row,
+            section_points: m.section_points,
+            arena: m.arena_words() * 8,
+            total: m.total(),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -1039,12 +1069,19 @@ struct Acquired {
 struct Processed {
     f: usize,
     result: FrameResult,
+    /// The sensor's message.
+    wire: Profile,
+    judged: Option<Judgement>,
+    /// Position along the weld, mm.
+    at_mm: Option<f64>,
+    /// The joint, once the sensor knows it: a lap fillet.
+    fillet: Option<bool>,
     us: Option<u64>,
     truth: Option<truth::Truth>,
     at: Instant,
     /// Host pipeline time, ms (none for an unreadable frame).
     ms: Option<f64>,
-    /// The pipeline's views of frame 0, for the report.
+    /// The first band frame's views and disparities, for the report.
     last: Option<Box<LastFrame>>,
 }
 
@@ -1097,67 +1134,86 @@ fn acquire(
     }
 }
 
-/// The processing stage: the weld pipeline on each frame.
+/// The processing stage: the core weld sensor on each frame.
 fn process_frames(
     a: &RunArgs,
-    pipeline: &mut WeldPipeline,
+    sensor: &mut WeldSensor<'_>,
+    source: &Source,
     input: &Queue<Acquired>,
     out: &Queue<Processed>,
     bar: &indicatif::ProgressBar,
-    cal_size: (usize, usize),
 ) {
     let warn = |f: usize, e: &Error| bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
-    let failed = |flags| FrameResult {
-        flags,
-        ..FrameResult::default()
-    };
+    let size = sensor.config().raw_size;
+    let mut snapshot_taken = false;
     while let Some(Acquired { f, frame, at }) = input.pop() {
-        let p = match frame {
-            Ok((l, r, us, truth)) => {
+        let stamp = weldstereo_core::sensor::Stamp {
+            timestamp_us: frame.as_ref().ok().and_then(|x| x.2),
+            position_mm: source.position_mm(f),
+        };
+        let (mut us, mut truth, mut ms, mut last) = (None, None, None, None);
+        match frame {
+            Ok((l, r, t_us, t)) => {
+                (us, truth) = (t_us, t);
                 let start = Instant::now();
-                // The first frame's views and disparities go into report.html.
-                pipeline.keep_frames = f == 0 || !a.save.is_empty();
-                let res = given_disparity(a, f, &cal_size)
-                    .map(|d| pipeline.given_disparity = d)
-                    .and_then(|()| pipeline.process(&l, &r));
-                let ms = Some(start.elapsed().as_secs_f64() * 1e3);
-                let result = match res {
-                    Ok(res) => {
-                        if let Err(e) = save_frame(a, f, pipeline, cal_size.0) {
-                            warn(f, &e);
+                let fed = given_disparity(a, f, &size).and_then(|given| match given {
+                    Some(d) => weld::feed_matched(sensor, &l, &r, &d, stamp).map(|_| ()),
+                    None => weld::feed(sensor, &l, &r, stamp).map(|_| ()),
+                });
+                ms = Some(start.elapsed().as_secs_f64() * 1e3);
+                if let Err(e) = fed {
+                    warn(f, &e);
+                    if sensor.frames() as usize == f {
+                        sensor.skip_frame(stamp, Status::BAD_FRAME);
+                    }
+                }
+                let band = sensor.report().kind != FrameKind::Locking;
+                let snapshot = band && !snapshot_taken;
+                if snapshot || !a.save.is_empty() {
+                    match weld::inspect(sensor, &l, &r) {
+                        Ok(frame) => {
+                            if let Err(e) = save_frame(a, f, sensor, &frame, size.0) {
+                                warn(f, &e);
+                            }
+                            if snapshot {
+                                snapshot_taken = true;
+                                last = Some(Box::new(frame));
+                            }
                         }
-                        res
+                        Err(e) => warn(f, &e),
                     }
-                    Err(e) => {
-                        warn(f, &e);
-                        pipeline.skip_frame();
-                        failed(Status::BAD_FRAME)
-                    }
-                };
-                let last = (f == 0).then(|| Box::new(pipeline.last().clone()));
-                Processed {
-                    f,
-                    result,
-                    us,
-                    truth,
-                    at,
-                    ms,
-                    last,
                 }
             }
             Err(e) => {
                 warn(f, &e);
-                pipeline.skip_frame();
-                Processed {
-                    f,
-                    result: failed(Status::UNREADABLE),
-                    us: None,
-                    truth: None,
-                    at,
-                    ms: None,
-                    last: None,
-                }
+                sensor.skip_frame(stamp, Status::UNREADABLE);
             }
+        }
+        let report = sensor.report();
+        if std::env::var_os("WELDSTEREO_DEBUG").is_some() {
+            eprintln!(
+                "frame {f}: {:?} {:?} counts {:?} track {:?}",
+                report.kind,
+                report.outcome.flags.names().collect::<Vec<_>>(),
+                sensor.counts(),
+                sensor.track().map(|t| (t.setup, t.joint, t.surveying))
+            );
+        }
+        let p = Processed {
+            f,
+            result: weld::frame_result(sensor, report),
+            wire: report.profile.clone(),
+            judged: report.judged.clone(),
+            at_mm: report.position_mm,
+            fillet: sensor
+                .track()
+                .filter(|t| !t.surveying || report.kind == FrameKind::Survey)
+                .map(|t| matches!(t.joint, weld::Joint::Lap { .. })),
+            us,
+            truth,
+            at,
+            ms,
+            last,
         };
         if !out.push(p) {
             break;
@@ -1344,12 +1400,6 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
             a.band_above
         )));
     }
-    // Frame 0 locks the pipeline on, then is processed like the others (read or rendered once).
-    let mut first = Some(source.frame(0, a.behind)?);
-    let (first_l, first_r) = first
-        .as_ref()
-        .map(|f| (&f.0, &f.1))
-        .ok_or_else(|| Error("no frames".into()))?;
     let settings = ProfileSettings {
         section: SectionConfig {
             behind_mm: a.behind,
@@ -1362,6 +1412,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
             ..Band::default()
         },
         smooth_frames: a.smooth,
+        ..ProfileSettings::default()
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
         return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));
@@ -1380,18 +1431,32 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let period_s = 1.0 / source.fps().unwrap_or(30.0);
     let mut link_out = crate::cli_link::LinkOut::open(&a.link, period_s)?;
     let cal_size = (cal.width, cal.height);
-    let mut pipeline = WeldPipeline::new(cal, first_l, first_r, settings)?;
-    let resolution = pipeline.px_per_mm_height();
-    if let Some(r) = resolution.filter(|r| *r < MIN_PX_PER_MM) {
-        eprintln!(
-            "weldstereo: warning: the rig resolves {r:.2} px of disparity per mm of height at the \
-             plate (about {MIN_PX_PER_MM} needed): heights and undercuts finer than {:.2} mm are \
-             lost in the matcher's noise",
-            MATCHER_NOISE_PX / r
-        );
-    }
-    pipeline.keep_rectified = a.save.contains(&Save::Rectified);
-    pipeline.tracking = !a.whole;
+    let travel = a.travel_mm_s.or(source.travel_mm_s());
+    // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
+    // imperfections) need each profile's place: a travel speed or positions.
+    let placed = travel.is_some() || source.has_positions();
+    let settings = ProfileSettings {
+        tracking: !a.whole,
+        spec: spec_arg.as_ref().map(|s| s.source),
+        travel_mm_s: travel,
+        positions: source.has_positions(),
+        ..settings
+    };
+    // The joint is the sensor's to find: the rules of both, for the report and the weld's
+    // verdict.
+    let rules_for = |joint| {
+        spec_arg
+            .as_ref()
+            .map(|s| s.rules(joint, placed))
+            .transpose()
+    };
+    let (rules_butt, rules_fillet) = (
+        rules_for(Joint::Butt)?,
+        rules_for(Joint::Fillet).ok().flatten(),
+    );
+    let mut parts = SensorParts::new(&cal, &settings)?;
+    let memory = parts.memory();
+    let mut sensor = parts.sensor()?;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
     let (mut csv, mut jsonl) = (create(&csv_path)?, create(&jsonl_path)?);
@@ -1405,27 +1470,15 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         &more_path,
         &format!("{}\n", truth::MEASURES_HEADER),
     )?;
-    let joint = pipeline.joint.name();
-    let spec_joint = match pipeline.joint {
-        weldstereo_host::weld::Joint::Bead => Joint::Butt,
-        weldstereo_host::weld::Joint::Lap { .. } => Joint::Fillet,
-    };
-    let travel = a.travel_mm_s.or(source.travel_mm_s());
-    // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
-    // imperfections) need each profile's place: a travel speed or positions.
-    let placed = travel.is_some() || source.has_positions();
-    let mut rules = spec_arg
-        .as_ref()
-        .map(|s| s.rules(spec_joint, placed))
-        .transpose()?;
-    let spec = rules.as_ref().map(|r| *r.spec());
-    let mut verdicts = [0usize; 3];
-    let mut weld = match &rules {
-        Some(r) => r.weld(),
-        None => WeldJudge::<STRETCHES>::new(None),
-    };
+    let mut fillet_joint: Option<bool> = None;
     let mut first_us: Option<u64> = None;
-    let mut pages = ReportPages::new(n, spec.as_ref());
+    let mut verdicts = [0usize; 3];
+    let mut weld: Option<WeldJudge<STRETCHES>> = None;
+    let spec_of = |fillet: bool| {
+        let r = if fillet { &rules_fillet } else { &rules_butt };
+        r.as_ref().map(|r| *r.spec())
+    };
+    let mut pages = ReportPages::new(n, spec_of(false).as_ref());
     let bar = if source.is_live() && a.frames.is_none() {
         indicatif::ProgressBar::new_spinner()
     } else {
@@ -1446,20 +1499,24 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let processed = Queue::new(QUEUE_FRAMES, when_full);
     let mut clock = LatencyClock::default();
     let stop = stop_on_ctrl_c();
-    let pipeline_ref = &mut pipeline;
+    let sensor_ref = &mut sensor;
     let outcome = std::thread::scope(|sc| {
         sc.spawn(|| {
-            acquire(a, &source, first.take(), &acquired, stop);
+            acquire(a, &source, None, &acquired, stop);
             acquired.close();
         });
         sc.spawn(|| {
-            process_frames(a, pipeline_ref, &acquired, &processed, &bar, cal_size);
+            process_frames(a, sensor_ref, &source, &acquired, &processed, &bar);
             processed.close();
         });
         let result = (|| -> Result<(), Error> {
             while let Some(Processed {
                 f,
                 result,
+                wire,
+                judged,
+                at_mm,
+                fillet,
                 us,
                 truth,
                 at,
@@ -1472,17 +1529,15 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                     let _ = writeln!(truth_text, "{}", t.csv());
                     let _ = writeln!(truth_more, "{}", t.measures_csv());
                 }
-                let input = quality_input(&result);
+                if fillet.is_some() {
+                    fillet_joint = fillet;
+                }
                 if let (None, Some(t)) = (first_us, us) {
                     first_us = Some(t);
                 }
-                let at_mm = source.position_mm(f).or_else(|| {
-                    travel
-                        .zip(us.zip(first_us))
-                        .map(|(v, (t, t0))| v * t.saturating_sub(t0) as f64 * 1e-6)
-                });
+                let is_fillet = fillet_joint.unwrap_or(false);
+                let spec = spec_of(is_fillet);
                 let placed_mm = at_mm.map(|v| v as f32);
-                let judged = rules.as_mut().map(|r| r.judge(&input, placed_mm));
                 if let Some(j) = &judged {
                     let k = match j.verdict {
                         Verdict::Pass => 0,
@@ -1490,7 +1545,17 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                         Verdict::Unmeasured => 2,
                     };
                     verdicts[k] += 1;
-                    weld.push(f as u32, placed_mm, j);
+                    let rules = if is_fillet {
+                        &rules_fillet
+                    } else {
+                        &rules_butt
+                    };
+                    if weld.is_none() {
+                        weld = rules.as_ref().map(|r| r.weld());
+                    }
+                    if let Some(w) = weld.as_mut() {
+                        w.push(f as u32, placed_mm, j);
+                    }
                 }
                 pages.add(f, at_mm, &result, judged.as_ref(), spec.as_ref());
                 if let Some(last) = &last {
@@ -1504,15 +1569,6 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                 if !result.flags.is_empty() {
                     flagged += 1;
                 }
-                let mut wire = link::profile(&Outcome {
-                    frame: f,
-                    timestamp_us: us,
-                    result: &result,
-                    judged: judged.as_ref(),
-                    position_mm: at_mm,
-                    fillet: spec_joint == Joint::Fillet,
-                });
-                wire.seq = f as u32;
                 put(&mut csv, &csv_path, &format!("{}\n", link::csv_row(&wire)))?;
                 if let Some(l) = &mut link_out {
                     let t = us.zip(first_us).map_or(f as f64 * period_s, |(t, t0)| {
@@ -1520,6 +1576,11 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                     });
                     l.send(&wire, t);
                 }
+                let joint = match fillet_joint {
+                    Some(true) => "lap-fillet",
+                    Some(false) => "bead-on-plate",
+                    None => "unknown",
+                };
                 put(
                     &mut more,
                     &more_path,
@@ -1573,21 +1634,39 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     }
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
     times.sort_by(f64::total_cmp);
-    let p = pipeline.plate_disparity;
-    if pipeline.matched.points_dropped > 0 {
+    let counts = sensor.counts();
+    let track = sensor.track().copied();
+    let resolution = sensor.px_per_mm_height().map(f64::from);
+    if let Some(r) = resolution.filter(|r| *r < MIN_PX_PER_MM) {
+        eprintln!(
+            "weldstereo: warning: the rig resolves {r:.2} px of disparity per mm of height at the \
+             plate (about {MIN_PX_PER_MM} needed): heights and undercuts finer than {:.2} mm are \
+             lost in the matcher's noise",
+            MATCHER_NOISE_PX / r
+        );
+    }
+    let p = track.map_or(Default::default(), |t| t.plate_disparity);
+    if counts.points_dropped > 0 {
         eprintln!(
             "weldstereo: warning: {} section points did not fit the section buffer and were not \
              measured (summary.json: section_points_dropped)",
-            pipeline.matched.points_dropped
+            counts.points_dropped
         );
     }
-    if pipeline.matched.rows_unkept > 0 {
+    if counts.rows_unkept > 0 {
         eprintln!(
             "weldstereo: warning: {} rows of whole frames' sections were not kept and read as \
              unmatched (summary.json: section_rows_unkept)",
-            pipeline.matched.rows_unkept
+            counts.rows_unkept
         );
     }
+    let joint = match track.map(|t| t.joint) {
+        Some(weld::Joint::Lap { .. }) => "lap-fillet",
+        Some(weld::Joint::Bead) => "bead-on-plate",
+        None => "unknown",
+    };
+    let spec = spec_of(fillet_joint.unwrap_or(false));
+    let windows = counts.windows;
     let summary = Summary {
         joint,
         frames: n,
@@ -1596,26 +1675,32 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         width_mm_mean: mean(&widths),
         height_mm_mean: mean(&heights),
         smooth_frames: a.smooth,
-        band_disparities: pipeline.setup.num,
+        band_disparities: track.map_or(0, |t| t.setup.num),
         px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],
-        working_memory_bytes: pipeline.working_memory_bytes(),
-        section_memory_bytes: pipeline.section_memory_bytes(),
-        section_points_dropped: pipeline.matched.points_dropped,
-        section_rows_unkept: pipeline.matched.rows_unkept,
+        working_memory_bytes: memory.total(),
+        section_memory_bytes: memory.store
+            + memory.samples
+            + memory.bins
+            + memory.section_points
+            + memory.waiting,
+        sensor_memory: SensorMemory::of(&memory),
+        section_points_dropped: counts.points_dropped,
+        section_rows_unkept: counts.rows_unkept,
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),
-        frames_matched_whole: pipeline.matched.whole,
-        frames_matched_in_window: pipeline.matched.windows,
-        window_rows_mean: (pipeline.matched.windows > 0)
-            .then(|| pipeline.matched.window_rows as f64 / pipeline.matched.windows as f64),
-        window_columns_mean: (pipeline.matched.windows > 0)
-            .then(|| pipeline.matched.window_columns as f64 / pipeline.matched.windows as f64),
-        window_misses: pipeline.matched.window_misses,
-        relocks: pipeline.matched.relocks,
+        frames_locking: counts.locking,
+        frames_matched_whole: counts.whole,
+        frames_matched_in_window: windows,
+        window_rows_mean: (windows > 0).then(|| counts.window_rows as f64 / windows as f64),
+        window_columns_mean: (windows > 0).then(|| counts.window_columns as f64 / windows as f64),
+        window_misses: counts.window_misses,
+        relocks: counts.relocks,
         latency: clock.summary(dropped, interrupted),
         spec: a.spec.clone(),
         config: a.config.clone(),
-        weld: spec.as_ref().map(|_| weld_verdict(&weld)),
+        weld: spec
+            .as_ref()
+            .map(|_| weld_verdict(&weld.unwrap_or_else(|| WeldJudge::new(None)))),
         link: link_out.map(|l| l.finish()),
         verdicts: spec.map(|_| Verdicts {
             pass: verdicts[0],

@@ -1,5 +1,6 @@
-//! The weld pipeline on whole frames: plate lock-on (and, to come, band matching and the bead
-//! profile), driving the core stage by stage.
+//! The host's side of the core weld sensor: its tables fitted from the calibration, its memory,
+//! frames fed row by row, and its reports as the outputs take them; and whole-frame lock-on and
+//! band helpers for tests and inspection.
 
 use crate::calib::Calibration;
 use crate::calib::DEFAULT_GRID_LOG2;
@@ -9,18 +10,15 @@ use crate::rectify::FrameRectifier;
 use crate::Error;
 use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::disparity::INVALID;
-use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
-use weldstereo_core::lockon::survey::{self, plate_plane, Samples};
+use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
-use weldstereo_core::profile::section::{
-    ring_rows, Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene,
-    SectionConfig, SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
-};
-use weldstereo_core::profile::smooth::{Shape, Smoother};
-use weldstereo_core::profile::{FilletMeasures, Measures, PlatePlane, Pool, PoolTracker, Travel};
-use weldstereo_core::rectify::RectifiedRow;
+use weldstereo_core::profile::section::{Pinhole, SectionConfig, SectionPoint};
+use weldstereo_core::profile::{FilletMeasures, Measures, Pool};
+use weldstereo_core::quality::SpecSource;
+use weldstereo_core::rectify::{RectifiedRow, RemapTable, StereoRectifier, TableShape};
+use weldstereo_core::sensor::{Memory, Report, SensorConfig, Stamp, WeldSensor};
 use weldstereo_core::wire::Status;
-use weldstereo_core::StereoConfig;
+use weldstereo_core::{StereoConfig, StereoMatcher};
 
 /// Working distances lock-on must find the plate within, mm.
 pub const WORKING_RANGE_MM: (f64, f64) = (80.0, 400.0);
@@ -283,117 +281,26 @@ pub fn band_disparities(
 
 pub use weldstereo_core::lockon::survey::Joint;
 
-/// Heights searched around the lock when looking for a lap joint's second plate, mm.
-const SURVEY_MM: f64 = 12.0;
-/// Disparity samples (every 4th pixel of every 4th row) of a `(width, height)` frame, row by row.
-fn samples(disp: &dyn Disparities, (w, h): (usize, usize)) -> Vec<[f32; 3]> {
-    let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
-    let mut samples = Samples::for_frame(&mut buf, w, h);
-    for v in 0..h {
-        samples.push_row(v, w, |u| disp.at(u, v));
-    }
-    let n = samples.as_slice().len();
-    buf.truncate(n);
-    buf
-}
-
-/// Look around the lock for a second, parallel plate: match one frame in a wide band, fit the
-/// dominant plane, then a plane to what lies off it. Returns the lower plate's disparity plane
-/// and the joint.
-fn survey(
-    cal: &Calibration,
-    lock: &Lock,
-    reproject: &Reprojection,
-    left: &Grey,
-    right: &Grey,
-) -> Result<(Plane, Joint), Error> {
-    let wide = Band {
-        below_mm: SURVEY_MM,
-        above_mm: SURVEY_MM,
-        ..Band::default()
-    };
-    let setup = band(cal, lock, wide)?;
-    let (w, h) = (cal.width, cal.height);
-    let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
-    let mut samples = Samples::for_frame(&mut buf, w, h);
-    let all = 0..usize::MAX;
-    BandMatcher::new(cal, &setup)?.stream_rows(
-        left,
-        right,
-        (all.clone(), all),
-        |_| {},
-        |v, row| samples.push_raw_row(v, row, &setup.shift),
-    )?;
-    let n = samples.as_slice().len();
-    let threshold = (0.15 * setup.px_per_mm).max(0.5) as f32;
-    let found = survey::survey(
-        buf.get_mut(..n).unwrap_or_default(),
-        threshold,
-        reproject,
-        (w, h),
-    );
-    Ok(found.unwrap_or((lock.plane, Joint::Bead)))
-}
-
-/// Frames in a row without measures before the plate is searched for again.
-pub const RELOCK_AFTER: usize = 5;
-/// Most frames between two plate searches while nothing is measured.
-const RELOCK_MAX: usize = 320;
-
-/// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
-pub const WHOLE_EVERY: usize = 30;
-
-/// Rows matched above a window for the matcher's semi-global paths from above to settle. The
-/// section's own rows towards the pool already warm them: 16, 8, 4 and 0 rows gave the same
-/// measures to the fourth decimal on a 60-frame default session and the same tolerance
-/// figures on the tuning sessions.
-const WARM_ROWS: usize = 4;
-/// Rows of margin on each side of a window for the freeze line's drift between frames.
-const WINDOW_MARGIN: usize = 6;
-
-/// Rows of margin around the last pool in which a window frame's left view is rectified too.
-const POOL_MARGIN: usize = 24;
-
-/// The rows a window frame works on.
-#[derive(Clone, Debug, PartialEq, Eq)]
-struct Window {
-    /// Rows band-matched.
-    matched: std::ops::Range<usize>,
-    /// Rows whose left view is rectified: the matched rows and the last pool's with a margin.
-    left: std::ops::Range<usize>,
-    /// Columns band-matched.
-    columns: std::ops::Range<usize>,
-}
-
-impl Window {
-    /// Whether `pool` reaches the edge of the rectified rows (inside a frame `height` tall), so
-    /// its visible length is not known.
-    fn clips(&self, pool: &Pool, height: usize) -> bool {
-        (self.left.start > 0 && pool.rows.0 as usize <= self.left.start)
-            || (self.left.end < height && pool.rows.1 as usize + 1 >= self.left.end)
-    }
-}
-
-/// Columns of margin on each side of a window's columns, for the bead's drift between frames
-/// and the semi-global paths to settle.
-const COLUMN_MARGIN: usize = 24;
-
-/// Heights around the current plate that the next frame's plate refit may use, mm.
-const REFINE_REACH_MM: f32 = 2.0;
-
-/// Frames each reported measure is the median of, by default: 1 mm of weld at 30 fps and
-/// 6 mm/s, the default slab's thickness.
-pub const SMOOTH_FRAMES: usize = 5;
+/// Frames each reported measure is the median of, by default.
+pub const SMOOTH_FRAMES: usize = weldstereo_core::sensor::SMOOTH_FRAMES;
 
 /// Settings of the profile stage.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileSettings {
-    /// The core section stage's (its `floor_mm` is the band's depth below the plate).
+    /// The core section stage's (its `floor_mm` and `top_mm` follow the band).
     pub section: SectionConfig,
     /// The heights band matching searches around the plate.
     pub band: Band,
     /// Frames each measure's median is taken over (1 = every frame's own measures).
     pub smooth_frames: usize,
+    /// Match only a window of rows after a measured frame (on by default).
+    pub tracking: bool,
+    /// The weld spec each profile is judged against.
+    pub spec: Option<SpecSource>,
+    /// Travel speed, mm/s, placing each profile along the weld.
+    pub travel_mm_s: Option<f64>,
+    /// Frames come with their positions along the weld.
+    pub positions: bool,
 }
 
 impl Default for ProfileSettings {
@@ -402,6 +309,10 @@ impl Default for ProfileSettings {
             section: SectionConfig::default(),
             band: Band::default(),
             smooth_frames: SMOOTH_FRAMES,
+            tracking: true,
+            spec: None,
+            travel_mm_s: None,
+            positions: false,
         }
     }
 }
@@ -436,60 +347,6 @@ pub struct FrameResult {
     pub raw: Option<[f32; 7]>,
 }
 
-/// How frames were matched: whole, or in a row window.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Matched {
-    /// Frames matched whole (lock-on frame, periodic refresh, window misses).
-    pub whole: usize,
-    /// Frames matched in a row window.
-    pub windows: usize,
-    /// Rows matched over all windows.
-    pub window_rows: usize,
-    /// Columns matched over all windows.
-    pub window_columns: usize,
-    /// Windows that gave no measures, so the frame was matched whole again.
-    pub window_misses: usize,
-    /// New plate searches after frames without measures.
-    pub relocks: usize,
-    /// Section points beyond the section buffer's capacity, not measured.
-    pub points_dropped: usize,
-    /// Rows of whole frames' sections that their rings of rows did not keep (read as
-    /// unmatched).
-    pub rows_unkept: usize,
-}
-
-/// Section points kept per image column: 16 rows' worth, twice the most seen (5,335 points on
-/// 640 columns over the four presets' 40-frame sessions). More are counted as dropped.
-const SECTION_POINTS_PER_COLUMN: usize = 16;
-/// Bins of a resampled section: 819 mm at the default 0.1 mm.
-const SECTION_BINS: usize = 8192;
-
-/// The core section stage's memory: points and bins.
-struct SectionBuffers {
-    points: Vec<SectionPoint>,
-    heights: Vec<f32>,
-    counts: Vec<u16>,
-}
-
-impl SectionBuffers {
-    /// The buffers as the core's section stage takes them.
-    fn storage(&mut self) -> SectionStorage<'_> {
-        SectionStorage {
-            points: &mut self.points,
-            heights: &mut self.heights,
-            counts: &mut self.counts,
-        }
-    }
-
-    fn new(width: usize) -> Self {
-        Self {
-            points: vec![SectionPoint::default(); width * SECTION_POINTS_PER_COLUMN],
-            heights: vec![0.0; SECTION_BINS],
-            counts: vec![0; SECTION_BINS],
-        }
-    }
-}
-
 /// What the pipeline keeps of the last frame.
 #[derive(Clone, Debug, Default)]
 pub struct LastFrame {
@@ -501,598 +358,286 @@ pub struct LastFrame {
     pub right: Vec<u8>,
 }
 
-/// The weld pipeline on whole frames: band matching around the locked plate, plate refinement,
-/// pool and freeze line, the cross-section and its measures.
-pub struct WeldPipeline {
-    cal: Calibration,
-    /// The band in use.
-    pub setup: BandSetup,
-    /// The plate's disparity plane (full-resolution px); a lap joint's lower plate.
-    pub plate_disparity: Plane,
-    /// The joint found at lock-on.
-    pub joint: Joint,
-    /// The weld's direction on the plate, `(lateral, along)`, from the last frame that showed it.
-    pub weld_direction: (f32, f32),
-    band: BandMatcher,
-    /// Keep the rectified right view of the last frame too (for `--save rectified`).
-    pub keep_rectified: bool,
-    /// Disparities to measure instead of the matcher's for the next frames (true px, NaN =
-    /// none, row-major): recorded maps, or the synthetic camera's truth.
-    pub given_disparity: Option<Vec<f32>>,
-    /// Match only a window of rows after a measured frame (on by default).
-    pub tracking: bool,
-    window: Option<Window>,
-    /// The columns the frame in hand was matched in.
-    columns: std::ops::Range<usize>,
-    since_whole: usize,
-    /// Frames in a row without measures, and how many make a new plate search.
-    lost: usize,
-    relock_at: usize,
-    /// How the frames so far were matched.
-    pub matched: Matched,
-    travel: Travel,
-    last: LastFrame,
-    reproject: Reprojection,
-    plate: PlatePlane,
-    settings: ProfileSettings,
-    band_heights: Band,
-    buffers: SectionBuffers,
-    /// The window's disparity rows (a [`RowStore`]'s storage).
-    kept_rows: Vec<u16>,
-    /// Left rows waiting for their disparity rows on whole frames.
-    waiting_rows: Vec<u8>,
-    /// A whole frame's disparity samples for the plate's refit (a [`Samples`]' storage).
-    plate_samples: Vec<[f32; 3]>,
-    /// Keep every frame's disparities and rectified left view for [`last`](Self::last)
-    /// (`--save`); off, a window frame keeps only its own rows' disparities, row by row.
-    pub keep_frames: bool,
-    /// Each measure's median over the last frames.
-    smooth: Smoother,
+/// The core weld sensor's configuration for a calibration: its rectified camera, `Q` and the
+/// settings.
+pub fn sensor_config(cal: &Calibration, shape: TableShape, s: &ProfileSettings) -> SensorConfig {
+    let p1 = &cal.rect.p1;
+    let camera = Pinhole {
+        f: p1[(0, 0)] as f32,
+        cx: p1[(0, 2)] as f32,
+        cy: p1[(1, 2)] as f32,
+    };
+    let mut cfg = SensorConfig::new((cal.width, cal.height), shape, q_rows(cal), camera);
+    cfg.band = weldstereo_core::sensor::band::Band {
+        below_mm: s.band.below_mm as f32,
+        above_mm: s.band.above_mm as f32,
+        margin_px: s.band.margin_px as f32,
+    };
+    cfg.section = s.section;
+    cfg.smooth_frames = s.smooth_frames;
+    cfg.tracking = s.tracking;
+    cfg.spec = s.spec;
+    cfg.travel_mm_s = s.travel_mm_s;
+    cfg.positions = s.positions;
+    cfg
 }
 
-impl WeldPipeline {
-    /// Lock on to the plate with the first frame and set up band matching.
-    pub fn new(
-        cal: Calibration,
-        left: &Grey,
-        right: &Grey,
-        settings: ProfileSettings,
-    ) -> Result<Self, Error> {
-        let mut plain = FrameRectifier::new(&cal, DEFAULT_GRID_LOG2, 128)?;
-        let lock = lock_on(&cal, &mut plain, left, right)?
-            .ok_or_else(|| Error("lock-on: no plate found between 80 and 400 mm".into()))?;
-        let reproject = Reprojection::new(q_rows(&cal))?;
-        let (plane, joint) = survey(&cal, &lock, &reproject, left, right)?;
-        let lower = Lock { plane, ..lock };
-        let mut heights = settings.band;
-        if let Joint::Lap { step_mm } = joint {
-            heights.above_mm = heights.above_mm.max(f64::from(step_mm) + 2.0);
-        }
-        let setup = band(&cal, &lower, heights)?;
-        let band = BandMatcher::new(&cal, &setup)?;
-        let plate = plate_plane(&reproject, &plane, (cal.width, cal.height))
-            .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
-        let cal_width = cal.width;
-        let smooth =
-            Smoother::new(settings.smooth_frames).map_err(|e| Error(format!("smoothing: {e}")))?;
+/// What the host holds for the core weld sensor: the base remap tables fitted from the
+/// calibration, the arena and the point buffer.
+pub struct SensorParts {
+    cfg: SensorConfig,
+    left: Vec<i16>,
+    right: Vec<i16>,
+    arena: Vec<u64>,
+    points: Vec<SectionPoint>,
+    memory: Memory,
+}
+
+impl SensorParts {
+    /// Fit the tables of `cal` and size the sensor's memory for `settings`.
+    pub fn new(cal: &Calibration, settings: &ProfileSettings) -> Result<Self, Error> {
+        let (shape, left) = cal.remap_table(0, DEFAULT_GRID_LOG2)?;
+        let (_, right) = cal.remap_table(1, DEFAULT_GRID_LOG2)?;
+        let cfg = sensor_config(cal, shape, settings);
+        let memory = cfg
+            .memory(
+                &RemapTable::new(shape, &left)?,
+                &RemapTable::new(shape, &right)?,
+            )
+            .map_err(|e| Error(format!("weld sensor: {e}")))?;
         Ok(Self {
-            cal,
-            setup,
-            plate_disparity: plane,
-            joint,
-            weld_direction: STRAIGHT,
-            band,
-            keep_rectified: false,
-            given_disparity: None,
-            tracking: true,
-            window: None,
-            columns: 0..usize::MAX,
-            since_whole: 0,
-            lost: 0,
-            relock_at: RELOCK_AFTER,
-            matched: Matched::default(),
-            travel: Travel::BeadBelow,
-            last: LastFrame::default(),
-            reproject,
-            plate,
-            settings,
-            band_heights: heights,
-            buffers: SectionBuffers::new(cal_width),
-            kept_rows: Vec::new(),
-            waiting_rows: Vec::new(),
-            plate_samples: Vec::new(),
-            keep_frames: false,
-            smooth,
-        })
-    }
-
-    /// Disparity per mm of height on the plate at the image centre, px: below about 1 the
-    /// matcher's noise (about 0.15 px) is more than the measures' 0.15 mm tolerance.
-    pub fn px_per_mm_height(&self) -> Option<f64> {
-        let (u, v) = (self.cal.width as f32 / 2.0, self.cal.height as f32 / 2.0);
-        let z = f64::from(self.reproject.point(u, v, self.plate_disparity.at(u, v))?.z);
-        let fb = self.cal.rect.focal() * self.cal.rect.baseline();
-        (z > 0.0).then(|| fb / (z * z))
-    }
-
-    /// Working memory of the core stages (rectifier with tables, matcher), bytes.
-    pub fn working_memory_bytes(&self) -> usize {
-        self.band.working_memory_bytes()
-    }
-
-    /// Memory of the core's section stage, bytes: the row store as large as the largest window
-    /// or a whole frame's two rings so far, a whole frame's plate samples, the section's points
-    /// and bins, and the measures' window over frames.
-    pub fn section_memory_bytes(&self) -> usize {
-        let b = &self.buffers;
-        self.kept_rows.len() * std::mem::size_of::<u16>()
-            + self.plate_samples.len() * std::mem::size_of::<[f32; 3]>()
-            + b.points.len() * std::mem::size_of::<SectionPoint>()
-            + b.heights.len() * std::mem::size_of::<f32>()
-            + b.counts.len() * std::mem::size_of::<u16>()
-            + std::mem::size_of::<Smoother>()
-    }
-
-    /// Process one raw frame pair. After a measured frame only the rows the next section needs
-    /// are matched (a window around the rows the last freeze line gives, with the plate as the
-    /// last whole frame found it); a frame the window does not measure, and every
-    /// [`WHOLE_EVERY`]th frame, is matched whole again.
-    ///
-    /// After [`RELOCK_AFTER`] frames in a row without measures the plate is searched for again
-    /// (lock-on and joint survey on this frame, flagged `relocked`): the work may have moved out
-    /// of the band. A search that brings no measures back doubles the frames before the next.
-    ///
-    /// The measures reported are each one's median over the last
-    /// [`ProfileSettings::smooth_frames`] frames ([`FrameResult::raw`] keeps the frame's own);
-    /// a new plate search starts the window again.
-    pub fn process(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
-        let mut out = self.process_tracked(left, right)?;
-        self.smooth_measures(&mut out);
-        Ok(out)
-    }
-
-    /// A frame that could not be processed (unreadable, or [`process`](Self::process) failed):
-    /// it takes its place in the measures' window, so older frames leave it.
-    pub fn skip_frame(&mut self) {
-        self.smooth.skip();
-    }
-
-    fn smooth_measures(&mut self, out: &mut FrameResult) {
-        if let Some(m) = out.measures.as_mut() {
-            let raw = m.values();
-            out.raw = Some(raw);
-            m.set_values(self.smooth.push(Shape::Bead, raw));
-        } else if let Some(f) = out.fillet.as_mut() {
-            let raw = f.values();
-            out.raw = Some(raw);
-            let shape = Shape::Fillet {
-                upper_on_right: f.upper_on_right(),
-            };
-            f.set_values(self.smooth.push(shape, raw));
-        } else {
-            self.smooth.skip();
-        }
-    }
-
-    fn process_tracked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
-        let mut out = self.process_locked(left, right)?;
-        if out.measures.is_some() || out.fillet.is_some() {
-            self.lost = 0;
-            self.relock_at = RELOCK_AFTER;
-            return Ok(out);
-        }
-        self.lost += 1;
-        if self.lost < self.relock_at {
-            return Ok(out);
-        }
-        self.lost = 0;
-        self.relock_at = (self.relock_at * 2).min(RELOCK_MAX);
-        self.matched.relocks += 1;
-        if let Ok(fresh) = Self::new(self.cal.clone(), left, right, self.settings) {
-            let keep = (
-                self.tracking,
-                self.keep_rectified,
-                self.keep_frames,
-                self.matched,
-                self.relock_at,
-                self.given_disparity.take(),
-            );
-            *self = fresh;
-            (
-                self.tracking,
-                self.keep_rectified,
-                self.keep_frames,
-                self.matched,
-                self.relock_at,
-                self.given_disparity,
-            ) = keep;
-            out = self.process_locked(left, right)?;
-            out.flags.insert(Status::RELOCKED);
-            if out.measures.is_some() || out.fillet.is_some() {
-                self.relock_at = RELOCK_AFTER;
-            }
-        }
-        Ok(out)
-    }
-
-    fn process_locked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
-        self.since_whole += 1;
-        if let Some(window) = self
-            .window
-            .take()
-            .filter(|_| self.since_whole < WHOLE_EVERY)
-        {
-            let n = window.matched.len();
-            self.band.set_left_rows(window.left.clone());
-            let out = self.match_rows(
-                left,
-                right,
-                (window.matched.clone(), window.columns.clone()),
-                Some(self.travel),
-            );
-            self.band.set_left_rows(0..usize::MAX);
-            let mut out = out?;
-            if out.pool.is_some_and(|p| window.clips(&p, self.cal.height)) {
-                out.pool_mm = None;
-            }
-            self.matched.windows += 1;
-            self.matched.window_rows += n;
-            self.matched.window_columns += window.columns.len();
-            if out.measures.is_some() || out.fillet.is_some() {
-                self.window = self.next_window(&out);
-                return Ok(out);
-            }
-            self.matched.window_misses += 1;
-        }
-        self.since_whole = 0;
-        self.matched.whole += 1;
-        let out = self.match_rows(left, right, (0..usize::MAX, 0..usize::MAX), None)?;
-        if let Some(p) = out.pool {
-            self.travel = p.travel;
-        }
-        if self.tracking {
-            self.window = self.next_window(&out);
-        }
-        Ok(out)
-    }
-
-    /// Match `rows` and `columns` of a raw pair and analyse the frame; `travel` overrides the
-    /// bead's side (a window does not show the rows that decide it).
-    fn match_rows(
-        &mut self,
-        left: &Grey,
-        right: &Grey,
-        (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
-        travel: Option<Travel>,
-    ) -> Result<FrameResult, Error> {
-        let (w, h) = (self.cal.width, self.cal.height);
-        self.columns = columns.start.min(w)..columns.end.min(w);
-        if let (false, None) = (self.keep_frames, &self.given_disparity) {
-            return self.stream(left, right, (rows, columns), travel);
-        }
-        // The rectified left rows are kept for the pool as they pass into the matcher.
-        let mut last = std::mem::take(&mut self.last);
-        last.left.clear();
-        last.right.clear();
-        last.left.reserve(w * h);
-        let keep_right = self.keep_rectified;
-        last.disparity = self.band.run_rows(left, right, rows, columns, |r| {
-            last.left.extend_from_slice(r.left);
-            if keep_right {
-                last.right.extend_from_slice(r.right);
-            }
-        })?;
-        if let Some(given) = &self.given_disparity {
-            last.disparity.clone_from(given);
-        }
-        let out = self.analyse(&last.disparity, &last.left, travel);
-        self.last = last;
-        Ok(out)
-    }
-
-    /// A frame row by row: each rectified left row goes to the pool tracker as it passes into
-    /// the matcher, and each disparity row into a store of `rows`; the section is cut from those
-    /// at the frame's end. A window frame (`travel` given) keeps only its rows. A whole frame
-    /// (`None`) keeps every row, holds each left row back until its disparity row shows which
-    /// pixels stand above the plate (the bead's side), and refits the plate to the kept rows
-    /// before the section.
-    fn stream(
-        &mut self,
-        left: &Grey,
-        right: &Grey,
-        (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
-        travel: Option<Travel>,
-    ) -> Result<FrameResult, Error> {
-        let (w, h) = (self.cal.width, self.cal.height);
-        let kept = rows.start.min(h)..rows.end.min(h);
-        let scene = self.scene();
-        // A whole frame keeps two rings of rows around the pool's edges, sized by the camera,
-        // the plate and the weld's slant, not by the frame's height (or all its rows, if fewer).
-        let reach = match travel {
-            Some(_) => (0, 0),
-            None => scene.ring_reach(self.weld_direction),
-        };
-        let store_rows = match travel {
-            Some(_) => kept.len(),
-            None => (2 * ring_rows(reach)).min(kept.len()),
-        };
-        let mut kept_rows = std::mem::take(&mut self.kept_rows);
-        kept_rows.resize(kept_rows.len().max(store_rows * w), INVALID);
-        let mut waiting = std::mem::take(&mut self.waiting_rows);
-        waiting.resize((self.band.latency_rows() + 2) * w, 0);
-        let mut sampled = std::mem::take(&mut self.plate_samples);
-        sampled.resize(Samples::capacity_for(w, h), [0.0; 3]);
-        let mut samples = Samples::for_frame(&mut sampled, w, h);
-        let store = RowStore::new(&mut kept_rows, w, self.band.shift);
-        let mut section = match travel {
-            Some(_) => FrameSection::new(scene, store),
-            None => FrameSection::finding_side(scene, store, &mut waiting, reach),
-        };
-        section.start(kept);
-        let mut refused = None;
-        let cell = std::cell::RefCell::new(&mut section);
-        let shift = self.band.shift;
-        self.band.stream_rows(
+            cfg,
             left,
             right,
-            (rows, columns),
-            |r| cell.borrow_mut().push_left(r.y as usize, r.left),
-            |y, row| {
-                if let Err(y) = cell.borrow_mut().push_disparity(y, row) {
-                    refused.get_or_insert(y);
-                }
-                if travel.is_none() {
-                    samples.push_raw_row(y, row, &shift);
-                }
-            },
-        )?;
-        if let Some(y) = refused {
-            return Err(Error(format!(
-                "disparity row {y} came out of order or too late for its left row"
-            )));
-        }
-        self.last = LastFrame::default();
-        // The plate refitted to a whole frame is kept only if the frame measures: a frame of
-        // nothing (the lens covered, the arc out) must not move the plate.
-        let kept_plate = (self.plate_disparity, self.plate);
-        if travel.is_none() {
-            let n = samples.as_slice().len();
-            self.refine_plate(sampled.get(..n).unwrap_or_default());
-            section.set_plate(self.plate);
-        }
-        let mut direction = self.weld_direction;
-        let outcome = section.finish(
-            self.columns.clone(),
-            travel,
-            &mut direction,
-            &mut self.buffers.storage(),
-        );
-        if travel.is_none() {
-            let rows = outcome.section_rows.clone().unwrap_or(0..0);
-            self.matched.rows_unkept += rows.filter(|v| !section.store().holds(*v)).count();
-        }
-        self.kept_rows = kept_rows;
-        self.waiting_rows = waiting;
-        self.plate_samples = sampled;
-        self.weld_direction = direction;
-        if outcome.measures.is_none() && outcome.fillet.is_none() {
-            (self.plate_disparity, self.plate) = kept_plate;
-        }
-        Ok(self.result(outcome, scene.cfg.spacing_mm))
-    }
-
-    /// The rows the next frame's section needs, from this frame's freeze line: the section and
-    /// its step-back range, a margin for the pool's drift, and
-    /// [`WARM_ROWS`] above for the matcher's semi-global paths to settle.
-    fn next_window(&self, out: &FrameResult) -> Option<Window> {
-        let pool = out.pool?;
-        let behind = self.settings.section.behind_mm;
-        let far = behind + STEPS_BACK as f32 * STEP_BACK_MM;
-        let (lo, hi) = self.scene().profile_rows(&pool, behind, far)?;
-        let (lo, hi) = (lo as usize, hi as usize);
-        // The cross-sections draw on rows around their profile rows as this frame's did.
-        let (before, after) = match (&out.section_rows, out.profile_row) {
-            (Some(r), Some(p)) => (
-                (p as usize).saturating_sub(r.start),
-                r.end.saturating_sub(p as usize + 1),
-            ),
-            _ => (0, 0),
-        };
-        let start = lo.saturating_sub(before + WINDOW_MARGIN + WARM_ROWS);
-        let end = (hi + after + WINDOW_MARGIN + 1).min(self.cal.height);
-        // The left view is rectified over the pool too, which the freeze line comes from.
-        let (first, last) = (pool.rows.0 as usize, pool.rows.1 as usize);
-        let left = start.min(first.saturating_sub(POOL_MARGIN))
-            ..end.max((last + POOL_MARGIN + 1).min(self.cal.height));
-        Some(Window {
-            matched: start..end,
-            left,
-            columns: self.window_columns(out),
+            arena: vec![0; memory.arena_words()],
+            points: vec![SectionPoint::default(); cfg.section_points()],
+            memory,
         })
     }
 
-    /// The columns the next frame's section needs: those of this frame's section points within
-    /// [`SIDE_MM`](weldstereo_core::profile::section::SIDE_MM) of the bead (a fillet's toe and edge), [`COLUMN_MARGIN`] more on each side
-    /// and, on the left, the band's disparities, where the matcher gives nothing. All columns
-    /// when the section gave none.
-    fn window_columns(&self, out: &FrameResult) -> std::ops::Range<usize> {
-        let w = self.cal.width;
-        let Some(c) = out.section_columns.clone().filter(|c| !c.is_empty()) else {
-            return 0..w;
-        };
-        let left = usize::from(self.setup.num) + COLUMN_MARGIN;
-        c.start.saturating_sub(left)..(c.end + COLUMN_MARGIN).min(w)
+    /// The sensor's memory per stage.
+    pub fn memory(&self) -> Memory {
+        self.memory
     }
 
-    /// The last frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's
-    /// frame, coloured by the rectified left view's grey level.
-    pub fn last_cloud_ply(&self) -> Vec<u8> {
-        let w = self.cal.width.max(1);
-        let mut body = Vec::new();
-        let mut count = 0usize;
-        for (i, d) in self.last.disparity.iter().enumerate() {
-            let Some(p) = self.reproject.point((i % w) as f32, (i / w) as f32, *d) else {
-                continue;
+    /// The sensor over these parts.
+    pub fn sensor(&mut self) -> Result<WeldSensor<'_>, Error> {
+        let shape = self.cfg.shape;
+        let left = RemapTable::new(shape, &self.left)?;
+        let right = RemapTable::new(shape, &self.right)?;
+        WeldSensor::new(self.cfg, left, right, &mut self.arena, &mut self.points)
+            .map_err(|e| Error(format!("weld sensor: {e}")))
+    }
+}
+
+/// Push a raw pair through the sensor row by row. A pair of the wrong size is skipped, flagged
+/// `bad-frame`.
+pub fn feed<'s>(
+    sensor: &'s mut WeldSensor<'_>,
+    left: &Grey,
+    right: &Grey,
+    stamp: Stamp,
+) -> Result<&'s Report, Error> {
+    let (w, h) = sensor.config().raw_size;
+    for (name, img) in [("left", left), ("right", right)] {
+        if (img.width, img.height) != (w, h) {
+            sensor.skip_frame(stamp, Status::BAD_FRAME);
+            return Err(Error(format!(
+                "{name} frame is {}x{}, the calibration's {w}x{h}",
+                img.width, img.height
+            )));
+        }
+    }
+    let mut frame = sensor.start_frame(stamp);
+    for y in 0..h {
+        // Sizes are checked above: a row error here cannot happen, and would be flagged.
+        let _ = frame.push_row(left.row(y), right.row(y));
+    }
+    Ok(frame.finish())
+}
+
+/// [`feed`] with the band's disparities given (true px, NaN = none, row-major over the rectified
+/// image: recorded maps, another matcher's, the synthetic camera's truth) in place of the
+/// sensor's matcher, as an FPGA beside the CPU would give them: the host rectifies the left view
+/// with the base table and hands each row with its disparity row to the sensor. Frames that do
+/// not match (lock-on) take the raw rows.
+pub fn feed_matched<'s>(
+    sensor: &'s mut WeldSensor<'_>,
+    left: &Grey,
+    right: &Grey,
+    disparity: &[f32],
+    stamp: Stamp,
+) -> Result<&'s Report, Error> {
+    let cfg = *sensor.config();
+    let (w, h) = cfg.raw_size;
+    let (rw, rh) = (cfg.shape.width, cfg.shape.height);
+    if (left.width, left.height, right.width, right.height) != (w, h, w, h)
+        || disparity.len() != rw * rh
+    {
+        sensor.skip_frame(stamp, Status::BAD_FRAME);
+        return Err(Error(format!(
+            "frame or disparities do not fit the calibration's {w}x{h}"
+        )));
+    }
+    let (tl, _) = sensor.tables();
+    let mut frame = sensor.start_frame(stamp);
+    let Some(band) = frame.band() else {
+        for y in 0..h {
+            let _ = frame.push_row(left.row(y), right.row(y));
+        }
+        return Ok(frame.finish());
+    };
+    let rc = weldstereo_core::rectify::RectifyConfig {
+        raw_width: w,
+        raw_height: h,
+        max_ring_rows: cfg.max_ring_rows,
+    };
+    let mut storage = vec![0u64; rc.working_memory_words(&tl, &tl)?];
+    let mut rect = StereoRectifier::new(rc, tl, tl, &mut storage)?;
+    let mut raw = vec![INVALID; rw];
+    let shift = band.setup.shift;
+    let top = f32::from(band.setup.num) * 16.0;
+    let mut give = |r: RectifiedRow<'_>| {
+        let v = r.y as usize;
+        let row = disparity.get(v * rw..(v + 1) * rw).unwrap_or_default();
+        for (u, (o, &d)) in raw.iter_mut().zip(row).enumerate() {
+            let q = ((d - shift.at(u as f32, v as f32)) * 16.0).round();
+            *o = if q.is_finite() && (0.0..top).contains(&q) {
+                q as u16
+            } else {
+                INVALID
             };
-            for c in [p.x, p.y, p.z] {
-                body.extend_from_slice(&c.to_le_bytes());
-            }
-            let g = self.last.left.get(i).copied().unwrap_or(0);
-            body.extend_from_slice(&[g, g, g]);
-            count += 1;
         }
-        let mut out = format!(
-            "ply\nformat binary_little_endian 1.0\ncomment weldstereo band points, mm, rectified left camera frame\nelement vertex {count}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
-        )
-        .into_bytes();
-        out.extend_from_slice(&body);
-        out
+        let _ = frame.push_matched(v, r.left, &raw);
+    };
+    for y in 0..h {
+        rect.push_row(left.row(y), right.row(y), &mut give)
+            .map_err(|e| Error(format!("raw row {y}: {e}")))?;
     }
+    rect.finish(&mut give);
+    Ok(frame.finish())
+}
 
-    /// The last frame's band disparities and rectified views.
-    pub fn last(&self) -> &LastFrame {
-        &self.last
+/// The host's view of a sensor report.
+pub fn frame_result(sensor: &WeldSensor<'_>, r: &Report) -> FrameResult {
+    let o = &r.outcome;
+    FrameResult {
+        pool: o.pool,
+        profile_row: o.profile_row,
+        measures: o.measures,
+        fillet: o.fillet,
+        pool_mm: o.pool_mm,
+        center_offset_mm: o.center_offset_mm,
+        valid_fraction: o.valid_fraction,
+        section_rows: o.section_rows.clone(),
+        section_columns: o.section_columns.clone(),
+        flags: o.flags,
+        points: sensor.points().collect(),
+        raw: r.raw,
     }
+}
 
-    /// Pool, freeze line, section and measures of one frame's disparities (true px, NaN =
-    /// none) and rectified left view.
-    fn analyse(
-        &mut self,
-        disp: &[f32],
-        rectified_left: &[u8],
-        travel: Option<Travel>,
-    ) -> FrameResult {
-        // The plate refitted to a whole frame is kept only if the frame measures: a frame of
-        // nothing (the lens covered, the arc out) must not move the plate.
-        let kept = (self.plate_disparity, self.plate);
-        if travel.is_none() {
-            let frame = FrameDisparities::new(disp, self.cal.width);
-            self.refine_plate(&samples(&frame, (self.cal.width, self.cal.height)));
-        }
-        let out = self.analyse_refined(disp, rectified_left, travel);
-        if out.measures.is_none() && out.fillet.is_none() {
-            (self.plate_disparity, self.plate) = kept;
-        }
-        out
+/// A raw pair matched whole in the sensor's current band, for the files `--save` writes and the
+/// report's snapshot: the rectified views and the band's disparities (true px, NaN = none). The
+/// left view only, before the sensor is locked on.
+pub fn inspect(sensor: &WeldSensor<'_>, left: &Grey, right: &Grey) -> Result<LastFrame, Error> {
+    let cfg = sensor.config();
+    let (w, h) = (cfg.shape.width, cfg.shape.height);
+    let (tl, tr) = sensor.tables();
+    let band = sensor.band_table();
+    let right_table = band.map_or(tr, |b| b.0);
+    let rc = weldstereo_core::rectify::RectifyConfig {
+        raw_width: cfg.raw_size.0,
+        raw_height: cfg.raw_size.1,
+        max_ring_rows: cfg.max_ring_rows + weldstereo_core::sensor::RING_SLACK_ROWS,
+    };
+    let mut storage = vec![0u64; rc.working_memory_words(&tl, &right_table)?];
+    let mut rect = StereoRectifier::new(rc, tl, right_table, &mut storage)?;
+    let mut last = LastFrame::default();
+    let mut valid = (Vec::with_capacity(w * h), Vec::with_capacity(w * h));
+    let mut keep = |r: RectifiedRow<'_>| {
+        last.left.extend_from_slice(r.left);
+        last.right.extend_from_slice(r.right);
+        valid.0.extend_from_slice(r.left_valid);
+        valid.1.extend_from_slice(r.right_valid);
+    };
+    for y in 0..left.height.min(right.height) {
+        rect.push_row(left.row(y), right.row(y), &mut keep)
+            .map_err(|e| Error(format!("raw row {y}: {e}")))?;
     }
-
-    fn analyse_refined(
-        &mut self,
-        disp: &[f32],
-        rectified_left: &[u8],
-        travel: Option<Travel>,
-    ) -> FrameResult {
-        let (w, h) = (self.cal.width, self.cal.height);
-        let scene = self.scene();
-        let frame = FrameDisparities::new(disp, w);
-        let mut tracker = PoolTracker::default();
-        for v in 0..h {
-            let Some(row) = rectified_left.get(v * w..(v + 1) * w) else {
-                break;
-            };
-            // A window's frame keeps the bead's side it is given: no raised pixels needed.
-            let raised = travel.is_none().then_some(&frame as &dyn Disparities);
-            scene.track_row(&mut tracker, row, v, raised);
-        }
-        self.section(&scene, tracker.finish(), &frame, travel)
-    }
-
-    /// The section of a frame whose pool the tracker found, converted for the host.
-    fn section(
-        &mut self,
-        scene: &Scene,
-        pool: Option<Pool>,
-        disp: &dyn Disparities,
-        travel: Option<Travel>,
-    ) -> FrameResult {
-        let outcome = scene.finish(
-            pool,
-            disp,
-            self.columns.clone(),
-            travel,
-            &mut self.weld_direction,
-            &mut self.buffers.storage(),
-        );
-        self.result(outcome, scene.cfg.spacing_mm)
-    }
-
-    /// The host's frame result from the core's, the profile resampled at `spacing` mm read
-    /// from the section buffers.
-    fn result(&mut self, outcome: Outcome, spacing: f32) -> FrameResult {
-        self.matched.points_dropped += outcome.dropped;
-        let points = match outcome.profile {
-            Some((lo, n, plate)) => self
-                .buffers
-                .heights
-                .get(..n)
-                .unwrap_or_default()
-                .iter()
+    rect.finish(&mut keep);
+    let Some((_, setup)) = band else {
+        last.disparity = vec![f32::NAN; w * h];
+        return Ok(last);
+    };
+    let m = StereoConfig {
+        width: w,
+        min_disparity: 0,
+        num_disparities: setup.num,
+        ..cfg.matcher
+    };
+    let mut storage = vec![0u64; m.working_memory_words()?];
+    let mut matcher = StereoMatcher::new(m, &mut storage)?;
+    let mut out = vec![INVALID; w];
+    let mut disp = Vec::with_capacity(w * h);
+    let mut put = |row: &[u16], v: usize| {
+        disp.extend(
+            row.iter()
                 .enumerate()
-                .filter(|(_, v)| v.is_finite())
-                .map(|(i, v)| {
-                    let s = lo + i as f32 * spacing;
-                    (s, v - plate.at(s))
-                })
-                .collect(),
-            None => Vec::new(),
+                .map(|(u, &d)| setup.shift.disparity_above(d, u, v)),
+        );
+    };
+    let rows = last.left.len() / w.max(1);
+    let mut next = 0;
+    for v in 0..rows {
+        let at = v * w..(v + 1) * w;
+        let (Some(l), Some(r), Some(lv), Some(rv)) = (
+            last.left.get(at.clone()),
+            last.right.get(at.clone()),
+            valid.0.get(at.clone()),
+            valid.1.get(at),
+        ) else {
+            break;
         };
-        FrameResult {
-            pool: outcome.pool,
-            profile_row: outcome.profile_row,
-            measures: outcome.measures,
-            fillet: outcome.fillet,
-            pool_mm: outcome.pool_mm,
-            center_offset_mm: outcome.center_offset_mm,
-            valid_fraction: outcome.valid_fraction,
-            section_rows: outcome.section_rows,
-            section_columns: outcome.section_columns,
-            flags: outcome.flags,
-            points,
-            raw: None,
+        let got = matcher
+            .push_row_masked(l, r, lv, rv, &mut out)
+            .map_err(|e| Error(format!("rectified row {v}: {e}")))?;
+        if got.is_some() {
+            put(&out, next);
+            next += 1;
         }
     }
+    while matcher.finish(&mut out).is_some() {
+        put(&out, next);
+        next += 1;
+    }
+    last.disparity = disp;
+    Ok(last)
+}
 
-    /// The camera and plate as the core's section stage sees them.
-    fn scene(&self) -> Scene {
-        let p1 = &self.cal.rect.p1;
-        Scene {
-            reproject: self.reproject,
-            plate: self.plate,
-            camera: Pinhole {
-                f: p1[(0, 0)] as f32,
-                cx: p1[(0, 2)] as f32,
-                cy: p1[(1, 2)] as f32,
-            },
-            size: (self.cal.width, self.cal.height),
-            lap: matches!(self.joint, Joint::Lap { .. }),
-            cfg: SectionConfig {
-                floor_mm: self.band_heights.below_mm as f32,
-                top_mm: self.band_heights.above_mm as f32,
-                ..self.settings.section
-            },
+/// A frame's 3D points as a binary PLY: x, y, z in mm in the rectified left camera's frame,
+/// coloured by the rectified left view's grey level.
+pub fn cloud_ply(sensor: &WeldSensor<'_>, last: &LastFrame) -> Result<Vec<u8>, Error> {
+    let cfg = sensor.config();
+    let reproject = Reprojection::new(cfg.q)?;
+    let w = cfg.shape.width.max(1);
+    let mut body = Vec::new();
+    let mut count = 0usize;
+    for (i, d) in last.disparity.iter().enumerate() {
+        let Some(p) = reproject.point((i % w) as f32, (i / w) as f32, *d) else {
+            continue;
+        };
+        for c in [p.x, p.y, p.z] {
+            body.extend_from_slice(&c.to_le_bytes());
         }
+        let g = last.left.get(i).copied().unwrap_or(0);
+        body.extend_from_slice(&[g, g, g]);
+        count += 1;
     }
-
-    /// Refit the plate's disparity plane to this frame's disparities (every 4th pixel) near the
-    /// current plane, so a bead or a lap joint's upper plate cannot take its place.
-    fn refine_plate(&mut self, samples: &[[f32; 3]]) {
-        let reach = match self.joint {
-            Joint::Bead => REFINE_REACH_MM,
-            Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
-        } * self.setup.px_per_mm as f32;
-        let current = self.plate_disparity;
-        let near: Vec<[f32; 3]> = samples
-            .iter()
-            .copied()
-            .filter(|s| (s[2] - current.at(s[0], s[1])).abs() <= reach)
-            .collect();
-        let threshold = (0.15 * self.setup.px_per_mm).max(0.5) as f32;
-        if let Some(p) = fit_plane_robust(&near, 3, threshold) {
-            if let Some(plate) = plate_plane(&self.reproject, &p, (self.cal.width, self.cal.height))
-            {
-                self.plate_disparity = p;
-                self.plate = plate;
-            }
-        }
-    }
+    let mut out = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment weldstereo band points, mm, rectified left camera frame\nelement vertex {count}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    )
+    .into_bytes();
+    out.extend_from_slice(&body);
+    Ok(out)
 }

@@ -134,6 +134,20 @@ impl<'a> Samples<'a> {
         self.buf.get(..self.len).unwrap_or_default()
     }
 
+    /// The samples so far, in row order, to reorder in place (the fits partition them).
+    ///
+    /// ```
+    /// use weldstereo_core::lockon::survey::Samples;
+    /// let mut buf = [[0.0f32; 3]; 4];
+    /// let mut s = Samples::new(&mut buf);
+    /// s.push_row(0, 8, |u| u as f32);
+    /// s.as_mut_slice().swap(0, 1);
+    /// assert_eq!(s.as_slice(), &[[4.0, 0.0, 4.0], [0.0, 0.0, 0.0]]);
+    /// ```
+    pub fn as_mut_slice(&mut self) -> &mut [[f32; 3]] {
+        self.buf.get_mut(..self.len).unwrap_or_default()
+    }
+
     /// Samples that did not fit in the buffer.
     pub fn dropped(&self) -> usize {
         self.dropped

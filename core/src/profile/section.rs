@@ -1153,6 +1153,12 @@ impl<'a> FrameSection<'a> {
         &self.store
     }
 
+    /// Replace the scene (the joint a survey found on the frame's own rows) before
+    /// [`finish`](Self::finish); the store keeps its rows and their shift.
+    pub fn set_scene(&mut self, scene: Scene) {
+        self.scene = scene;
+    }
+
     /// Replace the plate (a refit from the frame's own rows) before [`finish`](Self::finish).
     pub fn set_plate(&mut self, plate: PlatePlane) {
         self.scene.plate = plate;

@@ -63,8 +63,13 @@ impl Status {
     pub const UNREADABLE: Status = Status(1 << 12);
     /// A fillet throat under nominal but within ISO 5817 5213's limit (a short imperfection).
     pub const THIN_THROAT: Status = Status(1 << 13);
+    /// The sensor was searching for the plate on this frame: nothing is measured yet.
+    pub const LOCKING: Status = Status(1 << 14);
+    /// No plate is locked on: lock-on found none in the working range, or its band could not
+    /// be set up.
+    pub const NO_LOCK: Status = Status(1 << 15);
 
-    const NAMES: [&'static str; 14] = [
+    const NAMES: [&'static str; 16] = [
         "bad-frame",
         "relocked",
         "no-pool",
@@ -79,8 +84,10 @@ impl Status {
         "undersized",
         "unreadable",
         "thin-throat",
+        "locking",
+        "no-lock",
     ];
-    const KNOWN: u16 = (1 << Self::NAMES.len()) - 1;
+    const KNOWN: u16 = u16::MAX;
 
     /// Both sets of bits.
     pub const fn with(self, other: Status) -> Status {

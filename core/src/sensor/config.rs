@@ -1,0 +1,287 @@
+//! What shapes a [`WeldSensor`](super::WeldSensor), and the memory it needs.
+
+use crate::aggregate::Aggregation;
+use crate::error::ConfigError;
+use crate::lockon::survey::Samples;
+use crate::lockon::LockOnConfig;
+use crate::pipeline::StereoConfig;
+use crate::profile::section::{Pinhole, SectionConfig, SectionPoint};
+use crate::quality::{SpecError, SpecSource};
+use crate::rectify::{RectifyConfig, RemapTable, TableShape};
+
+use super::band::Band;
+
+/// Grey level from which a rectified pixel counts as glare and is not matched.
+pub const GLARE: u8 = 250;
+/// Working distances lock-on must find the plate within, mm.
+pub const WORKING_RANGE_MM: (f32, f32) = (80.0, 400.0);
+/// Frames each measure's median is taken over by default: 1 mm of weld at 30 fps and 6 mm/s,
+/// the default slab's thickness.
+pub const SMOOTH_FRAMES: usize = 5;
+/// Section points kept per image column: 16 rows' worth, twice the most seen (5,335 points on
+/// 640 columns over the four presets' 40-frame sessions).
+pub const SECTION_POINTS_PER_COLUMN: usize = 16;
+/// Bins of a resampled section: 819 mm at the default 0.1 mm.
+pub const SECTION_BINS: usize = 8192;
+/// Raw rows of slack per camera in the rectifier's rings over what the base tables need: a
+/// folded right table reads the base table's rows at shifted columns.
+pub const RING_SLACK_ROWS: usize = 8;
+/// Most lock-on windows matched side by side in one frame.
+pub const MAX_PARALLEL_LOCKS: usize = 8;
+
+/// Everything that shapes the weld sensor; fixed at construction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorConfig {
+    /// Raw sensor `(width, height)`, px.
+    pub raw_size: (usize, usize),
+    /// The rectified image and its remap grid (both tables share it).
+    pub shape: TableShape,
+    /// The rectification's `Q`, row-major.
+    pub q: [[f64; 4]; 4],
+    /// The rectified left camera.
+    pub camera: Pinhole,
+    /// The band matcher's settings; its width and disparities are the sensor's to set.
+    pub matcher: StereoConfig,
+    /// Heights band matching searches around the plate.
+    pub band: Band,
+    /// The section's settings (its `floor_mm` and `top_mm` follow the band).
+    pub section: SectionConfig,
+    /// Frames each reported measure is the median of (1 = each frame's own).
+    pub smooth_frames: usize,
+    /// Working distances lock-on searches, mm (near, far).
+    pub working_range_mm: (f32, f32),
+    /// Match only a window of rows after a measured frame.
+    pub tracking: bool,
+    /// Most disparities the band matcher holds: its memory grows with them.
+    pub max_disparities: u16,
+    /// Most raw rows either rectifier ring may hold.
+    pub max_ring_rows: usize,
+    /// Disparity rows the section's store keeps (a window's rows, or a whole frame's two rings).
+    pub store_rows: usize,
+    /// The weld spec each profile is judged against.
+    pub spec: Option<SpecSource>,
+    /// Travel speed, mm/s: places each profile along the weld from its timestamp.
+    pub travel_mm_s: Option<f64>,
+    /// Frames come with their positions along the weld ([`Stamp::position_mm`](super::Stamp)).
+    pub positions: bool,
+}
+
+impl SensorConfig {
+    /// Defaults for a rig: the band matcher as the weld needs it (four causal SGM paths,
+    /// validity masks, glare from [`GLARE`], the left edge's partial ranges and occlusions left
+    /// unmatched), the default band and section, a 5-frame median, tracking on.
+    pub fn new(
+        raw_size: (usize, usize),
+        shape: TableShape,
+        q: [[f64; 4]; 4],
+        camera: Pinhole,
+    ) -> Self {
+        let mut matcher = StereoConfig::new(shape.width, 16);
+        // Four causal paths here: the path from the right takes the bias off a face slanted
+        // across the row, but the profiles came out worse (fillet upper leg within tolerance
+        // 92 % against 100 % on the tuning seeds), and it costs a sweep per row.
+        if let Aggregation::Sgm { from_right, .. } = &mut matcher.aggregation {
+            *from_right = false;
+        }
+        matcher.validity = true;
+        matcher.glare = Some(GLARE);
+        // Near the left edge only the band's first disparities fit in the image, while the
+        // plate lies deeper in the band: matched there, those pixels are guesses.
+        matcher.full_range = true;
+        // Profiles are measured from matched points only.
+        matcher.fill_occlusions = false;
+        Self {
+            raw_size,
+            shape,
+            q,
+            camera,
+            matcher,
+            band: Band::default(),
+            section: SectionConfig::default(),
+            smooth_frames: SMOOTH_FRAMES,
+            working_range_mm: WORKING_RANGE_MM,
+            tracking: true,
+            max_disparities: 128,
+            max_ring_rows: 128,
+            store_rows: 448,
+            spec: None,
+            travel_mm_s: None,
+            positions: false,
+        }
+    }
+
+    /// The band matcher for `num` disparities over `width` columns.
+    pub(crate) fn band_matcher(&self, width: usize, num: u16) -> StereoConfig {
+        StereoConfig {
+            width,
+            min_disparity: 0,
+            num_disparities: num,
+            ..self.matcher
+        }
+    }
+
+    /// Lock-on's search for this rig.
+    pub(crate) fn lock_on(&self) -> LockOnConfig {
+        LockOnConfig {
+            glare: self.matcher.glare.unwrap_or(u8::MAX),
+            ..LockOnConfig::new(self.shape.width)
+        }
+    }
+
+    pub(crate) fn rectify(&self) -> RectifyConfig {
+        RectifyConfig {
+            raw_width: self.raw_size.0,
+            raw_height: self.raw_size.1,
+            max_ring_rows: self.max_ring_rows,
+        }
+    }
+
+    /// Section points the caller's point buffer must hold.
+    pub const fn section_points(&self) -> usize {
+        self.shape.width * SECTION_POINTS_PER_COLUMN
+    }
+
+    /// Check the settings and size the arena for these base tables.
+    pub fn memory(
+        &self,
+        left: &RemapTable<'_>,
+        right: &RemapTable<'_>,
+    ) -> Result<Memory, SensorError> {
+        let w = self.shape.width;
+        if left.shape() != self.shape || right.shape() != self.shape {
+            return Err(ConfigError::TableMismatch.into());
+        }
+        if self.store_rows == 0 || self.max_disparities < 16 {
+            return Err(SensorError::Memory);
+        }
+        crate::profile::smooth::Smoother::new(self.smooth_frames)?;
+        if let Some(spec) = &self.spec {
+            crate::quality::Rules::<1>::new(spec, crate::quality::Joint::Butt, false)?;
+        }
+        crate::geometry::Reprojection::new(self.q)?;
+        let band = self.band_matcher(w, self.max_disparities);
+        band.validate()?;
+        let rect = self.rectify().working_memory_words(left, right)?
+            + 2 * (RING_SLACK_ROWS * self.raw_size.0).div_ceil(8);
+        let matcher = band.working_memory_words()?;
+        let lock = self.lock_on().working_memory_words()?;
+        let words = |bytes: usize| bytes.div_ceil(8);
+        Ok(Memory {
+            rectifier: rect * 8,
+            folded_table: words(2 * self.shape.entries()) * 8,
+            matcher: matcher * 8,
+            lock_on: lock * 8,
+            store: words(2 * self.store_rows * w) * 8,
+            waiting: words((band.latency_rows() + 2) * w) * 8,
+            samples: words(12 * Samples::capacity_for(w, self.shape.height)) * 8,
+            bins: (words(4 * SECTION_BINS) + words(2 * SECTION_BINS)) * 8,
+            out_row: words(2 * w) * 8,
+            section_points: self.section_points() * core::mem::size_of::<SectionPoint>(),
+        })
+    }
+}
+
+/// The sensor's memory, bytes per stage. Lock-on and band matching never run in the same frame,
+/// so they share one region ([`shared`](Self::shared)).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Memory {
+    /// The rectifier's rings and output rows.
+    pub rectifier: usize,
+    /// The right remap table with the plate folded in.
+    pub folded_table: usize,
+    /// The band matcher at its most disparities.
+    pub matcher: usize,
+    /// One lock-on window's coarse matcher and samples.
+    pub lock_on: usize,
+    /// The section's store of disparity rows.
+    pub store: usize,
+    /// Left rows waiting for their disparity rows on whole frames.
+    pub waiting: usize,
+    /// A whole frame's disparity samples (the joint survey, the plate's refit).
+    pub samples: usize,
+    /// The resampled section's bins.
+    pub bins: usize,
+    /// One matcher output row.
+    pub out_row: usize,
+    /// The section's points (the caller's second buffer).
+    pub section_points: usize,
+}
+
+impl Memory {
+    /// The region lock-on and band matching share, bytes.
+    pub fn shared(&self) -> usize {
+        self.matcher.max(self.lock_on)
+    }
+
+    /// The arena [`WeldSensor::new`](super::WeldSensor::new) takes, in `u64` words.
+    pub fn arena_words(&self) -> usize {
+        (self.rectifier
+            + self.folded_table
+            + self.shared()
+            + self.store
+            + self.waiting
+            + self.samples
+            + self.bins
+            + self.out_row)
+            / 8
+    }
+
+    /// All the sensor's memory, the point buffer included, bytes.
+    pub fn total(&self) -> usize {
+        self.arena_words() * 8 + self.section_points
+    }
+}
+
+/// Why a sensor cannot be built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SensorError {
+    /// A stage's configuration (or the tables, or the arena's size).
+    Config(ConfigError),
+    /// The weld spec.
+    Spec(SpecError),
+    /// A memory setting is zero or too small (`store_rows`, `max_disparities`).
+    Memory,
+    /// The point buffer is shorter than [`SensorConfig::section_points`].
+    Points {
+        /// Points needed.
+        needed: usize,
+        /// Points given.
+        given: usize,
+    },
+}
+
+impl From<ConfigError> for SensorError {
+    fn from(e: ConfigError) -> Self {
+        Self::Config(e)
+    }
+}
+
+impl From<SpecError> for SensorError {
+    fn from(e: SpecError) -> Self {
+        Self::Spec(e)
+    }
+}
+
+impl core::fmt::Display for SensorError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Config(e) => write!(f, "{e}"),
+            Self::Spec(e) => write!(f, "spec: {e}"),
+            Self::Memory => write!(
+                f,
+                "store_rows must be at least 1 and max_disparities at least 16"
+            ),
+            Self::Points { needed, given } => {
+                write!(
+                    f,
+                    "the point buffer holds {given} section points, the sensor needs {needed}"
+                )
+            }
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+extern crate std;
+#[cfg(feature = "std")]
+impl std::error::Error for SensorError {}

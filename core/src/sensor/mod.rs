@@ -1,0 +1,1243 @@
+//! The weld sensor: raw sensor rows in, one wire [`Profile`] per frame out, in fixed memory.
+//!
+//! [`WeldSensor`] joins the stages into the product's job and keeps what lasts from frame to
+//! frame; a [`Frame`] is one frame's pass, borrowed from it: [`WeldSensor::start_frame`], one
+//! [`Frame::push_row`] per raw row pair in sensor order, then [`Frame::finish`], which gives the
+//! frame's [`Report`] and its message. No frame is ever stored: each stage sees a row once.
+//!
+//! What a frame does depends on where the sensor is:
+//!
+//! | phase | the frame's rows go through | at the frame's end |
+//! |---|---|---|
+//! | locking | the rectifier with the base tables, then up to [`MAX_PARALLEL_LOCKS`] lock-on windows side by side | the plate plane with the most support (more windows: the next frames) |
+//! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side, the samples and the section | the joint (bead or lap) and its plate from the samples; the frame is measured |
+//! | tracking, whole | the rectifier with the measuring band folded in, the band matcher over every row, the section's rings and the samples | the plate refitted, the section, the bead's side and the weld's direction, the next window |
+//! | tracking, window | as whole, over the rows and columns the last freeze line gives | the section, the next window |
+//!
+//! A frame that does not measure is flagged and the next frame recovers: a window miss makes
+//! the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
+//! goes back to the old plate if no new one is found), an unreadable frame is skipped
+//! ([`WeldSensor::skip_frame`]). The memory is one caller-provided arena of
+//! [`Memory::arena_words`] and a point buffer of [`SensorConfig::section_points`]; lock-on and
+//! band matching share their region.
+
+pub mod band;
+mod config;
+pub mod message;
+pub mod plan;
+
+use core::ops::Range;
+
+pub use config::{
+    Memory, SensorConfig, SensorError, GLARE, MAX_PARALLEL_LOCKS, RING_SLACK_ROWS, SECTION_BINS,
+    SECTION_POINTS_PER_COLUMN, SMOOTH_FRAMES, WORKING_RANGE_MM,
+};
+
+use crate::disparity::INVALID;
+use crate::error::RowError;
+use crate::geometry::{fit_plane_robust, Plane, Reprojection};
+use crate::lockon::survey::{self, plate_plane, Joint, Samples};
+use crate::lockon::{Lock, LockOn};
+use crate::pipeline::StereoMatcher;
+use crate::profile::section::{
+    ring_rows, FrameSection, Outcome, RowStore, Scene, SectionPoint, SectionStorage, STRAIGHT,
+};
+use crate::profile::smooth::{Shape, Smoother};
+use crate::profile::{PlatePlane, Travel};
+use crate::quality::{self, Judgement, Rules};
+use crate::rectify::{RectifiedRow, RemapTable, StereoRectifier};
+use crate::storage::Carver;
+use crate::wire::{Profile, Status};
+use band::{Band, BandSetup};
+use plan::Window;
+
+/// Frames in a row without measures before the plate is searched for again.
+pub const RELOCK_AFTER: usize = 5;
+/// Most frames between two plate searches while nothing is measured.
+pub const RELOCK_MAX: usize = 320;
+/// Heights around the current plate that a whole frame's plate refit may use, mm.
+pub const REFINE_REACH_MM: f32 = 2.0;
+/// Over-limit spans each rule over the weld's length keeps.
+pub const LENGTH_SPANS: usize = 64;
+
+/// When a frame was taken and where along the weld.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stamp {
+    /// Capture time, µs.
+    pub timestamp_us: Option<u64>,
+    /// Position along the weld, mm (else the travel speed places the frame, if given).
+    pub position_mm: Option<f64>,
+}
+
+/// What a frame was used for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FrameKind {
+    /// Searching for the plate.
+    #[default]
+    Locking,
+    /// Finding the joint, and measured.
+    Survey,
+    /// Matched whole.
+    Whole,
+    /// Matched in a window of rows.
+    Window,
+    /// Not processed (unreadable, or the caller's error).
+    Skipped,
+}
+
+/// How the frames so far were used.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Frames spent searching for the plate.
+    pub locking: usize,
+    /// Frames matched whole (the survey's included).
+    pub whole: usize,
+    /// Frames matched in a row window.
+    pub windows: usize,
+    /// Rows matched over all windows.
+    pub window_rows: usize,
+    /// Columns matched over all windows.
+    pub window_columns: usize,
+    /// Windows that gave no measures (the next frame is matched whole).
+    pub window_misses: usize,
+    /// Plate searches after frames without measures.
+    pub relocks: usize,
+    /// Section points beyond the point buffer, not measured.
+    pub points_dropped: usize,
+    /// Rows of whole frames' sections that their rings did not keep.
+    pub rows_unkept: usize,
+    /// Disparity rows refused by the section's store (out of order), per frame flagged.
+    pub rows_refused: usize,
+}
+
+/// One frame's result.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    /// Frame number since the sensor started.
+    pub frame: u32,
+    /// What the frame was used for.
+    pub kind: FrameKind,
+    /// The section and its measures (the median over frames, as reported).
+    pub outcome: Outcome,
+    /// This frame's own measures before the median (`values()` of the bead's or fillet's).
+    pub raw: Option<[f32; 7]>,
+    /// The spec's judgement, with a spec.
+    pub judged: Option<Judgement>,
+    /// Capture time, µs.
+    pub timestamp_us: Option<u64>,
+    /// Position along the weld, mm.
+    pub position_mm: Option<f64>,
+    /// The wire message.
+    pub profile: Profile,
+}
+
+/// The plate the sensor is locked on and the band around it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Track {
+    /// The band matched.
+    pub setup: BandSetup,
+    /// The band's heights.
+    pub band: Band,
+    /// The plate's disparity plane (a lap joint's lower plate).
+    pub plate_disparity: Plane,
+    /// The plate in 3D.
+    pub plate: PlatePlane,
+    /// The joint.
+    pub joint: Joint,
+    /// The joint is still to be found (the next frame is the survey's).
+    pub surveying: bool,
+}
+
+/// What lasts from frame to frame.
+struct State {
+    frame: u32,
+    reproject: Reprojection,
+    /// Lock-on in progress: the next window and the best lock so far.
+    locking: Option<(usize, Option<Lock>)>,
+    track: Option<Track>,
+    /// The band folded into the right table, and the table's `dx_base`.
+    folded: Option<(BandSetup, i32)>,
+    weld_direction: (f32, f32),
+    window: Option<Window>,
+    since_whole: usize,
+    lost: usize,
+    relock_at: usize,
+    relocked: bool,
+    travel: Travel,
+    smooth: Smoother,
+    rules: Option<(bool, Rules<LENGTH_SPANS>)>,
+    first_us: Option<u64>,
+    counts: Counts,
+    report: Report,
+}
+
+/// The arena's regions.
+struct Regions<'a> {
+    rect: &'a mut [u64],
+    folded: &'a mut [i16],
+    shared: &'a mut [u64],
+    store: &'a mut [u16],
+    waiting: &'a mut [u8],
+    samples: &'a mut [[f32; 3]],
+    heights: &'a mut [f32],
+    counts: &'a mut [u16],
+    out_row: &'a mut [u16],
+    points: &'a mut [SectionPoint],
+}
+
+/// The weld sensor (see the [module](self) docs).
+pub struct WeldSensor<'a> {
+    cfg: SensorConfig,
+    memory: Memory,
+    left: RemapTable<'a>,
+    right: RemapTable<'a>,
+    mem: Regions<'a>,
+    st: State,
+}
+
+impl<'a> WeldSensor<'a> {
+    /// Build the sensor over the base remap tables (which may live in flash), `arena` (at least
+    /// [`Memory::arena_words`] of [`SensorConfig::memory`]) and `points` (at least
+    /// [`SensorConfig::section_points`]).
+    pub fn new(
+        cfg: SensorConfig,
+        left: RemapTable<'a>,
+        right: RemapTable<'a>,
+        arena: &'a mut [u64],
+        points: &'a mut [SectionPoint],
+    ) -> Result<Self, SensorError> {
+        let memory = cfg.memory(&left, &right)?;
+        if points.len() < cfg.section_points() {
+            return Err(SensorError::Points {
+                needed: cfg.section_points(),
+                given: points.len(),
+            });
+        }
+        let mut c = Carver::with_at_least(arena, memory.arena_words())?;
+        let samples = c.take::<f32>(memory.samples / 4)?;
+        let samples: &mut [[f32; 3]] = bytemuck::try_cast_slice_mut(
+            samples.get_mut(..samples.len() / 3 * 3).unwrap_or_default(),
+        )
+        .map_err(|_| SensorError::Memory)?;
+        let mem = Regions {
+            rect: c.take(memory.rectifier / 8)?,
+            folded: c.take(cfg.shape.entries())?,
+            shared: c.take(memory.shared() / 8)?,
+            store: c.take(cfg.store_rows * cfg.shape.width)?,
+            waiting: c.take(memory.waiting)?,
+            samples,
+            heights: c.take(SECTION_BINS)?,
+            counts: c.take(SECTION_BINS)?,
+            out_row: c.take(cfg.shape.width)?,
+            points,
+        };
+        let rules = match &cfg.spec {
+            Some(s) => Some((false, Rules::new(s, quality::Joint::Butt, placed(&cfg))?)),
+            None => None,
+        };
+        let st = State {
+            frame: 0,
+            reproject: Reprojection::new(cfg.q)?,
+            locking: Some((0, None)),
+            track: None,
+            folded: None,
+            weld_direction: STRAIGHT,
+            window: None,
+            since_whole: 0,
+            lost: 0,
+            relock_at: RELOCK_AFTER,
+            relocked: false,
+            travel: Travel::BeadBelow,
+            smooth: Smoother::new(cfg.smooth_frames)?,
+            rules,
+            first_us: None,
+            counts: Counts::default(),
+            report: Report::default(),
+        };
+        Ok(Self {
+            cfg,
+            memory,
+            left,
+            right,
+            mem,
+            st,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
+    }
+
+    /// The memory per stage.
+    pub fn memory(&self) -> Memory {
+        self.memory
+    }
+
+    /// The plate and band the sensor is locked on, once it is.
+    pub fn track(&self) -> Option<&Track> {
+        self.st.track.as_ref()
+    }
+
+    /// The base remap tables, left and right.
+    pub fn tables(&self) -> (RemapTable<'a>, RemapTable<'a>) {
+        (self.left, self.right)
+    }
+
+    /// The right remap table with the last band frame's band folded in, and that band.
+    pub fn band_table(&self) -> Option<(RemapTable<'_>, BandSetup)> {
+        let (setup, dx_base) = self.st.folded?;
+        let table = RemapTable::with_dx_base(self.cfg.shape, self.mem.folded, dx_base).ok()?;
+        Some((table, setup))
+    }
+
+    /// How the frames so far were used.
+    pub fn counts(&self) -> Counts {
+        self.st.counts
+    }
+
+    /// Frames started or skipped so far: the next frame's number.
+    pub fn frames(&self) -> u32 {
+        self.st.frame
+    }
+
+    /// The last frame's report.
+    pub fn report(&self) -> &Report {
+        &self.st.report
+    }
+
+    /// The last report's resampled section: `(lateral mm, height above the plate mm)` of each
+    /// bin that has points, in order.
+    pub fn points(&self) -> impl Iterator<Item = (f32, f32)> + Clone + '_ {
+        section_points(
+            &self.st.report.outcome,
+            self.mem.heights,
+            self.cfg.section.spacing_mm,
+        )
+    }
+
+    /// Disparity per mm of height on the plate at the image centre, px, once locked: below
+    /// about 1 the matcher's noise is more than the measures' 0.15 mm tolerance.
+    pub fn px_per_mm_height(&self) -> Option<f32> {
+        let t = self.st.track.as_ref()?;
+        let (u, v) = (
+            self.cfg.shape.width as f32 / 2.0,
+            self.cfg.shape.height as f32 / 2.0,
+        );
+        let z = f64::from(self.st.reproject.point(u, v, t.plate_disparity.at(u, v))?.z);
+        (z > 0.0).then(|| (self.st.reproject.focal_baseline() / (z * z)) as f32)
+    }
+
+    /// A frame that cannot be processed (unreadable): it is flagged `why`, takes its place in
+    /// the measures' window, and its message goes out like any other.
+    pub fn skip_frame(&mut self, stamp: Stamp, why: Status) -> &Report {
+        let out = Outcome {
+            flags: why,
+            ..Outcome::default()
+        };
+        self.st.smooth.skip();
+        let frame = self.st.frame;
+        self.st.frame += 1;
+        let heights: &[f32] = self.mem.heights;
+        self.st.conclude(
+            &self.cfg,
+            frame,
+            FrameKind::Skipped,
+            stamp,
+            out,
+            None,
+            heights,
+        );
+        &self.st.report
+    }
+
+    /// Start the next frame.
+    pub fn start_frame(&mut self, stamp: Stamp) -> Frame<'_> {
+        let cfg = &self.cfg;
+        let st = &mut self.st;
+        let Regions {
+            rect,
+            folded,
+            shared,
+            store,
+            waiting,
+            samples,
+            heights,
+            counts,
+            out_row,
+            points,
+        } = &mut self.mem;
+        let frame = st.frame;
+        st.frame += 1;
+        let mut work = Work::Idle(Status::NO_LOCK);
+        let mut rectifier = None;
+        match (st.locking, st.track) {
+            (Some((next, _)), _) => {
+                let lock_bytes = self.memory.lock_on;
+                match lock_work(cfg, shared, next, lock_bytes) {
+                    Ok(w) => {
+                        work = w;
+                        rectifier =
+                            StereoRectifier::new(cfg.rectify(), self.left, self.right, rect).ok();
+                    }
+                    Err(flags) => work = Work::Idle(flags),
+                }
+            }
+            (None, Some(t)) => {
+                let plan = BandPlan::for_frame(cfg, st, &t);
+                let band = BandRegions {
+                    folded,
+                    rect,
+                    shared,
+                    store,
+                    waiting,
+                    samples,
+                    out_row,
+                };
+                match start_band(cfg, st, plan, &t, (self.left, self.right), band) {
+                    Ok((r, w)) => {
+                        rectifier = Some(r);
+                        work = Work::Band(w);
+                    }
+                    Err(flags) => work = Work::Idle(flags),
+                }
+            }
+            (None, None) => {}
+        }
+        Frame {
+            cfg,
+            st,
+            frame,
+            stamp,
+            rect: rectifier,
+            work,
+            failed: None,
+            storage: SectionStorage {
+                points,
+                heights,
+                counts,
+            },
+        }
+    }
+}
+
+/// The regions a band frame works in.
+struct BandRegions<'s> {
+    folded: &'s mut [i16],
+    rect: &'s mut [u64],
+    shared: &'s mut [u64],
+    store: &'s mut [u16],
+    waiting: &'s mut [u8],
+    samples: &'s mut [[f32; 3]],
+    out_row: &'s mut [u16],
+}
+
+/// A band frame's stages: the band's plane folded into the right table (once per band), the
+/// rectifier, the band matcher, the section and, on whole frames, the samples.
+fn start_band<'s>(
+    cfg: &SensorConfig,
+    st: &mut State,
+    plan: BandPlan,
+    t: &Track,
+    (left, right): (RemapTable<'s>, RemapTable<'s>),
+    mem: BandRegions<'s>,
+) -> Result<(StereoRectifier<'s>, BandWork<'s>), Status> {
+    let (w, h) = (cfg.shape.width, cfg.shape.height);
+    let shift = plan.setup.shift;
+    if st.folded.map(|f| f.0.shift) != Some(shift) {
+        st.folded = None;
+        let base = right
+            .fold_into(|u, v| shift.at(u, v), mem.folded)
+            .map_err(|_| Status::NO_LOCK)?;
+        st.folded = Some((plan.setup, base));
+    }
+    let dx_base = st.folded.map_or(0, |f| f.1);
+    let folded: &'s [i16] = mem.folded;
+    let folded =
+        RemapTable::with_dx_base(cfg.shape, folded, dx_base).map_err(|_| Status::NO_LOCK)?;
+    let mut rect =
+        StereoRectifier::new(cfg.rectify(), left, folded, mem.rect).map_err(|_| Status::NO_LOCK)?;
+    rect.set_right_rows(plan.rows.clone());
+    if let Some(win) = &plan.window {
+        rect.set_left_rows(win.left.clone());
+    }
+    let m = cfg.band_matcher(plan.columns.len(), plan.setup.num);
+    let matcher = StereoMatcher::new(m, mem.shared).map_err(|_| Status::NO_LOCK)?;
+    let scene = st.scene(cfg, t);
+    let whole = plan.window.is_none();
+    let reach = if whole {
+        scene.ring_reach(st.weld_direction)
+    } else {
+        (0, 0)
+    };
+    let store_rows = if whole {
+        (2 * ring_rows(reach)).min(plan.rows.len())
+    } else {
+        plan.rows.len()
+    }
+    .min(cfg.store_rows);
+    let store = RowStore::new(
+        mem.store.get_mut(..store_rows * w).unwrap_or_default(),
+        w,
+        shift,
+    );
+    let mut section = if whole {
+        let rows = (m.latency_rows() + 2) * w;
+        FrameSection::finding_side(
+            scene,
+            store,
+            mem.waiting.get_mut(..rows).unwrap_or_default(),
+            reach,
+        )
+    } else {
+        FrameSection::new(scene, store)
+    };
+    section.start(plan.rows.clone());
+    let samples = whole.then(|| Samples::for_frame(mem.samples, w, h));
+    mem.out_row.fill(INVALID);
+    let next = plan.rows.start;
+    Ok((
+        rect,
+        BandWork {
+            plan,
+            matcher,
+            section,
+            samples,
+            row: mem.out_row,
+            next,
+            refused: None,
+            external: false,
+        },
+    ))
+}
+
+fn placed(cfg: &SensorConfig) -> bool {
+    cfg.travel_mm_s.is_some() || cfg.positions
+}
+
+/// The resampled section's bins with points, as `(lateral, height above the plate)`.
+fn section_points<'h>(
+    out: &Outcome,
+    heights: &'h [f32],
+    spacing: f32,
+) -> impl Iterator<Item = (f32, f32)> + Clone + 'h {
+    let (lo, n, plate) = out.profile.unwrap_or((0.0, 0, Default::default()));
+    heights
+        .get(..n)
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.is_finite())
+        .map(move |(i, v)| {
+            let s = lo + i as f32 * spacing;
+            (s, v - plate.at(s))
+        })
+}
+
+/// Lock-on windows for the frame, side by side in the shared region.
+fn lock_work<'s>(
+    cfg: &SensorConfig,
+    shared: &'s mut [u64],
+    next: usize,
+    lock_bytes: usize,
+) -> Result<Work<'s>, Status> {
+    let Ok(reproject) = Reprojection::new(cfg.q) else {
+        return Err(Status::NO_LOCK);
+    };
+    let lock_cfg = cfg.lock_on();
+    let windows = band::lock_windows(&reproject, &lock_cfg, cfg.working_range_mm);
+    let words = (lock_bytes / 8).max(1);
+    let mut locks = heapless::Vec::new();
+    let mut rest = shared;
+    for &offset in windows.iter().skip(next) {
+        if rest.len() < words || locks.is_full() {
+            break;
+        }
+        let (head, tail) = rest.split_at_mut(words);
+        rest = tail;
+        let Ok(mut lock) = LockOn::new(lock_cfg, head) else {
+            return Err(Status::NO_LOCK);
+        };
+        lock.start(offset);
+        let _ = locks.push(lock);
+    }
+    if locks.is_empty() {
+        return Err(Status::NO_LOCK);
+    }
+    Ok(Work::Lock {
+        first: next,
+        total: windows.len(),
+        locks,
+    })
+}
+
+/// What a band frame asks of a matcher outside the sensor ([`Frame::band`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BandRequest {
+    /// The band: disparities are 1/16 px above `setup.shift`, `setup.num` of them.
+    pub setup: BandSetup,
+    /// Rows matched.
+    pub rows: Range<usize>,
+    /// Columns matched.
+    pub columns: Range<usize>,
+    /// Rows whose left view the section reads (the pool's).
+    pub left_rows: Range<usize>,
+}
+
+/// What a band frame does.
+#[derive(Clone, Debug)]
+struct BandPlan {
+    kind: FrameKind,
+    setup: BandSetup,
+    rows: Range<usize>,
+    columns: Range<usize>,
+    window: Option<Window>,
+}
+
+impl BandPlan {
+    fn for_frame(cfg: &SensorConfig, st: &mut State, t: &Track) -> Self {
+        let (w, h) = (cfg.shape.width, cfg.shape.height);
+        st.since_whole += 1;
+        let window = st
+            .window
+            .take()
+            .filter(|_| st.since_whole < plan::WHOLE_EVERY && !t.surveying);
+        match window {
+            Some(win) => Self {
+                kind: FrameKind::Window,
+                setup: t.setup,
+                rows: win.matched.start.min(h)..win.matched.end.min(h),
+                columns: win.columns.start.min(w)..win.columns.end.min(w),
+                window: Some(win),
+            },
+            None => {
+                st.since_whole = 0;
+                Self {
+                    kind: if t.surveying {
+                        FrameKind::Survey
+                    } else {
+                        FrameKind::Whole
+                    },
+                    setup: t.setup,
+                    rows: 0..h,
+                    columns: 0..w,
+                    window: None,
+                }
+            }
+        }
+    }
+}
+
+/// A frame's working stages.
+enum Work<'s> {
+    /// Nothing to do: the frame is flagged.
+    Idle(Status),
+    /// Lock-on windows `first..` of `total`.
+    Lock {
+        first: usize,
+        total: usize,
+        locks: heapless::Vec<LockOn<'s>, MAX_PARALLEL_LOCKS>,
+    },
+    /// Band matching and the section.
+    Band(BandWork<'s>),
+}
+
+struct BandWork<'s> {
+    plan: BandPlan,
+    /// Rows came with their disparities from outside ([`Frame::push_matched`]).
+    external: bool,
+    matcher: StereoMatcher<'s>,
+    section: FrameSection<'s>,
+    samples: Option<Samples<'s>>,
+    row: &'s mut [u16],
+    next: usize,
+    refused: Option<usize>,
+}
+
+/// One frame's pass through the sensor (see the [module](self) docs).
+pub struct Frame<'s> {
+    cfg: &'s SensorConfig,
+    st: &'s mut State,
+    frame: u32,
+    stamp: Stamp,
+    rect: Option<StereoRectifier<'s>>,
+    work: Work<'s>,
+    failed: Option<RowError>,
+    storage: SectionStorage<'s>,
+}
+
+impl<'s> Frame<'s> {
+    /// The next raw row pair, in sensor order. A row of the wrong length, or one past the
+    /// frame's height, is refused and nothing is consumed.
+    pub fn push_row(&mut self, left: &[u8], right: &[u8]) -> Result<(), RowError> {
+        let Some(rect) = self.rect.as_mut() else {
+            return Ok(());
+        };
+        let work = &mut self.work;
+        let failed = &mut self.failed;
+        rect.push_row(left, right, |r| push_rectified(work, failed, &r))?;
+        Ok(())
+    }
+
+    /// What a band frame asks of a matcher outside the sensor (an FPGA's, or recorded maps):
+    /// the band, the rows and columns it matches, the rows whose left view it reads. `None` on
+    /// a frame that does not match (lock-on, or nothing locked).
+    pub fn band(&self) -> Option<BandRequest> {
+        let Work::Band(b) = &self.work else {
+            return None;
+        };
+        Some(BandRequest {
+            setup: b.plan.setup,
+            rows: b.plan.rows.clone(),
+            columns: b.plan.columns.clone(),
+            left_rows: b
+                .plan
+                .window
+                .as_ref()
+                .map_or(0..self.cfg.shape.height, |w| w.left.clone()),
+        })
+    }
+
+    /// One rectified row pair from a rectifier outside the sensor, in row order: lock-on
+    /// windows, or the band matcher and the section, take it as they take the sensor's own.
+    pub fn push_rectified(&mut self, row: &RectifiedRow<'_>) -> Result<(), RowError> {
+        let w = self.cfg.shape.width;
+        for (which, got) in [
+            ("left", row.left.len()),
+            ("right", row.right.len()),
+            ("left validity", row.left_valid.len()),
+            ("right validity", row.right_valid.len()),
+        ] {
+            if got != w {
+                return Err(RowError::Length {
+                    which,
+                    expected: w,
+                    got,
+                });
+            }
+        }
+        push_rectified(&mut self.work, &mut self.failed, row);
+        Ok(())
+    }
+
+    /// Rectified left row `v` with its disparity row from a matcher outside the sensor, in row
+    /// order: 1/16 px above the band's shift ([`band`](Self::band)),
+    /// [`INVALID`] where there is none. The stages after matching run as on the sensor's own
+    /// rows. Ignored on a frame that does not match.
+    pub fn push_matched(
+        &mut self,
+        v: usize,
+        left: &[u8],
+        disparity: &[u16],
+    ) -> Result<(), RowError> {
+        let w = self.cfg.shape.width;
+        for (which, got) in [("left", left.len()), ("disparity", disparity.len())] {
+            if got != w {
+                return Err(RowError::Length {
+                    which,
+                    expected: w,
+                    got,
+                });
+            }
+        }
+        let Work::Band(b) = &mut self.work else {
+            return Ok(());
+        };
+        b.external = true;
+        b.section.push_left(v, left);
+        if b.plan.rows.contains(&v) {
+            b.row.copy_from_slice(disparity);
+            b.next = v;
+            b.emit();
+        }
+        Ok(())
+    }
+
+    /// End the frame: the last rows drain, the frame is concluded and its report (with its
+    /// message) is returned.
+    pub fn finish(mut self) -> &'s Report {
+        if let Some(rect) = self.rect.as_mut() {
+            let work = &mut self.work;
+            let failed = &mut self.failed;
+            rect.finish(|r| push_rectified(work, failed, &r));
+        }
+        let Frame {
+            cfg,
+            st,
+            frame,
+            stamp,
+            work,
+            failed,
+            mut storage,
+            ..
+        } = self;
+        let (kind, mut out) = match work {
+            Work::Idle(flags) => (
+                FrameKind::Skipped,
+                Outcome {
+                    flags,
+                    ..Outcome::default()
+                },
+            ),
+            Work::Lock {
+                first,
+                total,
+                mut locks,
+            } => (
+                FrameKind::Locking,
+                st.finish_lock(cfg, first, total, &mut locks),
+            ),
+            Work::Band(b) => st.finish_band(cfg, b, &mut storage),
+        };
+        if failed.is_some() {
+            out.flags.insert(Status::BAD_FRAME);
+        }
+        let raw = st.after(kind, &mut out);
+        st.conclude(cfg, frame, kind, stamp, out, raw, storage.heights);
+        &st.report
+    }
+}
+
+/// One rectified row through the frame's stages.
+fn push_rectified(work: &mut Work<'_>, failed: &mut Option<RowError>, r: &RectifiedRow<'_>) {
+    match work {
+        Work::Idle(_) => {}
+        Work::Lock { locks, .. } => {
+            for lock in locks.iter_mut() {
+                if let Err(e) = lock.push_row(r.left, r.right, r.left_valid, r.right_valid) {
+                    failed.get_or_insert(e);
+                }
+            }
+        }
+        Work::Band(b) => b.push(r, failed),
+    }
+}
+
+impl BandWork<'_> {
+    fn push(&mut self, r: &RectifiedRow<'_>, failed: &mut Option<RowError>) {
+        self.section.push_left(r.y as usize, r.left);
+        if !self.plan.rows.contains(&(r.y as usize)) {
+            return;
+        }
+        let c = &self.plan.columns;
+        fn cut<'r>(s: &'r [u8], c: &Range<usize>) -> &'r [u8] {
+            s.get(c.clone()).unwrap_or_default()
+        }
+        let out = self.row.get_mut(c.clone()).unwrap_or_default();
+        match self.matcher.push_row_masked(
+            cut(r.left, c),
+            cut(r.right, c),
+            cut(r.left_valid, c),
+            cut(r.right_valid, c),
+            out,
+        ) {
+            Ok(Some(_)) => self.emit(),
+            Ok(None) => {}
+            Err(e) => {
+                failed.get_or_insert(e);
+            }
+        }
+    }
+
+    /// The matcher's row out: into the section's store and the samples.
+    fn emit(&mut self) {
+        let v = self.next;
+        self.next += 1;
+        if let Err(y) = self.section.push_disparity(v, self.row) {
+            self.refused.get_or_insert(y);
+        }
+        if let Some(s) = self.samples.as_mut() {
+            s.push_raw_row(v, self.row, &self.plan.setup.shift);
+        }
+    }
+
+    fn drain(&mut self) {
+        if self.external {
+            return;
+        }
+        let c = self.plan.columns.clone();
+        while self
+            .matcher
+            .finish(self.row.get_mut(c.clone()).unwrap_or_default())
+            .is_some()
+        {
+            self.emit();
+        }
+    }
+}
+
+impl State {
+    /// The camera and plate as the section sees them.
+    fn scene(&self, cfg: &SensorConfig, t: &Track) -> Scene {
+        Scene {
+            reproject: self.reproject,
+            plate: t.plate,
+            camera: cfg.camera,
+            size: (cfg.shape.width, cfg.shape.height),
+            lap: matches!(t.joint, Joint::Lap { .. }),
+            cfg: crate::profile::section::SectionConfig {
+                floor_mm: t.band.below_mm,
+                top_mm: t.band.above_mm,
+                ..cfg.section
+            },
+        }
+    }
+
+    fn finish_lock(
+        &mut self,
+        cfg: &SensorConfig,
+        first: usize,
+        total: usize,
+        locks: &mut [LockOn<'_>],
+    ) -> Outcome {
+        self.counts.locking += 1;
+        let mut flags = Status::LOCKING;
+        let (_, mut best) = self.locking.unwrap_or((0, None));
+        for lock in locks.iter_mut() {
+            if let Some(found) = lock.finish() {
+                if best.is_none_or(|b| found.support > b.support) {
+                    best = Some(found);
+                }
+            }
+        }
+        let next = first + locks.len();
+        if next < total {
+            self.locking = Some((next, best));
+            return Outcome {
+                flags,
+                ..Outcome::default()
+            };
+        }
+        self.locking = None;
+        match best.and_then(|lock| self.survey_track(cfg, &lock)) {
+            Some(t) => {
+                let relock = self.track.is_some();
+                self.track = Some(t);
+                self.weld_direction = STRAIGHT;
+                self.travel = Travel::BeadBelow;
+                self.window = None;
+                self.since_whole = 0;
+                self.lost = 0;
+                self.smooth.clear();
+                self.relocked = relock;
+            }
+            None => {
+                flags.insert(Status::NO_LOCK);
+                // A first search goes on; a relock keeps the old plate.
+                if self.track.is_none() {
+                    self.locking = Some((0, None));
+                }
+            }
+        }
+        Outcome {
+            flags,
+            ..Outcome::default()
+        }
+    }
+
+    /// The survey's band around a lock: as wide as [`band::SURVEY_MM`] where the matcher holds
+    /// it, narrower where it does not.
+    fn survey_track(&self, cfg: &SensorConfig, lock: &Lock) -> Option<Track> {
+        let size = (cfg.shape.width, cfg.shape.height);
+        let plate = plate_plane(&self.reproject, &lock.plane, size)?;
+        let wide = band::survey(cfg.band);
+        let setup = [1.0f32, 0.75, 0.5, 0.25]
+            .into_iter()
+            .map(|k| Band {
+                below_mm: (wide.below_mm * k).max(cfg.band.below_mm),
+                above_mm: (wide.above_mm * k).max(cfg.band.above_mm),
+                ..wide
+            })
+            .chain(core::iter::once(cfg.band))
+            .find_map(|b| {
+                band::setup(&self.reproject, size, &lock.plane, b, cfg.max_disparities).ok()
+            })?;
+        Some(Track {
+            setup,
+            band: cfg.band,
+            plate_disparity: lock.plane,
+            plate,
+            joint: Joint::Bead,
+            surveying: true,
+        })
+    }
+
+    fn finish_band(
+        &mut self,
+        cfg: &SensorConfig,
+        mut b: BandWork<'_>,
+        storage: &mut SectionStorage<'_>,
+    ) -> (FrameKind, Outcome) {
+        b.drain();
+        let kind = b.plan.kind;
+        let Some(mut t) = self.track else {
+            return (kind, Outcome::default());
+        };
+        let kept = (t.plate_disparity, t.plate);
+        let mut samples = b.samples.take();
+        if kind == FrameKind::Survey {
+            if let Some(s) = samples.as_mut() {
+                self.survey(cfg, &mut t, s);
+            }
+            b.section.set_scene(self.scene(cfg, &t));
+        }
+        if let Some(s) = samples.as_mut() {
+            refine_plate(cfg, &self.reproject, &mut t, s);
+            b.section.set_plate(t.plate);
+        }
+        let travel = b.plan.window.as_ref().map(|_| self.travel);
+        let columns = b.plan.columns.clone();
+        let mut direction = self.weld_direction;
+        let mut out = b.section.finish(columns, travel, &mut direction, storage);
+        if let Some(y) = b.refused {
+            let _ = y;
+            self.counts.rows_refused += 1;
+            out.flags.insert(Status::BAD_FRAME);
+        }
+        self.counts.points_dropped += out.dropped;
+        self.weld_direction = direction;
+        let measured = out.measures.is_some() || out.fillet.is_some();
+        match &b.plan.window {
+            Some(win) => {
+                if out.pool.is_some_and(|p| win.clips(&p, cfg.shape.height)) {
+                    out.pool_mm = None;
+                }
+                self.counts.windows += 1;
+                self.counts.window_rows += win.matched.len();
+                self.counts.window_columns += win.columns.len();
+                if !measured {
+                    self.counts.window_misses += 1;
+                }
+            }
+            None => {
+                self.counts.whole += 1;
+                let rows = out.section_rows.clone().unwrap_or(0..0);
+                self.counts.rows_unkept += rows.filter(|v| !b.section.store().holds(*v)).count();
+                if let Some(p) = out.pool {
+                    self.travel = p.travel;
+                }
+                // The plate refitted to a whole frame is kept only if the frame measures: a
+                // frame of nothing (the lens covered, the arc out) must not move the plate.
+                if !measured && kind != FrameKind::Survey {
+                    (t.plate_disparity, t.plate) = kept;
+                }
+            }
+        }
+        self.window = match (&b.plan.window, measured, cfg.tracking) {
+            (_, _, false) => None,
+            (Some(_), false, _) => None,
+            _ => plan::next_window(
+                &self.scene(cfg, &t),
+                &out,
+                cfg.section.behind_mm,
+                t.setup.num,
+            ),
+        };
+        self.track = Some(t);
+        (kind, out)
+    }
+
+    /// The joint from the survey frame's samples; the band for the frames after it.
+    fn survey(&mut self, cfg: &SensorConfig, t: &mut Track, samples: &mut Samples<'_>) {
+        let size = (cfg.shape.width, cfg.shape.height);
+        let threshold = (0.15 * t.setup.px_per_mm).max(0.5);
+        let n = samples.as_slice().len();
+        let buf = samples.as_mut_slice();
+        let found = survey::survey(
+            buf.get_mut(..n).unwrap_or_default(),
+            threshold,
+            &self.reproject,
+            size,
+        );
+        let (plane, joint) = found.unwrap_or((t.plate_disparity, Joint::Bead));
+        let heights = band::for_joint(
+            cfg.band,
+            match joint {
+                Joint::Lap { step_mm } => Some(step_mm),
+                Joint::Bead => None,
+            },
+        );
+        t.surveying = false;
+        let (Some(plate), Ok(setup)) = (
+            plate_plane(&self.reproject, &plane, size),
+            band::setup(&self.reproject, size, &plane, heights, cfg.max_disparities),
+        ) else {
+            return;
+        };
+        // The frame in hand was matched in the survey's band: its store reads its own shift.
+        t.plate_disparity = plane;
+        t.plate = plate;
+        t.joint = joint;
+        t.band = heights;
+        let fillet = matches!(joint, Joint::Lap { .. });
+        if let (Some(spec), Some((was, _))) = (&cfg.spec, &self.rules) {
+            if *was != fillet {
+                let j = if fillet {
+                    quality::Joint::Fillet
+                } else {
+                    quality::Joint::Butt
+                };
+                if let Ok(r) = Rules::new(spec, j, placed(cfg)) {
+                    self.rules = Some((fillet, r));
+                }
+            }
+        }
+        // The frames after this one match the measuring band.
+        t.setup = setup;
+    }
+
+    /// Relock bookkeeping and the median over frames: returns the frame's own measures.
+    fn after(&mut self, kind: FrameKind, out: &mut Outcome) -> Option<[f32; 7]> {
+        let measured = out.measures.is_some() || out.fillet.is_some();
+        if matches!(
+            kind,
+            FrameKind::Survey | FrameKind::Whole | FrameKind::Window
+        ) {
+            if self.relocked {
+                out.flags.insert(Status::RELOCKED);
+                self.relocked = false;
+            }
+            if measured {
+                self.lost = 0;
+                self.relock_at = RELOCK_AFTER;
+            } else {
+                self.lost += 1;
+                if self.lost >= self.relock_at {
+                    self.lost = 0;
+                    self.relock_at = (self.relock_at * 2).min(RELOCK_MAX);
+                    self.counts.relocks += 1;
+                    self.locking = Some((0, None));
+                }
+            }
+        }
+        self.smooth_measures(out)
+    }
+
+    fn smooth_measures(&mut self, out: &mut Outcome) -> Option<[f32; 7]> {
+        if let Some(m) = out.measures.as_mut() {
+            let raw = m.values();
+            m.set_values(self.smooth.push(Shape::Bead, raw));
+            Some(raw)
+        } else if let Some(f) = out.fillet.as_mut() {
+            let raw = f.values();
+            let shape = Shape::Fillet {
+                upper_on_right: f.upper_on_right(),
+            };
+            f.set_values(self.smooth.push(shape, raw));
+            Some(raw)
+        } else {
+            self.smooth.skip();
+            None
+        }
+    }
+
+    /// Place, judge and encode the frame.
+    #[allow(clippy::too_many_arguments)]
+    fn conclude(
+        &mut self,
+        cfg: &SensorConfig,
+        frame: u32,
+        kind: FrameKind,
+        stamp: Stamp,
+        out: Outcome,
+        raw: Option<[f32; 7]>,
+        heights: &[f32],
+    ) {
+        if let (None, Some(t)) = (self.first_us, stamp.timestamp_us) {
+            self.first_us = Some(t);
+        }
+        let position_mm = stamp.position_mm.or_else(|| {
+            let v = cfg.travel_mm_s?;
+            let (t, t0) = (stamp.timestamp_us?, self.first_us?);
+            Some(v * t.saturating_sub(t0) as f64 * 1e-6)
+        });
+        let placed_mm = position_mm.map(|v| v as f32);
+        let input = message::measured(&out);
+        let judged = self.rules.as_mut().map(|(_, r)| r.judge(&input, placed_mm));
+        let fillet = self
+            .track
+            .is_some_and(|t| matches!(t.joint, Joint::Lap { .. }));
+        let header = message::Header {
+            seq: frame,
+            frame,
+            timestamp_us: stamp.timestamp_us,
+            position_mm,
+            fillet,
+        };
+        let profile = message::profile(
+            &header,
+            &out,
+            judged.as_ref(),
+            section_points(&out, heights, cfg.section.spacing_mm),
+        );
+        self.report = Report {
+            frame,
+            kind,
+            outcome: out,
+            raw,
+            judged,
+            timestamp_us: stamp.timestamp_us,
+            position_mm,
+            profile,
+        };
+    }
+}
+
+/// Refit the plate's disparity plane to a whole frame's samples near the current plane, so a
+/// bead or a lap joint's upper plate cannot take its place.
+fn refine_plate(
+    cfg: &SensorConfig,
+    reproject: &Reprojection,
+    t: &mut Track,
+    samples: &mut Samples<'_>,
+) {
+    let reach = match t.joint {
+        Joint::Bead => REFINE_REACH_MM,
+        Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
+    } * t.setup.px_per_mm;
+    let current = t.plate_disparity;
+    let n = samples.as_slice().len();
+    let buf = samples.as_mut_slice().get_mut(..n).unwrap_or_default();
+    let near = partition_near(buf, &current, reach);
+    let threshold = (0.15 * t.setup.px_per_mm).max(0.5);
+    let size = (cfg.shape.width, cfg.shape.height);
+    if let Some(p) = fit_plane_robust(buf.get(..near).unwrap_or_default(), 3, threshold) {
+        if let Some(plate) = plate_plane(reproject, &p, size) {
+            t.plate_disparity = p;
+            t.plate = plate;
+        }
+    }
+}
+
+/// Move the samples within `reach` of `plane` to the front, in their order; returns how many.
+fn partition_near(samples: &mut [[f32; 3]], plane: &Plane, reach: f32) -> usize {
+    let mut near = 0;
+    for i in 0..samples.len() {
+        let Some(&s) = samples.get(i) else { break };
+        if (s[2] - plane.at(s[0], s[1])).abs() <= reach {
+            if let Some(slot) = samples.get_mut(near) {
+                *slot = s;
+            }
+            near += 1;
+        }
+    }
+    near
+}
+#[cfg(test)]
+mod debug_tests {
+    extern crate std;
+    #[test]
+    fn windows() {
+        let q = [
+            [1.0, 0.0, 0.0, -320.0],
+            [0.0, 1.0, 0.0, -240.0],
+            [0.0, 0.0, 0.0, 1000.0],
+            [0.0, 0.0, 0.02, 0.0],
+        ];
+        let r = crate::geometry::Reprojection::new(q).unwrap();
+        std::println!(
+            "{:?}",
+            super::band::lock_windows(&r, &crate::lockon::LockOnConfig::new(640), (80.0, 400.0))
+        );
+    }
+}

@@ -1,0 +1,103 @@
+//! Which rows and columns the next frame matches: after a measured frame only a window around
+//! the rows its freeze line gives, every [`WHOLE_EVERY`]th frame and after a miss the whole
+//! frame.
+
+use core::ops::Range;
+
+use crate::profile::section::{Outcome, Scene, STEPS_BACK, STEP_BACK_MM};
+use crate::profile::Pool;
+
+/// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
+pub const WHOLE_EVERY: usize = 30;
+
+/// Rows matched above a window for the matcher's semi-global paths from above to settle. The
+/// section's own rows towards the pool already warm them: 16, 8, 4 and 0 rows gave the same
+/// measures to the fourth decimal on a 60-frame default session.
+pub const WARM_ROWS: usize = 4;
+/// Rows of margin on each side of a window for the freeze line's drift between frames.
+pub const WINDOW_MARGIN: usize = 6;
+/// Rows of margin around the last pool in which a window frame's left view is rectified too.
+pub const POOL_MARGIN: usize = 24;
+/// Columns of margin on each side of a window's columns, for the bead's drift between frames
+/// and the semi-global paths to settle.
+pub const COLUMN_MARGIN: usize = 24;
+
+/// The rows and columns a window frame works on.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// Rows band-matched.
+    pub matched: Range<usize>,
+    /// Rows whose left view is rectified: the matched rows and the last pool's with a margin.
+    pub left: Range<usize>,
+    /// Columns band-matched.
+    pub columns: Range<usize>,
+}
+
+impl Window {
+    /// Whether `pool` reaches the edge of the rectified rows (inside a frame `height` tall), so
+    /// its visible length is not known.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::{Pool, Travel};
+    /// use weldstereo_core::sensor::plan::Window;
+    /// let w = Window { matched: 100..140, left: 80..160, columns: 0..640 };
+    /// let pool = |rows| Pool { rows, centre_rows: rows, width_px: 9, column: 300.0, travel: Travel::BeadBelow };
+    /// assert!(w.clips(&pool((80, 120)), 480));
+    /// assert!(!w.clips(&pool((90, 120)), 480));
+    /// ```
+    pub fn clips(&self, pool: &Pool, height: usize) -> bool {
+        (self.left.start > 0 && pool.rows.0 as usize <= self.left.start)
+            || (self.left.end < height && pool.rows.1 as usize + 1 >= self.left.end)
+    }
+}
+
+/// The window the next frame's section needs after a frame that gave `out`: the section and its
+/// step-back range from this freeze line, a margin for the pool's drift, [`WARM_ROWS`] above,
+/// and the columns of [`columns`]. `behind_mm` is the section's distance behind the freeze
+/// line, `band_num` the band's disparities.
+pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, band_num: u16) -> Option<Window> {
+    let pool = out.pool?;
+    let height = scene.size.1;
+    let far = behind_mm + STEPS_BACK as f32 * STEP_BACK_MM;
+    let (lo, hi) = scene.profile_rows(&pool, behind_mm, far)?;
+    let (lo, hi) = (lo as usize, hi as usize);
+    // The cross-sections draw on rows around their profile rows as this frame's did.
+    let (before, after) = match (&out.section_rows, out.profile_row) {
+        (Some(r), Some(p)) => (
+            (p as usize).saturating_sub(r.start),
+            r.end.saturating_sub(p as usize + 1),
+        ),
+        _ => (0, 0),
+    };
+    let start = lo.saturating_sub(before + WINDOW_MARGIN + WARM_ROWS);
+    let end = (hi + after + WINDOW_MARGIN + 1).min(height);
+    // The left view is rectified over the pool too, which the freeze line comes from.
+    let (first, last) = (pool.rows.0 as usize, pool.rows.1 as usize);
+    let left =
+        start.min(first.saturating_sub(POOL_MARGIN))..end.max((last + POOL_MARGIN + 1).min(height));
+    Some(Window {
+        matched: start..end,
+        left,
+        columns: columns(scene.size.0, out, band_num),
+    })
+}
+
+/// The columns the next frame's section needs: those of this frame's section points within
+/// [`SIDE_MM`](crate::profile::section::SIDE_MM) of the bead, [`COLUMN_MARGIN`] more on each
+/// side and, on the left, the band's disparities, where the matcher gives nothing. All `width`
+/// columns when the section gave none.
+///
+/// ```
+/// use weldstereo_core::profile::section::Outcome;
+/// use weldstereo_core::sensor::plan::columns;
+/// let out = Outcome { section_columns: Some(200..300), ..Outcome::default() };
+/// assert_eq!(columns(640, &out, 48), 128..324);
+/// assert_eq!(columns(640, &Outcome::default(), 48), 0..640);
+/// ```
+pub fn columns(width: usize, out: &Outcome, band_num: u16) -> Range<usize> {
+    let Some(c) = out.section_columns.clone().filter(|c| !c.is_empty()) else {
+        return 0..width;
+    };
+    let left = usize::from(band_num) + COLUMN_MARGIN;
+    c.start.saturating_sub(left)..(c.end + COLUMN_MARGIN).min(width)
+}
