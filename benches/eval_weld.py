@@ -204,14 +204,14 @@ def scene_file(exe, preset, overrides, tmp):
     return dump(scene)
 
 
-def session(exe, name, preset, overrides, frames, tmp, run_args=()):
+def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0):
     d = os.path.join(tmp, name)
     os.makedirs(d, exist_ok=True)
     path = os.path.join(d, "scene.toml")
     with open(path, "w") as f:
         f.write(scene_file(exe, preset, overrides, tmp))
     rec = os.path.join(d, "rec")
-    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames), "--out", rec],
+    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames + lead_in), "--out", rec],
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     out = os.path.join(d, "out")
     subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out, *run_args], check=True,
@@ -226,7 +226,7 @@ def session(exe, name, preset, overrides, frames, tmp, run_args=()):
         got = {r["frame"]: r for r in read_csv(os.path.join(out, g_csv))}
         errs = []
         for t in truth:
-            if not t.get(m):
+            if not t.get(m) or int(t["frame"]) < lead_in:
                 continue
             g = got.get(t["frame"], {}).get(m)
             errs.append(float(g) - float(t[m]) if g else None)
@@ -250,6 +250,9 @@ def main():
                              "holdout5"],
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
+    ap.add_argument("--lead-in", type=int, default=0,
+                    help="frames rendered before the scored ones: the sensor locks on to the "
+                         "plate on its first frame and measures from the next")
     ap.add_argument("--run-arg", action="append", default=[],
                     help="an argument for `run` (repeat for more), e.g. --run-arg=--whole")
     a = ap.parse_args()
@@ -267,18 +270,20 @@ def main():
             scene_file(a.exe, preset, {}, tmp)
         with ThreadPoolExecutor(a.jobs) as pool:
             results = list(pool.map(
-                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg), names))
-    print(f"{len(names)} sessions of {a.frames} frames; within = share of frames within "
-          "tolerance (unmeasured frames count as outside)")
+                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg, a.lead_in),
+                names))
+    print(f"{len(names)} sessions of {a.frames} frames after {a.lead_in} lead-in; within = share "
+          "of frames within tolerance (unmeasured frames count as outside)")
     print(f"{'session':<17}" + "".join(f"{m[:-3]:>14}" for m in MEASURES + FILLET))
     totals = {m: [] for m in MEASURES + FILLET}
     for name, report, errors in results:
         cells = []
         for m in MEASURES + FILLET:
             r = report.get(m)
-            if r and r["frames"]:
+            if r and r["frames"] and errors[m]:
                 tol[m] = r["tolerance"]
-                cells.append(f"{100 * r['within']:13.0f}%")
+                inside = sum(1 for e in errors[m] if e is not None and abs(e) <= tol[m])
+                cells.append(f"{100 * inside / len(errors[m]):13.0f}%")
                 totals[m] += errors[m]
             else:
                 cells.append(f"{'-':>14}")
