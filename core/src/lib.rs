@@ -19,6 +19,7 @@
 //! | [`profile`] | pool and freeze line per row; the section behind the freeze line ([`profile::section`]: freeze point, cut, slab points from the rows that show it, kept row by row in a [`profile::section::RowStore`]); cross-section resampling; bead-on-plate measures ([`profile::measure`]) and lap-fillet measures ([`profile::measure_fillet`]: legs, throat, convexity) | counters; the caller's store rows, points and bins |
 //! | [`quality`] | a weld spec (tolerance bands, ISO 5817 B/C/D, AWS D1.1 undercut) and the verdict on one profile | the findings (fixed capacity) |
 //! | [`wire`] | the profile and verdict messages; UART (COBS + CRC-32) and CAN (ISO-TP, classic and FD) framing | the caller's buffers; a receiver's frame buffer |
+//! | [`sensor`] | [`sensor::image`]: what a board reads at boot (geometry, both remap tables, matcher, weld and spec settings) as one versioned, checksummed binary, parsed in place | none: a view of the caller's bytes (tables copied into the caller's buffer, or used in place) |
 //! | [`selftest`] | a built-in frame and bead section, and checksums of the matcher's rows and the measures: firmware and host must agree | the caller's storage |
 //! | [`pipeline`] | joins the stages; SGM hands each pixel to selection, the box a row by disparity | one cost row; for the box, one row of box sums |
 //!
@@ -59,6 +60,7 @@ pub mod profile;
 pub mod quality;
 pub mod rectify;
 pub mod selftest;
+pub mod sensor;
 pub mod wire;
 
 pub use error::{ConfigError, RowError};

@@ -73,7 +73,7 @@ impl TableShape {
         2 * self.cols() * self.rows()
     }
 
-    fn validate(&self) -> Result<(), ConfigError> {
+    pub(crate) fn validate(&self) -> Result<(), ConfigError> {
         if self.width < 2 || self.height < 2 {
             return Err(ConfigError::ImageTooSmall {
                 width: self.width,

@@ -1,0 +1,3 @@
+//! The weld sensor: what a board runs, and [`image`], what it reads at boot.
+
+pub mod image;
