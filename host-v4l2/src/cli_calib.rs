@@ -1,15 +1,18 @@
-//! The calibration commands: `calib show`, `calib map`, `rectify`, and the calibration options
-//! `disparity` shares.
+//! The calibration commands: `calib show`, `calib map`, `calib export`, `calib show-image`,
+//! `rectify`, and the calibration options `disparity` shares.
 
 use clap::{Args, Subcommand};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
 use weldstereo_core::rectify::COORD_FRAC_BITS;
+use weldstereo_core::sensor::image::{tag, SensorImage, SpecSettings};
 use weldstereo_host::calib::{Calibration, LoadOptions, DEFAULT_GRID_LOG2};
+use weldstereo_host::config::Config;
 use weldstereo_host::image_io;
 use weldstereo_host::rectify::{FrameRectifier, RectifierMemory, DEFAULT_MAX_RING_ROWS};
-use weldstereo_host::Error;
+use weldstereo_host::synth::{scene::Scene, Rig};
+use weldstereo_host::{sensor_image, Error};
 
 #[derive(Args, Clone)]
 pub struct CalibOptions {
@@ -66,13 +69,7 @@ impl CalibOptions {
 
     /// The grid step as `log2`.
     pub fn grid_log2(&self) -> Result<u8, Error> {
-        let s = self.grid_step;
-        if !s.is_power_of_two() || !(4..=64).contains(&s) {
-            return Err(Error(format!(
-                "--grid-step: {s} is not a power of two from 4 to 64"
-            )));
-        }
-        Ok(s.trailing_zeros() as u8)
+        grid_log2(self.grid_step)
     }
 
     /// Load the calibration and build its rectifier.
@@ -81,6 +78,16 @@ impl CalibOptions {
         let rect = FrameRectifier::new(&cal, self.grid_log2()?, self.max_ring_rows)?;
         Ok((cal, rect))
     }
+}
+
+/// `--grid-step` as `log2`.
+fn grid_log2(s: usize) -> Result<u8, Error> {
+    if !s.is_power_of_two() || !(4..=64).contains(&s) {
+        return Err(Error(format!(
+            "--grid-step: {s} is not a power of two from 4 to 64"
+        )));
+    }
+    Ok(s.trailing_zeros() as u8)
 }
 
 fn parse_size(text: &str) -> Result<(usize, usize), Error> {
@@ -99,6 +106,55 @@ pub enum CalibCommand {
     Show(ShowArgs),
     /// Write the remap table as the core applies it: rectified pixel -> raw source pixel.
     Map(MapArgs),
+    /// Write the sensor image a board reads at boot (docs/sensor-image.md): the geometry, both
+    /// remap tables, the band matcher's settings, the weld settings and the spec, as `run`
+    /// would use them.
+    Export(ExportArgs),
+    /// Check a sensor image and print what it holds.
+    ShowImage(ShowImageArgs),
+}
+
+#[derive(Args)]
+pub struct ExportArgs {
+    /// A sensor configuration file (as `run --config`): `camera.calib` or `camera.source`, and
+    /// the `[weld]` keys; the options below win over it when given.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Stereo calibration, OpenCV FileStorage YAML; repeat to merge files. Rectified as `run`
+    /// rectifies (each view its own principal point).
+    #[arg(long = "calib", value_name = "FILE")]
+    calib: Vec<PathBuf>,
+    /// The synthetic weld camera's rig (`run --source mock:PRESET`; PRESET a scene preset or
+    /// file, default bead-on-plate): the default without a calibration.
+    #[arg(
+        long,
+        value_name = "PRESET",
+        num_args = 0..=1,
+        require_equals = true,
+        default_missing_value = "bead-on-plate",
+        conflicts_with = "calib"
+    )]
+    mock: Option<String>,
+    /// Raw image size WxH, when the calibration does not give it.
+    #[arg(long, value_name = "WxH")]
+    image_size: Option<String>,
+    /// Free scaling of a computed rectification: 0 keeps only valid pixels, 1 every raw pixel.
+    #[arg(long, default_value_t = 0.0)]
+    alpha: f64,
+    /// Remap grid step in px: a power of two from 4 to 64.
+    #[arg(long, default_value_t = 1 << DEFAULT_GRID_LOG2)]
+    grid_step: usize,
+    #[command(flatten)]
+    weld: crate::cli_run::WeldArgs,
+    /// The sensor image to write.
+    #[arg(long, value_name = "FILE")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct ShowImageArgs {
+    /// A sensor image (`calib export --out`).
+    file: PathBuf,
 }
 
 #[derive(Args)]
@@ -175,10 +231,13 @@ fn rows<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> Vec
         .collect()
 }
 
-pub fn run(cmd: &CalibCommand) -> Result<(), Error> {
+/// `m`: the `calib` command's matches (for `--config`: which options the command line gave).
+pub fn run(cmd: &CalibCommand, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     match cmd {
         CalibCommand::Show(a) => show(a),
         CalibCommand::Map(a) => map(a),
+        CalibCommand::Export(a) => export(a, m.and_then(|m| m.subcommand_matches("export"))),
+        CalibCommand::ShowImage(a) => show_image(a),
     }
 }
 
@@ -306,5 +365,205 @@ pub fn rectify(a: &RectifyArgs) -> Result<(), Error> {
         valid(&out.right_valid),
         rect.memory().total_bytes
     );
+    Ok(())
+}
+
+/// Where `calib export` takes its calibration from.
+enum CalibFrom {
+    Files(Vec<PathBuf>),
+    Mock(String),
+}
+
+/// The calibration `calib export` uses, as `run` would: `--calib`, `--mock`, the config
+/// file's `camera.calib` or `camera.source`, else the mock.
+fn export_calibration(
+    a: &ExportArgs,
+    config: Option<(&std::path::Path, &Config)>,
+) -> Result<(Calibration, Option<f64>), Error> {
+    let from = if !a.calib.is_empty() {
+        CalibFrom::Files(a.calib.clone())
+    } else if let Some(preset) = &a.mock {
+        CalibFrom::Mock(preset.clone())
+    } else if let Some(calib) = config.and_then(|(_, c)| c.camera.calib.clone()) {
+        CalibFrom::Files(vec![calib])
+    } else {
+        match config.and_then(|(p, c)| c.camera.source.as_deref().map(|s| (p, s))) {
+            None | Some((_, "mock")) => CalibFrom::Mock("bead-on-plate".into()),
+            Some((path, source)) => {
+                if let Some(preset) = source.strip_prefix("mock:") {
+                    CalibFrom::Mock(preset.into())
+                } else if let Some(dir) = source.strip_prefix("frames:") {
+                    CalibFrom::Files(vec![PathBuf::from(dir).join("calib.yml")])
+                } else {
+                    return Err(Error::file(
+                        path,
+                        format!(
+                            "camera.source `{source}`: give the rig's calibration \
+                             (camera.calib or --calib)"
+                        ),
+                    ));
+                }
+            }
+        }
+    };
+    if !(0.0..=1.0).contains(&a.alpha) {
+        return Err(Error(format!("--alpha: {} is not within 0..1", a.alpha)));
+    }
+    let opts = LoadOptions {
+        image_size: a.image_size.as_deref().map(parse_size).transpose()?,
+        alpha: a.alpha,
+        zero_disparity: false,
+    };
+    match from {
+        CalibFrom::Files(files) => Ok((Calibration::load(&files, opts)?, None)),
+        CalibFrom::Mock(preset) => {
+            let scene = Scene::load(&preset).map_err(|e| match e.0.strip_prefix("--scene: ") {
+                Some(why) => Error(format!("--mock: {why}")),
+                None => e,
+            })?;
+            let dir = std::env::temp_dir().join(format!(
+                "weldstereo-export-{}-{}",
+                std::process::id(),
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.subsec_nanos())
+            ));
+            std::fs::create_dir_all(&dir)
+                .map_err(|e| Error::file(&dir, format!("cannot create folder: {e}")))?;
+            let rig = Rig::new(&scene, &dir);
+            let _ = std::fs::remove_dir_all(&dir);
+            Ok((rig?.calib, Some(scene.travel_mm_s)))
+        }
+    }
+}
+
+fn export(a: &ExportArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
+    let config = a.config.as_ref().map(|p| Config::load(p)).transpose()?;
+    let mut weld = a.weld.clone();
+    if let (Some(c), Some(m)) = (&config, m) {
+        weld.merge(m, &c.weld);
+    }
+    let file = a.config.as_deref().zip(config.as_ref());
+    let (cal, mock_travel) = export_calibration(a, file)?;
+    if let Some((path, c)) = file {
+        if let Some((w, h)) = c.size().filter(|s| *s != (cal.width, cal.height)) {
+            return Err(Error::file(
+                path,
+                format!(
+                    "camera.width x height {w}x{h}: the calibration is {}x{}",
+                    cal.width, cal.height
+                ),
+            ));
+        }
+    }
+    let grid_log2 = grid_log2(a.grid_step)?;
+    let settings = weld.settings()?;
+    let travel = weld.travel_mm_s()?.or(mock_travel);
+    let spec = weld.spec()?.map(|s| SpecSettings {
+        source: s.source,
+        placed: travel.is_some(),
+    });
+    let bytes = sensor_image::build(&cal, grid_log2, &settings, travel, spec)?;
+    std::fs::write(&a.out, &bytes)
+        .map_err(|e| Error::file(&a.out, format!("cannot write: {e}")))?;
+    let img = SensorImage::parse(&bytes).map_err(|e| Error::file(&a.out, e))?;
+    let g = img.geometry();
+    println!(
+        "sensor image: {} ({} B, format {}.{}, CRC-32 {:#010x}): {}x{} raw, {}x{} rectified, grid {} px, tables 2 x {} B{}",
+        a.out.display(),
+        bytes.len(),
+        img.version().0,
+        img.version().1,
+        img.checksum(),
+        g.raw_width,
+        g.raw_height,
+        g.shape.width,
+        g.shape.height,
+        g.shape.step(),
+        2 * g.shape.entries(),
+        if img.spec().is_some() { ", with spec" } else { "" }
+    );
+    Ok(())
+}
+
+fn show_image(a: &ShowImageArgs) -> Result<(), Error> {
+    let bytes =
+        std::fs::read(&a.file).map_err(|e| Error::file(&a.file, format!("cannot read: {e}")))?;
+    let img = SensorImage::parse(&bytes).map_err(|e| Error::file(&a.file, e))?;
+    let (major, minor) = img.version();
+    let mut out = String::new();
+    let mut line = |text: String| {
+        out.push_str(&text);
+        out.push('\n');
+    };
+    line(format!(
+        "sensor image: {} ({} B, format {major}.{minor}, CRC-32 {:#010x})",
+        a.file.display(),
+        img.bytes().len(),
+        img.checksum()
+    ));
+    if bytes.len() > img.bytes().len() {
+        line(format!(
+            "  {} bytes after the image, ignored",
+            bytes.len() - img.bytes().len()
+        ));
+    }
+    for s in img.sections() {
+        let name = tag::name(s.tag).unwrap_or("unknown, skipped");
+        line(format!(
+            "section {:#06x} {name}: offset {}, {} B",
+            s.tag,
+            s.offset,
+            s.payload.len()
+        ));
+    }
+    let g = img.geometry();
+    line(format!("raw image: {}x{} px", g.raw_width, g.raw_height));
+    line(format!(
+        "rectified: {}x{} px, remap grid {} px ({}x{} nodes, {} entries per table)",
+        g.shape.width,
+        g.shape.height,
+        g.shape.step(),
+        g.shape.cols(),
+        g.shape.rows(),
+        g.shape.entries()
+    ));
+    line(format!(
+        "focal length: {:.3} px, baseline: {:.4} mm",
+        g.focal_px, g.baseline_mm
+    ));
+    line(format!(
+        "camera (rectified left): f {:.3} px, principal point ({:.3}, {:.3}) px",
+        g.camera.f, g.camera.cx, g.camera.cy
+    ));
+    line("Q:".into());
+    for row in &g.q {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:>16.9}")).collect();
+        line(format!("  {}", cells.join(" ")));
+    }
+    let n = g.shape.entries();
+    let (mut left, mut right) = (vec![0i16; n], vec![0i16; n]);
+    let parts = img
+        .parts(&mut left, &mut right)
+        .map_err(|e| Error::file(&a.file, e))?;
+    for (name, t) in [("left", parts.left_table), ("right", parts.right_table)] {
+        let px = |v: i16| f64::from(v) / 64.0;
+        let (lo, hi) = t
+            .iter()
+            .fold((i16::MAX, i16::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        line(format!(
+            "{name} table: offsets {:.3} to {:.3} px",
+            px(lo),
+            px(hi)
+        ));
+    }
+    let m = img.matcher();
+    line(format!("matcher: {m:?}"));
+    line(format!("weld: {:?}", img.weld()));
+    match img.spec() {
+        Some(s) => line(format!("spec: {:?}, placed: {}", s.source, s.placed)),
+        None => line("spec: none".into()),
+    }
+    print!("{out}");
     Ok(())
 }

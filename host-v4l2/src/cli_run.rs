@@ -51,29 +51,8 @@ pub struct RunArgs {
     /// The mock's random seed (default: the preset's).
     #[arg(long)]
     seed: Option<u64>,
-    /// Distance of the cross-section behind the freeze line, mm. 2 by default: nearer, the
-    /// pool's glare halo still spoils the toes and undercut on the mock (see README).
-    #[arg(long, default_value_t = 2.0)]
-    behind: f32,
-    /// Thickness along the weld of the slab of 3D points that makes each cross-section, mm:
-    /// thicker averages more of the matcher's noise away, thinner resolves shorter defects.
-    #[arg(long, default_value_t = 1.0)]
-    slab: f32,
-    /// Frames each reported measure is the median of (this frame and the ones before it; 1 =
-    /// each frame's own). The default 5 is 1 mm of weld at 30 fps and 6 mm/s, the slab's
-    /// thickness: about slab x fps / travel speed suits other rigs. profiles.jsonl keeps each
-    /// frame's own measures as `raw`.
-    #[arg(long, default_value_t = SMOOTH_FRAMES)]
-    smooth: usize,
-    /// Depth below the plate that band matching searches, mm (undercut, plate wobble).
-    #[arg(long, default_value_t = 1.5)]
-    band_below: f64,
-    /// Height above the plate that band matching searches, mm: the tallest bead expected. Each
-    /// side also has 6 px of disparity for the plate's fit (2.6 mm at the mock's 175 mm), and a
-    /// lap joint's band reaches 2 mm above its upper plate whatever this says. A narrower band
-    /// matches faster (README: what 5 mm changed on the mock).
-    #[arg(long, default_value_t = 8.0)]
-    band_above: f64,
+    #[command(flatten)]
+    pub(crate) weld: WeldArgs,
     /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -86,20 +65,6 @@ pub struct RunArgs {
     /// --truth-disparity` writes, or another matcher's. Lock-on and the pool still use the views.
     #[arg(long, value_name = "DIR")]
     disparity: Option<PathBuf>,
-    /// Judge each profile against a standard for a plate thickness in mm: `iso5817:B|C|D:T`
-    /// (ISO 5817 quality level) or `aws-d1.1:T` (statically loaded, undercut), or a spec file
-    /// (TOML: `standard`, `width_mm`/`height_mm`/`leg_mm`/`throat_mm` = { nominal, minus, plus },
-    /// `undercut_max_mm`, `toe_angle_min_deg`). Fills the
-    /// `verdict` column (pass, fail, unmeasured) and adds each violated rule to `flags`, as
-    /// RULE+EXCESS (mm or deg beyond the limit).
-    #[arg(long)]
-    spec: Option<String>,
-    /// Travel speed, mm/s: places each profile along the weld (time since the first frame
-    /// times the speed) for `summary.json`'s stretches. Default: the mock's scene speed; none
-    /// for recorded sessions (stretches then give frames only). A `position_mm` column in a
-    /// recording's timestamps.csv places its frames instead.
-    #[arg(long)]
-    travel_mm_s: Option<f64>,
     /// V4L2 (`--source v4l2:A,B` or `v4l2-sbs:A`): the pixel format (GREY, Y10, Y16, YUYV;
     /// default the first of these the device offers at the calibration's size).
     #[arg(long, value_name = "FOURCC")]
@@ -130,6 +95,141 @@ pub struct RunArgs {
     pace: bool,
     #[command(flatten)]
     link: crate::cli_link::LinkArgs,
+}
+
+/// The weld's options, which `run` and `calib export` share (with the `[weld]` keys of a
+/// `--config` file).
+#[derive(Args, Clone, Debug)]
+pub(crate) struct WeldArgs {
+    /// Distance of the cross-section behind the freeze line, mm. 2 by default: nearer, the
+    /// pool's glare halo still spoils the toes and undercut on the mock (see README).
+    #[arg(long, default_value_t = 2.0)]
+    pub(crate) behind: f32,
+    /// Thickness along the weld of the slab of 3D points that makes each cross-section, mm:
+    /// thicker averages more of the matcher's noise away, thinner resolves shorter defects.
+    #[arg(long, default_value_t = 1.0)]
+    pub(crate) slab: f32,
+    /// Frames each reported measure is the median of (this frame and the ones before it; 1 =
+    /// each frame's own). The default 5 is 1 mm of weld at 30 fps and 6 mm/s, the slab's
+    /// thickness: about slab x fps / travel speed suits other rigs. profiles.jsonl keeps each
+    /// frame's own measures as `raw`.
+    #[arg(long, default_value_t = SMOOTH_FRAMES)]
+    pub(crate) smooth: usize,
+    /// Depth below the plate that band matching searches, mm (undercut, plate wobble).
+    #[arg(long, default_value_t = 1.5)]
+    pub(crate) band_below: f64,
+    /// Height above the plate that band matching searches, mm: the tallest bead expected. Each
+    /// side also has 6 px of disparity for the plate's fit (2.6 mm at the mock's 175 mm), and a
+    /// lap joint's band reaches 2 mm above its upper plate whatever this says. A narrower band
+    /// matches faster (README: what 5 mm changed on the mock).
+    #[arg(long, default_value_t = 8.0)]
+    pub(crate) band_above: f64,
+    /// Judge each profile against a standard for a plate thickness in mm: `iso5817:B|C|D:T`
+    /// (ISO 5817 quality level) or `aws-d1.1:T` (statically loaded, undercut), or a spec file
+    /// (TOML: `standard`, `width_mm`/`height_mm`/`leg_mm`/`throat_mm` = { nominal, minus, plus },
+    /// `undercut_max_mm`, `toe_angle_min_deg`). Fills the
+    /// `verdict` column (pass, fail, unmeasured) and adds each violated rule to `flags`, as
+    /// RULE+EXCESS (mm or deg beyond the limit).
+    #[arg(long)]
+    pub(crate) spec: Option<String>,
+    /// Travel speed, mm/s: places each profile along the weld (time since the first frame
+    /// times the speed) for `summary.json`'s stretches. Default: the mock's scene speed; none
+    /// for recorded sessions (stretches then give frames only). A `position_mm` column in a
+    /// recording's timestamps.csv places its frames instead.
+    #[arg(long)]
+    pub(crate) travel_mm_s: Option<f64>,
+}
+
+impl WeldArgs {
+    /// The `[weld]` keys of a configuration file where the command line (`m`) gave none.
+    pub(crate) fn merge(&mut self, m: &clap::ArgMatches, weld: &weldstereo_host::config::Weld) {
+        let some = |v: Option<&String>| v.map(|v| Some(v.clone()));
+        merge(m, "spec", &mut self.spec, some(weld.spec.as_ref()).as_ref());
+        merge(
+            m,
+            "travel_mm_s",
+            &mut self.travel_mm_s,
+            weld.travel_mm_s.map(Some).as_ref(),
+        );
+        merge(m, "behind", &mut self.behind, weld.behind_mm.as_ref());
+        merge(m, "slab", &mut self.slab, weld.slab_mm.as_ref());
+        merge(m, "smooth", &mut self.smooth, weld.smooth_frames.as_ref());
+        merge(
+            m,
+            "band_below",
+            &mut self.band_below,
+            weld.band_below_mm.as_ref(),
+        );
+        merge(
+            m,
+            "band_above",
+            &mut self.band_above,
+            weld.band_above_mm.as_ref(),
+        );
+    }
+
+    /// The profile stage's settings, each option checked and named when out of range.
+    pub(crate) fn settings(&self) -> Result<ProfileSettings, Error> {
+        if !(self.behind.is_finite() && (0.0..=20.0).contains(&self.behind)) {
+            return Err(Error(format!(
+                "--behind: {} mm is outside 0..20",
+                self.behind
+            )));
+        }
+        if !(self.slab.is_finite() && self.slab > 0.0 && self.slab <= 10.0) {
+            return Err(Error(format!(
+                "--slab: {} mm is outside (0, 10]",
+                self.slab
+            )));
+        }
+        // The core's own check, before the lock-on, naming the option.
+        Smoother::new(self.smooth).map_err(|e| Error(format!("--smooth: {e}")))?;
+        if !(self.band_below.is_finite() && (0.0..=20.0).contains(&self.band_below)) {
+            return Err(Error(format!(
+                "--band-below: {} mm is outside 0..20",
+                self.band_below
+            )));
+        }
+        if !(self.band_above.is_finite() && self.band_above > 0.0 && self.band_above <= 50.0) {
+            return Err(Error(format!(
+                "--band-above: {} mm is outside (0, 50]",
+                self.band_above
+            )));
+        }
+        Ok(ProfileSettings {
+            section: SectionConfig {
+                behind_mm: self.behind,
+                slab_mm: self.slab,
+                ..SectionConfig::default()
+            },
+            band: Band {
+                below_mm: self.band_below,
+                above_mm: self.band_above,
+                ..Band::default()
+            },
+            smooth_frames: self.smooth,
+        })
+    }
+
+    /// `--travel-mm-s`, checked.
+    pub(crate) fn travel_mm_s(&self) -> Result<Option<f64>, Error> {
+        match self.travel_mm_s {
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                Err(Error(format!("--travel-mm-s: {v} is not a positive speed")))
+            }
+            v => Ok(v),
+        }
+    }
+
+    /// `--spec`, parsed, with a thickness the standard refuses refused before the joint is
+    /// known.
+    pub(crate) fn spec(&self) -> Result<Option<SpecArg>, Error> {
+        let spec = self.spec.as_deref().map(SpecArg::parse).transpose()?;
+        if let Some(s) = &spec {
+            s.rules(Joint::Butt, false)?;
+        }
+        Ok(spec)
+    }
 }
 
 /// A run of consecutive profiles with the same verdict other than pass.
@@ -228,8 +328,8 @@ fn weld_verdict(weld: &WeldJudge<STRETCHES>) -> WeldVerdict {
 
 /// The `--spec` argument: a spec as written, and the file it came from.
 #[derive(Clone, Debug)]
-struct SpecArg {
-    source: SpecSource,
+pub(crate) struct SpecArg {
+    pub(crate) source: SpecSource,
     file: Option<PathBuf>,
 }
 
@@ -259,7 +359,7 @@ impl SpecArg {
     }
 
     /// The rules for `joint`; `placed` when profiles have their place along the weld.
-    fn rules(&self, joint: Joint, placed: bool) -> Result<Rules<LENGTH_SPANS>, Error> {
+    pub(crate) fn rules(&self, joint: Joint, placed: bool) -> Result<Rules<LENGTH_SPANS>, Error> {
         Rules::new(&self.source, joint, placed).map_err(|e| match &self.file {
             Some(path) => Error::file(path, e.to_string()),
             None => Error(format!("--spec: {e}")),
@@ -913,7 +1013,7 @@ impl ReportPages {
         report::Report {
             source: a.source.clone(),
             joint,
-            spec: a.spec.clone(),
+            spec: a.weld.spec.clone(),
             verdict: weld.map(|w| w.verdict),
             worst,
             stretches,
@@ -1077,7 +1177,7 @@ fn acquire(
         }
         let frame = match first.take() {
             Some(cached) => Ok(cached),
-            None => source.frame(f, a.behind),
+            None => source.frame(f, a.weld.behind),
         };
         if frame.is_err() && stop.load(Ordering::Relaxed) {
             break;
@@ -1280,28 +1380,7 @@ fn with_config(
         &mut a.max_skew_us,
         cam.max_skew_us.as_ref(),
     );
-    merge(m, "spec", &mut a.spec, some(weld.spec.as_ref()).as_ref());
-    merge(
-        m,
-        "travel_mm_s",
-        &mut a.travel_mm_s,
-        weld.travel_mm_s.map(Some).as_ref(),
-    );
-    merge(m, "behind", &mut a.behind, weld.behind_mm.as_ref());
-    merge(m, "slab", &mut a.slab, weld.slab_mm.as_ref());
-    merge(m, "smooth", &mut a.smooth, weld.smooth_frames.as_ref());
-    merge(
-        m,
-        "band_below",
-        &mut a.band_below,
-        weld.band_below_mm.as_ref(),
-    );
-    merge(
-        m,
-        "band_above",
-        &mut a.band_above,
-        weld.band_above_mm.as_ref(),
-    );
+    a.weld.merge(m, weld);
     a.link.merge(m, link);
     Ok((a, Some(c)))
 }
@@ -1324,53 +1403,15 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         }
     }
     let n = source.len();
-    if !(a.behind.is_finite() && (0.0..=20.0).contains(&a.behind)) {
-        return Err(Error(format!("--behind: {} mm is outside 0..20", a.behind)));
-    }
-    if !(a.slab.is_finite() && a.slab > 0.0 && a.slab <= 10.0) {
-        return Err(Error(format!("--slab: {} mm is outside (0, 10]", a.slab)));
-    }
-    // The core's own check, before the lock-on, naming the option.
-    Smoother::new(a.smooth).map_err(|e| Error(format!("--smooth: {e}")))?;
-    if !(a.band_below.is_finite() && (0.0..=20.0).contains(&a.band_below)) {
-        return Err(Error(format!(
-            "--band-below: {} mm is outside 0..20",
-            a.band_below
-        )));
-    }
-    if !(a.band_above.is_finite() && a.band_above > 0.0 && a.band_above <= 50.0) {
-        return Err(Error(format!(
-            "--band-above: {} mm is outside (0, 50]",
-            a.band_above
-        )));
-    }
+    let settings = a.weld.settings()?;
     // Frame 0 locks the pipeline on, then is processed like the others (read or rendered once).
-    let mut first = Some(source.frame(0, a.behind)?);
+    let mut first = Some(source.frame(0, a.weld.behind)?);
     let (first_l, first_r) = first
         .as_ref()
         .map(|f| (&f.0, &f.1))
         .ok_or_else(|| Error("no frames".into()))?;
-    let settings = ProfileSettings {
-        section: SectionConfig {
-            behind_mm: a.behind,
-            slab_mm: a.slab,
-            ..SectionConfig::default()
-        },
-        band: Band {
-            below_mm: a.band_below,
-            above_mm: a.band_above,
-            ..Band::default()
-        },
-        smooth_frames: a.smooth,
-    };
-    if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));
-    }
-    let spec_arg = a.spec.as_deref().map(SpecArg::parse).transpose()?;
-    // Refuse a bad thickness before the lock-on, whatever the joint turns out to be.
-    if let Some(s) = &spec_arg {
-        s.rules(Joint::Butt, false)?;
-    }
+    let travel_given = a.weld.travel_mm_s()?;
+    let spec_arg = a.weld.spec()?;
     if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
         return Err(Error(format!(
             "--disparity: {} is not a folder",
@@ -1410,7 +1451,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         weldstereo_host::weld::Joint::Bead => Joint::Butt,
         weldstereo_host::weld::Joint::Lap { .. } => Joint::Fillet,
     };
-    let travel = a.travel_mm_s.or(source.travel_mm_s());
+    let travel = travel_given.or(source.travel_mm_s());
     // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
     // imperfections) need each profile's place: a travel speed or positions.
     let placed = travel.is_some() || source.has_positions();
@@ -1595,7 +1636,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         flagged,
         width_mm_mean: mean(&widths),
         height_mm_mean: mean(&heights),
-        smooth_frames: a.smooth,
+        smooth_frames: a.weld.smooth,
         band_disparities: pipeline.setup.num,
         px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],
@@ -1613,7 +1654,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         window_misses: pipeline.matched.window_misses,
         relocks: pipeline.matched.relocks,
         latency: clock.summary(dropped, interrupted),
-        spec: a.spec.clone(),
+        spec: a.weld.spec.clone(),
         config: a.config.clone(),
         weld: spec.as_ref().map(|_| weld_verdict(&weld)),
         link: link_out.map(|l| l.finish()),

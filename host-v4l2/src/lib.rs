@@ -19,6 +19,7 @@ pub mod queue;
 pub mod rds;
 pub mod rectify;
 pub mod report;
+pub mod sensor_image;
 pub mod synth;
 pub mod weld;
 

@@ -593,7 +593,7 @@ fn main() -> ExitCode {
         Command::Disparity(a) => disparity(a),
         Command::Eval(a) => run_eval(a),
         Command::Demo(a) => demo(a),
-        Command::Calib(c) => cli_calib::run(c),
+        Command::Calib(c) => cli_calib::run(c, matches.subcommand_matches("calib")),
         Command::Rectify(a) => cli_calib::rectify(a),
         Command::Synth(a) => synth(a),
         Command::Run(a) => cli_run::run(a, matches.subcommand_matches("run")),

@@ -158,6 +158,16 @@ pub fn band(cal: &Calibration, lock: &Lock, band: Band) -> Result<BandSetup, Err
     })
 }
 
+/// The rectified left camera, as the core's section stage takes it.
+pub fn rectified_camera(cal: &Calibration) -> Pinhole {
+    let p1 = &cal.rect.p1;
+    Pinhole {
+        f: p1[(0, 0)] as f32,
+        cx: p1[(0, 2)] as f32,
+        cy: p1[(1, 2)] as f32,
+    }
+}
+
 /// The rectification's `Q`, row-major.
 pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
     let mut q = [[0.0; 4]; 4];
@@ -167,6 +177,28 @@ pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
         }
     }
     q
+}
+
+/// The band matcher's configuration for rectified images `width` wide searching `num`
+/// disparities (the settings a sensor image carries).
+pub fn band_config(width: usize, num: u16) -> StereoConfig {
+    let mut cfg = StereoConfig::new(width, num);
+    // Four causal paths here: the path from the right takes the bias off a face slanted
+    // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face, seed 1)
+    // but the profiles come out worse (1 mm slab sections, tuning seeds: fillet upper leg
+    // within tolerance 92 % against 100 %), and it costs a sweep per row.
+    if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
+        *from_right = false;
+    }
+    cfg.validity = true;
+    cfg.glare = Some(GLARE);
+    // Near the left edge only the band's first disparities fit in the image, while the
+    // plate lies deeper in the band: matched there, those pixels are guesses.
+    cfg.full_range = true;
+    // Profiles are measured from matched points only: an occluded pixel stays invalid
+    // rather than take the background's disparity.
+    cfg.fill_occlusions = false;
+    cfg
 }
 
 /// Band matching: the right view's table shifted by the band, and a matcher over the band.
@@ -184,23 +216,7 @@ impl BandMatcher {
         let rect = FrameRectifier::shifted(cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
             f64::from(shift.at(u as f32, v as f32))
         })?;
-        let mut cfg = StereoConfig::new(cal.width, setup.num);
-        // Four causal paths here: the path from the right takes the bias off a face slanted
-        // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face, seed 1)
-        // but the profiles come out worse (1 mm slab sections, tuning seeds: fillet upper leg
-        // within tolerance 92 % against 100 %), and it costs a sweep per row.
-        if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
-            *from_right = false;
-        }
-        cfg.validity = true;
-        cfg.glare = Some(GLARE);
-        // Near the left edge only the band's first disparities fit in the image, while the
-        // plate lies deeper in the band: matched there, those pixels are guesses.
-        cfg.full_range = true;
-        // Profiles are measured from matched points only: an occluded pixel stays invalid
-        // rather than take the background's disparity.
-        cfg.fill_occlusions = false;
-        let matcher = FrameMatcher::new(cfg)?;
+        let matcher = FrameMatcher::new(band_config(cal.width, setup.num))?;
         Ok(Self {
             shift,
             rect,
@@ -1054,15 +1070,10 @@ impl WeldPipeline {
 
     /// The camera and plate as the core's section stage sees them.
     fn scene(&self) -> Scene {
-        let p1 = &self.cal.rect.p1;
         Scene {
             reproject: self.reproject,
             plate: self.plate,
-            camera: Pinhole {
-                f: p1[(0, 0)] as f32,
-                cx: p1[(0, 2)] as f32,
-                cy: p1[(1, 2)] as f32,
-            },
+            camera: rectified_camera(&self.cal),
             size: (self.cal.width, self.cal.height),
             lap: matches!(self.joint, Joint::Lap { .. }),
             cfg: SectionConfig {
