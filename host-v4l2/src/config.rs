@@ -1,7 +1,8 @@
 //! The sensor's configuration file: one TOML file that describes a sensor (its cameras, the
 //! weld and its spec, the output link) for both `weldstereo run --config FILE` and
 //! `weldstereo-sim --config FILE`, so the board a configuration is simulated on is the one the
-//! host runs.
+//! host runs; `weldstereo calib export --config FILE` puts its camera's calibration and its
+//! `[weld]` keys in a sensor image.
 //!
 //! Every key is optional and stands for the command-line option of the same meaning; an option
 //! given on the command line wins over the file. Unknown keys are refused, with the file and

@@ -383,3 +383,176 @@ fn identity_rig_rectifies_to_the_input_and_matches() {
     assert_eq!(rows.len(), 6 * 3, "u = 0..96 step 16, v = 0..40 step 16");
     assert_eq!(rows[7], "16,16,16.0000,16.0000,16.0000,16.0000");
 }
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn export_writes_a_sensor_image_and_a_bad_one_is_one_line() {
+    let d = tmp("export");
+    let cal = write(&d, "rig.yml", &identity_rig("%YAML:1.0"));
+    let img = d.join("rig.img");
+    let said = ok(&[
+        "calib",
+        "export",
+        "--calib",
+        s(&cal),
+        "--grid-step",
+        "8",
+        "--spec",
+        "iso5817:C:10",
+        "--out",
+        s(&img),
+    ]);
+    assert!(
+        said.contains("96x40 raw") && said.contains("with spec"),
+        "{said}"
+    );
+    let shown = ok(&["calib", "show-image", s(&img)]);
+    for needle in [
+        "format 1.0",
+        "raw image: 96x40 px",
+        "remap grid 8 px (13x6 nodes, 156 entries per table)",
+        "section 0x0012 spec",
+        "behind_mm: 2.0",
+        "travel_mm_s: None",
+        "placed: false",
+    ] {
+        assert!(shown.contains(needle), "'{needle}' in {shown}");
+    }
+    // The config file's weld keys, and the command line over them.
+    let config = write(
+        &d,
+        "sensor.toml",
+        "[camera]\ncalib = \"rig.yml\"\n[weld]\nbehind_mm = 3.5\nslab_mm = 2.0\ntravel_mm_s = 5.0\n",
+    );
+    let img2 = d.join("config.img");
+    ok(&[
+        "calib",
+        "export",
+        "--config",
+        s(&config),
+        "--slab",
+        "0.5",
+        "--out",
+        s(&img2),
+    ]);
+    let shown = ok(&["calib", "show-image", s(&img2)]);
+    for needle in [
+        "behind_mm: 3.5",
+        "slab_mm: 0.5",
+        "travel_mm_s: Some(5.0)",
+        "spec: none",
+    ] {
+        assert!(shown.contains(needle), "'{needle}' in {shown}");
+    }
+
+    // Corrupt, cut, not an image, from a newer format: one line naming the file, exit 2.
+    let bytes = std::fs::read(&img).unwrap();
+    let mut flipped = bytes.clone();
+    flipped[200] ^= 0x10;
+    let bad = write_bytes(&d, "flipped.img", &flipped);
+    fails_with(
+        &["calib", "show-image", s(&bad)],
+        &["flipped.img", "checksum mismatch"],
+    );
+    let cut = write_bytes(&d, "cut.img", &bytes[..bytes.len() / 2]);
+    fails_with(&["calib", "show-image", s(&cut)], &["cut.img", "truncated"]);
+    let not = write_bytes(&d, "not.img", b"%YAML:1.0\n---\n");
+    fails_with(&["calib", "show-image", s(&not)], &["not.img", "bad magic"]);
+    let mut newer = bytes.clone();
+    newer[4] = 2;
+    let newer = write_bytes(&d, "newer.img", &newer);
+    fails_with(
+        &["calib", "show-image", s(&newer)],
+        &["newer.img", "version 2"],
+    );
+    fails_with(
+        &["calib", "show-image", s(&d.join("absent.img"))],
+        &["absent.img", "cannot read"],
+    );
+    // Bad export options.
+    let out = d.join("x.img");
+    fails_with(
+        &[
+            "calib",
+            "export",
+            "--calib",
+            s(&cal),
+            "--grid-step",
+            "12",
+            "--out",
+            s(&out),
+        ],
+        &["--grid-step"],
+    );
+    fails_with(
+        &[
+            "calib",
+            "export",
+            "--calib",
+            s(&cal),
+            "--behind",
+            "30",
+            "--out",
+            s(&out),
+        ],
+        &["--behind"],
+    );
+    fails_with(
+        &[
+            "calib",
+            "export",
+            "--calib",
+            s(&cal),
+            "--spec",
+            "iso5817:B:2",
+            "--out",
+            s(&out),
+        ],
+        &["--spec"],
+    );
+    fails_with(
+        &["calib", "export", "--mock=nowhere", "--out", s(&out)],
+        &["--mock", "nowhere"],
+    );
+    fails_with(
+        &[
+            "calib",
+            "export",
+            "--calib",
+            s(&cal),
+            "--out",
+            s(&d.join("no/such/dir.img")),
+        ],
+        &["dir.img", "cannot write"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn export_of_the_mock_rig_by_default() {
+    let d = tmp("export-mock");
+    let img = d.join("mock.img");
+    let said = ok(&["calib", "export", "--out", s(&img)]);
+    assert!(
+        said.contains("640x480 raw") && said.contains("grid 16 px"),
+        "{said}"
+    );
+    let shown = ok(&["calib", "show-image", s(&img)]);
+    assert!(shown.contains("travel_mm_s: Some(6.0)"), "{shown}");
+    assert!(shown.contains("glare: Some(250)") && shown.contains("from_right: false"));
+}
+
+fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
