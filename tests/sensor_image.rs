@@ -139,7 +139,7 @@ fn record(key: u16, kind: u8, value: &[u8]) -> Vec<u8> {
     let mut r = key.to_le_bytes().to_vec();
     r.extend([kind, value.len() as u8]);
     r.extend(value);
-    while r.len() % 4 != 0 {
+    while !r.len().is_multiple_of(4) {
         r.push(0);
     }
     r
@@ -1058,12 +1058,12 @@ fn fuzz(base: &[u8], iterations: usize, mut seed: u64) -> (usize, BTreeMap<Strin
             4 => {
                 let at = HEADER_LEN + next(&mut seed) as usize % (b.len() - HEADER_LEN);
                 let n = 1 + next(&mut seed) as usize % 12;
-                if next(&mut seed) % 2 == 0 {
+                if next(&mut seed).is_multiple_of(2) {
                     b.drain(at..(at + n).min(b.len()));
                 } else {
                     b.splice(at..at, std::iter::repeat_n(next(&mut seed) as u8, n));
                 }
-                if next(&mut seed) % 2 == 0 {
+                if next(&mut seed).is_multiple_of(2) {
                     let len = b.len() as u32 / 4 * 4;
                     b[8..12].copy_from_slice(&len.to_le_bytes());
                 }

@@ -32,7 +32,7 @@
 //! [`SensorImage::parse`] checks the header, the checksum, every section's bounds, the table
 //! sizes against the shape, every float for finiteness and every value for its range, and
 //! hands the matcher and the spec settings to the core's own checks. Each failure is an
-//! [`ImageError`]; no input can make it panic. The writer ([`write`]) checks nothing but the
+//! [`ImageError`]; no input can make it panic. The writer ([`write()`]) checks nothing but the
 //! buffer: [`SensorImageParts::check`] applies the parser's checks before writing.
 //!
 //! ```
@@ -1030,7 +1030,7 @@ impl SpecSettings {
     }
 }
 
-/// Everything an image holds, borrowed, for [`write`].
+/// Everything an image holds, borrowed, for [`write()`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorImageParts<'p> {
     /// Sizes, table shape, `Q`, camera.
@@ -1127,7 +1127,7 @@ impl<'p> SensorImageParts<'p> {
     }
 }
 
-/// Bytes [`write`] takes for `parts`.
+/// Bytes [`write()`] takes for `parts`.
 ///
 /// ```
 /// use weldstereo_core::rectify::TableShape;
@@ -1207,7 +1207,7 @@ pub fn seal(image: &mut [u8]) -> Result<u32, ImageError> {
     Ok(crc)
 }
 
-/// Writes an image section by section into a caller's buffer: what [`write`] is built on, and
+/// Writes an image section by section into a caller's buffer: what [`write()`] is built on, and
 /// a way to write sections of one's own (tests, later tools).
 ///
 /// ```
@@ -1787,7 +1787,7 @@ impl<'a> SensorImage<'a> {
         table_in_place(self.geometry.shape, self.right)
     }
 
-    /// The parts again, the tables copied into `left` and `right`: [`write`] gives the same
+    /// The parts again, the tables copied into `left` and `right`: [`write()`] gives the same
     /// bytes back (for a 1.0 image).
     ///
     /// ```
