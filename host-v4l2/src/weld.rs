@@ -8,7 +8,6 @@ use crate::frame::FrameMatcher;
 use crate::image_io::Grey;
 use crate::rectify::FrameRectifier;
 use crate::Error;
-use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::disparity::INVALID;
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
@@ -81,8 +80,7 @@ fn log_window(offset: i32, lock: &Lock) {
     }
 }
 
-/// Grey level from which a rectified pixel counts as glare and is not matched.
-pub const GLARE: u8 = 250;
+pub use weldstereo_core::sensor::GLARE;
 
 /// Heights around the plate that band matching searches, mm.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -156,6 +154,16 @@ pub fn band(cal: &Calibration, lock: &Lock, band: Band) -> Result<BandSetup, Err
     })
 }
 
+/// The rectified left camera, as the core's section stage takes it.
+pub fn rectified_camera(cal: &Calibration) -> Pinhole {
+    let p1 = &cal.rect.p1;
+    Pinhole {
+        f: p1[(0, 0)] as f32,
+        cx: p1[(0, 2)] as f32,
+        cy: p1[(1, 2)] as f32,
+    }
+}
+
 /// The rectification's `Q`, row-major.
 pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
     let mut q = [[0.0; 4]; 4];
@@ -165,6 +173,12 @@ pub fn q_rows(cal: &Calibration) -> [[f64; 4]; 4] {
         }
     }
     q
+}
+
+/// The band matcher's configuration for rectified images `width` wide searching `num`
+/// disparities (the settings a sensor image carries).
+pub fn band_config(width: usize, num: u16) -> StereoConfig {
+    weldstereo_core::sensor::band_matcher(width, num)
 }
 
 /// Band matching: the right view's table shifted by the band, and a matcher over the band.
@@ -182,23 +196,7 @@ impl BandMatcher {
         let rect = FrameRectifier::shifted(cal, DEFAULT_GRID_LOG2, 128, &|u, v| {
             f64::from(shift.at(u as f32, v as f32))
         })?;
-        let mut cfg = StereoConfig::new(cal.width, setup.num);
-        // Four causal paths here: the path from the right takes the bias off a face slanted
-        // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face, seed 1)
-        // but the profiles come out worse (1 mm slab sections, tuning seeds: fillet upper leg
-        // within tolerance 92 % against 100 %), and it costs a sweep per row.
-        if let Aggregation::Sgm { from_right, .. } = &mut cfg.aggregation {
-            *from_right = false;
-        }
-        cfg.validity = true;
-        cfg.glare = Some(GLARE);
-        // Near the left edge only the band's first disparities fit in the image, while the
-        // plate lies deeper in the band: matched there, those pixels are guesses.
-        cfg.full_range = true;
-        // Profiles are measured from matched points only: an occluded pixel stays invalid
-        // rather than take the background's disparity.
-        cfg.fill_occlusions = false;
-        let matcher = FrameMatcher::new(cfg)?;
+        let matcher = FrameMatcher::new(band_config(cal.width, setup.num))?;
         Ok(Self {
             shift,
             rect,
@@ -361,12 +359,7 @@ pub struct LastFrame {
 /// The core weld sensor's configuration for a calibration: its rectified camera, `Q` and the
 /// settings.
 pub fn sensor_config(cal: &Calibration, shape: TableShape, s: &ProfileSettings) -> SensorConfig {
-    let p1 = &cal.rect.p1;
-    let camera = Pinhole {
-        f: p1[(0, 0)] as f32,
-        cx: p1[(0, 2)] as f32,
-        cy: p1[(1, 2)] as f32,
-    };
+    let camera = rectified_camera(cal);
     let mut cfg = SensorConfig::new((cal.width, cal.height), shape, q_rows(cal), camera);
     cfg.band = weldstereo_core::sensor::band::Band {
         below_mm: s.band.below_mm as f32,

@@ -29,6 +29,34 @@ pub const RING_SLACK_ROWS: usize = 8;
 /// Most lock-on windows matched side by side in one frame.
 pub const MAX_PARALLEL_LOCKS: usize = 8;
 
+/// The band matcher as the weld needs it, over `width` columns and `num` disparities: four
+/// causal SGM paths, validity masks, glare from [`GLARE`], the left edge's partial ranges and
+/// occlusions left unmatched.
+///
+/// ```
+/// let m = weldstereo_core::sensor::band_matcher(640, 48);
+/// assert!(m.validity && m.full_range && !m.fill_occlusions);
+/// ```
+pub fn band_matcher(width: usize, num: u16) -> StereoConfig {
+    let mut matcher = StereoConfig::new(width, num);
+    // Four causal paths here: the path from the right takes the bias off a face slanted
+    // across the row (0.19 -> 0.05 px against the true disparity of a fillet's face), but the
+    // profiles came out worse (fillet upper leg within tolerance 92 % against 100 % on the
+    // tuning seeds), and it costs a sweep per row.
+    if let Aggregation::Sgm { from_right, .. } = &mut matcher.aggregation {
+        *from_right = false;
+    }
+    matcher.validity = true;
+    matcher.glare = Some(GLARE);
+    // Near the left edge only the band's first disparities fit in the image, while the
+    // plate lies deeper in the band: matched there, those pixels are guesses.
+    matcher.full_range = true;
+    // Profiles are measured from matched points only: an occluded pixel stays invalid rather
+    // than take the background's disparity.
+    matcher.fill_occlusions = false;
+    matcher
+}
+
 /// Everything that shapes the weld sensor; fixed at construction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorConfig {
@@ -67,29 +95,15 @@ pub struct SensorConfig {
 }
 
 impl SensorConfig {
-    /// Defaults for a rig: the band matcher as the weld needs it (four causal SGM paths,
-    /// validity masks, glare from [`GLARE`], the left edge's partial ranges and occlusions left
-    /// unmatched), the default band and section, a 5-frame median, tracking on.
+    /// Defaults for a rig: the [`band_matcher`], the default band and section, a 5-frame
+    /// median, tracking on.
     pub fn new(
         raw_size: (usize, usize),
         shape: TableShape,
         q: [[f64; 4]; 4],
         camera: Pinhole,
     ) -> Self {
-        let mut matcher = StereoConfig::new(shape.width, 16);
-        // Four causal paths here: the path from the right takes the bias off a face slanted
-        // across the row, but the profiles came out worse (fillet upper leg within tolerance
-        // 92 % against 100 % on the tuning seeds), and it costs a sweep per row.
-        if let Aggregation::Sgm { from_right, .. } = &mut matcher.aggregation {
-            *from_right = false;
-        }
-        matcher.validity = true;
-        matcher.glare = Some(GLARE);
-        // Near the left edge only the band's first disparities fit in the image, while the
-        // plate lies deeper in the band: matched there, those pixels are guesses.
-        matcher.full_range = true;
-        // Profiles are measured from matched points only.
-        matcher.fill_occlusions = false;
+        let matcher = band_matcher(shape.width, 16);
         Self {
             raw_size,
             shape,

@@ -23,14 +23,15 @@
 
 pub mod band;
 mod config;
+pub mod image;
 pub mod message;
 pub mod plan;
 
 use core::ops::Range;
 
 pub use config::{
-    Memory, SensorConfig, SensorError, GLARE, MAX_PARALLEL_LOCKS, RING_SLACK_ROWS, SECTION_BINS,
-    SECTION_POINTS_PER_COLUMN, SMOOTH_FRAMES, WORKING_RANGE_MM,
+    band_matcher, Memory, SensorConfig, SensorError, GLARE, MAX_PARALLEL_LOCKS, RING_SLACK_ROWS,
+    SECTION_BINS, SECTION_POINTS_PER_COLUMN, SMOOTH_FRAMES, WORKING_RANGE_MM,
 };
 
 use crate::disparity::INVALID;
