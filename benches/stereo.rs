@@ -330,8 +330,9 @@ fn rectify(c: &mut Criterion) {
 }
 
 fn weld(c: &mut Criterion) {
+    use weldstereo_core::sensor::Stamp;
     use weldstereo_host::synth::{render, scene::Scene, world::World, Rig};
-    use weldstereo_host::weld::{ProfileSettings, WeldPipeline};
+    use weldstereo_host::weld::{feed, ProfileSettings, SensorParts};
     let scene = Scene::preset("bead-on-plate").unwrap();
     let dir = std::env::temp_dir().join(format!("weldstereo-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -345,16 +346,27 @@ fn weld(c: &mut Criterion) {
         )
     };
     let ((l0, r0), (l1, r1)) = (frame(0), frame(1));
-    let settings = ProfileSettings::default();
-    let mut g = c.benchmark_group("weld pipeline 640x480 frame");
+    let mut g = c.benchmark_group("weld sensor 640x480 frame");
     g.sample_size(20);
     for whole in [false, true] {
-        let mut p = WeldPipeline::new(rig.calib.clone(), &l0, &r0, settings).unwrap();
-        p.tracking = !whole;
-        let first = p.process(&l0, &r0).unwrap();
-        assert!(first.measures.is_some(), "{:?}", first.flags);
+        let settings = ProfileSettings {
+            tracking: !whole,
+            ..ProfileSettings::default()
+        };
+        let mut parts = SensorParts::new(&rig.calib, &settings).unwrap();
+        let mut sensor = parts.sensor().unwrap();
+        // Lock-on on the first frame, the survey on the next: then the frames it tracks.
+        feed(&mut sensor, &l0, &r0, Stamp::default()).unwrap();
+        let first = feed(&mut sensor, &l1, &r1, Stamp::default()).unwrap();
+        assert!(
+            first.outcome.measures.is_some(),
+            "{:?}",
+            first.outcome.flags
+        );
         let name = if whole { "whole frame" } else { "row window" };
-        g.bench_function(name, |b| b.iter(|| black_box(p.process(&l1, &r1).unwrap())));
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(feed(&mut sensor, &l1, &r1, Stamp::default()).unwrap().frame))
+        });
     }
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

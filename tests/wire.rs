@@ -88,7 +88,8 @@ fn every_field_survives_the_round_trip() {
 fn the_decoders_reject_out_of_range_fields() {
     let mut buf = [0u8; Profile::MAX_LEN];
     let n = Profile::default().encode(&mut buf).unwrap();
-    let cases: [(usize, u8); 6] = [(0, b'X'), (2, 2), (3, 9), (20, 4), (21, 2), (25, 0x40)];
+    // Every status bit has a meaning (14 and 15: locking, no-lock), so none is out of range.
+    let cases: [(usize, u8); 5] = [(0, b'X'), (2, 2), (3, 9), (20, 4), (21, 2)];
     for (at, value) in cases {
         let mut bad = buf;
         bad[at] = value;
@@ -97,7 +98,7 @@ fn the_decoders_reject_out_of_range_fields() {
     assert!(Profile::decode(&buf[..n - 1]).is_err());
     assert!(Profile::decode(&buf[..n + 1]).is_err());
     let v = VerdictMsg::default().encode();
-    for (at, value) in [(0, 0x13), (1, 4), (5, 0x40), (7, 0x40)] {
+    for (at, value) in [(0, 0x13), (1, 4), (5, 0x40)] {
         let mut bad = v;
         bad[at] = value;
         assert!(

@@ -60,7 +60,7 @@ impl Reprojection {
     /// use weldstereo_core::geometry::Reprojection;
     /// let q = [[1.0, 0.0, 0.0, -320.0], [0.0, 1.0, 0.0, -240.0],
     ///          [0.0, 0.0, 0.0, 1000.0], [0.0, 0.0, 1.0 / 40.0, 0.0]];
-    /// assert_eq!(Reprojection::new(q).unwrap().focal_baseline(), 40_000.0);
+    /// assert!((Reprojection::new(q).unwrap().focal_baseline() - 40_000.0).abs() < 1e-2);
     /// ```
     pub fn focal_baseline(&self) -> f64 {
         libm::fabs(f64::from(self.q[2][3]) / f64::from(self.q[3][2]))

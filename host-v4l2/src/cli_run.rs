@@ -13,7 +13,7 @@ use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
     Joint, Judgement, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict, WeldJudge,
 };
-use weldstereo_core::sensor::{FrameKind, WeldSensor};
+use weldstereo_core::sensor::{FrameKind, WeldSensor, WORKING_RANGE_MM};
 use weldstereo_core::wire::{Profile, Status};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::camera::live::{expect_size, Camera, Stereo};
@@ -1293,7 +1293,7 @@ fn process_frames(
         let report = sensor.report();
         if std::env::var_os("WELDSTEREO_DEBUG").is_some() {
             eprintln!(
-                "frame {f}: {:?} {:?} counts {:?} track {:?}",
+                "frame {f}: {ms:?} ms {:?} {:?} counts {:?} track {:?}",
                 report.kind,
                 report.outcome.flags.names().collect::<Vec<_>>(),
                 sensor.counts(),
@@ -1756,6 +1756,15 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let text = serde_json::to_string_pretty(&summary).map_err(|e| Error(e.to_string()))?;
     let sp = a.out.join("summary.json");
     std::fs::write(&sp, text + "\n").map_err(|e| Error::file(&sp, format!("cannot write: {e}")))?;
+    if track.is_none() {
+        return Err(Error(format!(
+            "lock-on: no plate found between {:.0} and {:.0} mm in any of the {} frames (outputs written to {})",
+            WORKING_RANGE_MM.0,
+            WORKING_RANGE_MM.1,
+            summary.latency.frames,
+            a.out.display()
+        )));
+    }
     let l = &summary.latency;
     println!(
         "{} frames, {measured} measured, {flagged} flagged{}; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); latency p50 {:.0} ms, p99 {:.0} ms, {} dropped; outputs in {}",
@@ -1883,8 +1892,23 @@ const METRICS: [(&str, f64); 7] = [
 const MORE_METRICS: [(&str, f64); 2] = [("throat_mm", 0.15), ("convexity_mm", 0.15)];
 
 pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
-    let truth = read_table(&a.truth)?;
     let got = read_table(&a.profiles)?;
+    // Frames the sensor spent locking on to the plate carry no measurement by design (the
+    // message says so): they are not scored. A frame that fails after the lock still counts.
+    let locking: std::collections::HashSet<String> = got
+        .iter()
+        .filter(|r| {
+            r.get("flags")
+                .is_some_and(|f| f.split('|').any(|x| x == "locking"))
+        })
+        .filter_map(|r| r.get("frame").cloned())
+        .collect();
+    let scored = |t: Table| -> Table {
+        t.into_iter()
+            .filter(|r| r.get("frame").is_none_or(|f| !locking.contains(f)))
+            .collect()
+    };
+    let truth = scored(read_table(&a.truth)?);
     let mut reports: Vec<MetricReport> = METRICS
         .iter()
         .map(|(m, tol)| metric(&truth, &got, m, *tol))
@@ -1895,7 +1919,7 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
         beside(&a.truth, "truth_measures.csv"),
         beside(&a.profiles, "measures.csv"),
     ) {
-        let (truth, got) = (read_table(&t)?, read_table(&g)?);
+        let (truth, got) = (scored(read_table(&t)?), read_table(&g)?);
         for (m, tol) in MORE_METRICS {
             let r = metric(&truth, &got, m, tol);
             if r.frames > 0 {
@@ -1912,6 +1936,13 @@ pub fn eval_profiles(a: &EvalProfilesArgs) -> Result<(), Error> {
     }
     let f = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
     let mut out = std::io::stdout().lock();
+    if !locking.is_empty() {
+        let _ = writeln!(
+            out,
+            "{} frame(s) spent locking on to the plate, not scored",
+            locking.len()
+        );
+    }
     let _ = writeln!(
         out,
         "{:<18} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",

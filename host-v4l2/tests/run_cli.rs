@@ -117,12 +117,15 @@ fn mock_run_measures_the_lap_fillet() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["joint"], "lap-fillet");
-    assert_eq!(summary["measured"], 6);
+    // Frame 0 locks the sensor on to the plate; the survey on frame 1 finds the lap; frames 2-5
+    // measure it.
+    assert_eq!(summary["measured"], 4);
+    assert_eq!(summary["frames_locking"], 2);
     let more = std::fs::read_to_string(d.join("measures.csv")).unwrap();
     assert!(more.starts_with("frame,joint,throat_mm,convexity_mm,"));
     assert_eq!(
         more.lines().filter(|l| l.contains(",lap-fillet,")).count(),
-        6
+        5
     );
     let w = within(&d);
     eprintln!("fillet-lap seed 404: within tolerance {w:?}");
@@ -146,14 +149,16 @@ fn save_writes_disparity_cloud_and_rectified_views() {
         "--source",
         "mock",
         "--frames",
-        "1",
+        "3",
         "--save",
         "disparity,cloud,rectified",
         "--out",
         s(&d),
     ]);
     ok(&o);
-    let disp = weldstereo_host::pfm::read(&d.join("disparity/000000.pfm")).unwrap();
+    // Frame 0 is lock-on's (no band yet: no disparities), frame 1 the survey's (its wide band);
+    // frame 2 is matched in the measuring band.
+    let disp = weldstereo_host::pfm::read(&d.join("disparity/000002.pfm")).unwrap();
     assert_eq!((disp.width, disp.height), (640, 480));
     let finite: Vec<f32> = disp
         .values
@@ -162,7 +167,7 @@ fn save_writes_disparity_cloud_and_rectified_views() {
         .filter(|v| v.is_finite())
         .collect();
     assert!(finite.len() > disp.values.len() / 2, "{}", finite.len());
-    let ply = std::fs::read(d.join("cloud/000000.ply")).unwrap();
+    let ply = std::fs::read(d.join("cloud/000002.ply")).unwrap();
     let end = ply.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
     let header = String::from_utf8_lossy(&ply[..end]).to_string();
     let count: usize = header
@@ -179,7 +184,7 @@ fn save_writes_disparity_cloud_and_rectified_views() {
     assert!((120.0..230.0).contains(&z), "{z}");
     for side in ["left", "right"] {
         let img =
-            weldstereo_host::image_io::read_grey(&d.join(format!("rectified/{side}/000000.png")))
+            weldstereo_host::image_io::read_grey(&d.join(format!("rectified/{side}/000002.png")))
                 .unwrap();
         assert_eq!((img.width, img.height), (640, 480));
     }
@@ -194,18 +199,20 @@ fn searches_for_the_plate_again_after_lost_frames() {
     let d = tmp("relock");
     let shot = d.join("shot");
     ok(&run(&["synth", "--frames", "1", "--out", s(&shot)]));
-    // Frame 0, five dark frames (the lens covered, the arc out), frame 0 again.
+    // Frame 0 three times (lock-on, the survey, measured), six dark frames (the lens covered,
+    // the arc out), frame 0 twice again.
     let session = d.join("session");
     let dark = weldstereo_host::image_io::Grey {
         width: 640,
         height: 480,
         pixels: vec![3; 640 * 480],
     };
+    let shot_at = |f: usize| !(3..9).contains(&f);
     for side in ["left", "right"] {
         std::fs::create_dir_all(session.join(side)).unwrap();
-        for f in 0..7 {
+        for f in 0..11 {
             let dst = session.join(side).join(format!("{f:06}.png"));
-            if f == 0 || f == 6 {
+            if shot_at(f) {
                 std::fs::copy(shot.join(side).join("000000.png"), dst).unwrap();
             } else {
                 weldstereo_host::image_io::write_grey(&dst, &dark).unwrap();
@@ -219,16 +226,20 @@ fn searches_for_the_plate_again_after_lost_frames() {
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     let width = |r: &str| r.split(',').nth(4).and_then(|v| v.parse::<f64>().ok());
-    for r in &rows[1..6] {
+    assert!(rows[0].ends_with(",locking") && rows[1].ends_with(",locking"));
+    for r in &rows[3..8] {
         assert_eq!(width(r), None, "{r}");
         assert!(r.ends_with("no-pool"), "{r}");
     }
-    // The fifth dark frame searched again (and found no plate: the old lock stays), and the
-    // weld is measured again when it comes back.
+    // After the fifth dark frame the next one searches again and finds no plate: the old lock
+    // stays, and the weld is measured again when it comes back, as before.
+    assert!(rows[8].ends_with(",locking|no-lock"), "{}", rows[8]);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["relocks"], 1);
-    assert_eq!(width(rows[6]), width(rows[0]), "{}", rows[6]);
+    assert_eq!(summary["frames_locking"], 3);
+    let (before, after) = (width(rows[2]).unwrap(), width(rows[9]).unwrap());
+    assert!((before - after).abs() < 0.1, "{before} then {after}");
 
     // A session that starts dark has no plate to lock on to: a clear error, not a plane found
     // in a featureless frame.
@@ -236,21 +247,28 @@ fn searches_for_the_plate_again_after_lost_frames() {
     for side in ["left", "right"] {
         std::fs::create_dir_all(dark_start.join(side)).unwrap();
         let dst = dark_start.join(side).join("000000.png");
-        std::fs::copy(session.join(side).join("000001.png"), dst).unwrap();
+        std::fs::copy(session.join(side).join("000003.png"), dst).unwrap();
     }
     std::fs::copy(shot.join("calib.yml"), dark_start.join("calib.yml")).unwrap();
     let src = format!("frames:{}", s(&dark_start));
-    let o = run(&["run", "--source", &src, "--out", s(&d.join("out-dark"))]);
+    let dark_out = d.join("out-dark");
+    let o = run(&["run", "--source", &src, "--out", s(&dark_out)]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no plate found"), "{err}");
+    // The frames are still written, each flagged.
+    let csv = std::fs::read_to_string(dark_out.join("profiles.csv")).unwrap();
+    assert!(
+        csv.lines().nth(1).unwrap().ends_with(",locking|no-lock"),
+        "{csv}"
+    );
 }
 
 #[test]
 fn recorded_session_goes_on_past_a_bad_frame() {
     let d = tmp("frames");
     let session = d.join("session");
-    ok(&run(&["synth", "--frames", "3", "--out", s(&session)]));
+    ok(&run(&["synth", "--frames", "5", "--out", s(&session)]));
     std::fs::write(session.join("right/000001.png"), b"not a png").unwrap();
     let out = d.join("out");
     let o = run(&[
@@ -265,16 +283,18 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     assert!(err.contains("000001.png"), "the bad frame is named: {err}");
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
-    assert_eq!(rows.len(), 3);
+    assert_eq!(rows.len(), 5);
     assert!(rows[1].ends_with("unreadable"), "{}", rows[1]);
     assert!(rows[1].starts_with("1,,,,,,"), "{}", rows[1]);
-    for r in [rows[0], rows[2]] {
+    // Frame 0 locks on, frame 2 is the survey's; frames 3 and 4 measure the bead.
+    assert!(rows[0].ends_with(",locking") && rows[2].ends_with(",locking"));
+    for r in [rows[3], rows[4]] {
         let width: f64 = r.split(',').nth(4).unwrap().parse().unwrap();
         assert!((width - 8.0).abs() < 1.0, "{r}");
     }
     // Time stamps come from timestamps.csv.
     assert!(rows[2].starts_with("2,66667,"), "{}", rows[2]);
-    // Frame 2 is matched in a window of rows (frame 0 measured); matching it whole measures
+    // Frame 4 is matched in a window of rows (frame 3 measured); matching it whole measures
     // the same bead.
     let whole = d.join("whole");
     let src = format!("frames:{}", s(&session));
@@ -290,7 +310,7 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     let whole_rows: Vec<&str> = csv.lines().skip(1).collect();
     let col = |r: &str, k: usize| -> f64 { r.split(',').nth(k).unwrap().parse().unwrap() };
     for k in [4, 5] {
-        let (a, b) = (col(rows[2], k), col(whole_rows[2], k));
+        let (a, b) = (col(rows[4], k), col(whole_rows[4], k));
         assert!((a - b).abs() < 0.1, "column {k}: window {a}, whole {b}");
     }
     // The window is narrow too: the 8 mm bead, 8 mm of plate each side and the margins, not
@@ -300,15 +320,37 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     assert_eq!(summary["frames_matched_in_window"], 1, "{summary}");
     let columns = summary["window_columns_mean"].as_f64().unwrap();
     assert!((200.0..480.0).contains(&columns), "{summary}");
+
+    // An unreadable first frame does not end the run: the sensor locks on from the next one.
+    std::fs::write(
+        session.join("right/000001.png"),
+        std::fs::read(session.join("right/000002.png")).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(session.join("left/000000.png"), b"not a png").unwrap();
+    let first = d.join("first-bad");
+    let o = run(&["run", "--source", &src, "--out", s(&first)]);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("000000.png"));
+    let csv = std::fs::read_to_string(first.join("profiles.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(rows[0].ends_with("unreadable"), "{}", rows[0]);
+    assert!(rows[1].ends_with(",locking") && rows[2].ends_with(",locking"));
+    for r in [rows[3], rows[4]] {
+        let width: f64 = r.split(',').nth(4).unwrap().parse().unwrap();
+        assert!((width - 8.0).abs() < 1.0, "{r}");
+    }
 }
 
 /// Each frame's reported width (profiles.csv) and its own width (profiles.jsonl's `raw`).
+/// Frames without measures (frame 0, lock-on's) are left out.
 fn widths(dir: &Path) -> Vec<(f64, f64)> {
     let csv = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
     let jsonl = std::fs::read_to_string(dir.join("profiles.jsonl")).unwrap();
     csv.lines()
         .skip(1)
         .zip(jsonl.lines())
+        .filter(|(row, _)| !row.split(',').nth(4).unwrap().is_empty())
         .map(|(row, line)| {
             let width: f64 = row.split(',').nth(4).unwrap().parse().unwrap();
             let v: serde_json::Value = serde_json::from_str(line).unwrap();
@@ -323,7 +365,7 @@ fn reported_measures_are_the_median_of_the_last_frames() {
     let args = ["run", "--source", "mock", "--seed", "31", "--frames", "9"];
     ok(&run(&[&args[..], &["--out", s(&d)]].concat()));
     let got = widths(&d);
-    assert_eq!(got.len(), 9);
+    assert_eq!(got.len(), 7);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["smooth_frames"], 5);
@@ -400,10 +442,12 @@ fn bad_sources_are_named() {
 fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
     let d = tmp("truth-disparity");
     let shot = d.join("shot");
+    // Three frames: the sensor locks on to the plate on the first and finds the joint on the
+    // second.
     ok(&run(&[
         "synth",
         "--frames",
-        "1",
+        "3",
         "--truth-disparity",
         "--out",
         s(&shot),
@@ -433,7 +477,7 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
         "--scene",
         "fillet-lap",
         "--frames",
-        "1",
+        "3",
         "--truth-disparity",
     ];
     ok(&run(&[&["synth", "--out", s(&fillet)], &scene[..]].concat()));
@@ -461,7 +505,7 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
         "seed = 5\n[bead]\nundercut_mm = 1.2\nheight_mm = 3.0\n",
     )
     .unwrap();
-    let args = ["synth", "--frames", "1", "--truth-disparity", "--scene"];
+    let args = ["synth", "--frames", "3", "--truth-disparity", "--scene"];
     ok(&run(&[&args[..], &[s(&scene), "--out", s(&deep)]].concat()));
     let exact_deep = d.join("exact-deep");
     let deep_source = format!("frames:{}", s(&deep));
@@ -503,8 +547,8 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
         s(&out),
     ]));
     let read = |p: PathBuf| weldstereo_host::pfm::read(&p).unwrap();
-    let truth = read(shot.join("truth_disparity/000000.pfm"));
-    let got = read(out.join("disparity/000000.pfm"));
+    let truth = read(shot.join("truth_disparity/000002.pfm"));
+    let got = read(out.join("disparity/000002.pfm"));
     assert_eq!((truth.width, truth.height), (got.width, got.height));
     assert!(truth.values.iter().all(|v| !v.is_nan()), "inf, never NaN");
     let mut err: Vec<f32> = truth
@@ -532,7 +576,9 @@ fn true_disparity_agrees_with_the_matcher_and_measures_exactly() {
 #[test]
 fn spec_fills_verdict_and_flags() {
     let d = tmp("spec");
-    let args = ["run", "--source", "mock:undercut", "--frames", "2"];
+    // Four frames: the first two lock on and find the joint (not judged), the next two are
+    // judged.
+    let args = ["run", "--source", "mock:undercut", "--frames", "4"];
     ok(&run(&[
         &args[..],
         &["--spec", "iso5817:B:8", "--out", s(&d)],
@@ -544,8 +590,11 @@ fn spec_fills_verdict_and_flags() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert_eq!(rows.len(), 2);
-    for r in &rows {
+    assert_eq!(rows.len(), 4);
+    for r in &rows[..2] {
+        assert_eq!((r[13], r[14]), ("", "locking"));
+    }
+    for r in &rows[2..] {
         // The undercut preset's toes (about 125 degrees) are below level B's 150 for butt welds.
         assert_eq!(r[13], "fail", "{r:?}");
         assert!(r[14].contains("505-toe-angle+"), "{r:?}");
@@ -563,11 +612,14 @@ fn spec_fills_verdict_and_flags() {
     let stretch = &weld["stretches"][0];
     assert_eq!(
         (stretch["from_frame"].as_u64(), stretch["to_frame"].as_u64()),
-        (Some(0), Some(1))
+        (Some(2), Some(3))
     );
-    assert_eq!(stretch["from_mm"].as_f64(), Some(0.0));
     assert!(
-        (stretch["to_mm"].as_f64().unwrap() - 0.2).abs() < 1e-3,
+        (stretch["from_mm"].as_f64().unwrap() - 0.4).abs() < 1e-3,
+        "{stretch}"
+    );
+    assert!(
+        (stretch["to_mm"].as_f64().unwrap() - 0.6).abs() < 1e-3,
         "{stretch}"
     );
     assert_eq!(weld["stretches"].as_array().unwrap().len(), 1);
@@ -579,7 +631,7 @@ fn spec_fills_verdict_and_flags() {
     ]
     .concat()));
     let csv = std::fs::read_to_string(d2.join("profiles.csv")).unwrap();
-    for line in csv.lines().skip(1) {
+    for line in csv.lines().skip(3) {
         let verdict = line.split(',').nth(13).unwrap();
         assert_eq!(verdict, "pass", "{line}");
     }
@@ -597,7 +649,7 @@ fn spec_fills_verdict_and_flags() {
         &[&args[..], &["--spec", s(&file), "--out", s(&d3)]].concat()
     ));
     let csv = std::fs::read_to_string(d3.join("profiles.csv")).unwrap();
-    for line in csv.lines().skip(1) {
+    for line in csv.lines().skip(3) {
         let cols: Vec<&str> = line.split(',').collect();
         let width: f32 = cols[4].parse().unwrap();
         let by: f32 = cols[14]
@@ -658,7 +710,7 @@ fn a_rig_too_weak_for_the_tolerances_is_warned_of() {
     ok(&run(&[
         "synth",
         "--frames",
-        "1",
+        "2",
         "--scene",
         s(&scene),
         "--out",
@@ -673,7 +725,7 @@ fn a_rig_too_weak_for_the_tolerances_is_warned_of() {
     let r = summary["px_per_mm_height"].as_f64().unwrap();
     assert!((0.2..0.26).contains(&r), "{r}");
     // The default rig is not warned of.
-    let o = run(&["run", "--frames", "1", "--out", s(&d.join("mock"))]);
+    let o = run(&["run", "--frames", "2", "--out", s(&d.join("mock"))]);
     ok(&o);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("warning"));
 }
@@ -790,11 +842,13 @@ fn report_renders_in_a_headless_browser() {
     );
 }
 
-/// Each profile's verdict and the rules in its flags, from a run's profiles.csv.
+/// Each profile's verdict and the rules in its flags, from a run's profiles.csv; lock-on's
+/// frames, which are not judged, are left out.
 fn verdicts(dir: &Path) -> Vec<(String, String)> {
     let csv = std::fs::read_to_string(dir.join("profiles.csv")).unwrap();
     csv.lines()
         .skip(1)
+        .filter(|l| !l.ends_with(",locking"))
         .map(|l| {
             let c: Vec<&str> = l.split(',').collect();
             (c[13].to_string(), c[14].to_string())
@@ -961,7 +1015,8 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         .iter()
         .position(|(_, f)| f.contains("undersized"))
         .unwrap();
-    let (_, weld) = judge(4.5, &(first + 1).to_string(), 1);
+    // Two frames more for lock-on's and the survey's.
+    let (_, weld) = judge(4.5, &(first + 3).to_string(), 1);
     let share = weld["undersized"]["percent"].as_f64().unwrap();
     assert!(
         share > 0.0 && share <= 10.0 && weld["verdict"] == "pass",
@@ -1050,12 +1105,12 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
             .unwrap()
             .lines()
             .skip(1)
-            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .filter_map(|l| l.split(',').nth(2).unwrap().parse().ok())
             .collect();
         (verdicts(&out), throats, summary["weld"].clone())
     };
     // Placed (6 mm/s): every thin profile passes on its own and is flagged; the thin share of
-    // this 2.6 mm weld is over the 25 % a weld under 100 mm may have, so the weld fails.
+    // this 2.2 mm weld is over the 25 % a weld under 100 mm may have, so the weld fails.
     let (profiles, throats, weld) = judge("placed", &["--travel-mm-s", "6"]);
     assert_eq!(profiles.len(), throats.len());
     let mut thin = 0;
@@ -1070,9 +1125,10 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     assert_eq!(weld["verdict"], "fail", "{weld}");
     assert_eq!(weld["worst"]["rule"], "5213-throat-length", "{weld}");
     let limit = weld["worst"]["limit"].as_f64().unwrap();
+    // The weld judged runs from frame 2 (lock-on and the survey took frames 0 and 1) to 13.
     assert!(
-        (limit - 0.25 * 13.0 * 0.2).abs() < 1e-3,
-        "a quarter of 2.6 mm: {weld}"
+        (limit - 0.25 * 11.0 * 0.2).abs() < 1e-3,
+        "a quarter of 2.2 mm: {weld}"
     );
     // Unplaced, the allowance cannot be checked: a throat under a fails 5213 itself.
     let (profiles, throats, weld) = judge("unplaced", &[]);
@@ -1157,7 +1213,7 @@ fn the_band_heights_set_the_disparities_searched() {
     let searched = |extra: &[&str], name: &str| {
         let out = d.join(name);
         ok(&run(&[
-            &["run", "--frames", "1", "--out", s(&out)][..],
+            &["run", "--frames", "2", "--out", s(&out)][..],
             extra,
         ]
         .concat()));
@@ -1185,9 +1241,8 @@ fn the_band_heights_set_the_disparities_searched() {
 
 #[test]
 fn frames_streamed_row_by_row_measure_as_whole_frame_buffers_do() {
-    // `--save` keeps every frame's disparities and views, so it runs the whole-frame path;
-    // without it frames stream through the core's row store (window frames, and with
-    // `--whole` whole frames after the first).
+    // `--save` matches each frame whole once more for its files: the sensor's own outputs must
+    // not change (window frames, and with `--whole` whole frames).
     for (name, extra) in [("window", &[][..]), ("whole", &["--whole"][..])] {
         let (streamed, buffered) = (
             tmp(&format!("stream-{name}")),

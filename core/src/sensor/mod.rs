@@ -10,7 +10,7 @@
 //! | phase | the frame's rows go through | at the frame's end |
 //! |---|---|---|
 //! | locking | the rectifier with the base tables, then up to [`MAX_PARALLEL_LOCKS`] lock-on windows side by side | the plate plane with the most support (more windows: the next frames) |
-//! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side, the samples and the section | the joint (bead or lap) and its plate from the samples; the frame is measured |
+//! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side, the samples | the joint (bead or lap) and its plate from the samples, and the measuring band; not measured |
 //! | tracking, whole | the rectifier with the measuring band folded in, the band matcher over every row, the section's rings and the samples | the plate refitted, the section, the bead's side and the weld's direction, the next window |
 //! | tracking, window | as whole, over the rows and columns the last freeze line gives | the section, the next window |
 //!
@@ -76,7 +76,7 @@ pub enum FrameKind {
     /// Searching for the plate.
     #[default]
     Locking,
-    /// Finding the joint, and measured.
+    /// Finding the joint (not measured).
     Survey,
     /// Matched whole.
     Whole,
@@ -91,7 +91,7 @@ pub enum FrameKind {
 pub struct Counts {
     /// Frames spent searching for the plate.
     pub locking: usize,
-    /// Frames matched whole (the survey's included).
+    /// Frames matched whole and measured from (not the survey's).
     pub whole: usize,
     /// Frames matched in a row window.
     pub windows: usize,
@@ -986,6 +986,22 @@ impl State {
             refine_plate(cfg, &self.reproject, &mut t, s);
             b.section.set_plate(t.plate);
         }
+        if kind == FrameKind::Survey {
+            // The survey's frame is part of the acquisition: its rows were matched in the wide
+            // band around the coarse lock, and its bead side was judged against that coarse
+            // plate, so it is not measured. The next frame is matched whole in the measuring
+            // band.
+            self.track = Some(t);
+            self.window = None;
+            self.counts.locking += 1;
+            return (
+                kind,
+                Outcome {
+                    flags: Status::LOCKING,
+                    ..Outcome::default()
+                },
+            );
+        }
         let travel = b.plan.window.as_ref().map(|_| self.travel);
         let columns = b.plan.columns.clone();
         let mut direction = self.weld_direction;
@@ -1089,26 +1105,25 @@ impl State {
 
     /// Relock bookkeeping and the median over frames: returns the frame's own measures.
     fn after(&mut self, kind: FrameKind, out: &mut Outcome) -> Option<[f32; 7]> {
-        let measured = out.measures.is_some() || out.fillet.is_some();
-        if matches!(
-            kind,
-            FrameKind::Survey | FrameKind::Whole | FrameKind::Window
-        ) {
-            if self.relocked {
-                out.flags.insert(Status::RELOCKED);
-                self.relocked = false;
-            }
-            if measured {
+        if self.relocked && kind == FrameKind::Survey {
+            out.flags.insert(Status::RELOCKED);
+            self.relocked = false;
+        }
+        // Lock-on and survey frames are not part of the weld: they neither count as lost nor
+        // enter the median's window.
+        if !matches!(kind, FrameKind::Whole | FrameKind::Window) {
+            return None;
+        }
+        if out.measures.is_some() || out.fillet.is_some() {
+            self.lost = 0;
+            self.relock_at = RELOCK_AFTER;
+        } else {
+            self.lost += 1;
+            if self.lost >= self.relock_at {
                 self.lost = 0;
-                self.relock_at = RELOCK_AFTER;
-            } else {
-                self.lost += 1;
-                if self.lost >= self.relock_at {
-                    self.lost = 0;
-                    self.relock_at = (self.relock_at * 2).min(RELOCK_MAX);
-                    self.counts.relocks += 1;
-                    self.locking = Some((0, None));
-                }
+                self.relock_at = (self.relock_at * 2).min(RELOCK_MAX);
+                self.counts.relocks += 1;
+                self.locking = Some((0, None));
             }
         }
         self.smooth_measures(out)
@@ -1154,7 +1169,12 @@ impl State {
         });
         let placed_mm = position_mm.map(|v| v as f32);
         let input = message::measured(&out);
-        let judged = self.rules.as_mut().map(|(_, r)| r.judge(&input, placed_mm));
+        // Lock-on and survey frames are not part of the weld's inspection: nothing is judged
+        // on them.
+        let judged = match kind {
+            FrameKind::Locking | FrameKind::Survey => None,
+            _ => self.rules.as_mut().map(|(_, r)| r.judge(&input, placed_mm)),
+        };
         let fillet = self
             .track
             .is_some_and(|t| matches!(t.joint, Joint::Lap { .. }));
