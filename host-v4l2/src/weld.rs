@@ -994,7 +994,7 @@ impl WeldPipeline {
             let raised = travel.is_none().then_some(&frame as &dyn Disparities);
             scene.track_row(&mut tracker, row, v, raised);
         }
-        self.section(&scene, tracker.finish(), &frame, travel)
+        self.section(&scene, tracker.finish_toward(travel), &frame, travel)
     }
 
     /// The section of a frame whose pool the tracker found, converted for the host.

@@ -2,7 +2,8 @@
 //!
 //! [`PoolTracker`] watches each rectified left row for the bright pool and reports, at the end
 //! of a frame, the pool's rows and on which side of it the bead lies (the side whose rows stand
-//! above the plate), so the freeze line is the pool's edge on that side. [`Section`] turns one
+//! above the plate), so the freeze line is the pool's edge on that side. [`levels`] takes the
+//! pool's and the glare's grey levels from the frames themselves. [`Section`] turns one
 //! row of 3D points into a cross-section: heights above the plate plane against lateral
 //! position, resampled to a fixed spacing in a caller-sized buffer. [`measure`] finds the plate
 //! line, the toes, and the bead's measures. [`section`] cuts the cross-section behind the freeze
@@ -12,6 +13,7 @@
 use crate::geometry::{Line, LineFit, PlaneFit, Point};
 
 mod fillet;
+pub mod levels;
 pub mod section;
 pub mod smooth;
 pub use fillet::{measure_fillet, FilletMeasures};
@@ -59,20 +61,93 @@ impl Pool {
 /// Rows on each side of the pool whose raised pixels decide the bead's side.
 const SIDE_ROWS: usize = 8;
 
-/// Finds the pool and the bead's side from per-row counts; memory is a few counters.
-#[derive(Clone, Debug, Default)]
-pub struct PoolTracker {
-    row: u32,
-    first: Option<u32>,
+/// Rows without pool pixels that a bright region spans and stays one region (a band of dark
+/// oxide across the pool).
+pub const POOL_GAP_ROWS: u32 = 3;
+
+/// Bright regions a [`PoolTracker`] keeps per frame; a frame with more drops the smallest.
+pub const POOL_REGIONS: usize = 4;
+
+/// A bright region can be the pool when it holds at least 1/this of the largest region's pool
+/// pixels: a glint on the bead's ripples beside the pool cannot.
+pub const POOL_REGION_FRACTION: f64 = 4.0;
+
+/// One bright region: a run of pool rows (gaps of up to [`POOL_GAP_ROWS`] inside).
+#[derive(Clone, Copy, Debug, Default)]
+struct Region {
+    first: u32,
     last: u32,
-    centre_first: Option<u32>,
-    centre_last: u32,
+    /// First and last rows marked [`on_centre`](PoolTracker::on_centre).
+    centre: Option<(u32, u32)>,
     width: u32,
     column_sum: f64,
     count: f64,
-    /// Each pool row's mean column against its row: the pool's axis in the image.
+    /// Each row's mean column against its row: the region's axis in the image.
     axis: LineFit,
-    /// Raised pixels of the last rows before the pool started (a ring), and after it ended.
+}
+
+impl Region {
+    fn starting(y: u32) -> Self {
+        Self {
+            first: y,
+            last: y,
+            ..Self::default()
+        }
+    }
+
+    fn mark_centre(&mut self, y: u32) {
+        let first = self.centre.map_or(y, |c| c.0);
+        self.centre = Some((first, y));
+    }
+
+    fn pool(&self, travel: Travel) -> Pool {
+        Pool {
+            rows: (self.first, self.last),
+            centre_rows: self.centre.unwrap_or((self.first, self.last)),
+            width_px: self.width,
+            column: (self.column_sum / self.count.max(1.0)) as f32,
+            travel,
+        }
+    }
+}
+
+/// Finds the pool and the bead's side from per-row counts. Memory: a few counters for each of
+/// at most [`POOL_REGIONS`] bright regions (about 90 bytes each), whatever the frame's size.
+///
+/// A frame can show more than one bright region: the arc and the electrode's tip are as bright
+/// as the pool or brighter, and stand over the pool's leading part, away from the bead. The
+/// pool is the bright region adjoining the bead: of the regions holding at least
+/// 1/[`POOL_REGION_FRACTION`] of the largest one's pixels, the last when the bead lies below
+/// (rows after it), the first when it lies above; the freeze line is its edge on the bead's
+/// side. Rows of a band of dark oxide across the pool (up to [`POOL_GAP_ROWS`]) do not split it.
+///
+/// ```
+/// use weldstereo_core::profile::{PoolTracker, Travel};
+/// // The electrode's tip (rows 2-9), the arc's gap, then the pool (rows 20-39), the bead below.
+/// let mut t = PoolTracker::default();
+/// let mut row = [40u8; 64];
+/// for y in 0..60 {
+///     row.fill(40);
+///     match y {
+///         2..10 => row[28..36].fill(250),
+///         20..40 => row[20..44].fill(220),
+///         _ => {}
+///     }
+///     t.push_pixels(&row, 200, if y >= 40 { 30 } else { 0 }, 6);
+/// }
+/// let p = t.finish().unwrap();
+/// assert_eq!((p.rows, p.freeze_row(), p.travel), ((20, 39), 39, Travel::BeadBelow));
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct PoolTracker {
+    row: u32,
+    /// The frame's bright regions in image order; the first `used` hold.
+    regions: [Region; POOL_REGIONS],
+    used: usize,
+    /// [`on_centre`](Self::on_centre) was called for the row in hand.
+    centre_hit: bool,
+    /// Raised pixels of the last rows before the first region started (a ring), and after the
+    /// last one ended.
     before: [u32; SIDE_ROWS],
     after: u32,
     after_rows: usize,
@@ -84,23 +159,60 @@ impl PoolTracker {
         *self = Self::default();
     }
 
-    /// The pool's centre column at the next row: on its axis (fitted to the pool rows' mean
-    /// columns, so a weld slanted in the image is followed) once three pool rows are seen, else
-    /// the mean column. Test the next row's pixel there for [`on_centre`](Self::on_centre).
+    /// The region still growing at row `y`: the last one, ended at most [`POOL_GAP_ROWS`] rows
+    /// before.
+    fn open(&mut self, y: u32) -> Option<&mut Region> {
+        let last = self.used.checked_sub(1)?;
+        self.regions
+            .get_mut(last)
+            .filter(|r| y.saturating_sub(r.last) <= POOL_GAP_ROWS + 1)
+    }
+
+    fn open_ref(&self, y: u32) -> Option<&Region> {
+        let last = self.used.checked_sub(1)?;
+        self.regions
+            .get(last)
+            .filter(|r| y.saturating_sub(r.last) <= POOL_GAP_ROWS + 1)
+    }
+
+    /// A new region from row `y`; with all slots taken the smallest region gives up its own.
+    fn start_region(&mut self, y: u32) -> Option<&mut Region> {
+        if self.used == POOL_REGIONS {
+            let smallest = (0..POOL_REGIONS)
+                .min_by(|&a, &b| {
+                    let count = |i: usize| self.regions.get(i).map_or(0.0, |r| r.count);
+                    count(a).total_cmp(&count(b))
+                })
+                .unwrap_or(0);
+            if let Some(tail) = self.regions.get_mut(smallest..) {
+                tail.rotate_left(1);
+            }
+            self.used -= 1;
+        }
+        let slot = self.regions.get_mut(self.used)?;
+        *slot = Region::starting(y);
+        self.used += 1;
+        Some(slot)
+    }
+
+    /// The pool's centre column at the next row: on the growing region's axis (fitted to its
+    /// rows' mean columns, so a weld slanted in the image is followed) once three of its rows
+    /// are seen, else its mean column; `None` between regions. Test the next row's pixel there
+    /// for [`on_centre`](Self::on_centre).
     pub fn centre(&self) -> Option<f32> {
-        if self.axis.count() >= 3 {
-            if let Some(l) = self.axis.solve() {
+        let r = self.open_ref(self.row)?;
+        if r.axis.count() >= 3 {
+            if let Some(l) = r.axis.solve() {
                 return Some(l.at(self.row as f32));
             }
         }
-        (self.count > 0.0).then(|| (self.column_sum / self.count) as f32)
+        (r.count > 0.0).then(|| (r.column_sum / r.count) as f32)
     }
 
-    /// A row whose pixel at [`centre`](Self::centre) is pool-bright.
+    /// The next row's pixel at [`centre`](Self::centre) is pool-bright (call before its
+    /// [`push_row`](Self::push_row)).
     pub fn on_centre(&mut self) {
-        let y = self.row;
-        self.centre_first.get_or_insert(y);
-        self.centre_last = y;
+        self.centre_hit = true;
     }
 
     /// One rectified left row's pixels: those at or above `level` are pool-bright; the pool's
@@ -142,7 +254,8 @@ impl PoolTracker {
     }
 
     /// One row: how many pixels are pool-bright and their column sum, and how many pixels stand
-    /// clearly above the plate. Call [`on_centre`](Self::on_centre) first when it applies.
+    /// clearly above the plate. A row with at least `min_bright` pool-bright pixels is a pool
+    /// row. Call [`on_centre`](Self::on_centre) first when it applies.
     ///
     /// ```
     /// use weldstereo_core::profile::{PoolTracker, Travel};
@@ -159,56 +272,79 @@ impl PoolTracker {
     pub fn push_row(&mut self, bright: u32, column_sum: f64, raised: u32, min_bright: u32) {
         let y = self.row;
         self.row += 1;
+        let hit = core::mem::take(&mut self.centre_hit);
         if bright >= min_bright {
-            if self.first.is_none() {
-                self.first = Some(y);
+            let region = match self.open(y) {
+                Some(r) => Some(r),
+                None => self.start_region(y),
+            };
+            if let Some(r) = region {
+                r.last = y;
+                r.width = r.width.max(bright);
+                r.column_sum += column_sum;
+                r.count += f64::from(bright);
+                r.axis
+                    .add(y as f32, (column_sum / f64::from(bright)) as f32);
+                if hit {
+                    r.mark_centre(y);
+                }
             }
-            self.last = y;
-            self.width = self.width.max(bright);
-            self.column_sum += column_sum;
-            self.count += f64::from(bright);
-            self.axis
-                .add(y as f32, (column_sum / f64::from(bright)) as f32);
             self.after = 0;
             self.after_rows = 0;
             return;
         }
-        match self.first {
-            None => {
-                if let Some(slot) = self.before.get_mut(y as usize % SIDE_ROWS) {
-                    *slot = raised;
-                }
+        if hit {
+            if let Some(r) = self.open(y) {
+                r.mark_centre(y);
             }
-            Some(_) if self.after_rows < SIDE_ROWS => {
-                self.after += raised;
-                self.after_rows += 1;
+        }
+        if self.used == 0 {
+            if let Some(slot) = self.before.get_mut(y as usize % SIDE_ROWS) {
+                *slot = raised;
             }
-            Some(_) => {}
+        } else if self.after_rows < SIDE_ROWS {
+            self.after += raised;
+            self.after_rows += 1;
         }
     }
 
-    /// The frame's pool, `None` when no row had enough pool pixels.
+    /// The frame's pool, `None` when no row had enough pool pixels; the bead's side as the
+    /// rows beside the bright regions show it.
     pub fn finish(&self) -> Option<Pool> {
-        let first = self.first?;
+        self.finish_toward(None)
+    }
+
+    /// The frame's pool with the bead on the `travel` side (`None`: the side the rows beside
+    /// the bright regions show): the bright region adjoining the bead (see [`PoolTracker`]).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::{PoolTracker, Travel};
+    /// let mut t = PoolTracker::default();
+    /// for y in 0..60 {
+    ///     let bright = if (5..15).contains(&y) || (30..45).contains(&y) { 20 } else { 0 };
+    ///     t.push_row(bright, f64::from(bright) * 50.0, 0, 6);
+    /// }
+    /// assert_eq!(t.finish_toward(Some(Travel::BeadBelow)).unwrap().rows, (30, 44));
+    /// assert_eq!(t.finish_toward(Some(Travel::BeadAbove)).unwrap().rows, (5, 14));
+    /// ```
+    pub fn finish_toward(&self, travel: Option<Travel>) -> Option<Pool> {
+        let regions = self.regions.get(..self.used)?;
         let before: u32 = self.before.iter().sum();
-        let travel = if self.after >= before {
+        let seen = if self.after >= before {
             Travel::BeadBelow
         } else {
             Travel::BeadAbove
         };
-        let centre_first = self.centre_first.unwrap_or(first);
-        let centre_last = if self.centre_first.is_some() {
-            self.centre_last
-        } else {
-            self.last
-        };
-        Some(Pool {
-            rows: (first, self.last),
-            centre_rows: (centre_first, centre_last),
-            width_px: self.width,
-            column: (self.column_sum / self.count.max(1.0)) as f32,
-            travel,
-        })
+        let travel = travel.unwrap_or(seen);
+        let largest = regions.iter().map(|r| r.count).fold(0.0, f64::max);
+        let mut candidates = regions
+            .iter()
+            .filter(|r| r.count * POOL_REGION_FRACTION >= largest);
+        let pool = match travel {
+            Travel::BeadBelow => candidates.next_back(),
+            Travel::BeadAbove => candidates.next(),
+        }?;
+        Some(pool.pool(travel))
     }
 }
 

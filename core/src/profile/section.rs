@@ -1168,7 +1168,7 @@ impl<'a> FrameSection<'a> {
         direction: &mut (f32, f32),
         storage: &mut SectionStorage<'_>,
     ) -> Outcome {
-        let pool = self.tracker.finish();
+        let pool = self.tracker.finish_toward(travel);
         self.scene
             .finish(pool, &self.store, columns, travel, direction, storage)
     }

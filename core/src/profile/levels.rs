@@ -1,0 +1,318 @@
+//! The pool's and the glare's grey levels, taken from the frames rather than fixed.
+//!
+//! A fixed pool level (the synthetic renderer's 200) and glare level (its 250) hold for one
+//! exposure of one scene. [`Levels`] instead counts the grey levels of a frame's rectified left
+//! rows as they stream past (a 256-bin histogram: the board keeps no frame) and, at the frame's
+//! end, derives from it the levels the *next* frame uses (the rows of the frame in hand are gone
+//! by then):
+//!
+//! - **glare**: when the histogram ends in a clipping spike (the highest populated level holds
+//!   [`SPIKE`] times more pixels than the levels just below it), the spike's level less
+//!   [`GLARE_MARGIN`], which also takes in the clipped region's noisy rim; otherwise nothing
+//!   clips and the glare level is 255 (only a full-scale pixel is glare).
+//! - **pool**: the scene's body (plate and bead: the histogram's main mode) ends where the
+//!   smoothed histogram falls below 1/[`BODY_FRACTION`] of the mode's height; the bright tail
+//!   above it, less the glare, holds the pool and the arc's halo, and Otsu's threshold on that
+//!   tail alone splits the pool (and whatever is as bright: the arc, the electrode) from the
+//!   halo. Otsu on the whole histogram would split the body instead, the pool being a few per
+//!   cent of the pixels.
+//!
+//! Both follow the exposure: halve it and the body, its edge and the tail's split all halve.
+//! [`Level`] says whether a setting is fixed or taken from the frames.
+
+/// The pool level used while no frame has given one (the synthetic camera's).
+pub const DEFAULT_POOL_LEVEL: u8 = 200;
+/// The glare level used while no frame has given one.
+pub const DEFAULT_GLARE_LEVEL: u8 = 250;
+/// Levels below a clipping spike that are glare too: the clipped region's rim, blurred by the
+/// optics and the sensor's noise.
+pub const GLARE_MARGIN: u8 = 5;
+/// How many times the mean of the four levels below it the highest level must hold to be a
+/// clipping spike.
+pub const SPIKE: u32 = 4;
+/// The body ends where the smoothed histogram falls below its mode's height over this.
+pub const BODY_FRACTION: u32 = 8;
+/// Lowest level a clipping spike can lie at: the sensor's full scale (after any gain or bit
+/// shift) is near the top of the range; video-range YUV clips at 235. A spike lower down is a
+/// flat surface, not clipping.
+pub const CLIP_FROM: usize = 224;
+/// Fewest pixels a histogram needs to give levels.
+pub const MIN_PIXELS: u32 = 256;
+
+/// A grey level setting: fixed, or taken from the frames by [`Levels`].
+///
+/// ```
+/// use weldstereo_core::profile::levels::Level;
+/// assert_eq!(Level::Fixed(180).resolve(Some(150), 200), 180);
+/// assert_eq!(Level::Auto.resolve(Some(150), 200), 150);
+/// assert_eq!(Level::Auto.resolve(None, 200), 200); // no frame has given one yet
+/// assert_eq!("auto".parse(), Ok(Level::Auto));
+/// assert_eq!("170".parse(), Ok(Level::Fixed(170)));
+/// assert!("bright".parse::<Level>().is_err());
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Level {
+    /// Taken from the frames (the previous frame's histogram).
+    #[default]
+    Auto,
+    /// This grey level.
+    Fixed(u8),
+}
+
+impl Level {
+    /// The level to use: the fixed one, else `derived` (from the frame before), else
+    /// `fallback` (before any frame has given one).
+    pub fn resolve(self, derived: Option<u8>, fallback: u8) -> u8 {
+        match self {
+            Self::Fixed(v) => v,
+            Self::Auto => derived.unwrap_or(fallback),
+        }
+    }
+}
+
+/// Why a [`Level`] could not be read from text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LevelError;
+
+impl core::fmt::Display for LevelError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("expected `auto` or a grey level 0..255")
+    }
+}
+
+impl core::str::FromStr for Level {
+    type Err = LevelError;
+
+    /// `auto`, or a grey level 0..255.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(Self::Auto);
+        }
+        s.parse().map(Self::Fixed).map_err(|_| LevelError)
+    }
+}
+
+/// A frame's grey-level histogram, row by row, and the pool and glare levels it gives.
+/// Memory: the 256 counters and their total, 1028 bytes.
+///
+/// ```
+/// use weldstereo_core::profile::levels::Levels;
+/// // A textured plate around 90; the pool, 200 to 210, in a halo falling from 190 to the plate
+/// // over 40 px; the arc at its middle clipped at 255.
+/// let frame = |exposure: f32, u: usize, v: usize| {
+///     let r = ((u as f32 - 100.0).powi(2) + (v as f32 - 100.0).powi(2)).sqrt();
+///     let texture = ((u * 7 + v * 3) % 21) as f32;
+///     let grey = match r {
+///         r if r < 8.0 => 400.0,
+///         r if r < 30.0 => 200.0 + texture / 2.0,
+///         r if r < 70.0 => 190.0 - (r - 30.0) * 2.5 + texture,
+///         _ => 80.0 + texture,
+///     };
+///     (grey * exposure).min(255.0) as u8
+/// };
+/// let mut levels = Levels::default();
+/// let mut row = [0u8; 200];
+/// for v in 0..200 {
+///     for (u, p) in row.iter_mut().enumerate() {
+///         *p = frame(1.0, u, v);
+///     }
+///     levels.push_row(&row);
+/// }
+/// let (pool, glare) = levels.levels().unwrap();
+/// assert!((150..=200).contains(&pool), "{pool}");
+/// assert_eq!(glare, 250);
+/// assert_eq!(levels.pixels(), 40_000);
+/// // At half the exposure nothing clips, and the pool level follows.
+/// levels.reset();
+/// for v in 0..200 {
+///     for (u, p) in row.iter_mut().enumerate() {
+///         *p = frame(0.5, u, v);
+///     }
+///     levels.push_row(&row);
+/// }
+/// let (half, glare) = levels.finish().unwrap();
+/// assert!((75..=100).contains(&half), "{half}");
+/// assert_eq!(glare, 255);
+/// assert_eq!(levels.pixels(), 0); // finish() starts the next frame
+/// ```
+#[derive(Clone, Debug)]
+pub struct Levels {
+    /// Pixels seen at each grey level since the last reset.
+    histogram: [u32; 256],
+    /// Pixels seen since the last reset.
+    pixels: u32,
+}
+
+impl Default for Levels {
+    fn default() -> Self {
+        Self {
+            histogram: [0; 256],
+            pixels: 0,
+        }
+    }
+}
+
+impl Levels {
+    /// Forget the rows counted so far (a new frame).
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Count one row's pixels (any width; rows need not be whole frames' or in order).
+    pub fn push_row(&mut self, row: &[u8]) {
+        for &p in row {
+            if let Some(c) = self.histogram.get_mut(usize::from(p)) {
+                *c = c.saturating_add(1);
+            }
+        }
+        self.pixels = self
+            .pixels
+            .saturating_add(u32::try_from(row.len()).unwrap_or(u32::MAX));
+    }
+
+    /// Pixels counted since the last reset.
+    pub fn pixels(&self) -> u32 {
+        self.pixels
+    }
+
+    /// Pixels counted at grey level `level`.
+    ///
+    /// ```
+    /// use weldstereo_core::profile::levels::Levels;
+    /// let mut levels = Levels::default();
+    /// levels.push_row(&[7, 7, 9]);
+    /// assert_eq!((levels.count(7), levels.count(8)), (2, 0));
+    /// ```
+    pub fn count(&self, level: u8) -> u32 {
+        self.histogram.get(usize::from(level)).copied().unwrap_or(0)
+    }
+
+    /// The levels the rows counted give, `(pool, glare)`: a pixel at or above `pool` is
+    /// pool-bright, one at or above `glare` is glare (see the module's doc). `None` for fewer
+    /// than [`MIN_PIXELS`] pixels, or a histogram with no bright tail above its body (a frame
+    /// without arc or pool).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::levels::Levels;
+    /// let mut levels = Levels::default();
+    /// assert_eq!(levels.levels(), None);
+    /// levels.push_row(&[100; 1000]); // a grey card: no tail, no pool
+    /// assert_eq!(levels.levels(), None);
+    /// ```
+    pub fn levels(&self) -> Option<(u8, u8)> {
+        if self.pixels < MIN_PIXELS {
+            return None;
+        }
+        let c = |i: usize| self.histogram.get(i).copied().unwrap_or(0);
+        // The highest level holding more than a few stray pixels.
+        let floor = (self.pixels >> 14).max(1);
+        let top = (0..256).rev().find(|&i| c(i) >= floor)?;
+        let below = (top.saturating_sub(4)..top).map(c).sum::<u32>() / 4;
+        let clipped = top >= CLIP_FROM && c(top) >= SPIKE.saturating_mul(below.max(1));
+        let glare = if clipped {
+            u8::try_from(top)
+                .unwrap_or(u8::MAX)
+                .saturating_sub(GLARE_MARGIN)
+        } else {
+            u8::MAX
+        };
+        // The bright tail ends below the glare (clipped pixels say nothing of the pool).
+        let hi = if clipped {
+            usize::from(glare).saturating_sub(1)
+        } else {
+            top
+        };
+        // The body: the smoothed histogram's mode, and where it falls off on the bright side.
+        let smooth = |i: usize| (i.saturating_sub(2)..=(i + 2).min(255)).map(c).sum::<u32>();
+        let (mode, peak) =
+            (0..=hi).map(|i| (i, smooth(i))).fold(
+                (0, 0),
+                |best, (i, s)| if s > best.1 { (i, s) } else { best },
+            );
+        let edge = (mode..=hi).find(|&i| smooth(i).saturating_mul(BODY_FRACTION) < peak)?;
+        let pool = otsu(&c, edge, hi)?;
+        Some((u8::try_from(pool).unwrap_or(u8::MAX), glare))
+    }
+
+    /// [`levels`](Self::levels), then [`reset`](Self::reset) for the next frame.
+    pub fn finish(&mut self) -> Option<(u8, u8)> {
+        let out = self.levels();
+        self.reset();
+        out
+    }
+}
+
+/// Otsu's threshold of the counts `c` over the levels `lo..=hi`: the `t` in `lo + 1..=hi`
+/// that best separates `lo..t` from `t..=hi` (the largest between-class variance). `None`
+/// when no split leaves pixels on both sides.
+fn otsu(c: &impl Fn(usize) -> u32, lo: usize, hi: usize) -> Option<usize> {
+    let (mut n, mut sum) = (0f64, 0f64);
+    for i in lo..=hi {
+        n += f64::from(c(i));
+        sum += f64::from(c(i)) * i as f64;
+    }
+    let (mut n0, mut sum0) = (0f64, 0f64);
+    let mut best: Option<(f64, usize)> = None;
+    for t in lo + 1..=hi {
+        let k = f64::from(c(t - 1));
+        n0 += k;
+        sum0 += k * (t - 1) as f64;
+        let n1 = n - n0;
+        if n0 <= 0.0 || n1 <= 0.0 {
+            continue;
+        }
+        let d = sum0 / n0 - (sum - sum0) / n1;
+        let v = n0 * n1 * d * d;
+        if best.is_none_or(|(b, _)| v > b) {
+            best = Some((v, t));
+        }
+    }
+    best.map(|(_, t)| t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Levels of a histogram given as `(level, count)` runs.
+    fn levels_of(runs: &[(u8, u32)]) -> Option<(u8, u8)> {
+        let mut l = Levels::default();
+        for &(level, count) in runs {
+            for _ in 0..count {
+                l.push_row(&[level]);
+            }
+        }
+        l.levels()
+    }
+
+    #[test]
+    fn a_clipped_arc_gives_glare_below_the_clip_and_the_pool_above_the_halo() {
+        let mut runs = [(0u8, 0u32); 256];
+        for (g, run) in runs.iter_mut().enumerate() {
+            let g8 = g as u8;
+            let d = (g as i32 - 90).unsigned_abs();
+            // The body: a broad mode around 90; a thin halo from 131 to 200, the pool at
+            // 220-235, the arc clipped at 254.
+            *run = match g {
+                60..=130 => (g8, 4000u32.saturating_sub(d * 95)),
+                131..=200 => (g8, 30),
+                220..=235 => (g8, 300),
+                254 => (g8, 5000),
+                _ => (g8, 0),
+            };
+        }
+        let (pool, glare) = levels_of(&runs).unwrap();
+        assert_eq!(glare, 249);
+        assert!((131..=220).contains(&pool), "{pool}");
+    }
+
+    #[test]
+    fn stray_pixels_and_dark_frames_do_not_make_levels() {
+        // A few hot pixels above a flat frame are neither glare nor pool.
+        let runs = [(100u8, 100_000u32), (255, 3)];
+        assert_eq!(levels_of(&runs), None);
+        assert_eq!(levels_of(&[(0, 10_000)]), None);
+        assert_eq!(levels_of(&[(255, 10_000)]), None);
+    }
+}
