@@ -114,6 +114,29 @@ pub fn write_rgb(path: &Path, width: usize, height: usize, rgb: Vec<u8>) -> Resu
         .map_err(|e| Error::file(path, format!("cannot write: {e}")))
 }
 
+/// Write an 8-bit RGB PNG scaled by `scale` (at most 1: 0.5 halves each side, averaging).
+pub fn write_rgb_scaled(
+    path: &Path,
+    width: usize,
+    height: usize,
+    rgb: Vec<u8>,
+    scale: f32,
+) -> Result<(), Error> {
+    let buf: ImageBuffer<Rgb<u8>, _> = ImageBuffer::from_raw(width as u32, height as u32, rgb)
+        .ok_or_else(|| Error::file(path, "pixel buffer does not match the size"))?;
+    let (w, h) = (
+        ((width as f32 * scale).round() as u32).max(1),
+        ((height as f32 * scale).round() as u32).max(1),
+    );
+    let out = if (w, h) == (width as u32, height as u32) {
+        buf
+    } else {
+        image::imageops::resize(&buf, w, h, image::imageops::FilterType::Triangle)
+    };
+    out.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| Error::file(path, format!("cannot write: {e}")))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

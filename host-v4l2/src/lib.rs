@@ -15,6 +15,7 @@ pub mod frame;
 pub mod image_io;
 pub mod link;
 pub mod pfm;
+pub mod pool;
 pub mod queue;
 pub mod rds;
 pub mod rectify;

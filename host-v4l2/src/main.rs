@@ -12,9 +12,12 @@ use std::time::Instant;
 use weldstereo_core::aggregate::Aggregation;
 use weldstereo_core::census::CensusConfig;
 use weldstereo_core::disparity::Subpixel;
+use weldstereo_core::profile::levels::Level;
+use weldstereo_core::profile::Travel;
 use weldstereo_core::StereoConfig;
 use weldstereo_host::frame::{self, FrameMatcher};
 use weldstereo_host::image_io::{self, Grey};
+use weldstereo_host::pool::PoolSettings;
 use weldstereo_host::{eval, pfm, rds, Error};
 
 #[derive(Parser)]
@@ -48,6 +51,9 @@ enum Command {
     Run(cli_run::RunArgs),
     /// Compare a run's profiles.csv with a synthetic session's truth.csv.
     EvalProfiles(cli_run::EvalProfilesArgs),
+    /// Find the pool and its freeze line on one grey view (the pool stage, at the grey levels
+    /// the frame's histogram gives) and print the freeze row and the pool's extent.
+    Pool(PoolArgs),
     /// List the V4L2 capture devices and the formats and sizes they offer.
     Devices,
     /// Receive profiles from a serial line (the far end of `run --uart`) as profiles.csv rows.
@@ -74,6 +80,50 @@ struct SynthArgs {
     /// (`inf` where no surface is seen), on the rectification `run` uses.
     #[arg(long)]
     truth_disparity: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BeadSide {
+    Below,
+    Above,
+}
+
+#[derive(Args)]
+struct PoolArgs {
+    /// The view (PNG, PGM or PPM; rectified, or raw with little distortion).
+    #[arg(long)]
+    image: PathBuf,
+    /// Take the levels from this frame's histogram (the sensor's way: the frame before) rather
+    /// than from the image's own.
+    #[arg(long, value_name = "FILE")]
+    levels_from: Option<PathBuf>,
+    /// Grey level from which a pixel belongs to the pool: N (0..255) or `auto` (from the
+    /// histogram).
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pool_level: Level,
+    /// Grey level from which a pixel is glare (drawn only): N or `auto`.
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    glare: Level,
+    /// Pool pixels a row needs to be a pool row.
+    #[arg(long, default_value_t = weldstereo_core::profile::section::SectionConfig::default().pool_min_px)]
+    min_px: u32,
+    /// The bead's side of the pool in the image (one view shows no heights to tell).
+    #[arg(long, value_enum, default_value_t = BeadSide::Below)]
+    bead: BeadSide,
+    /// Write the view with the pool's pixels, its extent and the freeze row drawn over it (PNG).
+    #[arg(long, value_name = "OUT.png")]
+    overlay: Option<PathBuf>,
+    /// Scale of the overlay, (0, 1].
+    #[arg(long, default_value_t = 1.0)]
+    overlay_scale: f32,
+    /// Print JSON instead of the line.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_level(text: &str) -> Result<Level, String> {
+    text.parse::<Level>()
+        .map_err(|e| format!("`{text}`: {e}"))
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -519,6 +569,41 @@ fn demo(a: &DemoArgs) -> Result<(), Error> {
     print_eval(&e, false)
 }
 
+fn pool(a: &PoolArgs) -> Result<(), Error> {
+    if !(a.overlay_scale > 0.0 && a.overlay_scale <= 1.0) {
+        return Err(Error(format!(
+            "--overlay-scale: {} is outside (0, 1]",
+            a.overlay_scale
+        )));
+    }
+    let img = image_io::read_grey(&a.image)?;
+    let from = match &a.levels_from {
+        Some(p) => image_io::read_grey(p)?,
+        None => img.clone(),
+    };
+    let settings = PoolSettings {
+        pool_level: a.pool_level,
+        glare_level: a.glare,
+        min_px: a.min_px,
+        travel: match a.bead {
+            BeadSide::Below => Travel::BeadBelow,
+            BeadSide::Above => Travel::BeadAbove,
+        },
+    };
+    let found = weldstereo_host::pool::find(&img, &from, &settings);
+    if let Some(out) = &a.overlay {
+        let rgb = weldstereo_host::pool::overlay(&img, &found);
+        image_io::write_rgb_scaled(out, img.width, img.height, rgb, a.overlay_scale)?;
+    }
+    if a.json {
+        let text = serde_json::to_string(&found.json()).map_err(|e| Error(e.to_string()))?;
+        println!("{text}");
+    } else {
+        println!("{}: {}", a.image.display(), found.line());
+    }
+    Ok(())
+}
+
 fn synth(a: &SynthArgs) -> Result<(), Error> {
     if a.frames == 0 {
         return Err(Error("--frames: must be at least 1".into()));
@@ -598,6 +683,7 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth(a),
         Command::Run(a) => cli_run::run(a, matches.subcommand_matches("run")),
         Command::EvalProfiles(a) => cli_run::eval_profiles(a),
+        Command::Pool(a) => pool(a),
         Command::Listen(a) => cli_link::listen(a),
         Command::Devices => devices(),
         Command::Decode(a) => cli_link::decode(a),

@@ -31,7 +31,7 @@ pub const GLARE_MARGIN: u8 = 5;
 /// clipping spike.
 pub const SPIKE: u32 = 4;
 /// The body ends where the smoothed histogram falls below its mode's height over this.
-pub const BODY_FRACTION: u32 = 8;
+pub const BODY_FRACTION: u32 = 4;
 /// Lowest level a clipping spike can lie at: the sensor's full scale (after any gain or bit
 /// shift) is near the top of the range; video-range YUV clips at 235. A spike lower down is a
 /// flat surface, not clipping.

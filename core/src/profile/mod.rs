@@ -70,7 +70,7 @@ pub const POOL_REGIONS: usize = 4;
 
 /// A bright region can be the pool when it holds at least 1/this of the largest region's pool
 /// pixels: a glint on the bead's ripples beside the pool cannot.
-pub const POOL_REGION_FRACTION: f64 = 4.0;
+pub const POOL_REGION_FRACTION: f64 = 16.0;
 
 /// One bright region: a run of pool rows (gaps of up to [`POOL_GAP_ROWS`] inside).
 #[derive(Clone, Copy, Debug, Default)]
