@@ -50,7 +50,7 @@ fn session(name: &str, scene: &Scene) -> Session {
     let mut rect = FrameRectifier::new(&cal, 4, 128).unwrap();
     let left = image_io::read_grey(&dir.join("left/000000.png")).unwrap();
     let right = image_io::read_grey(&dir.join("right/000000.png")).unwrap();
-    let lock = lock_on(&cal, &mut rect, &left, &right)
+    let lock = lock_on(&cal, &mut rect, &left, &right, weldstereo_host::weld::GLARE)
         .unwrap()
         .expect("no lock");
     Session {

@@ -8,6 +8,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use weldstereo_core::profile::levels::Level;
 use weldstereo_core::profile::section::SectionConfig;
 use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
@@ -74,6 +75,14 @@ pub struct RunArgs {
     /// matches faster (README: what 5 mm changed on the mock).
     #[arg(long, default_value_t = 8.0)]
     band_above: f64,
+    /// Grey level from which a rectified pixel belongs to the pool: N (0..255), or `auto`: each
+    /// frame's from the histogram of the frame before (the first frame's own).
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pool_level: Level,
+    /// Grey level from which a pixel is glare, which lock-on and the matcher ignore: N, or
+    /// `auto`: a clipping spike's level less 5 in the frame before, 255 when nothing clips.
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    glare: Level,
     /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -130,6 +139,11 @@ pub struct RunArgs {
     pace: bool,
     #[command(flatten)]
     link: crate::cli_link::LinkArgs,
+}
+
+/// `auto` or a grey level, for `--pool-level` and `--glare`.
+fn parse_level(text: &str) -> Result<Level, String> {
+    text.parse::<Level>().map_err(|e| format!("`{text}`: {e}"))
 }
 
 /// A run of consecutive profiles with the same verdict other than pass.
@@ -1302,6 +1316,8 @@ fn with_config(
         &mut a.band_above,
         weld.band_above_mm.as_ref(),
     );
+    merge(m, "pool_level", &mut a.pool_level, weld.pool_level.as_ref());
+    merge(m, "glare", &mut a.glare, weld.glare.as_ref());
     a.link.merge(m, link);
     Ok((a, Some(c)))
 }
@@ -1362,6 +1378,8 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
             ..Band::default()
         },
         smooth_frames: a.smooth,
+        pool_level: a.pool_level,
+        glare_level: a.glare,
     };
     if let Some(v) = a.travel_mm_s.filter(|v| !(v.is_finite() && *v > 0.0)) {
         return Err(Error(format!("--travel-mm-s: {v} is not a positive speed")));

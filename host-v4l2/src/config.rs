@@ -21,6 +21,7 @@
 
 use crate::Error;
 use std::path::{Path, PathBuf};
+use weldstereo_core::profile::levels::Level;
 
 /// UART baud rate when neither the command line nor the file gives one.
 pub const DEFAULT_BAUD: u32 = 115_200;
@@ -101,6 +102,29 @@ pub struct Weld {
     pub band_below_mm: Option<f64>,
     /// `run --band-above`, mm.
     pub band_above_mm: Option<f64>,
+    /// `run --pool-level`: a grey level 0..255 or `"auto"`.
+    #[serde(default, deserialize_with = "level")]
+    pub pool_level: Option<Level>,
+    /// `run --glare`: a grey level 0..255 or `"auto"`.
+    #[serde(default, deserialize_with = "level")]
+    pub glare: Option<Level>,
+}
+
+/// A grey level key: a number 0..255 or `"auto"`.
+fn level<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Level>, D::Error> {
+    #[derive(serde::Deserialize)]
+    #[serde(untagged)]
+    enum Key {
+        Number(i64),
+        Word(String),
+    }
+    let bad = || serde::de::Error::custom("expected `\"auto\"` or a grey level 0..255");
+    match <Key as serde::Deserialize>::deserialize(d).map_err(|_| bad())? {
+        Key::Number(n) => u8::try_from(n)
+            .map(|v| Some(Level::Fixed(v)))
+            .map_err(|_| bad()),
+        Key::Word(w) => w.parse().map(Some).map_err(|_| bad()),
+    }
 }
 
 /// `[link]`.
@@ -253,6 +277,14 @@ mod tests {
             ),
             ("[link]\nbaud = \"fast\"\n", "line 2: invalid type"),
             ("[lnik]\n", "line 1: unknown field `lnik`"),
+            (
+                "[weld]\npool_level = 300\n",
+                "line 2: expected `\"auto\"` or a grey level 0..255",
+            ),
+            (
+                "[weld]\nglare = \"bright\"\n",
+                "line 2: expected `\"auto\"` or a grey level 0..255",
+            ),
         ] {
             let e = Config::parse(text, &path).unwrap_err().to_string();
             assert!(
@@ -260,6 +292,11 @@ mod tests {
                 "{text:?}: {e}"
             );
         }
+        let c = Config::parse("[weld]\npool_level = 180\nglare = \"auto\"\n", &path).unwrap();
+        assert_eq!(
+            (c.weld.pool_level, c.weld.glare),
+            (Some(Level::Fixed(180)), Some(Level::Auto))
+        );
         let c = Config::parse("[camera]\nfps = 29.97\n", &path).unwrap();
         assert!(c.whole_fps(&path).is_err());
         std::fs::remove_dir_all(&dir).unwrap();

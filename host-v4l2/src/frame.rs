@@ -20,6 +20,12 @@ impl FrameMatcher {
         &self.cfg
     }
 
+    /// Set the grey level from which a pixel is glare and not matched (`None`: none is),
+    /// for the next frames.
+    pub fn set_glare(&mut self, glare: Option<u8>) {
+        self.cfg.glare = glare;
+    }
+
     /// Allocate the storage `cfg` needs.
     pub fn new(cfg: StereoConfig) -> Result<Self, Error> {
         let words = cfg.working_memory_words()?;

@@ -122,8 +122,7 @@ struct PoolArgs {
 }
 
 fn parse_level(text: &str) -> Result<Level, String> {
-    text.parse::<Level>()
-        .map_err(|e| format!("`{text}`: {e}"))
+    text.parse::<Level>().map_err(|e| format!("`{text}`: {e}"))
 }
 
 #[derive(Clone, Copy, ValueEnum)]

@@ -12,6 +12,7 @@ use weldstereo_core::disparity::INVALID;
 use weldstereo_core::geometry::{fit_plane_robust, Plane, Reprojection};
 use weldstereo_core::lockon::survey::{self, plate_plane, Samples};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
+use weldstereo_core::profile::levels::{Level, Levels};
 use weldstereo_core::profile::section::{
     ring_rows, Disparities, FrameDisparities, FrameSection, Outcome, Pinhole, RowStore, Scene,
     SectionConfig, SectionPoint, SectionStorage, STEPS_BACK, STEP_BACK_MM, STRAIGHT,
@@ -42,14 +43,18 @@ pub fn lock_windows(cal: &Calibration, cfg: &LockOnConfig) -> Vec<i32> {
 }
 
 /// Find the plate: sweep lock-on windows over the working range on one raw frame pair and keep
-/// the plane with the most support.
+/// the plane with the most support; pixels at or above `glare` are ignored.
 pub fn lock_on(
     cal: &Calibration,
     rect: &mut FrameRectifier,
     left: &Grey,
     right: &Grey,
+    glare: u8,
 ) -> Result<Option<Lock>, Error> {
-    let cfg = LockOnConfig::new(cal.width);
+    let cfg = LockOnConfig {
+        glare,
+        ..LockOnConfig::new(cal.width)
+    };
     let mut storage = vec![0u64; cfg.working_memory_words()?];
     let mut lock = LockOn::new(cfg, &mut storage)?;
     let mut best: Option<Lock> = None;
@@ -83,7 +88,8 @@ fn log_window(offset: i32, lock: &Lock) {
     }
 }
 
-/// Grey level from which a rectified pixel counts as glare and is not matched.
+/// Grey level from which a rectified pixel counts as glare and is not matched, while no frame
+/// has given one ([`ProfileSettings::glare_level`]).
 pub const GLARE: u8 = 250;
 
 /// Heights around the plate that band matching searches, mm.
@@ -218,6 +224,11 @@ impl BandMatcher {
         self.matcher.config().latency_rows()
     }
 
+    /// Set the grey level from which a pixel is glare and not matched, for the next frames.
+    pub fn set_glare(&mut self, glare: u8) {
+        self.matcher.set_glare(Some(glare));
+    }
+
     /// Rectify the left view only in these rows in the next runs (all by default).
     pub fn set_left_rows(&mut self, rows: std::ops::Range<usize>) {
         self.rect.set_left_rows(rows);
@@ -304,8 +315,8 @@ fn survey(
     cal: &Calibration,
     lock: &Lock,
     reproject: &Reprojection,
-    left: &Grey,
-    right: &Grey,
+    (left, right): (&Grey, &Grey),
+    glare: u8,
 ) -> Result<(Plane, Joint), Error> {
     let wide = Band {
         below_mm: SURVEY_MM,
@@ -317,7 +328,9 @@ fn survey(
     let mut buf = vec![[0.0; 3]; Samples::capacity_for(w, h)];
     let mut samples = Samples::for_frame(&mut buf, w, h);
     let all = 0..usize::MAX;
-    BandMatcher::new(cal, &setup)?.stream_rows(
+    let mut matcher = BandMatcher::new(cal, &setup)?;
+    matcher.set_glare(glare);
+    matcher.stream_rows(
         left,
         right,
         (all.clone(), all),
@@ -394,6 +407,13 @@ pub struct ProfileSettings {
     pub band: Band,
     /// Frames each measure's median is taken over (1 = every frame's own measures).
     pub smooth_frames: usize,
+    /// The pool's grey level: fixed, or (the default) each frame's from the histogram of the
+    /// frame before ([`Levels`]; the first frame's own), replacing `section.pool_level`, which
+    /// stands until a frame gives one.
+    pub pool_level: Level,
+    /// The glare level, likewise ([`GLARE`] until a frame gives one): the matcher and lock-on
+    /// ignore pixels at or above it.
+    pub glare_level: Level,
 }
 
 impl Default for ProfileSettings {
@@ -402,6 +422,8 @@ impl Default for ProfileSettings {
             section: SectionConfig::default(),
             band: Band::default(),
             smooth_frames: SMOOTH_FRAMES,
+            pool_level: Level::Auto,
+            glare_level: Level::Auto,
         }
     }
 }
@@ -548,6 +570,10 @@ pub struct WeldPipeline {
     pub keep_frames: bool,
     /// Each measure's median over the last frames.
     smooth: Smoother,
+    /// The grey levels of the frame in hand's rectified left rows so far.
+    levels: Levels,
+    /// The levels the last frame that gave any gave, `(pool, glare)`.
+    derived: Option<(u8, u8)>,
 }
 
 impl WeldPipeline {
@@ -559,17 +585,25 @@ impl WeldPipeline {
         settings: ProfileSettings,
     ) -> Result<Self, Error> {
         let mut plain = FrameRectifier::new(&cal, DEFAULT_GRID_LOG2, 128)?;
-        let lock = lock_on(&cal, &mut plain, left, right)?
+        // The first frame's levels from its own raw left view, which lock-on sees whole.
+        let mut levels = Levels::default();
+        for y in 0..left.height {
+            levels.push_row(left.row(y));
+        }
+        let derived = levels.finish();
+        let glare = settings.glare_level.resolve(derived.map(|d| d.1), GLARE);
+        let lock = lock_on(&cal, &mut plain, left, right, glare)?
             .ok_or_else(|| Error("lock-on: no plate found between 80 and 400 mm".into()))?;
         let reproject = Reprojection::new(q_rows(&cal))?;
-        let (plane, joint) = survey(&cal, &lock, &reproject, left, right)?;
+        let (plane, joint) = survey(&cal, &lock, &reproject, (left, right), glare)?;
         let lower = Lock { plane, ..lock };
         let mut heights = settings.band;
         if let Joint::Lap { step_mm } = joint {
             heights.above_mm = heights.above_mm.max(f64::from(step_mm) + 2.0);
         }
         let setup = band(&cal, &lower, heights)?;
-        let band = BandMatcher::new(&cal, &setup)?;
+        let mut band = BandMatcher::new(&cal, &setup)?;
+        band.set_glare(glare);
         let plate = plate_plane(&reproject, &plane, (cal.width, cal.height))
             .ok_or_else(|| Error("lock-on: the plate plane is degenerate".into()))?;
         let cal_width = cal.width;
@@ -603,7 +637,20 @@ impl WeldPipeline {
             plate_samples: Vec::new(),
             keep_frames: false,
             smooth,
+            levels,
+            derived,
         })
+    }
+
+    /// The pool and glare levels the next frame uses, `(pool, glare)`: fixed, or from the
+    /// last frame that gave them.
+    pub fn levels(&self) -> (u8, u8) {
+        let s = &self.settings;
+        (
+            s.pool_level
+                .resolve(self.derived.map(|d| d.0), s.section.pool_level),
+            s.glare_level.resolve(self.derived.map(|d| d.1), GLARE),
+        )
     }
 
     /// Disparity per mm of height on the plate at the image centre, px: below about 1 the
@@ -717,6 +764,8 @@ impl WeldPipeline {
 
     fn process_locked(&mut self, left: &Grey, right: &Grey) -> Result<FrameResult, Error> {
         self.since_whole += 1;
+        let (_, glare) = self.levels();
+        self.band.set_glare(glare);
         if let Some(window) = self
             .window
             .take()
@@ -765,8 +814,29 @@ impl WeldPipeline {
         (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
         travel: Option<Travel>,
     ) -> Result<FrameResult, Error> {
-        let (w, h) = (self.cal.width, self.cal.height);
+        let w = self.cal.width;
         self.columns = columns.start.min(w)..columns.end.min(w);
+        self.levels.reset();
+        let out = self.match_frame(left, right, (rows, columns), travel);
+        // This frame's levels serve the next (a frame without a bright tail keeps the last).
+        let pixels = self.levels.pixels();
+        if let Some(d) = self.levels.finish() {
+            self.derived = Some(d);
+        }
+        if std::env::var_os("WELDSTEREO_DEBUG").is_some() {
+            eprintln!("levels from {pixels} px: {:?}", self.derived);
+        }
+        out
+    }
+
+    fn match_frame(
+        &mut self,
+        left: &Grey,
+        right: &Grey,
+        (rows, columns): (std::ops::Range<usize>, std::ops::Range<usize>),
+        travel: Option<Travel>,
+    ) -> Result<FrameResult, Error> {
+        let (w, h) = (self.cal.width, self.cal.height);
         if let (false, None) = (self.keep_frames, &self.given_disparity) {
             return self.stream(left, right, (rows, columns), travel);
         }
@@ -776,7 +846,9 @@ impl WeldPipeline {
         last.right.clear();
         last.left.reserve(w * h);
         let keep_right = self.keep_rectified;
+        let levels = &mut self.levels;
         last.disparity = self.band.run_rows(left, right, rows, columns, |r| {
+            levels.push_valid(r.left, r.left_valid);
             last.left.extend_from_slice(r.left);
             if keep_right {
                 last.right.extend_from_slice(r.right);
@@ -832,11 +904,15 @@ impl WeldPipeline {
         let mut refused = None;
         let cell = std::cell::RefCell::new(&mut section);
         let shift = self.band.shift;
+        let levels = &mut self.levels;
         self.band.stream_rows(
             left,
             right,
             (rows, columns),
-            |r| cell.borrow_mut().push_left(r.y as usize, r.left),
+            |r| {
+                levels.push_valid(r.left, r.left_valid);
+                cell.borrow_mut().push_left(r.y as usize, r.left);
+            },
             |y, row| {
                 if let Err(y) = cell.borrow_mut().push_disparity(y, row) {
                     refused.get_or_insert(y);
@@ -1068,6 +1144,7 @@ impl WeldPipeline {
             cfg: SectionConfig {
                 floor_mm: self.band_heights.below_mm as f32,
                 top_mm: self.band_heights.above_mm as f32,
+                pool_level: self.levels().0,
                 ..self.settings.section
             },
         }

@@ -6,16 +6,23 @@
 //! end, derives from it the levels the *next* frame uses (the rows of the frame in hand are gone
 //! by then):
 //!
+//! - the **body** (plate and bead: the histogram's main mode) ends where the smoothed
+//!   histogram falls below 1/[`BODY_FRACTION`] of the mode's height; above it lies the bright
+//!   tail: the arc's halo, the pool, the arc and the electrode.
 //! - **glare**: when the histogram ends in a clipping spike (the highest populated level holds
-//!   [`SPIKE`] times more pixels than the levels just below it), the spike's level less
-//!   [`GLARE_MARGIN`], which also takes in the clipped region's noisy rim; otherwise nothing
-//!   clips and the glare level is 255 (only a full-scale pixel is glare).
-//! - **pool**: the scene's body (plate and bead: the histogram's main mode) ends where the
-//!   smoothed histogram falls below 1/[`BODY_FRACTION`] of the mode's height; the bright tail
-//!   above it, less the glare, holds the pool and the arc's halo, and Otsu's threshold on that
-//!   tail alone splits the pool (and whatever is as bright: the arc, the electrode) from the
+//!   [`SPIKE`] times more pixels than the four levels below it, at [`CLIP_FROM`] or above), the
+//!   spike's level less [`GLARE_MARGIN`], which also takes in the clipped region's noisy rim.
+//!   Unclipped (a high-dynamic-range camera, a short exposure), the tail's brightest class:
+//!   Otsu's threshold on the tail, then again on the part above it (the arc, the electrode's
+//!   tip; a frame whose tail has no class above the pool has its pool's brightest part taken
+//!   for glare, which the matcher loses nothing by, and the pool level then splits the halo
+//!   from the pool's dimmer part).
+//! - **pool**: Otsu's threshold on the tail below the glare, which splits the pool from the
 //!   halo. Otsu on the whole histogram would split the body instead, the pool being a few per
-//!   cent of the pixels.
+//!   cent of the pixels; with the glare left in, the arc's or the electrode's share pulls the
+//!   split above the pool. The arc's light always spreads a halo (and the optics a ramp)
+//!   around the pool; a tail holding the pool alone, with nothing between it and the body,
+//!   would be split inside the pool.
 //!
 //! Both follow the exposure: halve it and the body, its edge and the tail's split all halve.
 //! [`Level`] says whether a setting is fixed or taken from the frames.
@@ -133,7 +140,7 @@ impl core::str::FromStr for Level {
 /// }
 /// let (half, glare) = levels.finish().unwrap();
 /// assert!((75..=100).contains(&half), "{half}");
-/// assert_eq!(glare, 255);
+/// assert!(glare > half && glare <= 200, "{glare}"); // the arc's core, unclipped
 /// assert_eq!(levels.pixels(), 0); // finish() starts the next frame
 /// ```
 #[derive(Clone, Debug)]
@@ -169,6 +176,24 @@ impl Levels {
         self.pixels = self
             .pixels
             .saturating_add(u32::try_from(row.len()).unwrap_or(u32::MAX));
+    }
+
+    /// Count the pixels of one row whose `valid` byte is non-zero (a rectified row's pixels
+    /// that have a raw source: the others are black fill, not scene).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::levels::Levels;
+    /// let mut levels = Levels::default();
+    /// levels.push_valid(&[0, 90, 90, 0], &[0, 1, 1, 0]);
+    /// assert_eq!((levels.pixels(), levels.count(90), levels.count(0)), (2, 2, 0));
+    /// ```
+    pub fn push_valid(&mut self, row: &[u8], valid: &[u8]) {
+        for (&p, _) in row.iter().zip(valid).filter(|(_, &ok)| ok != 0) {
+            if let Some(c) = self.histogram.get_mut(usize::from(p)) {
+                *c = c.saturating_add(1);
+            }
+            self.pixels = self.pixels.saturating_add(1);
+        }
     }
 
     /// Pixels counted since the last reset.
@@ -210,19 +235,9 @@ impl Levels {
         let top = (0..256).rev().find(|&i| c(i) >= floor)?;
         let below = (top.saturating_sub(4)..top).map(c).sum::<u32>() / 4;
         let clipped = top >= CLIP_FROM && c(top) >= SPIKE.saturating_mul(below.max(1));
-        let glare = if clipped {
-            u8::try_from(top)
-                .unwrap_or(u8::MAX)
-                .saturating_sub(GLARE_MARGIN)
-        } else {
-            u8::MAX
-        };
-        // The bright tail ends below the glare (clipped pixels say nothing of the pool).
-        let hi = if clipped {
-            usize::from(glare).saturating_sub(1)
-        } else {
-            top
-        };
+        // The bright tail ends below a clip (clipped pixels say nothing of the pool).
+        let clip = top.saturating_sub(usize::from(GLARE_MARGIN));
+        let hi = if clipped { clip.saturating_sub(1) } else { top };
         // The body: the smoothed histogram's mode, and where it falls off on the bright side.
         let smooth = |i: usize| (i.saturating_sub(2)..=(i + 2).min(255)).map(c).sum::<u32>();
         let (mode, peak) =
@@ -231,8 +246,18 @@ impl Levels {
                 |best, (i, s)| if s > best.1 { (i, s) } else { best },
             );
         let edge = (mode..=hi).find(|&i| smooth(i).saturating_mul(BODY_FRACTION) < peak)?;
-        let pool = otsu(&c, edge, hi)?;
-        Some((u8::try_from(pool).unwrap_or(u8::MAX), glare))
+        // Unclipped, the tail's brightest class (the arc, the electrode's tip) is the glare:
+        // Otsu's split of the tail, then of its bright side.
+        let glare = if clipped {
+            clip
+        } else {
+            let split = otsu(&c, edge, hi)?;
+            // A bright side of one level (the pool alone, flat) is not split: no glare.
+            otsu(&c, split, hi).unwrap_or(usize::from(u8::MAX))
+        };
+        let pool = otsu(&c, edge, glare.saturating_sub(1))?;
+        let level = |v: usize| u8::try_from(v).unwrap_or(u8::MAX);
+        Some((level(pool), level(glare)))
     }
 
     /// [`levels`](Self::levels), then [`reset`](Self::reset) for the next frame.

@@ -215,8 +215,8 @@ impl PoolTracker {
         self.centre_hit = true;
     }
 
-    /// One rectified left row's pixels: those at or above `level` are pool-bright; the pool's
-    /// centre column (or a pixel beside it, for noise) being bright marks the row as
+    /// One rectified left row's pixels: those at or above `level` are pool-bright; most of the
+    /// three pixels at the pool's centre column being bright marks the row as
     /// [`on_centre`](Self::on_centre). `raised` and `min_bright` are as in
     /// [`push_row`](Self::push_row).
     ///
@@ -239,7 +239,9 @@ impl PoolTracker {
         if let Some(c) = self.centre() {
             let at = (libm::roundf(c.max(0.0)) as usize).min(row.len().saturating_sub(1));
             let near = row.get(at.saturating_sub(1)..(at + 2).min(row.len()));
-            if near.is_some_and(|px| px.iter().any(|&p| p >= level)) {
+            // Most of the three: a lone noisy pixel, or a ripple's crest just behind the pool as
+            // bright as the level, is not the pool.
+            if near.is_some_and(|px| 2 * px.iter().filter(|&&p| p >= level).count() > px.len()) {
                 self.on_centre();
             }
         }

@@ -230,6 +230,7 @@ pub fn render(
             value += scene.pool.glare * ((-r2).exp() + 0.15 / (1.0 + r2 / 9.0));
         }
         let index = (y * w + x) as u64;
+        value *= scene.look.exposure;
         value += scene.look.noise * gaussian(scene.seed, frame, cam, index);
         value.round().clamp(0.0, 255.0) as u8
     });

@@ -172,6 +172,9 @@ pub struct Look {
     pub bead: f64,
     /// Gaussian sensor noise, grey levels.
     pub noise: f64,
+    /// Exposure: the scene's light (plate, bead, pool and glare) is scaled by it before the
+    /// sensor's noise and clipping; 0.5 is half the exposure.
+    pub exposure: f64,
 }
 
 impl Default for Look {
@@ -181,6 +184,7 @@ impl Default for Look {
             texture: 45.0,
             bead: 95.0,
             noise: 2.0,
+            exposure: 1.0,
         }
     }
 }
@@ -290,6 +294,7 @@ impl Scene {
             ("rig.distance_mm", self.rig.distance_mm),
             ("rig.baseline_mm", self.rig.baseline_mm),
             ("rig.focal_px", self.rig.focal_px),
+            ("look.exposure", self.look.exposure),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
