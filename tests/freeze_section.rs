@@ -340,22 +340,35 @@ fn a_whole_frame_in_two_rings_of_rows_cuts_the_same_section() {
 
 #[test]
 fn a_trailing_edge_that_moves_on_lets_the_ring_go() {
-    // A spark on the bead's centre line 90 rows past the pool: the tracker's pool ends there,
-    // after the trailing ring was held, so the section is cut behind the spark.
-    let spark = |v: usize| {
-        let mut row = left_row(v, false);
-        if (290..293).contains(&v) {
-            row[310..330].fill(250);
+    // A bright patch on the bead's centre line 90 rows past the pool, a sixteenth of its size:
+    // the tracker's pool is the bright region adjoining the bead, so it ends there, after the
+    // trailing ring was held, and the section is cut behind the patch.
+    let patch = |rows: std::ops::Range<usize>| {
+        move |v: usize| {
+            let mut row = left_row(v, false);
+            if rows.contains(&v) {
+                row[310..330].fill(250);
+            }
+            row
         }
-        row
     };
+    let moved = patch(290..305);
     let mut buffers = Buffers::new();
-    let whole = whole_frame_of(false, &spark, &mut buffers);
-    assert_eq!(whole.pool.map(|p| p.centre_rows.1), Some(292));
+    let whole = whole_frame_of(false, &moved, &mut buffers);
+    assert_eq!(whole.pool.map(|p| p.centre_rows.1), Some(304));
     let rows = ring_rows(scene().ring_reach(STRAIGHT));
-    let ringed = streamed_in(false, &spark, (3, 4, 2 * rows), &mut buffers).unwrap();
+    let ringed = streamed_in(false, &moved, (3, 4, 2 * rows), &mut buffers).unwrap();
     assert_eq!(ringed, whole);
     assert!(whole.measures.is_some());
+    // A spark (three rows) there is a glint, not the pool: the freeze line stays put.
+    let spark = patch(290..293);
+    let whole = whole_frame_of(false, &spark, &mut buffers);
+    assert_eq!(
+        whole.pool.map(|p| p.centre_rows.1),
+        Some(POOL_ROWS.1 as u32)
+    );
+    let ringed = streamed_in(false, &spark, (3, 4, 2 * rows), &mut buffers).unwrap();
+    assert_eq!(ringed, whole);
 }
 
 #[test]
