@@ -333,6 +333,12 @@ mod tests {
     }
 
     #[test]
+    fn the_memory_is_the_counters() {
+        assert_eq!(core::mem::size_of::<Levels>(), 1028);
+        assert!(core::mem::size_of::<crate::profile::PoolTracker>() <= 512);
+    }
+
+    #[test]
     fn stray_pixels_and_dark_frames_do_not_make_levels() {
         // A few hot pixels above a flat frame are neither glare nor pool.
         let runs = [(100u8, 100_000u32), (255, 3)];
