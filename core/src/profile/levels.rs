@@ -335,7 +335,8 @@ mod tests {
     #[test]
     fn the_memory_is_the_counters() {
         assert_eq!(core::mem::size_of::<Levels>(), 1028);
-        assert!(core::mem::size_of::<crate::profile::PoolTracker>() <= 512);
+        let tracker = core::mem::size_of::<crate::profile::PoolTracker>();
+        assert!(tracker <= 512, "{tracker}");
     }
 
     #[test]

@@ -112,7 +112,8 @@ impl Region {
 }
 
 /// Finds the pool and the bead's side from per-row counts. Memory: a few counters for each of
-/// at most [`POOL_REGIONS`] bright regions (about 90 bytes each), whatever the frame's size.
+/// at most [`POOL_REGIONS`] bright regions (80 bytes each), whatever the frame's size: 384 bytes
+/// on a 64-bit host.
 ///
 /// A frame can show more than one bright region: the arc and the electrode's tip are as bright
 /// as the pool or brighter, and stand over the pool's leading part, away from the bead. The
