@@ -103,22 +103,31 @@ pub struct Weld {
     /// `run --band-above`, mm.
     pub band_above_mm: Option<f64>,
     /// `run --pool-level`: a grey level 0..255 or `"auto"`.
-    #[serde(default, deserialize_with = "level")]
+    #[serde(default, deserialize_with = "pool_level")]
     pub pool_level: Option<Level>,
     /// `run --glare`: a grey level 0..255 or `"auto"`.
-    #[serde(default, deserialize_with = "level")]
+    #[serde(default, deserialize_with = "glare")]
     pub glare: Option<Level>,
 }
 
-/// A grey level key: a number 0..255 or `"auto"`.
-fn level<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Level>, D::Error> {
+fn pool_level<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Level>, D::Error> {
+    level(d, "weld.pool_level")
+}
+
+fn glare<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Level>, D::Error> {
+    level(d, "weld.glare")
+}
+
+/// A grey level key `key`: a number 0..255 or `"auto"`.
+fn level<'de, D: serde::Deserializer<'de>>(d: D, key: &str) -> Result<Option<Level>, D::Error> {
     #[derive(serde::Deserialize)]
     #[serde(untagged)]
     enum Key {
         Number(i64),
         Word(String),
     }
-    let bad = || serde::de::Error::custom("expected `\"auto\"` or a grey level 0..255");
+    let bad =
+        || serde::de::Error::custom(format!("{key}: expected \"auto\" or a grey level 0..255"));
     match <Key as serde::Deserialize>::deserialize(d).map_err(|_| bad())? {
         Key::Number(n) => u8::try_from(n)
             .map(|v| Some(Level::Fixed(v)))
@@ -279,11 +288,11 @@ mod tests {
             ("[lnik]\n", "line 1: unknown field `lnik`"),
             (
                 "[weld]\npool_level = 300\n",
-                "line 2: expected `\"auto\"` or a grey level 0..255",
+                "line 2: weld.pool_level: expected \"auto\" or a grey level 0..255",
             ),
             (
                 "[weld]\nglare = \"bright\"\n",
-                "line 2: expected `\"auto\"` or a grey level 0..255",
+                "line 2: weld.glare: expected \"auto\" or a grey level 0..255",
             ),
         ] {
             let e = Config::parse(text, &path).unwrap_err().to_string();

@@ -93,10 +93,11 @@ struct PoolArgs {
     /// The view (PNG, PGM or PPM; rectified, or raw with little distortion).
     #[arg(long)]
     image: PathBuf,
-    /// Take the levels from this frame's histogram (the sensor's way: the frame before) rather
-    /// than from the image's own.
+    /// Take the levels from these frames' histograms rather than from the image's own, the
+    /// sensor's way: each counted in turn and faded (to 3/4) after it, the last the frame
+    /// before the image. Repeat for more frames.
     #[arg(long, value_name = "FILE")]
-    levels_from: Option<PathBuf>,
+    levels_from: Vec<PathBuf>,
     /// Grey level from which a pixel belongs to the pool: N (0..255) or `auto` (from the
     /// histogram).
     #[arg(long, default_value = "auto", value_parser = parse_level)]
@@ -576,9 +577,14 @@ fn pool(a: &PoolArgs) -> Result<(), Error> {
         )));
     }
     let img = image_io::read_grey(&a.image)?;
-    let from = match &a.levels_from {
-        Some(p) => image_io::read_grey(p)?,
-        None => img.clone(),
+    let before = a
+        .levels_from
+        .iter()
+        .map(|p| image_io::read_grey(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let derived = match before.is_empty() {
+        true => weldstereo_host::pool::levels_of([&img]),
+        false => weldstereo_host::pool::levels_of(&before),
     };
     let settings = PoolSettings {
         pool_level: a.pool_level,
@@ -589,7 +595,7 @@ fn pool(a: &PoolArgs) -> Result<(), Error> {
             BeadSide::Above => Travel::BeadAbove,
         },
     };
-    let found = weldstereo_host::pool::find(&img, &from, &settings);
+    let found = weldstereo_host::pool::find(&img, derived, &settings);
     if let Some(out) = &a.overlay {
         let rgb = weldstereo_host::pool::overlay(&img, &found);
         image_io::write_rgb_scaled(out, img.width, img.height, rgb, a.overlay_scale)?;

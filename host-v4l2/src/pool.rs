@@ -52,7 +52,7 @@ impl PoolFound {
     ///
     /// ```
     /// use weldstereo_host::image_io::Grey;
-    /// use weldstereo_host::pool::{find, PoolSettings};
+    /// use weldstereo_host::pool::{find, levels_of, PoolSettings};
     /// let mut img = Grey { width: 64, height: 48, pixels: vec![60; 64 * 48] };
     /// for v in 10..30 {
     ///     for u in 20..40 {
@@ -63,7 +63,7 @@ impl PoolFound {
     ///     img.pixels[v * 64 + 5] = 140; // a halo's worth of grey between body and pool
     ///     img.pixels[v * 64 + 6] = 100;
     /// }
-    /// let found = find(&img, &img, &PoolSettings::default());
+    /// let found = find(&img, levels_of([&img]), &PoolSettings::default());
     /// assert!(found.line().starts_with("freeze row 29, pool rows 10..29 (20), columns 20..39"), "{}", found.line());
     /// ```
     pub fn line(&self) -> String {
@@ -144,14 +144,23 @@ pub struct JsonPool {
     pub bead: &'static str,
 }
 
-/// The pool and freeze line of `img`, at the levels `levels_from`'s histogram gives (a sensor
-/// takes them from the frame before; `img` itself for a single view).
-pub fn find(img: &Grey, levels_from: &Grey, s: &PoolSettings) -> PoolFound {
+/// The levels `frames` give as a sensor takes them, `(pool, glare)`: each frame counted, then
+/// [`Levels::finish`]ed (faded), in order; what the last gives serves the frame after it.
+pub fn levels_of<'a>(frames: impl IntoIterator<Item = &'a Grey>) -> Option<(u8, u8)> {
     let mut levels = Levels::default();
-    for row in levels_from.pixels.chunks(levels_from.width.max(1)) {
-        levels.push_row(row);
+    let mut derived = None;
+    for frame in frames {
+        for row in frame.pixels.chunks(frame.width.max(1)) {
+            levels.push_row(row);
+        }
+        derived = levels.finish().or(derived);
     }
-    let derived = levels.levels();
+    derived
+}
+
+/// The pool and freeze line of `img` at the levels `derived` (from [`levels_of`] the frames
+/// before, or `img` itself for a single view; `None`: the defaults) or the fixed ones `s` gives.
+pub fn find(img: &Grey, derived: Option<(u8, u8)>, s: &PoolSettings) -> PoolFound {
     let pool_level = s
         .pool_level
         .resolve(derived.map(|d| d.0), DEFAULT_POOL_LEVEL);

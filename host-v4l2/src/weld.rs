@@ -570,7 +570,8 @@ pub struct WeldPipeline {
     pub keep_frames: bool,
     /// Each measure's median over the last frames.
     smooth: Smoother,
-    /// The grey levels of the frame in hand's rectified left rows so far.
+    /// The grey levels of the frame in hand's rectified left rows so far, and the frames'
+    /// before it, faded.
     levels: Levels,
     /// The levels the last frame that gave any gave, `(pool, glare)`.
     derived: Option<(u8, u8)>,
@@ -816,7 +817,6 @@ impl WeldPipeline {
     ) -> Result<FrameResult, Error> {
         let w = self.cal.width;
         self.columns = columns.start.min(w)..columns.end.min(w);
-        self.levels.reset();
         let out = self.match_frame(left, right, (rows, columns), travel);
         // This frame's levels serve the next (a frame without a bright tail keeps the last).
         let pixels = self.levels.pixels();

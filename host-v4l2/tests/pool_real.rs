@@ -7,8 +7,9 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use weldstereo_core::profile::levels::Levels;
 use weldstereo_host::image_io::{self, Grey};
-use weldstereo_host::pool::{find, PoolSettings};
+use weldstereo_host::pool::{find, levels_of, PoolSettings};
 
 /// Freeze rows marked by eye: frame number, marked row, how it was judged. Marked on 3x crops
 /// (rows 700-880, columns 360-620) contrast-stretched between the 2nd and 99.5th percentile,
@@ -74,10 +75,10 @@ const MARKS: [(u32, u32, &str); 10] = [
 /// bead and near the freeze line, and twice the marks' own uncertainty.
 const TOLERANCE_ROWS: i64 = 20;
 
-/// Marked frames that must be within [`TOLERANCE_ROWS`]: 8 of the 10. The stage finds the
-/// trailing edge of the pool's *bright* surface; where the pool's tail is dim (1042: the mirror
-/// reflects the dark nozzle there, not the arc) it ends early (see docs/pool.md).
-const WITHIN_AT_LEAST: usize = 8;
+/// Marked frames that must be within [`TOLERANCE_ROWS`]: all but one of the 10. The stage
+/// finds the trailing edge of the pool's *bright* surface; where the pool's tail is dim (1042:
+/// the mirror reflects the dark nozzle there, not the arc) it ends early (see docs/pool.md).
+const WITHIN_AT_LEAST: usize = 9;
 
 /// A gross miss (the electrode's tip or the arc taken for the pool lies 350-500 rows off).
 const GROSS_ROWS: i64 = 50;
@@ -109,41 +110,46 @@ fn frame(dir: &std::path::Path, n: u32) -> Grey {
 #[test]
 fn freeze_rows_are_found_near_the_marks() {
     let Some(dir) = data() else { return };
+    // The sensor's way: the levels of each frame come from the frames before it, each counted
+    // and faded in turn (the first frame's from itself).
+    let first = MARKS[0].0;
+    let mut levels = Levels::default();
+    let mut derived = levels_of([&frame(&dir, first)]);
     let mut within = 0;
     println!("frame  marked  found  error  pool level  glare");
-    for (n, marked, why) in MARKS {
+    for n in first..=MARKS[MARKS.len() - 1].0 {
         let img = frame(&dir, n);
-        // The levels come from the frame before, as on the sensor (the first frame's own).
-        let before = if n > 974 {
-            frame(&dir, n - 1)
-        } else {
-            img.clone()
-        };
-        let found = find(&img, &before, &PoolSettings::default());
-        let pool = found
-            .pool
-            .unwrap_or_else(|| panic!("frame {n}: no pool found"));
-        let error = i64::from(pool.freeze_row()) - i64::from(marked);
-        println!(
-            "{n:>5}  {marked:>6}  {:>5}  {error:>+5}  {:>10}  {:>5}   ({why})",
-            pool.freeze_row(),
-            found.pool_level,
-            found.glare_level
-        );
-        assert!(
-            error.abs() <= GROSS_ROWS,
-            "frame {n}: freeze row {} is {error:+} rows from the mark {marked}: {}",
-            pool.freeze_row(),
-            found.line()
-        );
-        // The pool lies below the electrode's tip (rows 300-420), around the bead's axis.
-        assert!(pool.rows.0 > 430, "frame {n}: {}", found.line());
-        assert!(
-            (420.0..560.0).contains(&pool.column),
-            "frame {n}: {}",
-            found.line()
-        );
-        within += usize::from(error.abs() <= TOLERANCE_ROWS);
+        if let Some(&(_, marked, why)) = MARKS.iter().find(|m| m.0 == n) {
+            let found = find(&img, derived, &PoolSettings::default());
+            let pool = found
+                .pool
+                .unwrap_or_else(|| panic!("frame {n}: no pool found"));
+            let error = i64::from(pool.freeze_row()) - i64::from(marked);
+            println!(
+                "{n:>5}  {marked:>6}  {:>5}  {error:>+5}  {:>10}  {:>5}   ({why})",
+                pool.freeze_row(),
+                found.pool_level,
+                found.glare_level
+            );
+            assert!(
+                error.abs() <= GROSS_ROWS,
+                "frame {n}: freeze row {} is {error:+} rows from the mark {marked}: {}",
+                pool.freeze_row(),
+                found.line()
+            );
+            // The pool lies below the electrode's tip (rows 300-420), around the bead's axis.
+            assert!(pool.rows.0 > 430, "frame {n}: {}", found.line());
+            assert!(
+                (420.0..560.0).contains(&pool.column),
+                "frame {n}: {}",
+                found.line()
+            );
+            within += usize::from(error.abs() <= TOLERANCE_ROWS);
+        }
+        for row in img.pixels.chunks(img.width) {
+            levels.push_row(row);
+        }
+        derived = levels.finish().or(derived);
     }
     assert!(
         within >= WITHIN_AT_LEAST,

@@ -1032,7 +1032,7 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     // frames would move the step two frames later. The renderer's own grey levels (200, 250)
     // keep the throats this test was laid out on: with the automatic levels the profile stage
     // reads this session's throats nearer the truth (3.11 mm) on frames 0-8, but frame 4 at
-    // 2.66 mm, below the 2.805 mm floor (docs/pool.md).
+    // 2.64 mm, below the 2.805 mm floor (docs/pool.md).
     let judge = |out: &str, travel: &[&str]| {
         let out = d.join(out);
         let args = [

@@ -4,7 +4,8 @@
 //! exposure of one scene. [`Levels`] instead counts the grey levels of a frame's rectified left
 //! rows as they stream past (a 256-bin histogram: the board keeps no frame) and, at the frame's
 //! end, derives from it the levels the *next* frame uses (the rows of the frame in hand are gone
-//! by then):
+//! by then), folded into the frames before it, which fade to 3/4 a frame
+//! ([`Levels::finish`]):
 //!
 //! - the **body** (plate and bead: the histogram's main mode) ends where the smoothed
 //!   histogram falls below 1/[`BODY_FRACTION`] of the mode's height; above it lies the bright
@@ -100,8 +101,9 @@ impl core::str::FromStr for Level {
     }
 }
 
-/// A frame's grey-level histogram, row by row, and the pool and glare levels it gives.
-/// Memory: the 256 counters and their total, 1028 bytes.
+/// A frame's grey-level histogram, row by row, and the pool and glare levels it and the frames
+/// before it give. Memory: the frame's 256 counters and the past frames' (faded), with their
+/// totals, 2056 bytes.
 ///
 /// ```
 /// use weldstereo_core::profile::levels::Levels;
@@ -126,10 +128,10 @@ impl core::str::FromStr for Level {
 ///     }
 ///     levels.push_row(&row);
 /// }
-/// let (pool, glare) = levels.levels().unwrap();
+/// assert_eq!(levels.pixels(), 40_000);
+/// let (pool, glare) = levels.finish().unwrap(); // for the next frame
 /// assert!((150..=200).contains(&pool), "{pool}");
 /// assert_eq!(glare, 250);
-/// assert_eq!(levels.pixels(), 40_000);
 /// // At half the exposure nothing clips, and the pool level follows.
 /// levels.reset();
 /// for v in 0..200 {
@@ -141,27 +143,35 @@ impl core::str::FromStr for Level {
 /// let (half, glare) = levels.finish().unwrap();
 /// assert!((75..=100).contains(&half), "{half}");
 /// assert!(glare > half && glare <= 200, "{glare}"); // the arc's core, unclipped
-/// assert_eq!(levels.pixels(), 0); // finish() starts the next frame
+/// // A dark frame (the arc out) gives no levels of its own and leaves the last ones.
+/// levels.push_row(&[3; 200]);
+/// assert_eq!(levels.finish(), Some((half, glare)));
 /// ```
 #[derive(Clone, Debug)]
 pub struct Levels {
-    /// Pixels seen at each grey level since the last reset.
-    histogram: [u32; 256],
-    /// Pixels seen since the last reset.
-    pixels: u32,
+    /// Pixels of the frame in hand at each grey level.
+    frame: [u32; 256],
+    /// Pixels of the frame in hand.
+    frame_pixels: u32,
+    /// The frames before it, each folded in at its end and faded to 3/4 at every later one.
+    past: [u32; 256],
+    /// Their total.
+    past_pixels: u32,
 }
 
 impl Default for Levels {
     fn default() -> Self {
         Self {
-            histogram: [0; 256],
-            pixels: 0,
+            frame: [0; 256],
+            frame_pixels: 0,
+            past: [0; 256],
+            past_pixels: 0,
         }
     }
 }
 
 impl Levels {
-    /// Forget the rows counted so far (a new frame).
+    /// Forget the frame in hand and the frames before it (a new session).
     pub fn reset(&mut self) {
         *self = Self::default();
     }
@@ -169,12 +179,12 @@ impl Levels {
     /// Count one row's pixels (any width; rows need not be whole frames' or in order).
     pub fn push_row(&mut self, row: &[u8]) {
         for &p in row {
-            if let Some(c) = self.histogram.get_mut(usize::from(p)) {
+            if let Some(c) = self.frame.get_mut(usize::from(p)) {
                 *c = c.saturating_add(1);
             }
         }
-        self.pixels = self
-            .pixels
+        self.frame_pixels = self
+            .frame_pixels
             .saturating_add(u32::try_from(row.len()).unwrap_or(u32::MAX));
     }
 
@@ -189,19 +199,19 @@ impl Levels {
     /// ```
     pub fn push_valid(&mut self, row: &[u8], valid: &[u8]) {
         for (&p, _) in row.iter().zip(valid).filter(|(_, &ok)| ok != 0) {
-            if let Some(c) = self.histogram.get_mut(usize::from(p)) {
+            if let Some(c) = self.frame.get_mut(usize::from(p)) {
                 *c = c.saturating_add(1);
             }
-            self.pixels = self.pixels.saturating_add(1);
+            self.frame_pixels = self.frame_pixels.saturating_add(1);
         }
     }
 
-    /// Pixels counted since the last reset.
+    /// Pixels of the frame in hand counted so far.
     pub fn pixels(&self) -> u32 {
-        self.pixels
+        self.frame_pixels
     }
 
-    /// Pixels counted at grey level `level`.
+    /// Pixels of the frame in hand counted at grey level `level`.
     ///
     /// ```
     /// use weldstereo_core::profile::levels::Levels;
@@ -210,13 +220,13 @@ impl Levels {
     /// assert_eq!((levels.count(7), levels.count(8)), (2, 0));
     /// ```
     pub fn count(&self, level: u8) -> u32 {
-        self.histogram.get(usize::from(level)).copied().unwrap_or(0)
+        self.frame.get(usize::from(level)).copied().unwrap_or(0)
     }
 
-    /// The levels the rows counted give, `(pool, glare)`: a pixel at or above `pool` is
-    /// pool-bright, one at or above `glare` is glare (see the module's doc). `None` for fewer
-    /// than [`MIN_PIXELS`] pixels, or a histogram with no bright tail above its body (a frame
-    /// without arc or pool).
+    /// The levels the frame in hand gives on its own, `(pool, glare)`: a pixel at or above
+    /// `pool` is pool-bright, one at or above `glare` is glare (see the module's doc). `None`
+    /// for fewer than [`MIN_PIXELS`] pixels, or a histogram with no bright tail above its body
+    /// (a frame without arc or pool).
     ///
     /// ```
     /// use weldstereo_core::profile::levels::Levels;
@@ -226,46 +236,69 @@ impl Levels {
     /// assert_eq!(levels.levels(), None);
     /// ```
     pub fn levels(&self) -> Option<(u8, u8)> {
-        if self.pixels < MIN_PIXELS {
-            return None;
-        }
-        let c = |i: usize| self.histogram.get(i).copied().unwrap_or(0);
-        // The highest level holding more than a few stray pixels.
-        let floor = (self.pixels >> 14).max(1);
-        let top = (0..256).rev().find(|&i| c(i) >= floor)?;
-        let below = (top.saturating_sub(4)..top).map(c).sum::<u32>() / 4;
-        let clipped = top >= CLIP_FROM && c(top) >= SPIKE.saturating_mul(below.max(1));
-        // The bright tail ends below a clip (clipped pixels say nothing of the pool).
-        let clip = top.saturating_sub(usize::from(GLARE_MARGIN));
-        let hi = if clipped { clip.saturating_sub(1) } else { top };
-        // The body: the smoothed histogram's mode, and where it falls off on the bright side.
-        let smooth = |i: usize| (i.saturating_sub(2)..=(i + 2).min(255)).map(c).sum::<u32>();
-        let (mode, peak) =
-            (0..=hi).map(|i| (i, smooth(i))).fold(
-                (0, 0),
-                |best, (i, s)| if s > best.1 { (i, s) } else { best },
-            );
-        let edge = (mode..=hi).find(|&i| smooth(i).saturating_mul(BODY_FRACTION) < peak)?;
-        // Unclipped, the tail's brightest class (the arc, the electrode's tip) is the glare:
-        // Otsu's split of the tail, then of its bright side.
-        let glare = if clipped {
-            clip
-        } else {
-            let split = otsu(&c, edge, hi)?;
-            // A bright side of one level (the pool alone, flat) is not split: no glare.
-            otsu(&c, split, hi).unwrap_or(usize::from(u8::MAX))
-        };
-        let pool = otsu(&c, edge, glare.saturating_sub(1))?;
-        let level = |v: usize| u8::try_from(v).unwrap_or(u8::MAX);
-        Some((level(pool), level(glare)))
+        derive(
+            |i| self.frame.get(i).copied().unwrap_or(0),
+            self.frame_pixels,
+        )
     }
 
-    /// [`levels`](Self::levels), then [`reset`](Self::reset) for the next frame.
+    /// At a frame's end, the levels for the next frame, `(pool, glare)`: the frame in hand is
+    /// folded into the frames before it, which fade to 3/4 (they weigh in over about four
+    /// frames: the arc flickers and the pool's surface ripples from frame to frame, the
+    /// exposure and the scene change slower), and the levels are those of the sum. A frame
+    /// that gives no levels of its own (the arc out, the lens covered) is left out, so the last
+    /// levels stand. The next frame's counting starts.
     pub fn finish(&mut self) -> Option<(u8, u8)> {
-        let out = self.levels();
-        self.reset();
-        out
+        if self.levels().is_some() {
+            for (p, f) in self.past.iter_mut().zip(self.frame.iter()) {
+                *p = (*p - (*p >> 2)).saturating_add(*f);
+            }
+            self.past_pixels =
+                (self.past_pixels - (self.past_pixels >> 2)).saturating_add(self.frame_pixels);
+        }
+        self.frame = [0; 256];
+        self.frame_pixels = 0;
+        derive(|i| self.past.get(i).copied().unwrap_or(0), self.past_pixels)
     }
+}
+
+/// The levels of the histogram `c` of `pixels` pixels (see [`Levels::levels`]).
+fn derive(c: impl Fn(usize) -> u32, pixels: u32) -> Option<(u8, u8)> {
+    if pixels < MIN_PIXELS {
+        return None;
+    }
+    // The highest level holding more than a few stray pixels.
+    let floor = (pixels >> 14).max(1);
+    let top = (0..256).rev().find(|&i| c(i) >= floor)?;
+    let below = (top.saturating_sub(4)..top).map(&c).sum::<u32>() / 4;
+    let clipped = top >= CLIP_FROM && c(top) >= SPIKE.saturating_mul(below.max(1));
+    // The bright tail ends below a clip (clipped pixels say nothing of the pool).
+    let clip = top.saturating_sub(usize::from(GLARE_MARGIN));
+    let hi = if clipped { clip.saturating_sub(1) } else { top };
+    // The body: the smoothed histogram's mode, and where it falls off on the bright side.
+    let smooth = |i: usize| {
+        (i.saturating_sub(2)..=(i + 2).min(255))
+            .map(&c)
+            .sum::<u32>()
+    };
+    let (mode, peak) =
+        (0..=hi).map(|i| (i, smooth(i))).fold(
+            (0, 0),
+            |best, (i, s)| if s > best.1 { (i, s) } else { best },
+        );
+    let edge = (mode..=hi).find(|&i| smooth(i).saturating_mul(BODY_FRACTION) < peak)?;
+    // Unclipped, the tail's brightest class (the arc, the electrode's tip) is the glare:
+    // Otsu's split of the tail, then of its bright side.
+    let glare = if clipped {
+        clip
+    } else {
+        let split = otsu(&c, edge, hi)?;
+        // A bright side of one level (the pool alone, flat) is not split: no glare.
+        otsu(&c, split, hi).unwrap_or(usize::from(u8::MAX))
+    };
+    let pool = otsu(&c, edge, glare.saturating_sub(1))?;
+    let level = |v: usize| u8::try_from(v).unwrap_or(u8::MAX);
+    Some((level(pool), level(glare)))
 }
 
 /// Otsu's threshold of the counts `c` over the levels `lo..=hi`: the `t` in `lo + 1..=hi`
@@ -334,7 +367,7 @@ mod tests {
 
     #[test]
     fn the_memory_is_the_counters() {
-        assert_eq!(core::mem::size_of::<Levels>(), 1028);
+        assert_eq!(core::mem::size_of::<Levels>(), 2056);
         let tracker = core::mem::size_of::<crate::profile::PoolTracker>();
         assert!(tracker <= 512, "{tracker}");
     }
