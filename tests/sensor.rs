@@ -110,7 +110,7 @@ fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> V
     let c = band.columns.clone();
     let mut next = band.rows.start;
     let mut keep = |row: RectifiedRow<'_>, matcher: &mut StereoMatcher<'_>| {
-        lefts.push(row.left.to_vec());
+        lefts.push((row.left.to_vec(), row.left_valid.to_vec()));
         if !band.rows.contains(&(row.y as usize)) {
             return;
         }
@@ -137,8 +137,8 @@ fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> V
         disparity[next].copy_from_slice(&out);
         next += 1;
     }
-    for (v, (left, d)) in lefts.iter().zip(&disparity).enumerate() {
-        frame.push_matched(v, left, d).unwrap();
+    for (v, ((left, valid), d)) in lefts.iter().zip(&disparity).enumerate() {
+        frame.push_matched(v, (left, valid), d).unwrap();
     }
     encode(&frame.finish().profile)
 }

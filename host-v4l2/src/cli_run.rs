@@ -8,6 +8,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use weldstereo_core::profile::levels::Level;
 use weldstereo_core::profile::section::SectionConfig;
 use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
@@ -138,6 +139,20 @@ pub(crate) struct WeldArgs {
     /// recording's timestamps.csv places its frames instead.
     #[arg(long)]
     pub(crate) travel_mm_s: Option<f64>,
+    /// Grey level from which a rectified pixel belongs to the pool: N (0..255), or `auto`: each
+    /// frame's from the histogram of the frames before (200 until one has).
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pub(crate) pool_level: Level,
+    /// Grey level from which a pixel is glare, which lock-on and the matcher ignore: N, or
+    /// `auto`: a clipping spike's level less 5 in the frames before (250 until one has), 255
+    /// when nothing clips.
+    #[arg(long, default_value = "auto", value_parser = parse_level)]
+    pub(crate) glare: Level,
+}
+
+/// `auto` or a grey level, for `--pool-level` and `--glare`.
+fn parse_level(text: &str) -> Result<Level, String> {
+    text.parse::<Level>().map_err(|e| format!("`{text}`: {e}"))
 }
 
 impl WeldArgs {
@@ -166,6 +181,13 @@ impl WeldArgs {
             &mut self.band_above,
             weld.band_above_mm.as_ref(),
         );
+        merge(
+            m,
+            "pool_level",
+            &mut self.pool_level,
+            weld.pool_level.as_ref(),
+        );
+        merge(m, "glare", &mut self.glare, weld.glare.as_ref());
     }
 
     /// The profile stage's settings, each option checked and named when out of range.
@@ -208,6 +230,8 @@ impl WeldArgs {
                 ..Band::default()
             },
             smooth_frames: self.smooth,
+            pool_level: self.pool_level,
+            glare_level: self.glare,
             ..ProfileSettings::default()
         })
     }

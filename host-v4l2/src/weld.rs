@@ -11,6 +11,7 @@ use crate::Error;
 use weldstereo_core::disparity::INVALID;
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
+use weldstereo_core::profile::levels::Level;
 use weldstereo_core::profile::section::{Pinhole, SectionConfig, SectionPoint};
 use weldstereo_core::profile::{FilletMeasures, Measures, Pool};
 use weldstereo_core::quality::SpecSource;
@@ -39,14 +40,18 @@ pub fn lock_windows(cal: &Calibration, cfg: &LockOnConfig) -> Vec<i32> {
 }
 
 /// Find the plate: sweep lock-on windows over the working range on one raw frame pair and keep
-/// the plane with the most support.
+/// the plane with the most support; pixels at or above `glare` are ignored.
 pub fn lock_on(
     cal: &Calibration,
     rect: &mut FrameRectifier,
     left: &Grey,
     right: &Grey,
+    glare: u8,
 ) -> Result<Option<Lock>, Error> {
-    let cfg = LockOnConfig::new(cal.width);
+    let cfg = LockOnConfig {
+        glare,
+        ..LockOnConfig::new(cal.width)
+    };
     let mut storage = vec![0u64; cfg.working_memory_words()?];
     let mut lock = LockOn::new(cfg, &mut storage)?;
     let mut best: Option<Lock> = None;
@@ -214,6 +219,11 @@ impl BandMatcher {
         self.matcher.config().latency_rows()
     }
 
+    /// Set the grey level from which a pixel is glare and not matched, for the next frames.
+    pub fn set_glare(&mut self, glare: u8) {
+        self.matcher.set_glare(Some(glare));
+    }
+
     /// Rectify the left view only in these rows in the next runs (all by default).
     pub fn set_left_rows(&mut self, rows: std::ops::Range<usize>) {
         self.rect.set_left_rows(rows);
@@ -299,6 +309,11 @@ pub struct ProfileSettings {
     pub travel_mm_s: Option<f64>,
     /// Frames come with their positions along the weld.
     pub positions: bool,
+    /// The pool's grey level: fixed, or (the default) each frame's from the histogram of the
+    /// frames before ([`Levels`](weldstereo_core::profile::levels::Levels)).
+    pub pool_level: Level,
+    /// The glare level, likewise: lock-on and the matcher ignore pixels at or above it.
+    pub glare_level: Level,
 }
 
 impl Default for ProfileSettings {
@@ -311,6 +326,8 @@ impl Default for ProfileSettings {
             spec: None,
             travel_mm_s: None,
             positions: false,
+            pool_level: Level::Auto,
+            glare_level: Level::Auto,
         }
     }
 }
@@ -372,6 +389,8 @@ pub fn sensor_config(cal: &Calibration, shape: TableShape, s: &ProfileSettings) 
     cfg.spec = s.spec;
     cfg.travel_mm_s = s.travel_mm_s;
     cfg.positions = s.positions;
+    cfg.pool_level = s.pool_level;
+    cfg.glare_level = s.glare_level;
     cfg
 }
 
@@ -501,7 +520,7 @@ pub fn feed_matched<'s>(
                 INVALID
             };
         }
-        let _ = frame.push_matched(v, r.left, &raw);
+        let _ = frame.push_matched(v, (r.left, r.left_valid), &raw);
     };
     for y in 0..h {
         rect.push_row(left.row(y), right.row(y), &mut give)

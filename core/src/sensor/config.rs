@@ -5,6 +5,7 @@ use crate::error::ConfigError;
 use crate::lockon::survey::Samples;
 use crate::lockon::LockOnConfig;
 use crate::pipeline::StereoConfig;
+use crate::profile::levels::Level;
 use crate::profile::section::{Pinhole, SectionConfig, SectionPoint};
 use crate::quality::{SpecError, SpecSource};
 use crate::rectify::{RectifyConfig, RemapTable, TableShape};
@@ -90,6 +91,12 @@ pub struct SensorConfig {
     pub spec: Option<SpecSource>,
     /// Travel speed, mm/s: places each profile along the weld from its timestamp.
     pub travel_mm_s: Option<f64>,
+    /// The pool's grey level: fixed, or each frame's from the histogram of the frames before
+    /// ([`Levels`](crate::profile::levels::Levels); `section.pool_level` until one has).
+    pub pool_level: Level,
+    /// The glare level, likewise ([`GLARE`] until a frame gives one): lock-on and the matcher
+    /// ignore pixels at or above it.
+    pub glare_level: Level,
     /// Frames come with their positions along the weld ([`Stamp::position_mm`](super::Stamp)).
     pub positions: bool,
 }
@@ -121,23 +128,27 @@ impl SensorConfig {
             spec: None,
             travel_mm_s: None,
             positions: false,
+            pool_level: Level::Auto,
+            glare_level: Level::Auto,
         }
     }
 
-    /// The band matcher for `num` disparities over `width` columns.
-    pub(crate) fn band_matcher(&self, width: usize, num: u16) -> StereoConfig {
+    /// The band matcher for `num` disparities over `width` columns, glare from `glare` when
+    /// the matcher ignores glare at all.
+    pub(crate) fn band_matcher(&self, width: usize, num: u16, glare: u8) -> StereoConfig {
         StereoConfig {
             width,
             min_disparity: 0,
             num_disparities: num,
+            glare: self.matcher.glare.map(|_| glare),
             ..self.matcher
         }
     }
 
-    /// Lock-on's search for this rig.
-    pub(crate) fn lock_on(&self) -> LockOnConfig {
+    /// Lock-on's search for this rig, glare from `glare`.
+    pub(crate) fn lock_on(&self, glare: u8) -> LockOnConfig {
         LockOnConfig {
-            glare: self.matcher.glare.unwrap_or(u8::MAX),
+            glare,
             ..LockOnConfig::new(self.shape.width)
         }
     }
@@ -173,12 +184,12 @@ impl SensorConfig {
             crate::quality::Rules::<1>::new(spec, crate::quality::Joint::Butt, false)?;
         }
         crate::geometry::Reprojection::new(self.q)?;
-        let band = self.band_matcher(w, self.max_disparities);
+        let band = self.band_matcher(w, self.max_disparities, GLARE);
         band.validate()?;
         let rect = self.rectify().working_memory_words(left, right)?
             + 2 * (RING_SLACK_ROWS * self.raw_size.0).div_ceil(8);
         let matcher = band.working_memory_words()?;
-        let lock = self.lock_on().working_memory_words()?;
+        let lock = self.lock_on(GLARE).working_memory_words()?;
         let words = |bytes: usize| bytes.div_ceil(8);
         Ok(Memory {
             rectifier: rect * 8,

@@ -40,6 +40,7 @@ use crate::geometry::{fit_plane_robust, Plane, Reprojection};
 use crate::lockon::survey::{self, plate_plane, Joint, Samples};
 use crate::lockon::{Lock, LockOn};
 use crate::pipeline::StereoMatcher;
+use crate::profile::levels::Levels;
 use crate::profile::section::{
     ring_rows, FrameSection, Outcome, RowStore, Scene, SectionPoint, SectionStorage, STRAIGHT,
 };
@@ -170,6 +171,10 @@ struct State {
     first_us: Option<u64>,
     counts: Counts,
     report: Report,
+    /// The rectified left rows' histogram, and the pool and glare levels the frames so far
+    /// give.
+    levels: Levels,
+    derived: Option<(u8, u8)>,
 }
 
 /// The arena's regions.
@@ -254,6 +259,8 @@ impl<'a> WeldSensor<'a> {
             first_us: None,
             counts: Counts::default(),
             report: Report::default(),
+            levels: Levels::default(),
+            derived: None,
         };
         Ok(Self {
             cfg,
@@ -375,7 +382,7 @@ impl<'a> WeldSensor<'a> {
         match (st.locking, st.track) {
             (Some((next, _)), _) => {
                 let lock_bytes = self.memory.lock_on;
-                match lock_work(cfg, shared, next, lock_bytes) {
+                match lock_work(cfg, shared, next, lock_bytes, st.glare(cfg)) {
                     Ok(w) => {
                         work = w;
                         rectifier =
@@ -462,7 +469,7 @@ fn start_band<'s>(
     if let Some(win) = &plan.window {
         rect.set_left_rows(win.left.clone());
     }
-    let m = cfg.band_matcher(plan.columns.len(), plan.setup.num);
+    let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
     let matcher = StereoMatcher::new(m, mem.shared).map_err(|_| Status::NO_LOCK)?;
     let scene = st.scene(cfg, t);
     let whole = plan.window.is_none();
@@ -541,11 +548,12 @@ fn lock_work<'s>(
     shared: &'s mut [u64],
     next: usize,
     lock_bytes: usize,
+    glare: u8,
 ) -> Result<Work<'s>, Status> {
     let Ok(reproject) = Reprojection::new(cfg.q) else {
         return Err(Status::NO_LOCK);
     };
-    let lock_cfg = cfg.lock_on();
+    let lock_cfg = cfg.lock_on(glare);
     let windows = band::lock_windows(&reproject, &lock_cfg, cfg.working_range_mm);
     let words = (lock_bytes / 8).max(1);
     let mut locks = heapless::Vec::new();
@@ -676,7 +684,11 @@ impl<'s> Frame<'s> {
         };
         let work = &mut self.work;
         let failed = &mut self.failed;
-        rect.push_row(left, right, |r| push_rectified(work, failed, &r))?;
+        let levels = &mut self.st.levels;
+        rect.push_row(left, right, |r| {
+            levels.push_valid(r.left, r.left_valid);
+            push_rectified(work, failed, &r)
+        })?;
         Ok(())
     }
 
@@ -717,22 +729,27 @@ impl<'s> Frame<'s> {
                 });
             }
         }
+        self.st.levels.push_valid(row.left, row.left_valid);
         push_rectified(&mut self.work, &mut self.failed, row);
         Ok(())
     }
 
-    /// Rectified left row `v` with its disparity row from a matcher outside the sensor, in row
-    /// order: 1/16 px above the band's shift ([`band`](Self::band)),
-    /// [`INVALID`] where there is none. The stages after matching run as on the sensor's own
-    /// rows. Ignored on a frame that does not match.
+    /// Rectified left row `v` (with its validity, `0` where the row has no raw source) and its
+    /// disparity row from a matcher outside the sensor, in row order: 1/16 px above the band's
+    /// shift ([`band`](Self::band)), [`INVALID`] where there is none. The stages after matching
+    /// run as on the sensor's own rows. Ignored on a frame that does not match.
     pub fn push_matched(
         &mut self,
         v: usize,
-        left: &[u8],
+        (left, left_valid): (&[u8], &[u8]),
         disparity: &[u16],
     ) -> Result<(), RowError> {
         let w = self.cfg.shape.width;
-        for (which, got) in [("left", left.len()), ("disparity", disparity.len())] {
+        for (which, got) in [
+            ("left", left.len()),
+            ("left validity", left_valid.len()),
+            ("disparity", disparity.len()),
+        ] {
             if got != w {
                 return Err(RowError::Length {
                     which,
@@ -741,6 +758,7 @@ impl<'s> Frame<'s> {
                 });
             }
         }
+        self.st.levels.push_valid(left, left_valid);
         let Work::Band(b) = &mut self.work else {
             return Ok(());
         };
@@ -760,7 +778,11 @@ impl<'s> Frame<'s> {
         if let Some(rect) = self.rect.as_mut() {
             let work = &mut self.work;
             let failed = &mut self.failed;
-            rect.finish(|r| push_rectified(work, failed, &r));
+            let levels = &mut self.st.levels;
+            rect.finish(|r| {
+                levels.push_valid(r.left, r.left_valid);
+                push_rectified(work, failed, &r)
+            });
         }
         let Frame {
             cfg,
@@ -792,6 +814,10 @@ impl<'s> Frame<'s> {
         };
         if failed.is_some() {
             out.flags.insert(Status::BAD_FRAME);
+        }
+        // The levels of this frame's left rows are the next frame's.
+        if let Some(d) = st.levels.finish() {
+            st.derived = Some(d);
         }
         let raw = st.after(kind, &mut out);
         st.conclude(cfg, frame, kind, stamp, out, raw, storage.heights);
@@ -879,9 +905,20 @@ impl State {
             cfg: crate::profile::section::SectionConfig {
                 floor_mm: t.band.below_mm,
                 top_mm: t.band.above_mm,
+                pool_level: cfg
+                    .pool_level
+                    .resolve(self.derived.map(|d| d.0), cfg.section.pool_level),
                 ..cfg.section
             },
         }
+    }
+
+    /// The glare level for this frame.
+    fn glare(&self, cfg: &SensorConfig) -> u8 {
+        cfg.glare_level.resolve(
+            self.derived.map(|d| d.1),
+            cfg.matcher.glare.unwrap_or(GLARE),
+        )
     }
 
     fn finish_lock(
