@@ -13,13 +13,12 @@ use weldstereo_host::image_io::Grey;
 use weldstereo_host::synth::{render, scene::Scene, world::World, Rig};
 use weldstereo_host::weld::{feed, ProfileSettings, SensorParts};
 
+/// A rig, its frames (left, right) and each frame's true width and height, mm.
+type Session = (Rig, Vec<(Grey, Grey)>, Vec<(f64, f64)>);
+
 /// `n` frames of a preset (with `edit` applied to its scene), its rig, and each frame's true
 /// width and height 2 mm behind the freeze line.
-fn session(
-    preset: &str,
-    n: u64,
-    edit: impl Fn(&mut Scene),
-) -> (Rig, Vec<(Grey, Grey)>, Vec<(f64, f64)>) {
+fn session(preset: &str, n: u64, edit: impl Fn(&mut Scene)) -> Session {
     let mut scene = Scene::preset(preset).unwrap();
     edit(&mut scene);
     let dir = std::env::temp_dir().join(format!(

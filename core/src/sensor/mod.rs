@@ -637,7 +637,9 @@ impl BandPlan {
     }
 }
 
-/// A frame's working stages.
+/// A frame's working stages. One lives per frame, in place: the core has no heap to box the
+/// larger variant into.
+#[allow(clippy::large_enum_variant)]
 enum Work<'s> {
     /// Nothing to do: the frame is flagged.
     Idle(Status),

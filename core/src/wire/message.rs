@@ -87,7 +87,6 @@ impl Status {
         "locking",
         "no-lock",
     ];
-    const KNOWN: u16 = u16::MAX;
 
     /// Both sets of bits.
     pub const fn with(self, other: Status) -> Status {
@@ -302,10 +301,8 @@ impl Profile {
             1 => true,
             _ => return Err(Error::Field("joint")),
         };
+        // Every status bit has a meaning: no value is out of range.
         p.status = Status(r.u16()?);
-        if p.status.0 & !Status::KNOWN != 0 {
-            return Err(Error::Field("status"));
-        }
         p.rules = r.u16()?;
         if p.rules >> Rule::ALL.len() != 0 {
             return Err(Error::Field("rules"));
@@ -457,9 +454,6 @@ impl VerdictMsg {
         let status = Status(u16::from_le_bytes([s0, s1]));
         if rules >> Rule::ALL.len() != 0 {
             return Err(Error::Field("rules"));
-        }
-        if status.0 & !Status::KNOWN != 0 {
-            return Err(Error::Field("status"));
         }
         Ok(Self {
             frame: u16::from_le_bytes([f0, f1]),
