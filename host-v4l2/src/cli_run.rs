@@ -1292,7 +1292,8 @@ fn process_frames(
                         sensor.skip_frame(stamp, Status::BAD_FRAME);
                     }
                 }
-                let band = sensor.report().kind != FrameKind::Locking;
+                // The report's snapshot: the first frame measured from (not acquisition's).
+                let band = matches!(sensor.report().kind, FrameKind::Whole | FrameKind::Window);
                 let snapshot = band && !snapshot_taken;
                 if snapshot || !a.save.is_empty() {
                     match weld::inspect(sensor, &l, &r) {
