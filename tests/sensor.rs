@@ -21,10 +21,12 @@ type Session = (Rig, Vec<(Grey, Grey)>, Vec<(f64, f64)>);
 fn session(preset: &str, n: u64, edit: impl Fn(&mut Scene)) -> Session {
     let mut scene = Scene::preset(preset).unwrap();
     edit(&mut scene);
+    // One folder per call: the tests run side by side and each removes its own.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!(
-        "weldstereo-sensor-{preset}-{}-{}",
-        std::process::id(),
-        scene.seed
+        "weldstereo-sensor-{preset}-{}-{call}",
+        std::process::id()
     ));
     std::fs::create_dir_all(&dir).unwrap();
     let rig = Rig::new(&scene, &dir).unwrap();
