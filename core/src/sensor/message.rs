@@ -1,7 +1,7 @@
 //! A frame's wire [`Profile`] from its section, its judgement and its place along the weld.
 
 use crate::profile::section::Outcome;
-use crate::profile::FilletMeasures;
+use crate::profile::{FilletMeasures, Measures};
 use crate::quality::{Judgement, Measured};
 use crate::wire::{Profile, Status, WireFinding, MAX_POINTS};
 
@@ -31,11 +31,11 @@ pub fn toe_side<T: Copy>(m: &FilletMeasures, v: T, none: T) -> (T, T) {
 /// The measures in the wire's (and `profiles.csv`'s) columns: width, height, toe angles, area,
 /// undercuts. A fillet gives its lower leg as the width, its upper leg as the height, and its
 /// toe's angle and undercut on the toe's side.
-pub fn columns(out: &Outcome) -> Option<[f32; 7]> {
-    if let Some(m) = &out.measures {
+pub fn columns(measures: Option<&Measures>, fillet: Option<&FilletMeasures>) -> Option<[f32; 7]> {
+    if let Some(m) = measures {
         return Some(m.values());
     }
-    let m = out.fillet.as_ref()?;
+    let m = fillet?;
     let (tl, tr) = toe_side(m, m.toe_angle, f32::NAN);
     let (ul, ur) = toe_side(m, m.undercut, f32::NAN);
     Some([m.leg_lower, m.leg_upper, tl, tr, m.area, ul, ur])
@@ -84,7 +84,7 @@ pub fn profile(
     judged: Option<&Judgement>,
     points: impl Iterator<Item = (f32, f32)> + Clone,
 ) -> Profile {
-    let c = columns(out);
+    let c = columns(out.measures.as_ref(), out.fillet.as_ref());
     let col = |k: usize, scale: f32| fixed(c.and_then(|c| c.get(k).copied()), scale);
     let mut p = Profile {
         seq: h.seq,

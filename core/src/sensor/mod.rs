@@ -382,7 +382,13 @@ impl<'a> WeldSensor<'a> {
         match (st.locking, st.track) {
             (Some((next, _)), _) => {
                 let lock_bytes = self.memory.lock_on;
-                match lock_work(cfg, shared, next, lock_bytes, st.glare(cfg)) {
+                match lock_work(
+                    cfg,
+                    shared,
+                    next,
+                    lock_bytes,
+                    (&st.reproject, st.glare(cfg)),
+                ) {
                     Ok(w) => {
                         work = w;
                         rectifier =
@@ -548,13 +554,10 @@ fn lock_work<'s>(
     shared: &'s mut [u64],
     next: usize,
     lock_bytes: usize,
-    glare: u8,
+    (reproject, glare): (&Reprojection, u8),
 ) -> Result<Work<'s>, Status> {
-    let Ok(reproject) = Reprojection::new(cfg.q) else {
-        return Err(Status::NO_LOCK);
-    };
     let lock_cfg = cfg.lock_on(glare);
-    let windows = band::lock_windows(&reproject, &lock_cfg, cfg.working_range_mm);
+    let windows = band::lock_windows(reproject, &lock_cfg, cfg.working_range_mm);
     let words = (lock_bytes / 8).max(1);
     let mut locks = heapless::Vec::new();
     let mut rest = shared;
