@@ -4,7 +4,6 @@
 //! the remap nodes' +-512 px.
 
 use weldstereo_core::disparity::INVALID;
-use weldstereo_core::profile::section::SectionPoint;
 use weldstereo_core::rectify::{RectifiedRow, RectifyConfig, RemapTable, StereoRectifier};
 use weldstereo_core::sensor::{FrameKind, SensorConfig, SensorError, Stamp, WeldSensor};
 use weldstereo_core::wire::{Profile, Status};
@@ -215,25 +214,15 @@ fn configuration_errors_are_typed() {
     let base = weldstereo_host::weld::sensor_config(&rig.calib, shape, &ProfileSettings::default());
     let memory = base.memory(&tl, &tr).unwrap();
     let words = memory.arena_words();
-    let try_new = |cfg: SensorConfig, words: usize, points: usize| {
+    let try_new = |cfg: SensorConfig, words: usize| {
         let mut arena = vec![0u64; words];
-        let mut pts = vec![SectionPoint::default(); points];
-        WeldSensor::new(cfg, tl, tr, &mut arena, &mut pts)
-            .map(|_| ())
-            .err()
+        WeldSensor::new(cfg, tl, tr, &mut arena).map(|_| ()).err()
     };
-    assert_eq!(try_new(base, words, base.section_points()), None);
+    assert_eq!(try_new(base, words), None);
     assert!(matches!(
-        try_new(base, words - 1, base.section_points()),
+        try_new(base, words - 1),
         Some(SensorError::Config(ConfigError::StorageTooSmall { .. }))
     ));
-    assert_eq!(
-        try_new(base, words, 10),
-        Some(SensorError::Points {
-            needed: base.section_points(),
-            given: 10
-        })
-    );
     let cases: [(SensorConfig, &str); 5] = [
         (
             SensorConfig {

@@ -234,10 +234,14 @@ const ROW_PATHS: usize = 3;
 
 /// Semi-global matching over the left, up-left, up and up-right paths in one raster pass.
 ///
-/// Memory: two rows (previous, current) of `width + 2` slots, each slot holding the three
-/// row-crossing paths with `num + 2` entries (one `MAX` sentinel at each end of the disparity
-/// range, so the `d - 1` and `d + 1` neighbours need no branch); border slots stay zero, which
-/// starts a path with the plain matching cost. The left path keeps only the previous pixel.
+/// Memory: one row of `width + 2` slots, each slot holding the three row-crossing paths with
+/// `num + 2` entries (one `MAX` sentinel at each end of the disparity range, so the `d - 1` and
+/// `d + 1` neighbours need no branch); border slots stay zero, which starts a path with the
+/// plain matching cost. The row is updated in place, left to right: a pixel's up-right
+/// neighbour is still the previous row's, and the two slots it overwrites (its own, needed
+/// for its up path, and its left neighbour's, needed for the next pixel's up-left path) are
+/// held aside, which halves the memory of a previous and a current row. The left path keeps
+/// only the previous pixel.
 /// With [`from_right`](Aggregation::Sgm::from_right), the right path's costs of the whole row
 /// (`width * num`) and two runs of `num + 2` for its sweep.
 pub struct Sgm<'a, T> {
@@ -246,17 +250,17 @@ pub struct Sgm<'a, T> {
     p2_table: &'a mut [T],
     /// The guide row of the previous image row.
     guide: &'a mut [u8],
-    width: usize,
     num: usize,
     rows: &'a mut [T],
     mins: &'a mut [T],
+    /// The previous row's slots of the pixel in hand and its left neighbour.
+    held: &'a mut [T],
     left: &'a mut [T],
     /// The four path costs summed for the pixel in hand.
     sum: &'a mut [u16],
     /// The right path's costs of the row (empty without it), and its sweep's two runs.
     right: &'a mut [T],
     right_runs: &'a mut [T],
-    current: usize,
 }
 
 impl<'a, T: PathCost> Sgm<'a, T> {
@@ -273,15 +277,14 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             p1,
             p2_table: carver.take(256)?,
             guide: carver.take(width)?,
-            width,
             num,
-            rows: carver.take(2 * (width + 2) * slot)?,
-            mins: carver.take(2 * (width + 2) * ROW_PATHS)?,
+            rows: carver.take((width + 2) * slot)?,
+            mins: carver.take((width + 2) * ROW_PATHS)?,
+            held: carver.take(2 * slot)?,
             left: carver.take(2 * (num + 2))?,
             sum: carver.take(num)?,
             right: carver.take(right * width * num)?,
             right_runs: carver.take(right * 2 * (num + 2))?,
-            current: 0,
         };
         for (step, p) in sgm.p2_table.iter_mut().enumerate() {
             *p = p2_across(p1, p2, gamma, step as u8);
@@ -307,7 +310,6 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             }
         }
         self.mins.fill(T::default());
-        self.current = 0;
     }
 
     /// Aggregate one cost row into `out` (sum of the four path costs); always produces a row.
@@ -331,14 +333,13 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     ) -> bool {
         let (num, run) = (self.num, self.num + 2);
         let slot = ROW_PATHS * run;
-        let row_len = (self.width + 2) * slot;
-        let (rows_a, rows_b) = self.rows.split_at_mut(row_len);
-        let (mins_a, mins_b) = self.mins.split_at_mut((self.width + 2) * ROW_PATHS);
-        let (prev, cur, prev_min, cur_min) = if self.current == 0 {
-            (&*rows_b, rows_a, &*mins_b, mins_a)
-        } else {
-            (&*rows_a, rows_b, &*mins_a, mins_b)
-        };
+        let rows = &mut *self.rows;
+        let mins = &mut *self.mins;
+        let (held_a, held_b) = self.held.split_at_mut(slot.min(self.held.len()));
+        let (mut held_prev, mut held_cur) = (held_a, held_b);
+        // The border slot left of x = 0 stands in for the first pixel's up-left neighbour.
+        copy(rows.get(..slot).unwrap_or_default(), held_prev);
+        let mut held_min = [T::default(); ROW_PATHS];
         let (left_a, left_b) = self.left.split_at_mut(run);
         let (mut left_prev, mut left_cur) = (left_a, left_b);
         // The left path restarts at x = 0 of every row.
@@ -364,18 +365,24 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 across(g, pixel(above, x)),
                 across(g, pixel(above, x + 1)),
             ];
-            let ul = path(prev, x, 0, slot, run);
-            let up = path(prev, x + 1, 1, slot, run);
-            let ur = path(prev, x + 2, 2, slot, run);
+            let tail = rows.get_mut((x + 1) * slot..).unwrap_or_default();
+            let (cur_slot, after) = tail.split_at_mut(slot.min(tail.len()));
+            copy(cur_slot, held_cur);
+            let ul = path(held_prev, 0, 0, slot, run);
+            let up = path(held_cur, 0, 1, slot, run);
+            let ur = path(after, 0, 2, slot, run);
+            let own_min = [
+                at(mins, (x + 1) * ROW_PATHS),
+                at(mins, (x + 1) * ROW_PATHS + 1),
+                at(mins, (x + 1) * ROW_PATHS + 2),
+            ];
             let mins_prev = [
                 left_min,
-                at(prev_min, x * ROW_PATHS),
-                at(prev_min, (x + 1) * ROW_PATHS + 1),
-                at(prev_min, (x + 2) * ROW_PATHS + 2),
+                held_min[0],
+                own_min[1],
+                at(mins, (x + 2) * ROW_PATHS + 2),
             ];
-            let cur_slot = cur
-                .get_mut((x + 1) * slot..(x + 2) * slot)
-                .unwrap_or_default();
+            held_min = own_min;
             let (o_ul, rest) = cur_slot.split_at_mut(run.min(cur_slot.len()));
             let (o_up, o_ur) = rest.split_at_mut(run.min(rest.len()));
             let kernel = if crate::BLOCKS && num.is_multiple_of(LANES) {
@@ -392,7 +399,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 s,
             );
             left_min = m[0];
-            if let Some(dst) = cur_min.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
+            if let Some(dst) = mins.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
                 dst.copy_from_slice(&m[1..]);
             }
             if let Some(r) = right.next() {
@@ -402,11 +409,11 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             }
             each(x, s);
             core::mem::swap(&mut left_prev, &mut left_cur);
+            core::mem::swap(&mut held_prev, &mut held_cur);
         }
         for (a, &g) in self.guide.iter_mut().zip(guide) {
             *a = g;
         }
-        self.current ^= 1;
         true
     }
 }
@@ -479,6 +486,12 @@ fn reset_sentinels<T: PathCost>(path: &mut [T]) {
 #[inline(always)]
 fn at<T: PathCost>(v: &[T], i: usize) -> T {
     v.get(i).copied().unwrap_or_default()
+}
+
+fn copy<T: Copy>(from: &[T], to: &mut [T]) {
+    for (t, &f) in to.iter_mut().zip(from) {
+        *t = f;
+    }
 }
 
 #[inline(always)]

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use weldstereo_core::profile::levels::Level;
-use weldstereo_core::profile::section::SectionConfig;
+use weldstereo_core::profile::section::{SectionConfig, SectionPoint};
 use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
     Joint, Judgement, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict, WeldJudge,
@@ -1112,22 +1112,24 @@ struct Summary {
     weld: Option<WeldVerdict>,
 }
 
-/// The core weld sensor's memory per stage, bytes (lock-on and the band matcher share one
-/// region: `shared`).
+/// The core weld sensor's memory per stage, bytes: one arena. Lock-on's windows
+/// (`lock_on_windows` of `lock_on_window` each) and the band's stages (row store, waiting rows,
+/// band matcher, samples) share one region, `shared`; the section's points reuse the samples'
+/// memory.
 #[derive(Serialize)]
 struct SensorMemory {
     rectifier: usize,
     folded_table: usize,
     band_matcher: usize,
     lock_on_window: usize,
-    shared: usize,
+    lock_on_windows: usize,
     row_store: usize,
     waiting_rows: usize,
-    samples: usize,
+    samples_then_points: usize,
+    shared: usize,
     section_bins: usize,
     matcher_row: usize,
     section_points: usize,
-    arena: usize,
     total: usize,
 }
 
@@ -1138,14 +1140,14 @@ impl SensorMemory {
             folded_table: m.folded_table,
             band_matcher: m.matcher,
             lock_on_window: m.lock_on,
-            shared: m.shared(),
+            lock_on_windows: m.lock_windows(),
             row_store: m.store,
             waiting_rows: m.waiting,
-            samples: m.samples,
+            samples_then_points: m.samples,
+            shared: m.shared(),
             section_bins: m.bins,
             matcher_row: m.out_row,
-            section_points: m.section_points,
-            arena: m.arena_words() * 8,
+            section_points: m.samples / std::mem::size_of::<SectionPoint>(),
             total: m.total(),
         }
     }
@@ -1745,11 +1747,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         px_per_mm_height: resolution,
         plate_disparity_plane: [p.a, p.b, p.c],
         working_memory_bytes: memory.total(),
-        section_memory_bytes: memory.store
-            + memory.samples
-            + memory.bins
-            + memory.section_points
-            + memory.waiting,
+        section_memory_bytes: memory.store + memory.samples + memory.bins + memory.waiting,
         sensor_memory: SensorMemory::of(&memory),
         section_points_dropped: counts.points_dropped,
         section_rows_unkept: counts.rows_unkept,

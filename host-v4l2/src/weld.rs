@@ -12,7 +12,7 @@ use weldstereo_core::disparity::INVALID;
 use weldstereo_core::geometry::{Plane, Reprojection};
 use weldstereo_core::lockon::{Lock, LockOn, LockOnConfig};
 use weldstereo_core::profile::levels::Level;
-use weldstereo_core::profile::section::{Pinhole, SectionConfig, SectionPoint};
+use weldstereo_core::profile::section::{Pinhole, SectionConfig};
 use weldstereo_core::profile::{FilletMeasures, Measures, Pool};
 use weldstereo_core::quality::SpecSource;
 use weldstereo_core::rectify::{RectifiedRow, RemapTable, StereoRectifier, TableShape};
@@ -395,13 +395,12 @@ pub fn sensor_config(cal: &Calibration, shape: TableShape, s: &ProfileSettings) 
 }
 
 /// What the host holds for the core weld sensor: the base remap tables fitted from the
-/// calibration, the arena and the point buffer.
+/// calibration and the arena.
 pub struct SensorParts {
     cfg: SensorConfig,
     left: Vec<i16>,
     right: Vec<i16>,
     arena: Vec<u64>,
-    points: Vec<SectionPoint>,
     memory: Memory,
 }
 
@@ -422,7 +421,6 @@ impl SensorParts {
             left,
             right,
             arena: vec![0; memory.arena_words()],
-            points: vec![SectionPoint::default(); cfg.section_points()],
             memory,
         })
     }
@@ -437,7 +435,7 @@ impl SensorParts {
         let shape = self.cfg.shape;
         let left = RemapTable::new(shape, &self.left)?;
         let right = RemapTable::new(shape, &self.right)?;
-        WeldSensor::new(self.cfg, left, right, &mut self.arena, &mut self.points)
+        WeldSensor::new(self.cfg, left, right, &mut self.arena)
             .map_err(|e| Error(format!("weld sensor: {e}")))
     }
 }

@@ -45,6 +45,18 @@ impl<'a> Samples<'a> {
         }
     }
 
+    /// The buffer back, for the next stage to use.
+    ///
+    /// ```
+    /// use weldstereo_core::lockon::survey::Samples;
+    /// let mut buf = [[0.0f32; 3]; 4];
+    /// let s = Samples::new(&mut buf);
+    /// assert_eq!(s.into_buf().len(), 4);
+    /// ```
+    pub fn into_buf(self) -> &'a mut [[f32; 3]] {
+        self.buf
+    }
+
     /// An empty set over `buf` for a `width` x `height` frame: every [`SAMPLE_STEP`]th row
     /// where the buffer holds them all, else every row a multiple of that apart so that it
     /// does (a buffer of [`capacity_for`](Self::capacity_for) fits any height).

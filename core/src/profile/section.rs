@@ -344,7 +344,8 @@ const PLACE_REACH: [f32; 2] = [3.0, 20.0];
 
 /// A point of the cross-section, mm: across and along the weld on the plate, and its height
 /// above the plate.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
 pub struct SectionPoint {
     /// Across the weld.
     pub across: f32,
@@ -353,7 +354,7 @@ pub struct SectionPoint {
     /// Above the plate.
     pub height: f32,
     /// The image column it was seen in.
-    pub column: u16,
+    pub column: u32,
 }
 
 /// The caller's memory for one section: its points, and the resampled profile's bins.
@@ -823,7 +824,7 @@ impl Scene {
         let p = self.reproject.point(u as f32, v as f32, disp.at(u, v))?;
         let point = axes.point([p.x, p.y, p.z], self.plate.height(p));
         Some(SectionPoint {
-            column: u16::try_from(u).unwrap_or(u16::MAX),
+            column: u32::try_from(u).unwrap_or(u32::MAX),
             ..point
         })
     }
@@ -1224,10 +1225,10 @@ fn columns_within(pts: &[SectionPoint], range: (f32, f32)) -> Option<Range<usize
     let inside = pts
         .iter()
         .filter(|p| (range.0..=range.1).contains(&p.across));
-    let (lo, hi) = inside.fold((u16::MAX, 0), |(lo, hi), p| {
+    let (lo, hi) = inside.fold((u32::MAX, 0), |(lo, hi), p| {
         (lo.min(p.column), hi.max(p.column))
     });
-    (lo <= hi).then(|| usize::from(lo)..usize::from(hi) + 1)
+    (lo <= hi).then(|| lo as usize..hi as usize + 1)
 }
 
 fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {

@@ -2,7 +2,6 @@
 
 use crate::aggregate::Aggregation;
 use crate::error::ConfigError;
-use crate::lockon::survey::Samples;
 use crate::lockon::LockOnConfig;
 use crate::pipeline::StereoConfig;
 use crate::profile::levels::Level;
@@ -19,10 +18,11 @@ pub const WORKING_RANGE_MM: (f32, f32) = (80.0, 400.0);
 /// Frames each measure's median is taken over by default: 1 mm of weld at 30 fps and 6 mm/s,
 /// the default slab's thickness.
 pub const SMOOTH_FRAMES: usize = 5;
-/// Section points kept per image column: 16 rows' worth, twice the most seen (5,335 points on
-/// 640 columns over the four presets' 40-frame sessions).
-pub const SECTION_POINTS_PER_COLUMN: usize = 16;
-/// Bins of a resampled section: 819 mm at the default 0.1 mm.
+/// Rows of disparity samples a whole frame keeps by default: every 8th row of a 480-row frame.
+/// Their memory holds 7,200 section points at 640 columns, more than the most seen (5,335 over
+/// the four presets' 40-frame sessions).
+pub const SAMPLE_ROWS: usize = 60;
+/// Most bins of a resampled section: 819 mm at the default 0.1 mm.
 pub const SECTION_BINS: usize = 8192;
 /// Raw rows of slack per camera in the rectifier's rings over what the base tables need: a
 /// folded right table reads the base table's rows at shifted columns.
@@ -87,6 +87,10 @@ pub struct SensorConfig {
     pub max_ring_rows: usize,
     /// Disparity rows the section's store keeps (a window's rows, or a whole frame's two rings).
     pub store_rows: usize,
+    /// Rows of disparity samples a whole frame keeps for the joint survey and the plate's
+    /// refit (every [`SAMPLE_STEP`](crate::lockon::survey::SAMPLE_STEP)th column); the same
+    /// memory then holds the section's points.
+    pub sample_rows: usize,
     /// The weld spec each profile is judged against.
     pub spec: Option<SpecSource>,
     /// Travel speed, mm/s: places each profile along the weld from its timestamp.
@@ -122,9 +126,10 @@ impl SensorConfig {
             smooth_frames: SMOOTH_FRAMES,
             working_range_mm: WORKING_RANGE_MM,
             tracking: true,
-            max_disparities: 128,
+            max_disparities: 80,
             max_ring_rows: 128,
             store_rows: 448,
+            sample_rows: SAMPLE_ROWS,
             spec: None,
             travel_mm_s: None,
             positions: false,
@@ -161,9 +166,31 @@ impl SensorConfig {
         }
     }
 
-    /// Section points the caller's point buffer must hold.
+    /// Section points a frame can measure from: the samples' memory, reused once the plate is
+    /// refitted.
     pub const fn section_points(&self) -> usize {
-        self.shape.width * SECTION_POINTS_PER_COLUMN
+        self.samples_bytes() / core::mem::size_of::<SectionPoint>()
+    }
+
+    const fn samples_bytes(&self) -> usize {
+        12 * self
+            .shape
+            .width
+            .div_ceil(crate::lockon::survey::SAMPLE_STEP)
+            * self.sample_rows
+    }
+
+    /// Bins of the resampled section: the image's width on a plate at the far end of the
+    /// working range, at the section's spacing.
+    fn section_bins(&self) -> usize {
+        let fx = f64::from(self.camera.f);
+        let span_mm = self.shape.width as f64 * f64::from(self.working_range_mm.1) / fx;
+        let bins = libm::ceil(span_mm / f64::from(self.section.spacing_mm));
+        if bins.is_finite() && bins > 0.0 {
+            (bins as usize).saturating_add(1).min(SECTION_BINS)
+        } else {
+            SECTION_BINS
+        }
     }
 
     /// Check the settings and size the arena for these base tables.
@@ -176,7 +203,7 @@ impl SensorConfig {
         if left.shape() != self.shape || right.shape() != self.shape {
             return Err(ConfigError::TableMismatch.into());
         }
-        if self.store_rows == 0 || self.max_disparities < 16 {
+        if self.store_rows == 0 || self.max_disparities < 16 || self.sample_rows == 0 {
             return Err(SensorError::Memory);
         }
         crate::profile::smooth::Smoother::new(self.smooth_frames)?;
@@ -191,6 +218,7 @@ impl SensorConfig {
         let matcher = band.working_memory_words()?;
         let lock = self.lock_on(GLARE).working_memory_words()?;
         let words = |bytes: usize| bytes.div_ceil(8);
+        let bins = self.section_bins();
         Ok(Memory {
             rectifier: rect * 8,
             folded_table: words(2 * self.shape.entries()) * 8,
@@ -198,23 +226,25 @@ impl SensorConfig {
             lock_on: lock * 8,
             store: words(2 * self.store_rows * w) * 8,
             waiting: words((band.latency_rows() + 2) * w) * 8,
-            samples: words(12 * Samples::capacity_for(w, self.shape.height)) * 8,
-            bins: (words(4 * SECTION_BINS) + words(2 * SECTION_BINS)) * 8,
+            samples: words(self.samples_bytes()) * 8,
+            bins: (words(4 * bins) + words(2 * bins)) * 8,
             out_row: words(2 * w) * 8,
-            section_points: self.section_points() * core::mem::size_of::<SectionPoint>(),
+            section_bins: bins,
         })
     }
 }
 
-/// The sensor's memory, bytes per stage. Lock-on and band matching never run in the same frame,
-/// so they share one region ([`shared`](Self::shared)).
+/// The sensor's memory, bytes per stage: one arena. A frame either locks on or matches a band,
+/// so lock-on's windows and the band's stages (the store, the waiting rows, the matcher, the
+/// samples) share one region ([`shared`](Self::shared)); the section's points reuse the
+/// samples' memory once the plate is refitted.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Memory {
     /// The rectifier's rings and output rows.
     pub rectifier: usize,
     /// The right remap table with the plate folded in.
     pub folded_table: usize,
-    /// The band matcher at its most disparities.
+    /// The band matcher at its most disparities over the whole width.
     pub matcher: usize,
     /// One lock-on window's coarse matcher and samples.
     pub lock_on: usize,
@@ -222,38 +252,47 @@ pub struct Memory {
     pub store: usize,
     /// Left rows waiting for their disparity rows on whole frames.
     pub waiting: usize,
-    /// A whole frame's disparity samples (the joint survey, the plate's refit).
+    /// A whole frame's disparity samples (the joint survey, the plate's refit), then the
+    /// section's points.
     pub samples: usize,
     /// The resampled section's bins.
     pub bins: usize,
     /// One matcher output row.
     pub out_row: usize,
-    /// The section's points (the caller's second buffer).
-    pub section_points: usize,
+    /// Bins of the resampled section.
+    pub section_bins: usize,
 }
 
 impl Memory {
+    /// The band's stages together: the store, the waiting rows, the matcher and the samples.
+    ///
+    /// ```
+    /// use weldstereo_core::sensor::Memory;
+    /// let m = Memory { store: 8, waiting: 8, matcher: 16, samples: 24, lock_on: 40, ..Memory::default() };
+    /// assert_eq!((m.band(), m.shared()), (56, 56));
+    /// ```
+    pub fn band(&self) -> usize {
+        self.store + self.waiting + self.matcher + self.samples
+    }
+
     /// The region lock-on and band matching share, bytes.
     pub fn shared(&self) -> usize {
-        self.matcher.max(self.lock_on)
+        self.band().max(self.lock_on)
+    }
+
+    /// Lock-on windows one frame runs side by side in the shared region.
+    pub fn lock_windows(&self) -> usize {
+        (self.shared() / self.lock_on.max(1)).min(MAX_PARALLEL_LOCKS)
     }
 
     /// The arena [`WeldSensor::new`](super::WeldSensor::new) takes, in `u64` words.
     pub fn arena_words(&self) -> usize {
-        (self.rectifier
-            + self.folded_table
-            + self.shared()
-            + self.store
-            + self.waiting
-            + self.samples
-            + self.bins
-            + self.out_row)
-            / 8
+        (self.rectifier + self.folded_table + self.shared() + self.bins + self.out_row) / 8
     }
 
-    /// All the sensor's memory, the point buffer included, bytes.
+    /// All the sensor's memory, bytes.
     pub fn total(&self) -> usize {
-        self.arena_words() * 8 + self.section_points
+        self.arena_words() * 8
     }
 }
 
@@ -264,15 +303,9 @@ pub enum SensorError {
     Config(ConfigError),
     /// The weld spec.
     Spec(SpecError),
-    /// A memory setting is zero or too small (`store_rows`, `max_disparities`).
+    /// A memory setting is zero or too small (`store_rows`, `sample_rows`,
+    /// `max_disparities`).
     Memory,
-    /// The point buffer is shorter than [`SensorConfig::section_points`].
-    Points {
-        /// Points needed.
-        needed: usize,
-        /// Points given.
-        given: usize,
-    },
 }
 
 impl From<ConfigError> for SensorError {
@@ -294,14 +327,8 @@ impl core::fmt::Display for SensorError {
             Self::Spec(e) => write!(f, "spec: {e}"),
             Self::Memory => write!(
                 f,
-                "store_rows must be at least 1 and max_disparities at least 16"
+                "store_rows and sample_rows must be at least 1 and max_disparities at least 16"
             ),
-            Self::Points { needed, given } => {
-                write!(
-                    f,
-                    "the point buffer holds {given} section points, the sensor needs {needed}"
-                )
-            }
         }
     }
 }

@@ -18,8 +18,8 @@
 //! the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
 //! goes back to the old plate if no new one is found), an unreadable frame is skipped
 //! ([`WeldSensor::skip_frame`]). The memory is one caller-provided arena of
-//! [`Memory::arena_words`] and a point buffer of [`SensorConfig::section_points`]; lock-on and
-//! band matching share their region.
+//! [`Memory::arena_words`]: lock-on's windows and the band's stages share one region, and the
+//! section's points reuse the samples' memory once the plate is refitted.
 
 pub mod band;
 mod config;
@@ -31,7 +31,7 @@ use core::ops::Range;
 
 pub use config::{
     band_matcher, Memory, SensorConfig, SensorError, GLARE, MAX_PARALLEL_LOCKS, RING_SLACK_ROWS,
-    SECTION_BINS, SECTION_POINTS_PER_COLUMN, SMOOTH_FRAMES, WORKING_RANGE_MM,
+    SAMPLE_ROWS, SECTION_BINS, SMOOTH_FRAMES, WORKING_RANGE_MM,
 };
 
 use crate::disparity::INVALID;
@@ -110,6 +110,9 @@ pub struct Counts {
     pub rows_unkept: usize,
     /// Disparity rows refused by the section's store (out of order), per frame flagged.
     pub rows_refused: usize,
+    /// Most rows one frame's section asked its store to keep (whole frames: both rings;
+    /// windows: the rows matched), before the store's capacity.
+    pub store_rows_asked: usize,
 }
 
 /// One frame's result.
@@ -177,18 +180,14 @@ struct State {
     derived: Option<(u8, u8)>,
 }
 
-/// The arena's regions.
+/// The arena's regions; `shared` is carved anew by each frame, for lock-on or the band.
 struct Regions<'a> {
     rect: &'a mut [u64],
     folded: &'a mut [i16],
     shared: &'a mut [u64],
-    store: &'a mut [u16],
-    waiting: &'a mut [u8],
-    samples: &'a mut [[f32; 3]],
     heights: &'a mut [f32],
     counts: &'a mut [u16],
     out_row: &'a mut [u16],
-    points: &'a mut [SectionPoint],
 }
 
 /// The weld sensor (see the [module](self) docs).
@@ -202,40 +201,23 @@ pub struct WeldSensor<'a> {
 }
 
 impl<'a> WeldSensor<'a> {
-    /// Build the sensor over the base remap tables (which may live in flash), `arena` (at least
-    /// [`Memory::arena_words`] of [`SensorConfig::memory`]) and `points` (at least
-    /// [`SensorConfig::section_points`]).
+    /// Build the sensor over the base remap tables (which may live in flash) and `arena` (at
+    /// least [`Memory::arena_words`] of [`SensorConfig::memory`]).
     pub fn new(
         cfg: SensorConfig,
         left: RemapTable<'a>,
         right: RemapTable<'a>,
         arena: &'a mut [u64],
-        points: &'a mut [SectionPoint],
     ) -> Result<Self, SensorError> {
         let memory = cfg.memory(&left, &right)?;
-        if points.len() < cfg.section_points() {
-            return Err(SensorError::Points {
-                needed: cfg.section_points(),
-                given: points.len(),
-            });
-        }
         let mut c = Carver::with_at_least(arena, memory.arena_words())?;
-        let samples = c.take::<f32>(memory.samples / 4)?;
-        let samples: &mut [[f32; 3]] = bytemuck::try_cast_slice_mut(
-            samples.get_mut(..samples.len() / 3 * 3).unwrap_or_default(),
-        )
-        .map_err(|_| SensorError::Memory)?;
         let mem = Regions {
             rect: c.take(memory.rectifier / 8)?,
             folded: c.take(cfg.shape.entries())?,
             shared: c.take(memory.shared() / 8)?,
-            store: c.take(cfg.store_rows * cfg.shape.width)?,
-            waiting: c.take(memory.waiting)?,
-            samples,
-            heights: c.take(SECTION_BINS)?,
-            counts: c.take(SECTION_BINS)?,
+            heights: c.take(memory.section_bins)?,
+            counts: c.take(memory.section_bins)?,
             out_row: c.take(cfg.shape.width)?,
-            points,
         };
         let rules = match &cfg.spec {
             Some(s) => Some((false, Rules::new(s, quality::Joint::Butt, placed(&cfg))?)),
@@ -363,17 +345,14 @@ impl<'a> WeldSensor<'a> {
     pub fn start_frame(&mut self, stamp: Stamp) -> Frame<'_> {
         let cfg = &self.cfg;
         let st = &mut self.st;
+        let memory = self.memory;
         let Regions {
             rect,
             folded,
             shared,
-            store,
-            waiting,
-            samples,
             heights,
             counts,
             out_row,
-            points,
         } = &mut self.mem;
         let frame = st.frame;
         st.frame += 1;
@@ -381,7 +360,7 @@ impl<'a> WeldSensor<'a> {
         let mut rectifier = None;
         match (st.locking, st.track) {
             (Some((next, _)), _) => {
-                let lock_bytes = self.memory.lock_on;
+                let lock_bytes = memory.lock_on;
                 match lock_work(
                     cfg,
                     shared,
@@ -399,16 +378,11 @@ impl<'a> WeldSensor<'a> {
             }
             (None, Some(t)) => {
                 let plan = BandPlan::for_frame(cfg, st, &t);
-                let band = BandRegions {
-                    folded,
-                    rect,
-                    shared,
-                    store,
-                    waiting,
-                    samples,
-                    out_row,
-                };
-                match start_band(cfg, st, plan, &t, (self.left, self.right), band) {
+                let band = BandRegions::carve(&memory, cfg, folded, rect, shared, out_row);
+                match band
+                    .ok_or(Status::NO_LOCK)
+                    .and_then(|band| start_band(cfg, st, plan, &t, (self.left, self.right), band))
+                {
                     Ok((r, w)) => {
                         rectifier = Some(r);
                         work = Work::Band(w);
@@ -426,11 +400,7 @@ impl<'a> WeldSensor<'a> {
             rect: rectifier,
             work,
             failed: None,
-            storage: SectionStorage {
-                points,
-                heights,
-                counts,
-            },
+            bins: (heights, counts),
         }
     }
 }
@@ -439,11 +409,41 @@ impl<'a> WeldSensor<'a> {
 struct BandRegions<'s> {
     folded: &'s mut [i16],
     rect: &'s mut [u64],
-    shared: &'s mut [u64],
+    matcher: &'s mut [u64],
     store: &'s mut [u16],
     waiting: &'s mut [u8],
     samples: &'s mut [[f32; 3]],
     out_row: &'s mut [u16],
+}
+
+impl<'s> BandRegions<'s> {
+    /// The band's stages carved from the shared region.
+    fn carve(
+        memory: &Memory,
+        cfg: &SensorConfig,
+        folded: &'s mut [i16],
+        rect: &'s mut [u64],
+        shared: &'s mut [u64],
+        out_row: &'s mut [u16],
+    ) -> Option<Self> {
+        let mut c = Carver::with_at_least(shared, memory.band() / 8).ok()?;
+        let samples = c.take::<f32>(memory.samples / 4).ok()?;
+        let samples = bytemuck::try_cast_slice_mut(
+            samples
+                .get_mut(..samples.len() / 12 * 12)
+                .unwrap_or_default(),
+        )
+        .ok()?;
+        Some(Self {
+            folded,
+            rect,
+            samples,
+            store: c.take(cfg.store_rows * cfg.shape.width).ok()?,
+            waiting: c.take(memory.waiting).ok()?,
+            matcher: c.take(memory.matcher / 8).ok()?,
+            out_row,
+        })
+    }
 }
 
 /// A band frame's stages: the band's plane folded into the right table (once per band), the
@@ -476,7 +476,7 @@ fn start_band<'s>(
         rect.set_left_rows(win.left.clone());
     }
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
-    let matcher = StereoMatcher::new(m, mem.shared).map_err(|_| Status::NO_LOCK)?;
+    let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
     let scene = st.scene(cfg, t);
     let whole = plan.window.is_none();
     let reach = if whole {
@@ -484,12 +484,13 @@ fn start_band<'s>(
     } else {
         (0, 0)
     };
-    let store_rows = if whole {
+    let asked = if whole {
         (2 * ring_rows(reach)).min(plan.rows.len())
     } else {
         plan.rows.len()
-    }
-    .min(cfg.store_rows);
+    };
+    st.counts.store_rows_asked = st.counts.store_rows_asked.max(asked);
+    let store_rows = asked.min(cfg.store_rows);
     let store = RowStore::new(
         mem.store.get_mut(..store_rows * w).unwrap_or_default(),
         w,
@@ -507,7 +508,11 @@ fn start_band<'s>(
         FrameSection::new(scene, store)
     };
     section.start(plan.rows.clone());
-    let samples = whole.then(|| Samples::for_frame(mem.samples, w, h));
+    let (samples, spare) = if whole {
+        (Some(Samples::for_frame(mem.samples, w, h)), None)
+    } else {
+        (None, Some(mem.samples))
+    };
     mem.out_row.fill(INVALID);
     let next = plan.rows.start;
     Ok((
@@ -517,6 +522,7 @@ fn start_band<'s>(
             matcher,
             section,
             samples,
+            spare,
             row: mem.out_row,
             next,
             refused: None,
@@ -663,6 +669,8 @@ struct BandWork<'s> {
     matcher: StereoMatcher<'s>,
     section: FrameSection<'s>,
     samples: Option<Samples<'s>>,
+    /// The samples' memory on a frame without samples (the points go there).
+    spare: Option<&'s mut [[f32; 3]]>,
     row: &'s mut [u16],
     next: usize,
     refused: Option<usize>,
@@ -677,7 +685,8 @@ pub struct Frame<'s> {
     rect: Option<StereoRectifier<'s>>,
     work: Work<'s>,
     failed: Option<RowError>,
-    storage: SectionStorage<'s>,
+    /// The resampled section's bins: heights, counts.
+    bins: (&'s mut [f32], &'s mut [u16]),
 }
 
 impl<'s> Frame<'s> {
@@ -796,7 +805,7 @@ impl<'s> Frame<'s> {
             stamp,
             work,
             failed,
-            mut storage,
+            bins: (heights, counts),
             ..
         } = self;
         let (kind, mut out) = match work {
@@ -815,7 +824,7 @@ impl<'s> Frame<'s> {
                 FrameKind::Locking,
                 st.finish_lock(cfg, first, total, &mut locks),
             ),
-            Work::Band(b) => st.finish_band(cfg, b, &mut storage),
+            Work::Band(b) => st.finish_band(cfg, b, (&mut *heights, &mut *counts)),
         };
         if failed.is_some() {
             out.flags.insert(Status::BAD_FRAME);
@@ -825,7 +834,7 @@ impl<'s> Frame<'s> {
             st.derived = Some(d);
         }
         let raw = st.after(kind, &mut out);
-        st.conclude(cfg, frame, kind, stamp, out, raw, storage.heights);
+        st.conclude(cfg, frame, kind, stamp, out, raw, heights);
         &st.report
     }
 }
@@ -1009,7 +1018,7 @@ impl State {
         &mut self,
         cfg: &SensorConfig,
         mut b: BandWork<'_>,
-        storage: &mut SectionStorage<'_>,
+        (heights, counts): (&mut [f32], &mut [u16]),
     ) -> (FrameKind, Outcome) {
         b.drain();
         let kind = b.plan.kind;
@@ -1047,7 +1056,20 @@ impl State {
         let travel = b.plan.window.as_ref().map(|_| self.travel);
         let columns = b.plan.columns.clone();
         let mut direction = self.weld_direction;
-        let mut out = b.section.finish(columns, travel, &mut direction, storage);
+        // The plate is refitted: the samples' memory now holds the section's points.
+        let buf = samples.map(Samples::into_buf).or(b.spare.take());
+        let buf = buf.unwrap_or_default();
+        let n = buf.len() / 4 * 4;
+        let points: &mut [SectionPoint] =
+            bytemuck::try_cast_slice_mut(buf.get_mut(..n).unwrap_or_default()).unwrap_or_default();
+        let mut storage = SectionStorage {
+            points,
+            heights,
+            counts,
+        };
+        let mut out = b
+            .section
+            .finish(columns, travel, &mut direction, &mut storage);
         if let Some(y) = b.refused {
             let _ = y;
             self.counts.rows_refused += 1;
