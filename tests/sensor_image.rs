@@ -53,15 +53,12 @@ fn mock() -> &'static (Calibration, Vec<u8>) {
         let scene = Scene::load("bead-on-plate").unwrap();
         let cal = Rig::new(&scene, &dir).unwrap().calib;
         std::fs::remove_dir_all(&dir).unwrap();
-        let settings = ProfileSettings::default();
-        let bytes = sensor_image::build(
-            &cal,
-            DEFAULT_GRID_LOG2,
-            &settings,
-            Some(6.0),
-            Some(iso_spec()),
-        )
-        .unwrap();
+        let settings = ProfileSettings {
+            travel_mm_s: Some(6.0),
+            spec: Some(iso_spec().source),
+            ..ProfileSettings::default()
+        };
+        let bytes = sensor_image::build(&cal, DEFAULT_GRID_LOG2, &settings).unwrap();
         (cal, bytes)
     })
 }
@@ -176,7 +173,7 @@ fn set_record(payload: &mut Vec<u8>, key: u16, kind: u8, value: &[u8]) {
 fn round_trip_of_the_mock_gives_every_field_and_the_hosts_tables() {
     let (cal, bytes) = mock();
     let img = parse(bytes).unwrap();
-    assert_eq!(img.version(), (1, 0));
+    assert_eq!(img.version(), (1, 1));
     assert_eq!(img.bytes().len(), bytes.len());
     assert_eq!(img.checksum().to_le_bytes(), bytes[12..16]);
     let g = img.geometry();
@@ -211,7 +208,10 @@ fn round_trip_of_the_mock_gives_every_field_and_the_hosts_tables() {
         &MatcherSettings::from_config(&band_config(0, 0))
     );
     assert_eq!(img.stereo_config(48), band_config(640, 48));
-    let weld = sensor_image::weld_settings(&ProfileSettings::default(), Some(6.0));
+    let weld = sensor_image::weld_settings(&ProfileSettings {
+        travel_mm_s: Some(6.0),
+        ..ProfileSettings::default()
+    });
     assert_eq!(img.weld(), &weld);
     assert_eq!(img.spec(), Some(&iso_spec()));
     let rules = img.spec().unwrap().rules::<8>(Joint::Fillet).unwrap();
@@ -244,7 +244,7 @@ fn copied_source(img: &SensorImage<'_>, u: usize, v: usize) -> Option<(i32, i32)
 #[test]
 fn run_defaults_are_the_cores_and_the_small_image_round_trips() {
     assert_eq!(
-        sensor_image::weld_settings(&ProfileSettings::default(), None),
+        sensor_image::weld_settings(&ProfileSettings::default()),
         WeldSettings::default()
     );
     let mut tables = Default::default();
@@ -377,6 +377,59 @@ fn a_newer_minor_with_unknown_sections_and_keys_parses() {
     let mut flash = b.clone();
     flash.extend([0xFF; 1000]);
     assert_eq!(parse(&flash).unwrap().bytes(), &b[..]);
+}
+
+#[test]
+fn a_1_0_image_without_the_keys_of_1_1_reads_with_their_defaults() {
+    let mut tables = Default::default();
+    let small = small_parts(&mut tables);
+    let parts = SensorImageParts {
+        weld: WeldSettings {
+            tracking: false,
+            positions: true,
+            pool_fixed: Some(180),
+            glare_fixed: Some(240),
+            working_range_mm: (100.0, 300.0),
+            ..small.weld
+        },
+        ..small
+    };
+    let bytes = encode(&parts);
+    let img = parse(&bytes).unwrap();
+    assert_eq!(img.weld(), &parts.weld);
+    // The weld section as format 1.0 wrote it: the keys of 1.1 left out, minor 0.
+    let mut old = edit_section(&bytes, tag::WELD, |p| {
+        for key in 0x000C..=0x0011 {
+            drop_record(p, key);
+        }
+    });
+    old[6] = 0;
+    image::seal(&mut old).unwrap();
+    let img = parse(&old).unwrap();
+    assert_eq!(img.version(), (1, 0));
+    assert_eq!(
+        img.weld(),
+        &WeldSettings {
+            tracking: true,
+            positions: false,
+            pool_fixed: None,
+            glare_fixed: None,
+            working_range_mm: weldstereo_core::sensor::WORKING_RANGE_MM,
+            ..parts.weld
+        }
+    );
+    // Six records more in 1.1: 48 bytes with both levels fixed (40 with them auto, a NONE
+    // record being 4 bytes).
+    let len = |b: &[u8]| {
+        parse(b)
+            .unwrap()
+            .sections()
+            .find(|s| s.tag == tag::WELD)
+            .unwrap()
+            .payload
+            .len()
+    };
+    assert_eq!((len(&old), len(&bytes)), (104, 152));
 }
 
 #[test]
@@ -654,6 +707,27 @@ fn values_out_of_range_are_refused_by_name() {
             "weld.travel_mm_s",
         ),
         (
+            weld(WeldSettings {
+                working_range_mm: (0.0, 400.0),
+                ..w
+            }),
+            "weld.working_near_mm",
+        ),
+        (
+            weld(WeldSettings {
+                working_range_mm: (80.0, 80.0),
+                ..w
+            }),
+            "weld.working_far_mm",
+        ),
+        (
+            weld(WeldSettings {
+                working_range_mm: (80.0, 20_000.0),
+                ..w
+            }),
+            "weld.working_far_mm",
+        ),
+        (
             SensorImageParts {
                 geometry: Geometry {
                     raw_width: 1,
@@ -679,6 +753,47 @@ fn values_out_of_range_are_refused_by_name() {
         assert_eq!(p.check(), Err(want), "{field}");
         assert_eq!(parse(&encode(&p)).unwrap_err(), want, "{field}");
     }
+    // The fixed levels of 1.1 are grey levels.
+    let bytes = encode(&parts);
+    for (key, field) in [(0x000E, "weld.pool_fixed"), (0x000F, "weld.glare_fixed")] {
+        let b = edit_section(&bytes, tag::WELD, |p| {
+            set_record(p, key, kind::U32, &256u32.to_le_bytes())
+        });
+        assert_eq!(
+            parse(&b).unwrap_err(),
+            ImageError::OutOfRange { field },
+            "{field}"
+        );
+    }
+    let b = edit_section(&bytes, tag::WELD, |p| {
+        set_record(p, 0x000C, kind::BOOL, &[2])
+    });
+    assert_eq!(
+        parse(&b).unwrap_err(),
+        ImageError::OutOfRange {
+            field: "weld.tracking"
+        }
+    );
+    let b = edit_section(&bytes, tag::WELD, |p| {
+        set_record(p, 0x0010, kind::F32, &f32::NAN.to_le_bytes())
+    });
+    assert_eq!(
+        parse(&b).unwrap_err(),
+        ImageError::NotFinite {
+            field: "weld.working_near_mm"
+        }
+    );
+    let b = edit_section(&bytes, tag::WELD, |p| {
+        set_record(p, 0x000D, kind::U32, &[0; 4])
+    });
+    assert_eq!(
+        parse(&b).unwrap_err(),
+        ImageError::KeyType {
+            field: "weld.positions",
+            kind: kind::U32,
+            len: 4
+        }
+    );
     // Refused by the core's own checks.
     let mut g = parts.geometry;
     g.shape.step_log2 = 9;
@@ -991,6 +1106,9 @@ fn every_error_has_a_one_line_message() {
         ImageError::BufferTooSmall { needed: 10 },
         ImageError::TooLarge,
         ImageError::Unaligned,
+        ImageError::Mismatch {
+            field: "spec.placed",
+        },
     ];
     let mut texts: Vec<String> = all.iter().map(|e| e.to_string()).collect();
     for t in &texts {

@@ -5,8 +5,10 @@ use clap::{Args, Subcommand};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
+use weldstereo_core::rectify::RemapTable;
 use weldstereo_core::rectify::COORD_FRAC_BITS;
-use weldstereo_core::sensor::image::{tag, SensorImage, SpecSettings};
+use weldstereo_core::sensor::image::{tag, SensorImage};
+use weldstereo_core::sensor::SensorConfig;
 use weldstereo_host::calib::{Calibration, LoadOptions, DEFAULT_GRID_LOG2};
 use weldstereo_host::config::Config;
 use weldstereo_host::image_io;
@@ -146,6 +148,14 @@ pub struct ExportArgs {
     grid_step: usize,
     #[command(flatten)]
     weld: crate::cli_run::WeldArgs,
+    /// As `run --whole`: the sensor matches every frame whole, not only the window of rows the
+    /// next section needs.
+    #[arg(long)]
+    whole: bool,
+    /// The board's frames come with their positions along the weld (as a recording's
+    /// `position_mm` column gives `run`), which place the profiles.
+    #[arg(long)]
+    positions: bool,
     /// The sensor image to write.
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
@@ -459,11 +469,10 @@ fn export(a: &ExportArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let grid_log2 = grid_log2(a.grid_step)?;
     let settings = weld.settings()?;
     let travel = weld.travel_mm_s()?.or(mock_travel);
-    let spec = weld.spec()?.map(|s| SpecSettings {
-        source: s.source,
-        placed: travel.is_some(),
-    });
-    let bytes = sensor_image::build(&cal, grid_log2, &settings, travel, spec)?;
+    let spec = weld.spec()?;
+    let settings =
+        crate::cli_run::sensor_settings(settings, spec.as_ref(), travel, a.whole, a.positions);
+    let bytes = sensor_image::build(&cal, grid_log2, &settings)?;
     std::fs::write(&a.out, &bytes)
         .map_err(|e| Error::file(&a.out, format!("cannot write: {e}")))?;
     let img = SensorImage::parse(&bytes).map_err(|e| Error::file(&a.out, e))?;
@@ -564,6 +573,19 @@ fn show_image(a: &ShowImageArgs) -> Result<(), Error> {
         Some(s) => line(format!("spec: {:?}, placed: {}", s.source, s.placed)),
         None => line("spec: none".into()),
     }
+    // What a board does next: the weld sensor's configuration and its memory.
+    let cfg = SensorConfig::from_image(&img).map_err(|e| Error::file(&a.file, e))?;
+    let memory = cfg
+        .memory(
+            &RemapTable::new(g.shape, &left)?,
+            &RemapTable::new(g.shape, &right)?,
+        )
+        .map_err(|e| Error::file(&a.file, format!("weld sensor: {e}")))?;
+    line(format!(
+        "weld sensor: arena {} B, section points {} B",
+        memory.arena_words() * 8,
+        memory.section_points
+    ));
     print!("{out}");
     Ok(())
 }

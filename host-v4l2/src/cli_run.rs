@@ -150,6 +150,25 @@ pub(crate) struct WeldArgs {
     pub(crate) glare: Level,
 }
 
+/// The settings `run` hands the weld sensor and `calib export` writes into a sensor image: the
+/// weld options' `settings`, the spec, the travel speed, tracking unless `whole`, and whether
+/// the frames come with positions.
+pub(crate) fn sensor_settings(
+    settings: ProfileSettings,
+    spec: Option<&SpecArg>,
+    travel_mm_s: Option<f64>,
+    whole: bool,
+    positions: bool,
+) -> ProfileSettings {
+    ProfileSettings {
+        tracking: !whole,
+        spec: spec.map(|s| s.source),
+        travel_mm_s,
+        positions,
+        ..settings
+    }
+}
+
 /// `auto` or a grey level, for `--pool-level` and `--glare`.
 fn parse_level(text: &str) -> Result<Level, String> {
     text.parse::<Level>().map_err(|e| format!("`{text}`: {e}"))
@@ -1501,13 +1520,13 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
     // imperfections) need each profile's place: a travel speed or positions.
     let placed = travel.is_some() || source.has_positions();
-    let settings = ProfileSettings {
-        tracking: !a.whole,
-        spec: spec_arg.as_ref().map(|s| s.source),
-        travel_mm_s: travel,
-        positions: source.has_positions(),
-        ..settings
-    };
+    let settings = sensor_settings(
+        settings,
+        spec_arg.as_ref(),
+        travel,
+        a.whole,
+        source.has_positions(),
+    );
     // The joint is the sensor's to find: the rules of both, for the report and the weld's
     // verdict.
     let rules_for = |joint| {

@@ -383,7 +383,13 @@ pub fn sensor_config(cal: &Calibration, shape: TableShape, s: &ProfileSettings) 
         above_mm: s.band.above_mm as f32,
         margin_px: s.band.margin_px as f32,
     };
-    cfg.section = s.section;
+    // The section's floor and top follow the band (the sensor takes them from the band it
+    // sets up), as a sensor image's do.
+    cfg.section = SectionConfig {
+        floor_mm: cfg.band.below_mm,
+        top_mm: cfg.band.above_mm,
+        ..s.section
+    };
     cfg.smooth_frames = s.smooth_frames;
     cfg.tracking = s.tracking;
     cfg.spec = s.spec;
@@ -425,6 +431,36 @@ impl SensorParts {
             points: vec![SectionPoint::default(); cfg.section_points()],
             memory,
         })
+    }
+
+    /// The parts of a sensor image (`calib export`'s): its configuration
+    /// ([`SensorConfig::from_image`]) and tables, as a board boots from it.
+    pub fn from_image(bytes: &[u8]) -> Result<Self, Error> {
+        let failed =
+            |e: weldstereo_core::sensor::image::ImageError| Error(format!("sensor image: {e}"));
+        let img = weldstereo_core::sensor::image::SensorImage::parse(bytes).map_err(failed)?;
+        let cfg = SensorConfig::from_image(&img).map_err(failed)?;
+        let n = cfg.shape.entries();
+        let (mut left, mut right) = (vec![0; n], vec![0; n]);
+        let memory = cfg
+            .memory(
+                &img.left_table_into(&mut left).map_err(failed)?,
+                &img.right_table_into(&mut right).map_err(failed)?,
+            )
+            .map_err(|e| Error(format!("weld sensor: {e}")))?;
+        Ok(Self {
+            cfg,
+            left,
+            right,
+            arena: vec![0; memory.arena_words()],
+            points: vec![SectionPoint::default(); cfg.section_points()],
+            memory,
+        })
+    }
+
+    /// The sensor's configuration.
+    pub fn config(&self) -> &SensorConfig {
+        &self.cfg
     }
 
     /// The sensor's memory per stage.

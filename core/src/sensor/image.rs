@@ -67,17 +67,21 @@ use crate::disparity::Subpixel;
 use crate::error::ConfigError;
 use crate::geometry::Reprojection;
 use crate::pipeline::StereoConfig;
+use crate::profile::levels::Level as GreyLevel;
 use crate::profile::section::{Pinhole, SectionConfig};
 use crate::profile::smooth::SMOOTH_MAX;
 use crate::quality::{Joint, Level, Rules, SpecError, SpecSource, Standard, Tolerance};
 use crate::rectify::{RectifyConfig, RemapTable, TableShape};
+
+use super::band::Band;
+use super::{SensorConfig, WORKING_RANGE_MM};
 
 /// First four bytes of every sensor image.
 pub const MAGIC: [u8; 4] = *b"WSSI";
 /// Format major version this code reads and writes.
 pub const VERSION_MAJOR: u16 = 1;
 /// Format minor version this code writes.
-pub const VERSION_MINOR: u16 = 0;
+pub const VERSION_MINOR: u16 = 1;
 /// Bytes of the header.
 pub const HEADER_LEN: usize = 16;
 /// Bytes of a section's header: tag, reserved, payload length.
@@ -271,6 +275,12 @@ pub enum ImageError {
     /// The table's bytes are not 2-byte aligned in memory, or the target is big-endian: copy
     /// them with [`SensorImage::left_table_into`] instead.
     Unaligned,
+    /// Settings that each parse but do not fit together, or that the weld sensor cannot take
+    /// ([`SensorConfig::from_image`]).
+    Mismatch {
+        /// The setting, `section.key`.
+        field: &'static str,
+    },
 }
 
 /// A tag by name where it has one.
@@ -352,6 +362,10 @@ impl fmt::Display for ImageError {
             Self::TooLarge => f.write_str("a size does not fit the format's 32 bits"),
             Self::Unaligned => f.write_str(
                 "table bytes not 2-byte aligned (or a big-endian target): copy them instead",
+            ),
+            Self::Mismatch { field } => write!(
+                f,
+                "{field}: does not fit the image's other settings or the weld sensor"
             ),
         }
     }
@@ -766,6 +780,22 @@ pub struct WeldSettings {
     pub pool_level: u8,
     /// Travel speed, mm/s, which places profiles along the weld (`None`: not known).
     pub travel_mm_s: Option<f64>,
+    /// Match only a window of rows after a measured frame (`run` without `--whole`). Since
+    /// 1.1; `true` in images without it.
+    pub tracking: bool,
+    /// Frames come with their positions along the weld (a robot's), which place the profiles.
+    /// Since 1.1; `false` in images without it.
+    pub positions: bool,
+    /// A fixed pool level (`run --pool-level N`); `None`: each frame's from the histogram of
+    /// the frames before, [`pool_level`](Self::pool_level) until one has (`auto`). Since 1.1;
+    /// `None` in images without it.
+    pub pool_fixed: Option<u8>,
+    /// A fixed glare level (`run --glare N`); `None`: each frame's from the frames before, the
+    /// matcher's glare level until one has (`auto`). Since 1.1; `None` in images without it.
+    pub glare_fixed: Option<u8>,
+    /// Working distances lock-on searches for the plate, mm (near, far): over 0, far over
+    /// near, to 10,000. Since 1.1; [`WORKING_RANGE_MM`] in images without it.
+    pub working_range_mm: (f32, f32),
 }
 
 /// `weldstereo run`'s defaults.
@@ -791,6 +821,11 @@ impl Default for WeldSettings {
             pool_min_px: s.pool_min_px,
             pool_level: s.pool_level,
             travel_mm_s: None,
+            tracking: true,
+            positions: false,
+            pool_fixed: None,
+            glare_fixed: None,
+            working_range_mm: WORKING_RANGE_MM,
         }
     }
 }
@@ -847,7 +882,16 @@ impl WeldSettings {
         if let Some(v) = self.travel_mm_s {
             within(W_TRAVEL, v, 0.0, false, f64::MAX)?;
         }
-        range((1..=SMOOTH_MAX).contains(&self.smooth_frames), W_SMOOTH.1)
+        range((1..=SMOOTH_MAX).contains(&self.smooth_frames), W_SMOOTH.1)?;
+        let (near, far) = self.working_range_mm;
+        within(W_WORKING_NEAR, f64::from(near), 0.0, false, WORKING_MAX_MM)?;
+        within(
+            W_WORKING_FAR,
+            f64::from(far),
+            f64::from(near),
+            false,
+            WORKING_MAX_MM,
+        )
     }
 
     fn encode(&self, w: &mut ImageWriter<'_>) -> Result<(), ImageError> {
@@ -865,6 +909,13 @@ impl WeldSettings {
         w.record(W_POOL_LEVEL, Value::U32(u32::from(self.pool_level)))?;
         let travel = self.travel_mm_s.map_or(Value::None, Value::F64);
         w.record(W_TRAVEL, travel)?;
+        w.record(W_TRACKING, Value::Bool(self.tracking))?;
+        w.record(W_POSITIONS, Value::Bool(self.positions))?;
+        let level = |v: Option<u8>| v.map_or(Value::None, |v| Value::U32(u32::from(v)));
+        w.record(W_POOL_FIXED, level(self.pool_fixed))?;
+        w.record(W_GLARE_FIXED, level(self.glare_fixed))?;
+        w.record(W_WORKING_NEAR, Value::F32(self.working_range_mm.0))?;
+        w.record(W_WORKING_FAR, Value::F32(self.working_range_mm.1))?;
         w.close(start)
     }
 
@@ -883,6 +934,15 @@ impl WeldSettings {
             pool_min_px: f.u32(W_POOL_MIN_PX)?,
             pool_level: f.u8(W_POOL_LEVEL)?,
             travel_mm_s: f.opt_f64(W_TRAVEL)?,
+            // Keys of 1.1: the defaults in images without them.
+            tracking: f.or(W_TRACKING, true, Fields::bool)?,
+            positions: f.or(W_POSITIONS, false, Fields::bool)?,
+            pool_fixed: f.or(W_POOL_FIXED, None, Fields::opt_small)?,
+            glare_fixed: f.or(W_GLARE_FIXED, None, Fields::opt_small)?,
+            working_range_mm: (
+                f.or(W_WORKING_NEAR, WORKING_RANGE_MM.0, Fields::f32)?,
+                f.or(W_WORKING_FAR, WORKING_RANGE_MM.1, Fields::f32)?,
+            ),
         };
         w.check()?;
         Ok(w)
@@ -1289,7 +1349,7 @@ impl<'o> ImageWriter<'o> {
     /// use weldstereo_core::sensor::image::ImageWriter;
     /// let mut buf = [0u8; 16];
     /// assert_eq!(ImageWriter::new(&mut buf).unwrap().finish(), Ok(16));
-    /// assert_eq!(&buf[..8], b"WSSI\x01\x00\x00\x00");
+    /// assert_eq!(&buf[..8], b"WSSI\x01\x00\x01\x00"); // format 1.1
     /// ```
     pub fn finish(self) -> Result<usize, ImageError> {
         let n = self.pos;
@@ -1788,7 +1848,7 @@ impl<'a> SensorImage<'a> {
     }
 
     /// The parts again, the tables copied into `left` and `right`: [`write()`] gives the same
-    /// bytes back (for a 1.0 image).
+    /// bytes back (for an image of this version).
     ///
     /// ```
     /// # use weldstereo_core::rectify::TableShape;
@@ -1819,6 +1879,78 @@ impl<'a> SensorImage<'a> {
             matcher: self.matcher,
             weld: self.weld,
             spec: self.spec,
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Booting the weld sensor.
+
+impl SensorConfig {
+    /// The weld sensor's configuration from a parsed image: the geometry, the matcher, the band,
+    /// the section and every other weld setting as the image gives them, the spec if it has
+    /// one. The memory settings ([`max_disparities`](Self::max_disparities),
+    /// [`max_ring_rows`](Self::max_ring_rows), [`store_rows`](Self::store_rows)) are
+    /// [`SensorConfig::new`]'s, the board's to raise or lower before [`memory`](Self::memory).
+    /// `weldstereo calib export` writes images from which this gives the configuration
+    /// `weldstereo run` builds for the same calibration and options.
+    ///
+    /// Settings that parse but that the sensor cannot honour are
+    /// [`ImageError::Mismatch`]: a matcher `min_disparity` other than 0 (the band starts the
+    /// search), a spec whose `placed` is not whether a travel speed or positions place the
+    /// profiles (the sensor judges by the latter).
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::TableShape;
+    /// use weldstereo_core::sensor::image::{self, Geometry, ImageError, SensorImage, SensorImageParts};
+    /// use weldstereo_core::sensor::SensorConfig;
+    /// let shape = TableShape { width: 64, height: 48, step_log2: 4 };
+    /// let nodes = vec![0i16; shape.entries()];
+    /// let mut parts = SensorImageParts::new(Geometry::parallel(shape, 300.0, 40.0), &nodes, &nodes);
+    /// parts.weld.smooth_frames = 3;
+    /// let mut bytes = vec![0u8; image::encoded_len(&parts).unwrap()];
+    /// image::write(&parts, &mut bytes).unwrap();
+    /// let cfg = SensorConfig::from_image(&SensorImage::parse(&bytes).unwrap()).unwrap();
+    /// assert_eq!((cfg.shape, cfg.smooth_frames), (shape, 3));
+    ///
+    /// parts.matcher.min_disparity = 4;
+    /// image::write(&parts, &mut bytes).unwrap();
+    /// assert_eq!(
+    ///     SensorConfig::from_image(&SensorImage::parse(&bytes).unwrap()),
+    ///     Err(ImageError::Mismatch { field: "matcher.min_disparity" })
+    /// );
+    /// ```
+    pub fn from_image(img: &SensorImage<'_>) -> Result<Self, ImageError> {
+        let g = img.geometry();
+        let w = img.weld();
+        if img.matcher().min_disparity != 0 {
+            return Err(ImageError::Mismatch {
+                field: M_MIN_DISPARITY.1,
+            });
+        }
+        let placed = w.travel_mm_s.is_some() || w.positions;
+        if img.spec().is_some_and(|s| s.placed != placed) {
+            return Err(ImageError::Mismatch { field: S_PLACED.1 });
+        }
+        let level = |v: Option<u8>| v.map_or(GreyLevel::Auto, GreyLevel::Fixed);
+        let cfg = Self::new((g.raw_width, g.raw_height), g.shape, g.q, g.camera);
+        Ok(Self {
+            matcher: img.stereo_config(cfg.matcher.num_disparities),
+            band: Band {
+                below_mm: w.band_below_mm as f32,
+                above_mm: w.band_above_mm as f32,
+                margin_px: w.band_margin_px as f32,
+            },
+            section: w.section_config(),
+            smooth_frames: w.smooth_frames,
+            working_range_mm: w.working_range_mm,
+            tracking: w.tracking,
+            spec: img.spec().map(|s| s.source),
+            travel_mm_s: w.travel_mm_s,
+            pool_level: level(w.pool_fixed),
+            glare_level: level(w.glare_fixed),
+            positions: w.positions,
+            ..cfg
         })
     }
 }
@@ -2016,7 +2148,15 @@ const W_RAISED: Key = (0x0008, "weld.raised_mm");
 const W_POOL_MIN_PX: Key = (0x0009, "weld.pool_min_px");
 const W_POOL_LEVEL: Key = (0x000A, "weld.pool_level");
 const W_TRAVEL: Key = (0x000B, "weld.travel_mm_s");
-const WELD_KEYS: [Key; 11] = [
+const W_TRACKING: Key = (0x000C, "weld.tracking");
+const W_POSITIONS: Key = (0x000D, "weld.positions");
+const W_POOL_FIXED: Key = (0x000E, "weld.pool_fixed");
+const W_GLARE_FIXED: Key = (0x000F, "weld.glare_fixed");
+const W_WORKING_NEAR: Key = (0x0010, "weld.working_near_mm");
+const W_WORKING_FAR: Key = (0x0011, "weld.working_far_mm");
+/// Farthest working distance an image may give, mm.
+const WORKING_MAX_MM: f64 = 10_000.0;
+const WELD_KEYS: [Key; 17] = [
     W_BEHIND,
     W_SLAB,
     W_SPACING,
@@ -2028,6 +2168,12 @@ const WELD_KEYS: [Key; 11] = [
     W_POOL_MIN_PX,
     W_POOL_LEVEL,
     W_TRAVEL,
+    W_TRACKING,
+    W_POSITIONS,
+    W_POOL_FIXED,
+    W_GLARE_FIXED,
+    W_WORKING_NEAR,
+    W_WORKING_FAR,
 ];
 
 const S_STANDARD: Key = (0x0001, "spec.standard");
@@ -2205,6 +2351,20 @@ impl<const N: usize> Fields<N> {
             .find(|(k, _)| k.0 == key.0)
             .and_then(|(_, v)| *v)
             .ok_or(ImageError::MissingKey { field: key.1 })
+    }
+
+    /// `read`'s value of `key`, or `default` when the image has no record of it (a key added
+    /// in a later minor version).
+    fn or<T>(
+        &self,
+        key: Key,
+        default: T,
+        read: impl Fn(&Self, Key) -> Result<T, ImageError>,
+    ) -> Result<T, ImageError> {
+        match self.value(key) {
+            Err(ImageError::MissingKey { .. }) => Ok(default),
+            _ => read(self, key),
+        }
     }
 
     fn wrong(key: Key, v: Value) -> ImageError {
