@@ -573,19 +573,26 @@ fn show_image(a: &ShowImageArgs) -> Result<(), Error> {
         Some(s) => line(format!("spec: {:?}, placed: {}", s.source, s.placed)),
         None => line("spec: none".into()),
     }
-    // What a board does next: the weld sensor's configuration and its memory.
+    // What a board does next: the weld sensor's configuration (an image it cannot take is an
+    // error) and its memory at the core's default memory settings (the board's to change).
     let cfg = SensorConfig::from_image(&img).map_err(|e| Error::file(&a.file, e))?;
-    let memory = cfg
-        .memory(
-            &RemapTable::new(g.shape, &left)?,
-            &RemapTable::new(g.shape, &right)?,
-        )
-        .map_err(|e| Error::file(&a.file, format!("weld sensor: {e}")))?;
-    line(format!(
-        "weld sensor: arena {} B, section points {} B",
-        memory.arena_words() * 8,
-        memory.section_points
-    ));
+    let tables = (
+        RemapTable::new(g.shape, &left)?,
+        RemapTable::new(g.shape, &right)?,
+    );
+    match cfg.memory(&tables.0, &tables.1) {
+        Ok(memory) => line(format!(
+            "weld sensor: arena {} B, section points {} B (max_disparities {}, store_rows {})",
+            memory.arena_words() * 8,
+            memory.section_points,
+            cfg.max_disparities,
+            cfg.store_rows
+        )),
+        Err(e) => line(format!(
+            "weld sensor at the default memory settings (max_disparities {}): {e}",
+            cfg.max_disparities
+        )),
+    }
     print!("{out}");
     Ok(())
 }

@@ -417,7 +417,8 @@ fn export_writes_a_sensor_image_and_a_bad_one_is_one_line() {
     );
     let shown = ok(&["calib", "show-image", s(&img)]);
     for needle in [
-        "format 1.0",
+        "format 1.1",
+        "weld sensor at the default memory settings (max_disparities 128): 128 disparities exceed the image width 96",
         "raw image: 96x40 px",
         "remap grid 8 px (13x6 nodes, 156 entries per table)",
         "section 0x0012 spec",
@@ -549,6 +550,42 @@ fn export_of_the_mock_rig_by_default() {
     let shown = ok(&["calib", "show-image", s(&img)]);
     assert!(shown.contains("travel_mm_s: Some(6.0)"), "{shown}");
     assert!(shown.contains("glare: Some(250)") && shown.contains("from_right: false"));
+    assert!(shown.contains("tracking: true, positions: false, pool_fixed: None, glare_fixed: None"));
+    assert!(shown.contains("weld sensor: arena "), "{shown}");
+    assert_eq!(std::fs::metadata(&img).unwrap().len(), 10_700);
+    // run's options that shape the sensor, as run takes them.
+    let img = d.join("options.img");
+    ok(&[
+        "calib",
+        "export",
+        "--whole",
+        "--positions",
+        "--pool-level",
+        "190",
+        "--glare",
+        "248",
+        "--smooth",
+        "3",
+        "--band-below",
+        "1",
+        "--spec",
+        "iso5817:C:10",
+        "--out",
+        s(&img),
+    ]);
+    let shown = ok(&["calib", "show-image", s(&img)]);
+    for needle in [
+        "smooth_frames: 3",
+        "band_below_mm: 1.0",
+        "tracking: false, positions: true, pool_fixed: Some(190), glare_fixed: Some(248)",
+        "placed: true",
+    ] {
+        assert!(shown.contains(needle), "'{needle}' in {shown}");
+    }
+    fails_with(
+        &["calib", "export", "--pool-level", "300", "--out", s(&img)],
+        &["--pool-level"],
+    );
 }
 
 fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {

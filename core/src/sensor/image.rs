@@ -59,6 +59,64 @@
 //! assert!(matches!(SensorImage::parse(&bytes), Err(image::ImageError::Checksum { .. })));
 //! ```
 
+//!
+//! ## Booting the weld sensor
+//! A board needs nothing but the image: parse it, take the tables in place (aligned flash) or
+//! copy them into RAM, build the configuration with [`SensorConfig::from_image`] (the one
+//! `weldstereo run` builds for the same calibration and options), size the memory with
+//! [`SensorConfig::memory`], and build the [`WeldSensor`](super::WeldSensor). Every step's
+//! failure is typed. A board uses static buffers where this example allocates.
+//!
+//! ```
+//! use weldstereo_core::profile::section::SectionPoint;
+//! use weldstereo_core::sensor::image::SensorImage;
+//! use weldstereo_core::sensor::{FrameKind, SensorConfig, Stamp, WeldSensor};
+//! use weldstereo_core::wire::Profile;
+//! # use weldstereo_core::rectify::TableShape;
+//! # use weldstereo_core::sensor::image::{self, Geometry, ImageError, SensorImageParts};
+//! # use weldstereo_core::sensor::SensorError;
+//! # #[derive(Debug)]
+//! # enum Fail { Image(ImageError), Sensor(SensorError), Row(weldstereo_core::RowError), Wire(weldstereo_core::wire::Error) }
+//! # impl From<ImageError> for Fail { fn from(e: ImageError) -> Self { Self::Image(e) } }
+//! # impl From<SensorError> for Fail { fn from(e: SensorError) -> Self { Self::Sensor(e) } }
+//! # impl From<weldstereo_core::RowError> for Fail { fn from(e: weldstereo_core::RowError) -> Self { Self::Row(e) } }
+//! # impl From<weldstereo_core::wire::Error> for Fail { fn from(e: weldstereo_core::wire::Error) -> Self { Self::Wire(e) } }
+//! # let shape = TableShape { width: 320, height: 240, step_log2: 4 };
+//! # let nodes = vec![0i16; shape.entries()];
+//! # let parts = SensorImageParts::new(Geometry::parallel(shape, 400.0, 50.0), &nodes, &nodes);
+//! # let mut words = vec![0u32; image::encoded_len(&parts).unwrap() / 4];
+//! # let flash: &mut [u8] = bytemuck::cast_slice_mut(&mut words);
+//! # image::write(&parts, flash).unwrap();
+//! // `flash`: the partition `weldstereo calib export` wrote.
+//! let img = SensorImage::parse(flash)?;
+//! let cfg = SensorConfig::from_image(&img)?;
+//! // The largest tables the board takes: 320x240 at 16 px, 21 x 16 nodes of (dx, dy).
+//! const MAX_ENTRIES: usize = 2 * 21 * 16;
+//! let (mut left_nodes, mut right_nodes) = ([0i16; MAX_ENTRIES], [0i16; MAX_ENTRIES]);
+//! let left = match img.left_table() {
+//!     Ok(in_place) => in_place, // aligned flash on a little-endian core
+//!     Err(_) => img.left_table_into(&mut left_nodes)?,
+//! };
+//! let right = img.right_table_into(&mut right_nodes)?; // copied into RAM
+//! let memory = cfg.memory(&left, &right)?;
+//! let mut arena = vec![0u64; memory.arena_words()];
+//! let mut points = vec![SectionPoint::default(); cfg.section_points()];
+//! let mut sensor = WeldSensor::new(cfg, left, right, &mut arena, &mut points)?;
+//!
+//! // Each frame: the raw rows as the cameras give them, then the wire message.
+//! let row = [0u8; 320];
+//! let mut frame = sensor.start_frame(Stamp { timestamp_us: Some(0), position_mm: None });
+//! for _ in 0..cfg.raw_size.1 {
+//!     frame.push_row(&row, &row)?;
+//! }
+//! let report = frame.finish();
+//! assert_eq!(report.kind, FrameKind::Locking); // a blank frame: no plate yet
+//! let mut message = [0u8; Profile::MAX_LEN];
+//! let n = report.profile.encode(&mut message)?;
+//! assert!(n > 0);
+//! # Ok::<(), Fail>(())
+//! ```
+
 use core::fmt;
 
 use crate::aggregate::Aggregation;
