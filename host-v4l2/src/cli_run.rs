@@ -54,6 +54,19 @@ pub struct RunArgs {
     seed: Option<u64>,
     #[command(flatten)]
     pub(crate) weld: WeldArgs,
+    /// Run the weld sensor from a sensor image (`calib export --out FILE`), as a board boots
+    /// it: the image's configuration and remap tables, not the calibration's and the weld
+    /// options'. The weld options are then the image's (given, they are refused; a `--config`
+    /// file's `[weld]` keys are ignored) and its raw size must be the source's.
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with_all = [
+            "behind", "slab", "smooth", "band_below", "band_above", "spec", "travel_mm_s",
+            "pool_level", "glare", "whole",
+        ]
+    )]
+    sensor: Option<PathBuf>,
     /// Per-frame files to write too: disparity (OUT/disparity/NNNNNN.pfm, px, inf = none),
     /// cloud (OUT/cloud/NNNNNN.ply, mm), rectified (OUT/rectified/{left,right}/NNNNNN.png).
     #[arg(long, value_enum, value_delimiter = ',')]
@@ -148,6 +161,53 @@ pub(crate) struct WeldArgs {
     /// when nothing clips.
     #[arg(long, default_value = "auto", value_parser = parse_level)]
     pub(crate) glare: Level,
+}
+
+/// `run --sensor FILE`'s image: its bytes and the sensor configuration it gives.
+struct SensorImageFile {
+    path: PathBuf,
+    bytes: Vec<u8>,
+    cfg: weldstereo_core::sensor::SensorConfig,
+}
+
+impl SensorImageFile {
+    /// The sensor's parts from the image, as a board builds them.
+    fn parts(&self) -> Result<SensorParts, Error> {
+        SensorParts::from_image(&self.bytes).map_err(|e| Error::file(&self.path, e))
+    }
+}
+
+/// With `--sensor FILE`: the image, and `a` with the weld options the image's (for the
+/// reports: the mock's truth behind the freeze line, the summary's smoothing and spec).
+fn with_sensor_image(mut a: RunArgs) -> Result<(RunArgs, Option<SensorImageFile>), Error> {
+    let Some(path) = a.sensor.clone() else {
+        return Ok((a, None));
+    };
+    let bytes =
+        std::fs::read(&path).map_err(|e| Error::file(&path, format!("cannot read: {e}")))?;
+    let img = SensorImageFile {
+        cfg: *SensorParts::from_image(&bytes)
+            .map_err(|e| Error::file(&path, e))?
+            .config(),
+        path,
+        bytes,
+    };
+    let c = &img.cfg;
+    let w = &mut a.weld;
+    w.behind = c.section.behind_mm;
+    w.slab = c.section.slab_mm;
+    w.smooth = c.smooth_frames;
+    w.band_below = f64::from(c.band.below_mm);
+    w.band_above = f64::from(c.band.above_mm);
+    w.pool_level = c.pool_level;
+    w.glare = c.glare_level;
+    w.travel_mm_s = c.travel_mm_s;
+    w.spec = c.spec.map(|s| match s.standard {
+        Some(std) if SpecSource::standard(std) == s => std.to_string(),
+        _ => format!("{} (sensor image)", img.path.display()),
+    });
+    a.whole = !c.tracking;
+    Ok((a, Some(img)))
 }
 
 /// The settings `run` hands the weld sensor and `calib export` writes into a sensor image: the
@@ -1488,6 +1548,7 @@ fn with_config(
 
 pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let (a, config) = with_config(a, m)?;
+    let (a, image) = with_sensor_image(a)?;
     let a = &a;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| Error::file(&a.out, format!("cannot create folder: {e}")))?;
@@ -1506,7 +1567,10 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let n = source.len();
     let settings = a.weld.settings()?;
     let travel_given = a.weld.travel_mm_s()?;
-    let spec_arg = a.weld.spec()?;
+    let spec_arg = match &image {
+        Some(img) => img.cfg.spec.map(|source| SpecArg { source, file: None }),
+        None => a.weld.spec()?,
+    };
     if let Some(dir) = a.disparity.as_ref().filter(|d| !d.is_dir()) {
         return Err(Error(format!(
             "--disparity: {} is not a folder",
@@ -1516,17 +1580,18 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let period_s = 1.0 / source.fps().unwrap_or(30.0);
     let mut link_out = crate::cli_link::LinkOut::open(&a.link, period_s)?;
     let cal_size = (cal.width, cal.height);
-    let travel = travel_given.or(source.travel_mm_s());
+    // From an image, the image's travel speed and positions, as the sensor has them.
+    let (travel, positions) = match &image {
+        Some(img) => (img.cfg.travel_mm_s, img.cfg.positions),
+        None => (
+            travel_given.or(source.travel_mm_s()),
+            source.has_positions(),
+        ),
+    };
     // The rules over the length (AWS D1.1's accumulated undercut, ISO 5817's short
     // imperfections) need each profile's place: a travel speed or positions.
-    let placed = travel.is_some() || source.has_positions();
-    let settings = sensor_settings(
-        settings,
-        spec_arg.as_ref(),
-        travel,
-        a.whole,
-        source.has_positions(),
-    );
+    let placed = travel.is_some() || positions;
+    let settings = sensor_settings(settings, spec_arg.as_ref(), travel, a.whole, positions);
     // The joint is the sensor's to find: the rules of both, for the report and the weld's
     // verdict.
     let rules_for = |joint| {
@@ -1539,7 +1604,22 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         rules_for(Joint::Butt)?,
         rules_for(Joint::Fillet).ok().flatten(),
     );
-    let mut parts = SensorParts::new(&cal, &settings)?;
+    let mut parts = match &image {
+        Some(img) => {
+            if img.cfg.raw_size != cal_size {
+                let (w, h) = img.cfg.raw_size;
+                return Err(Error::file(
+                    &img.path,
+                    format!(
+                        "raw size {w}x{h}: the source's frames are {}x{}",
+                        cal.width, cal.height
+                    ),
+                ));
+            }
+            img.parts()?
+        }
+        None => SensorParts::new(&cal, &settings)?,
+    };
     let memory = parts.memory();
     let mut sensor = parts.sensor()?;
     let csv_path = a.out.join("profiles.csv");

@@ -1284,3 +1284,94 @@ fn frames_streamed_row_by_row_measure_as_whole_frame_buffers_do() {
         );
     }
 }
+
+#[test]
+fn run_from_a_sensor_image_gives_runs_own_profiles() {
+    let d = tmp("sensor-image");
+    let img = d.join("sensor.img");
+    let weld = [
+        "--spec",
+        "iso5817:C:10",
+        "--smooth",
+        "3",
+        "--band-above",
+        "7",
+        "--pool-level",
+        "190",
+    ];
+    let mut export = vec!["calib", "export", "--mock=fillet-lap", "--out", s(&img)];
+    export.extend(weld);
+    ok(&run(&export));
+    let (own, booted) = (d.join("own"), d.join("booted"));
+    let mut args = vec![
+        "run",
+        "--source",
+        "mock:fillet-lap",
+        "--frames",
+        "8",
+        "--out",
+        s(&own),
+    ];
+    args.extend(weld);
+    ok(&run(&args));
+    ok(&run(&[
+        "run",
+        "--source",
+        "mock:fillet-lap",
+        "--frames",
+        "8",
+        "--sensor",
+        s(&img),
+        "--out",
+        s(&booted),
+    ]));
+    for file in [
+        "profiles.csv",
+        "profiles.jsonl",
+        "measures.csv",
+        "truth.csv",
+    ] {
+        let (a, b) = (
+            std::fs::read(own.join(file)).unwrap(),
+            std::fs::read(booted.join(file)).unwrap(),
+        );
+        assert!(a == b, "{file} differs");
+    }
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (summary(&own), summary(&booted));
+    assert_eq!(a["spec"], "iso5817:C:10");
+    for key in [
+        "spec",
+        "smooth_frames",
+        "verdicts",
+        "weld",
+        "band_disparities",
+        "sensor_memory",
+    ] {
+        assert!(!a[key].is_null(), "{key}");
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    // The image's weld options are the run's: given too, they are refused.
+    let o = run(&[
+        "run",
+        "--sensor",
+        s(&img),
+        "--behind",
+        "3",
+        "--out",
+        s(&d.join("x")),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--behind"));
+    let o = run(&[
+        "run",
+        "--sensor",
+        s(&d.join("absent.img")),
+        "--out",
+        s(&d.join("x")),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("absent.img"));
+}
