@@ -5,7 +5,6 @@
 //! cannot take give typed errors, at the image or at construction, never a panic.
 
 use weldstereo_core::profile::levels::Level;
-use weldstereo_core::profile::section::SectionPoint;
 use weldstereo_core::quality::SpecSource;
 use weldstereo_core::rectify::TableShape;
 use weldstereo_core::sensor::image::{
@@ -81,8 +80,7 @@ fn board_messages(bytes: &[u8], frames: &[(Grey, Grey)]) -> Vec<Vec<u8>> {
     let tr = img.right_table_into(&mut right).unwrap();
     let memory = cfg.memory(&tl, &tr).unwrap();
     let mut arena = vec![0u64; memory.arena_words()];
-    let mut points = vec![SectionPoint::default(); cfg.section_points()];
-    let mut sensor = WeldSensor::new(cfg, tl, tr, &mut arena, &mut points).unwrap();
+    let mut sensor = WeldSensor::new(cfg, tl, tr, &mut arena).unwrap();
     let (w, h) = cfg.raw_size;
     frames
         .iter()
@@ -230,8 +228,7 @@ fn boot(bytes: &[u8]) -> Result<(), String> {
     let tr = img.right_table_into(&mut r).unwrap();
     let memory = cfg.memory(&tl, &tr).map_err(|e| format!("memory: {e:?}"))?;
     let mut arena = vec![0u64; memory.arena_words()];
-    let mut points = vec![SectionPoint::default(); cfg.section_points()];
-    WeldSensor::new(cfg, tl, tr, &mut arena, &mut points)
+    WeldSensor::new(cfg, tl, tr, &mut arena)
         .map(|_| ())
         .map_err(|e| format!("new: {e:?}"))
 }
@@ -323,11 +320,7 @@ fn settings_the_sensor_cannot_take_are_typed_errors() {
     let e = cfg.memory(&tl, &tr).unwrap_err();
     assert!(matches!(e, SensorError::Config(_)), "{e:?}");
     let mut arena = vec![0u64; 1 << 16];
-    let mut points = vec![SectionPoint::default(); cfg.section_points()];
-    assert_eq!(
-        WeldSensor::new(cfg, tl, tr, &mut arena, &mut points).err(),
-        Some(e)
-    );
+    assert_eq!(WeldSensor::new(cfg, tl, tr, &mut arena).err(), Some(e));
     // The board's own memory settings too (the image does not hold them).
     let cfg = SensorConfig {
         max_disparities: 8,

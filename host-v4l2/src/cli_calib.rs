@@ -582,11 +582,12 @@ fn show_image(a: &ShowImageArgs) -> Result<(), Error> {
     );
     match cfg.memory(&tables.0, &tables.1) {
         Ok(memory) => line(format!(
-            "weld sensor: arena {} B, section points {} B (max_disparities {}, store_rows {})",
+            "weld sensor: arena {} B, {} section points (max_disparities {}, store_rows {}, sample_rows {})",
             memory.arena_words() * 8,
-            memory.section_points,
+            cfg.section_points(),
             cfg.max_disparities,
-            cfg.store_rows
+            cfg.store_rows,
+            cfg.sample_rows
         )),
         Err(e) => line(format!(
             "weld sensor at the default memory settings (max_disparities {}): {e}",

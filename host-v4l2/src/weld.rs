@@ -451,7 +451,6 @@ impl SensorParts {
             left,
             right,
             arena: vec![0; memory.arena_words()],
-            points: vec![SectionPoint::default(); cfg.section_points()],
             memory,
         })
     }

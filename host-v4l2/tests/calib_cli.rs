@@ -418,7 +418,7 @@ fn export_writes_a_sensor_image_and_a_bad_one_is_one_line() {
     let shown = ok(&["calib", "show-image", s(&img)]);
     for needle in [
         "format 1.1",
-        "weld sensor at the default memory settings (max_disparities 128): 128 disparities exceed the image width 96",
+        "weld sensor at the default memory settings (max_disparities 80): 48 disparities exceed the image width 24",
         "raw image: 96x40 px",
         "remap grid 8 px (13x6 nodes, 156 entries per table)",
         "section 0x0012 spec",

@@ -68,7 +68,6 @@
 //! failure is typed. A board uses static buffers where this example allocates.
 //!
 //! ```
-//! use weldstereo_core::profile::section::SectionPoint;
 //! use weldstereo_core::sensor::image::SensorImage;
 //! use weldstereo_core::sensor::{FrameKind, SensorConfig, Stamp, WeldSensor};
 //! use weldstereo_core::wire::Profile;
@@ -100,8 +99,7 @@
 //! let right = img.right_table_into(&mut right_nodes)?; // copied into RAM
 //! let memory = cfg.memory(&left, &right)?;
 //! let mut arena = vec![0u64; memory.arena_words()];
-//! let mut points = vec![SectionPoint::default(); cfg.section_points()];
-//! let mut sensor = WeldSensor::new(cfg, left, right, &mut arena, &mut points)?;
+//! let mut sensor = WeldSensor::new(cfg, left, right, &mut arena)?;
 //!
 //! // Each frame: the raw rows as the cameras give them, then the wire message.
 //! let row = [0u8; 320];
@@ -1948,7 +1946,8 @@ impl SensorConfig {
     /// The weld sensor's configuration from a parsed image: the geometry, the matcher, the band,
     /// the section and every other weld setting as the image gives them, the spec if it has
     /// one. The memory settings ([`max_disparities`](Self::max_disparities),
-    /// [`max_ring_rows`](Self::max_ring_rows), [`store_rows`](Self::store_rows)) are
+    /// [`max_ring_rows`](Self::max_ring_rows), [`store_rows`](Self::store_rows),
+    /// [`sample_rows`](Self::sample_rows)) are
     /// [`SensorConfig::new`]'s, the board's to raise or lower before [`memory`](Self::memory).
     /// `weldstereo calib export` writes images from which this gives the configuration
     /// `weldstereo run` builds for the same calibration and options.
