@@ -1550,6 +1550,14 @@ fn with_config(
 
 pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     let (a, config) = with_config(a, m)?;
+    if let (Some(path), Some(c), Some(_)) = (&a.config, &config, &a.sensor) {
+        if c.weld != weldstereo_host::config::Weld::default() {
+            return Err(Error::file(
+                path,
+                "[weld] cannot be given with --sensor: the weld settings are the sensor image's",
+            ));
+        }
+    }
     let (a, image) = with_sensor_image(a)?;
     let a = &a;
     std::fs::create_dir_all(&a.out)
