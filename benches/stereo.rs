@@ -349,15 +349,19 @@ fn weld(c: &mut Criterion) {
     let mut g = c.benchmark_group("weld sensor 640x480 frame");
     g.sample_size(20);
     for whole in [false, true] {
+        // A window of one frame: each frame's report comes out with it, to be checked here.
         let settings = ProfileSettings {
             tracking: !whole,
+            smooth_frames: 1,
             ..ProfileSettings::default()
         };
         let mut parts = SensorParts::new(&rig.calib, &settings).unwrap();
         let mut sensor = parts.sensor().unwrap();
         // Lock-on on the first frame, the survey on the next: then the frames it tracks.
         feed(&mut sensor, &l0, &r0, Stamp::default()).unwrap();
-        let first = feed(&mut sensor, &l1, &r1, Stamp::default()).unwrap();
+        let first = feed(&mut sensor, &l1, &r1, Stamp::default())
+            .unwrap()
+            .unwrap();
         assert!(
             first.outcome.measures.is_some(),
             "{:?}",
@@ -365,7 +369,13 @@ fn weld(c: &mut Criterion) {
         );
         let name = if whole { "whole frame" } else { "row window" };
         g.bench_function(name, |b| {
-            b.iter(|| black_box(feed(&mut sensor, &l1, &r1, Stamp::default()).unwrap().frame))
+            b.iter(|| {
+                black_box(
+                    feed(&mut sensor, &l1, &r1, Stamp::default())
+                        .unwrap()
+                        .map(|r| r.frame),
+                )
+            })
         });
     }
     g.finish();

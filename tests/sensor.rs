@@ -1,12 +1,14 @@
 //! The core weld sensor end to end on the synthetic camera: raw rows in, wire messages out;
 //! the same messages when an outside matcher (the core's own, standing in for an FPGA) gives
 //! the disparity rows; its typed configuration errors; a far rig whose plate disparity is past
-//! the remap nodes' +-512 px.
+//! the remap nodes' +-512 px; the median centred on each frame: a stretch of defects reported
+//! where it is, every report given out once and in order, a window of one frame at once.
 
 use weldstereo_core::disparity::INVALID;
 use weldstereo_core::profile::section::SectionPoint;
+use weldstereo_core::profile::smooth::{Shape, Smoother};
 use weldstereo_core::rectify::{RectifiedRow, RectifyConfig, RemapTable, StereoRectifier};
-use weldstereo_core::sensor::{FrameKind, SensorConfig, SensorError, Stamp, WeldSensor};
+use weldstereo_core::sensor::{FrameKind, Report, SensorConfig, SensorError, Stamp, WeldSensor};
 use weldstereo_core::wire::{Profile, Status};
 use weldstereo_core::{ConfigError, StereoMatcher};
 use weldstereo_host::image_io::Grey;
@@ -54,15 +56,34 @@ fn stamp(f: usize) -> Stamp {
     }
 }
 
+/// Every report of a session fed raw rows with `settings`, as given out (then flushed), with
+/// whether each came out with the frame it belongs to.
+fn reports(
+    rig: &Rig,
+    frames: &[(Grey, Grey)],
+    settings: &ProfileSettings,
+) -> (Vec<Report>, Vec<bool>) {
+    let mut parts = SensorParts::new(&rig.calib, settings).unwrap();
+    let mut sensor = parts.sensor().unwrap();
+    let (mut out, mut at_once) = (Vec::new(), Vec::new());
+    for (f, (l, r)) in frames.iter().enumerate() {
+        if let Some(rep) = feed(&mut sensor, l, r, stamp(f)).unwrap() {
+            at_once.push(rep.frame as usize == f);
+            out.push(rep.clone());
+        }
+    }
+    assert_eq!(sensor.pending(), sensor.latency_frames().min(frames.len()));
+    while let Some(rep) = sensor.flush() {
+        out.push(rep.clone());
+    }
+    assert_eq!(sensor.pending(), 0);
+    (out, at_once)
+}
+
 /// The encoded messages of a session fed raw rows.
 fn messages(rig: &Rig, frames: &[(Grey, Grey)]) -> Vec<Vec<u8>> {
-    let mut parts = SensorParts::new(&rig.calib, &ProfileSettings::default()).unwrap();
-    let mut sensor = parts.sensor().unwrap();
-    frames
-        .iter()
-        .enumerate()
-        .map(|(f, (l, r))| encode(&feed(&mut sensor, l, r, stamp(f)).unwrap().profile))
-        .collect()
+    let (reps, _) = reports(rig, frames, &ProfileSettings::default());
+    reps.iter().map(|r| encode(&r.profile)).collect()
 }
 
 fn encode(p: &Profile) -> Vec<u8> {
@@ -73,8 +94,9 @@ fn encode(p: &Profile) -> Vec<u8> {
 }
 
 /// A matcher outside the sensor: the core's rectifier (base left table, the sensor's folded
-/// right table) and band matcher, over the rows and columns the frame asks for.
-fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> Vec<u8> {
+/// right table) and band matcher, over the rows and columns the frame asks for. The message
+/// now due, if any.
+fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> Option<Vec<u8>> {
     let cfg = *sensor.config();
     let (base_left, base_right) = sensor.tables();
     // The frame's band is folded into the sensor's table when the frame starts: copy it out.
@@ -83,7 +105,7 @@ fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> V
         for y in 0..l.height {
             frame.push_row(l.row(y), r.row(y)).unwrap();
         }
-        return encode(&frame.finish().profile);
+        return frame.finish().map(|r| encode(&r.profile));
     };
     let mut folded = vec![0i16; cfg.shape.entries()];
     let dx_base = base_right
@@ -141,7 +163,7 @@ fn outside_frame(sensor: &mut WeldSensor<'_>, l: &Grey, r: &Grey, f: usize) -> V
     for (v, ((left, valid), d)) in lefts.iter().zip(&disparity).enumerate() {
         frame.push_matched(v, (left, valid), d).unwrap();
     }
-    encode(&frame.finish().profile)
+    frame.finish().map(|r| encode(&r.profile))
 }
 
 #[test]
@@ -150,11 +172,15 @@ fn an_outside_matcher_gives_the_same_messages() {
     let own = messages(&rig, &frames);
     let mut parts = SensorParts::new(&rig.calib, &ProfileSettings::default()).unwrap();
     let mut sensor = parts.sensor().unwrap();
-    let outside: Vec<Vec<u8>> = frames
+    let mut outside: Vec<Vec<u8>> = frames
         .iter()
         .enumerate()
-        .map(|(f, (l, r))| outside_frame(&mut sensor, l, r, f))
+        .filter_map(|(f, (l, r))| outside_frame(&mut sensor, l, r, f))
         .collect();
+    while let Some(rep) = sensor.flush() {
+        outside.push(encode(&rep.profile));
+    }
+    assert_eq!(outside.len(), own.len());
     let measured = own
         .iter()
         .filter(|m| Profile::decode(m).unwrap().width_um.is_some())
@@ -175,14 +201,16 @@ fn the_sensor_locks_on_then_measures_row_by_row() {
     let (rig, frames, truth) = session("bead-on-plate", 6, |_| {});
     let mut parts = SensorParts::new(&rig.calib, &ProfileSettings::default()).unwrap();
     let mut sensor = parts.sensor().unwrap();
-    let kinds: Vec<(FrameKind, Status)> = frames
-        .iter()
-        .enumerate()
-        .map(|(f, (l, r))| {
-            let rep = feed(&mut sensor, l, r, stamp(f)).unwrap();
-            (rep.kind, rep.outcome.flags)
-        })
-        .collect();
+    let mut reps = Vec::new();
+    for (f, (l, r)) in frames.iter().enumerate() {
+        reps.extend(feed(&mut sensor, l, r, stamp(f)).unwrap().cloned());
+    }
+    // The median is centred: the last two frames' reports wait for frames after them.
+    assert_eq!((reps.len(), sensor.pending()), (4, 2));
+    while let Some(rep) = sensor.flush() {
+        reps.push(rep.clone());
+    }
+    let kinds: Vec<(FrameKind, Status)> = reps.iter().map(|r| (r.kind, r.outcome.flags)).collect();
     assert_eq!(kinds[0], (FrameKind::Locking, Status::LOCKING));
     assert_eq!(kinds[1], (FrameKind::Survey, Status::LOCKING));
     assert_eq!(kinds[2].0, FrameKind::Whole);
@@ -190,7 +218,7 @@ fn the_sensor_locks_on_then_measures_row_by_row() {
         kinds[3..].iter().all(|k| k.0 == FrameKind::Window),
         "{kinds:?}"
     );
-    let rep = sensor.report();
+    let rep = reps.last().unwrap();
     let m = rep.outcome.measures.unwrap();
     let (w, h) = truth[5];
     assert!(
@@ -200,8 +228,11 @@ fn the_sensor_locks_on_then_measures_row_by_row() {
     assert_eq!(rep.profile.frame, 5);
     assert_eq!(rep.profile.width_um, Some((m.width * 1e3).round() as i32));
     // Frames are numbered by the sensor; a skipped frame takes its number.
-    let skipped = sensor.skip_frame(stamp(6), Status::UNREADABLE);
+    assert!(sensor.skip_frame(stamp(6), Status::UNREADABLE).is_none());
+    assert_eq!(sensor.last_kind(), FrameKind::Skipped);
+    let skipped = sensor.flush().unwrap();
     assert_eq!((skipped.frame, skipped.kind), (6, FrameKind::Skipped));
+    assert!(sensor.flush().is_none() && sensor.report().is_none());
     assert_eq!(sensor.frames(), 7);
 }
 
@@ -344,11 +375,9 @@ fn a_far_rig_measures_as_the_mock() {
         s.rig.baseline_mm = 45.0;
         s.rig.focal_px = 2200.0;
     });
-    let mut parts = SensorParts::new(&rig.calib, &ProfileSettings::default()).unwrap();
-    let mut sensor = parts.sensor().unwrap();
+    let (reps, _) = reports(&rig, &frames, &ProfileSettings::default());
     let mut measured = 0;
-    for (f, (l, r)) in frames.iter().enumerate() {
-        let rep = feed(&mut sensor, l, r, stamp(f)).unwrap();
+    for (f, rep) in reps.iter().enumerate() {
         let Some(m) = rep.outcome.measures else {
             assert!(f < 2, "frame {f}: {:?}", rep.outcome.flags);
             continue;
@@ -359,6 +388,159 @@ fn a_far_rig_measures_as_the_mock() {
             "frame {f}: {m:?} against {w} x {h} mm"
         );
         measured += 1;
+    }
+    assert_eq!(measured, 4);
+}
+
+/// The frames from `first` on where `under` holds, as (first, last).
+fn stretch(under: impl Iterator<Item = bool>) -> Option<(usize, usize)> {
+    let hits: Vec<usize> = under
+        .enumerate()
+        .filter(|(_, u)| *u)
+        .map(|(f, _)| f)
+        .collect();
+    Some((*hits.first()?, *hits.last()?))
+}
+
+#[test]
+fn a_stretch_of_defects_is_reported_where_it_is() {
+    // A bead 30 % narrower over 3 mm from the weld's start: the section, 2 mm behind the
+    // freeze line, is on it in frames 10-24 (0.2 mm a frame).
+    let n = 30;
+    let edit = |s: &mut Scene| {
+        s.bead.steps = vec![weldstereo_host::synth::scene::SizeStep {
+            at_mm: 0.0,
+            length_mm: 3.0,
+            width_factor: 0.7,
+            height_factor: 1.0,
+        }];
+    };
+    let (rig, frames, truth) = session("bead-on-plate", n, edit);
+    let (wide, narrow) = truth
+        .iter()
+        .fold((0.0f64, f64::MAX), |(a, b), t| (a.max(t.0), b.min(t.0)));
+    // Out of tolerance: narrower than halfway between the bead and the stretch.
+    let limit = (wide + narrow) / 2.0;
+    let centre = stretch(truth.iter().map(|t| t.0 < limit)).unwrap();
+    assert!(
+        (9..=11).contains(&centre.0) && (23..=25).contains(&centre.1),
+        "{centre:?}"
+    );
+    // A frame measures a slab of 1 mm along the weld (the section's default) around the
+    // section: it is in the stretch when its whole slab is.
+    let mut scene = Scene::preset("bead-on-plate").unwrap();
+    edit(&mut scene);
+    let slab = ProfileSettings::default().section.slab_mm as f64;
+    let inside = |f: usize| {
+        let world = World::new(&scene, scene.travel_mm_s * f as f64 / scene.fps);
+        [-0.5, 0.0, 0.5].iter().all(|k| {
+            let t = weldstereo_host::synth::truth::row(&scene, &world, &rig, f, 0, 2.0 + k * slab);
+            t.width_mm < limit
+        })
+    };
+    let want = stretch((0..n as usize).map(inside)).unwrap();
+    let (reps, _) = reports(&rig, &frames, &ProfileSettings::default());
+    assert_eq!(reps.len(), n as usize);
+    let width = |r: &Report| r.outcome.measures.map(|m| f64::from(m.width));
+    let got = stretch(reps.iter().map(|r| width(r).is_some_and(|w| w < limit))).unwrap();
+    // The trailing median the sensor had, over the same frames' own widths.
+    let mut trailing = Smoother::new(5).unwrap();
+    let late = stretch(reps.iter().map(|r| match r.raw {
+        Some(raw) => f64::from(trailing.push(Shape::Bead, raw)[0]) < limit,
+        None => {
+            trailing.skip();
+            false
+        }
+    }))
+    .unwrap();
+    let off = |a: (usize, usize)| (a.0 as i64 - want.0 as i64, a.1 as i64 - want.1 as i64);
+    let (start, end) = off(got);
+    assert!(
+        start.abs() <= 1 && end.abs() <= 1,
+        "reported over {got:?}, the truth's {want:?} (the trailing median's {late:?})"
+    );
+    // Its middle is the truth's (where the section is on the stretch, slab or not), where the
+    // trailing median's was half its window late.
+    let middle = |a: (usize, usize)| (a.0 + a.1) as f64 / 2.0 - (centre.0 + centre.1) as f64 / 2.0;
+    assert!(
+        middle(got).abs() <= 1.0,
+        "reported over {got:?}, the truth's {centre:?}"
+    );
+    assert_eq!(
+        (late.0 - got.0, late.1 - got.1),
+        (2, 2),
+        "{late:?} against {got:?}"
+    );
+    assert!(middle(late) > 1.0, "{late:?} against {centre:?}");
+    // And the messages say so, each with its own frame's number, time and place.
+    for (f, r) in reps.iter().enumerate() {
+        assert_eq!((r.frame as usize, r.profile.frame as usize), (f, f));
+        assert_eq!(r.timestamp_us, stamp(f).timestamp_us);
+        assert_eq!(
+            r.profile.width_um,
+            width(r).map(|w| (w * 1e3).round() as i32)
+        );
+    }
+}
+
+#[test]
+fn every_frame_is_reported_once_in_order_with_its_centred_median() {
+    let n = 9;
+    let (rig, frames, _) = session("bead-on-plate", n, |_| {});
+    let (reps, at_once) = reports(&rig, &frames, &ProfileSettings::default());
+    let order: Vec<u32> = reps.iter().map(|r| r.frame).collect();
+    assert_eq!(order, (0..n as u32).collect::<Vec<_>>());
+    // Given out two frames late: none with its own frame.
+    assert!(at_once.iter().all(|a| !a), "{at_once:?}");
+    // Each measured frame's width is the median of frames f-2..=f+2's own (those measured;
+    // the window cut short at the stream's ends).
+    let own: Vec<Option<f32>> = reps.iter().map(|r| r.raw.map(|v| v[0])).collect();
+    let mut measured = 0;
+    for (f, r) in reps.iter().enumerate() {
+        let Some(m) = r.outcome.measures else {
+            assert!(r.raw.is_none(), "frame {f}");
+            continue;
+        };
+        let mut w: Vec<f32> = own[f.saturating_sub(2)..(f + 3).min(own.len())]
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        w.sort_by(f32::total_cmp);
+        let k = w.len();
+        let median = if k % 2 == 1 {
+            w[k / 2]
+        } else {
+            (w[k / 2 - 1] + w[k / 2]) / 2.0
+        };
+        assert_eq!(m.width, median, "frame {f}: {w:?}");
+        measured += 1;
+    }
+    assert!(measured >= 6, "{measured}");
+}
+
+#[test]
+fn a_window_of_one_frame_reports_each_frame_at_once_unsmoothed() {
+    let (rig, frames, _) = session("bead-on-plate", 6, |_| {});
+    let one = ProfileSettings {
+        smooth_frames: 1,
+        ..ProfileSettings::default()
+    };
+    let (reps, at_once) = reports(&rig, &frames, &one);
+    assert_eq!(at_once, vec![true; 6], "every report with its own frame");
+    let mut measured = 0;
+    for (f, r) in reps.iter().enumerate() {
+        assert_eq!(r.frame as usize, f);
+        if let (Some(m), Some(raw)) = (r.outcome.measures, r.raw) {
+            let same = m
+                .values()
+                .iter()
+                .zip(&raw)
+                .all(|(a, b)| a == b || a.is_nan() && b.is_nan());
+            assert!(same, "frame {f}: {:?} against its own {raw:?}", m.values());
+            assert_eq!(r.profile.width_um, Some((raw[0] * 1e3).round() as i32));
+            measured += 1;
+        }
     }
     assert_eq!(measured, 4);
 }

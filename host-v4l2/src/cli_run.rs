@@ -14,7 +14,7 @@ use weldstereo_core::profile::smooth::Smoother;
 use weldstereo_core::quality::{
     Joint, Judgement, Rule, Rules, Spec, SpecError, SpecSource, Standard, Verdict, WeldJudge,
 };
-use weldstereo_core::sensor::{FrameKind, WeldSensor, WORKING_RANGE_MM};
+use weldstereo_core::sensor::{FrameKind, Report, WeldSensor, WORKING_RANGE_MM};
 use weldstereo_core::wire::{Profile, Status};
 use weldstereo_host::calib::{Calibration, LoadOptions};
 use weldstereo_host::camera::live::{expect_size, Camera, Stereo};
@@ -1203,7 +1203,11 @@ struct Processed {
     fillet: Option<bool>,
     us: Option<u64>,
     truth: Option<truth::Truth>,
+    /// When the frame was captured.
     at: Instant,
+    /// When the last frame its median takes (the frame `latency_frames` later, or the last
+    /// one at the end) was captured.
+    done: Instant,
     /// Host pipeline time, ms (none for an unreadable frame).
     ms: Option<f64>,
     /// The first band frame's views and disparities, for the report.
@@ -1259,7 +1263,42 @@ fn acquire(
     }
 }
 
-/// The processing stage: the core weld sensor on each frame.
+/// What a frame leaves with the host while the sensor holds its report back for the median.
+struct Waiting {
+    f: usize,
+    /// The frame's section points (the sensor keeps only the last frame's).
+    points: Vec<(f32, f32)>,
+    fillet: Option<bool>,
+    us: Option<u64>,
+    truth: Option<truth::Truth>,
+    at: Instant,
+    ms: Option<f64>,
+    last: Option<Box<LastFrame>>,
+}
+
+impl Waiting {
+    /// The frame with its report, given out once the frame captured at `done` was in.
+    fn with(self, report: &Report, done: Instant) -> Processed {
+        Processed {
+            f: self.f,
+            result: weld::frame_result(report, self.points),
+            wire: report.profile.clone(),
+            judged: report.judged.clone(),
+            at_mm: report.position_mm,
+            fillet: self.fillet,
+            us: self.us,
+            truth: self.truth,
+            at: self.at,
+            done,
+            ms: self.ms,
+            last: self.last,
+        }
+    }
+}
+
+/// The processing stage: the core weld sensor on each frame. The sensor gives each frame's
+/// report [`WeldSensor::latency_frames`] frames later (its median is centred on the frame);
+/// at the end the reports still held are flushed, so every frame leaves once, in order.
 fn process_frames(
     a: &RunArgs,
     sensor: &mut WeldSensor<'_>,
@@ -1271,11 +1310,22 @@ fn process_frames(
     let warn = |f: usize, e: &Error| bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
     let size = sensor.config().raw_size;
     let mut snapshot_taken = false;
+    let mut waiting = std::collections::VecDeque::new();
+    let give =
+        |waiting: &mut std::collections::VecDeque<Waiting>, report: &Report, done| match waiting
+            .pop_front()
+        {
+            Some(w) => out.push(w.with(report, done)),
+            None => true,
+        };
+    let mut latest = None;
     while let Some(Acquired { f, frame, at }) = input.pop() {
+        latest = Some(at);
         let stamp = weldstereo_core::sensor::Stamp {
             timestamp_us: frame.as_ref().ok().and_then(|x| x.2),
             position_mm: source.position_mm(f),
         };
+        let started = sensor.frames();
         let (mut us, mut truth, mut ms, mut last) = (None, None, None, None);
         match frame {
             Ok((l, r, t_us, t)) => {
@@ -1288,12 +1338,12 @@ fn process_frames(
                 ms = Some(start.elapsed().as_secs_f64() * 1e3);
                 if let Err(e) = fed {
                     warn(f, &e);
-                    if sensor.frames() as usize == f {
+                    if sensor.frames() == started {
                         sensor.skip_frame(stamp, Status::BAD_FRAME);
                     }
                 }
                 // The report's snapshot: the first frame measured from (not acquisition's).
-                let band = matches!(sensor.report().kind, FrameKind::Whole | FrameKind::Window);
+                let band = matches!(sensor.last_kind(), FrameKind::Whole | FrameKind::Window);
                 let snapshot = band && !snapshot_taken;
                 if snapshot || !a.save.is_empty() {
                     match weld::inspect(sensor, &l, &r) {
@@ -1315,34 +1365,39 @@ fn process_frames(
                 sensor.skip_frame(stamp, Status::UNREADABLE);
             }
         }
-        let report = sensor.report();
+        let kind = sensor.last_kind();
         if std::env::var_os("WELDSTEREO_DEBUG").is_some() {
             eprintln!(
-                "frame {f}: {ms:?} ms {:?} {:?} counts {:?} track {:?}",
-                report.kind,
-                report.outcome.flags.names().collect::<Vec<_>>(),
+                "frame {f}: {ms:?} ms {kind:?} counts {:?} track {:?}",
                 sensor.counts(),
                 sensor.track().map(|t| (t.setup, t.joint, t.surveying))
             );
         }
-        let p = Processed {
+        waiting.push_back(Waiting {
             f,
-            result: weld::frame_result(sensor, report),
-            wire: report.profile.clone(),
-            judged: report.judged.clone(),
-            at_mm: report.position_mm,
+            points: sensor.points().collect(),
             fillet: sensor
                 .track()
-                .filter(|t| !t.surveying || report.kind == FrameKind::Survey)
+                .filter(|t| !t.surveying || kind == FrameKind::Survey)
                 .map(|t| matches!(t.joint, weld::Joint::Lap { .. })),
             us,
             truth,
             at,
             ms,
             last,
-        };
-        if !out.push(p) {
-            break;
+        });
+        if let Some(report) = sensor.report() {
+            if !give(&mut waiting, report, at) {
+                return;
+            }
+        }
+    }
+    let Some(done) = latest else {
+        return;
+    };
+    while let Some(report) = sensor.flush() {
+        if !give(&mut waiting, report, done) {
+            return;
         }
     }
 }
@@ -1351,7 +1406,11 @@ fn process_frames(
 #[derive(Default)]
 struct LatencyClock {
     ms: Vec<f64>,
+    /// From the capture of the last frame each one's median takes.
+    after_window_ms: Vec<f64>,
     start: Option<Instant>,
+    /// Frames each report waits for, for the median.
+    wait_frames: usize,
 }
 
 /// Latency percentiles and throughput, for `summary.json`.
@@ -1361,10 +1420,17 @@ struct Latency {
     frames: usize,
     /// Frames dropped by a stage that fell behind (`--pace`).
     dropped: usize,
-    /// Capture to profile written and sent, ms.
+    /// Capture to profile written and sent, ms: with the wait for the `median_wait_frames`
+    /// frames after it that the frame's median takes.
     p50_ms: f64,
     p99_ms: f64,
     max_ms: f64,
+    /// Frames a frame's profile waits for (its median is centred on it): `--smooth` / 2.
+    median_wait_frames: usize,
+    /// From the capture of the last frame a profile's median takes to the profile sent, ms:
+    /// the latency without that wait.
+    after_window_p50_ms: f64,
+    after_window_p99_ms: f64,
     /// Frames out per second of wall time.
     throughput_fps: f64,
     /// The run was stopped by Ctrl-C.
@@ -1372,9 +1438,10 @@ struct Latency {
 }
 
 impl LatencyClock {
-    fn add(&mut self, d: Duration) {
+    fn add(&mut self, d: Duration, after_window: Duration) {
         self.start.get_or_insert_with(Instant::now);
         self.ms.push(d.as_secs_f64() * 1e3);
+        self.after_window_ms.push(after_window.as_secs_f64() * 1e3);
     }
 
     fn fps(&self) -> f64 {
@@ -1387,18 +1454,13 @@ impl LatencyClock {
     }
 
     fn percentile(&self, q: f64) -> f64 {
-        let mut v = self.ms.clone();
-        v.sort_by(f64::total_cmp);
-        v.get(((v.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
+        percentile(&self.ms, q)
     }
-
     /// The live status line.
     fn status(&self, dropped: usize) -> String {
         let recent = LatencyClock {
             ms: self.ms.iter().rev().take(100).copied().collect(),
-            start: None,
+            ..LatencyClock::default()
         };
         format!(
             "{:.1} fps, latency p50 {:.0} ms, {dropped} dropped",
@@ -1414,10 +1476,22 @@ impl LatencyClock {
             p50_ms: self.percentile(0.5),
             p99_ms: self.percentile(0.99),
             max_ms: self.percentile(1.0),
+            median_wait_frames: self.wait_frames,
+            after_window_p50_ms: percentile(&self.after_window_ms, 0.5),
+            after_window_p99_ms: percentile(&self.after_window_ms, 0.99),
             throughput_fps: self.fps(),
             interrupted,
         }
     }
+}
+
+/// The `q` quantile of `v` (0 when empty).
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(((v.len() as f64 - 1.0) * q).round() as usize)
+        .copied()
+        .unwrap_or(0.0)
 }
 
 /// `a` with the `--config` file's values where the command line gave none (`m`: its matches),
@@ -1563,7 +1637,10 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     };
     let acquired = Queue::new(QUEUE_FRAMES, when_full);
     let processed = Queue::new(QUEUE_FRAMES, when_full);
-    let mut clock = LatencyClock::default();
+    let mut clock = LatencyClock {
+        wait_frames: sensor.latency_frames(),
+        ..LatencyClock::default()
+    };
     let stop = stop_on_ctrl_c();
     let sensor_ref = &mut sensor;
     let outcome = std::thread::scope(|sc| {
@@ -1586,6 +1663,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                 us,
                 truth,
                 at,
+                done,
                 ms,
                 last,
             }) = processed.pop()
@@ -1674,7 +1752,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
                 }
                 line.push_str("}\n");
                 put(&mut jsonl, &jsonl_path, &line)?;
-                clock.add(at.elapsed());
+                clock.add(at.elapsed(), done.elapsed());
                 bar.set_message(clock.status(acquired.dropped() + processed.dropped()));
                 bar.inc(1);
             }
@@ -1792,7 +1870,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     }
     let l = &summary.latency;
     println!(
-        "{} frames, {measured} measured, {flagged} flagged{}; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); latency p50 {:.0} ms, p99 {:.0} ms, {} dropped; outputs in {}",
+        "{} frames, {measured} measured, {flagged} flagged{}; mean width {} mm, height {} mm; {:.1} ms per frame (host pipeline, median); latency p50 {:.0} ms, p99 {:.0} ms (with the median's wait for {} frames; p50 {:.0} ms from the last), {} dropped; outputs in {}",
         l.frames,
         if interrupted { " (stopped by Ctrl-C)" } else { "" },
         summary.width_mm_mean.map_or("-".into(), |v| format!("{v:.2}")),
@@ -1800,6 +1878,8 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         summary.process_ms_median,
         l.p50_ms,
         l.p99_ms,
+        l.median_wait_frames,
+        l.after_window_p50_ms,
         l.dropped,
         a.out.display()
     );

@@ -442,14 +442,18 @@ impl SensorParts {
     }
 }
 
-/// Push a raw pair through the sensor row by row. A pair of the wrong size is skipped, flagged
-/// `bad-frame`.
+/// Push a raw pair through the sensor row by row; gives the report now due (that of the frame
+/// [`WeldSensor::latency_frames`] before, see [`Frame::finish`]). A pair of the wrong size is
+/// skipped, flagged `bad-frame`: the error is returned and the report then due is
+/// [`WeldSensor::report`].
+///
+/// [`Frame::finish`]: weldstereo_core::sensor::Frame::finish
 pub fn feed<'s>(
     sensor: &'s mut WeldSensor<'_>,
     left: &Grey,
     right: &Grey,
     stamp: Stamp,
-) -> Result<&'s Report, Error> {
+) -> Result<Option<&'s Report>, Error> {
     let (w, h) = sensor.config().raw_size;
     for (name, img) in [("left", left), ("right", right)] {
         if (img.width, img.height) != (w, h) {
@@ -472,14 +476,14 @@ pub fn feed<'s>(
 /// image: recorded maps, another matcher's, the synthetic camera's truth) in place of the
 /// sensor's matcher, as an FPGA beside the CPU would give them: the host rectifies the left view
 /// with the base table and hands each row with its disparity row to the sensor. Frames that do
-/// not match (lock-on) take the raw rows.
+/// not match (lock-on) take the raw rows. Gives the report now due, as [`feed`].
 pub fn feed_matched<'s>(
     sensor: &'s mut WeldSensor<'_>,
     left: &Grey,
     right: &Grey,
     disparity: &[f32],
     stamp: Stamp,
-) -> Result<&'s Report, Error> {
+) -> Result<Option<&'s Report>, Error> {
     let cfg = *sensor.config();
     let (w, h) = cfg.raw_size;
     let (rw, rh) = (cfg.shape.width, cfg.shape.height);
@@ -492,13 +496,6 @@ pub fn feed_matched<'s>(
         )));
     }
     let (tl, _) = sensor.tables();
-    let mut frame = sensor.start_frame(stamp);
-    let Some(band) = frame.band() else {
-        for y in 0..h {
-            let _ = frame.push_row(left.row(y), right.row(y));
-        }
-        return Ok(frame.finish());
-    };
     let rc = weldstereo_core::rectify::RectifyConfig {
         raw_width: w,
         raw_height: h,
@@ -506,6 +503,13 @@ pub fn feed_matched<'s>(
     };
     let mut storage = vec![0u64; rc.working_memory_words(&tl, &tl)?];
     let mut rect = StereoRectifier::new(rc, tl, tl, &mut storage)?;
+    let mut frame = sensor.start_frame(stamp);
+    let Some(band) = frame.band() else {
+        for y in 0..h {
+            let _ = frame.push_row(left.row(y), right.row(y));
+        }
+        return Ok(frame.finish());
+    };
     let mut raw = vec![INVALID; rw];
     let shift = band.setup.shift;
     let top = f32::from(band.setup.num) * 16.0;
@@ -522,16 +526,27 @@ pub fn feed_matched<'s>(
         }
         let _ = frame.push_matched(v, (r.left, r.left_valid), &raw);
     };
+    let mut failed = None;
     for y in 0..h {
-        rect.push_row(left.row(y), right.row(y), &mut give)
-            .map_err(|e| Error(format!("raw row {y}: {e}")))?;
+        if let Err(e) = rect.push_row(left.row(y), right.row(y), &mut give) {
+            failed = Some(Error(format!("raw row {y}: {e}")));
+            break;
+        }
     }
-    rect.finish(&mut give);
-    Ok(frame.finish())
+    if failed.is_none() {
+        rect.finish(&mut give);
+    }
+    // The frame is concluded either way: every frame started gives its report.
+    let due = frame.finish();
+    match failed {
+        Some(e) => Err(e),
+        None => Ok(due),
+    }
 }
 
-/// The host's view of a sensor report.
-pub fn frame_result(sensor: &WeldSensor<'_>, r: &Report) -> FrameResult {
+/// The host's view of a sensor report, with its frame's section `points` (from
+/// [`WeldSensor::points`] right after that frame: the report may leave frames later).
+pub fn frame_result(r: &Report, points: Vec<(f32, f32)>) -> FrameResult {
     let o = &r.outcome;
     FrameResult {
         pool: o.pool,
@@ -544,7 +559,7 @@ pub fn frame_result(sensor: &WeldSensor<'_>, r: &Report) -> FrameResult {
         section_rows: o.section_rows.clone(),
         section_columns: o.section_columns.clone(),
         flags: o.flags,
-        points: sensor.points().collect(),
+        points,
         raw: r.raw,
     }
 }

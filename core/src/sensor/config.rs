@@ -75,7 +75,8 @@ pub struct SensorConfig {
     pub band: Band,
     /// The section's settings (its `floor_mm` and `top_mm` follow the band).
     pub section: SectionConfig,
-    /// Frames each reported measure is the median of (1 = each frame's own).
+    /// Frames each reported measure is the median of (1 = each frame's own), centred on the
+    /// frame: a frame's report waits for [`latency_frames`](Self::latency_frames) frames.
     pub smooth_frames: usize,
     /// Working distances lock-on searches, mm (near, far).
     pub working_range_mm: (f32, f32),
@@ -164,6 +165,13 @@ impl SensorConfig {
     /// Section points the caller's point buffer must hold.
     pub const fn section_points(&self) -> usize {
         self.shape.width * SECTION_POINTS_PER_COLUMN
+    }
+
+    /// Frames after a frame that its median takes, so frames its report waits for:
+    /// `smooth_frames / 2` (2 by default, 67 ms at 30 fps; 0 for a window of one frame).
+    ///
+    pub const fn latency_frames(&self) -> usize {
+        self.smooth_frames / 2
     }
 
     /// Check the settings and size the arena for these base tables.

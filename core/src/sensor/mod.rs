@@ -3,7 +3,17 @@
 //! [`WeldSensor`] joins the stages into the product's job and keeps what lasts from frame to
 //! frame; a [`Frame`] is one frame's pass, borrowed from it: [`WeldSensor::start_frame`], one
 //! [`Frame::push_row`] per raw row pair in sensor order, then [`Frame::finish`], which gives the
-//! frame's [`Report`] and its message. No frame is ever stored: each stage sees a row once.
+//! [`Report`] (and its message) now due. No frame is ever stored: each stage sees a row once.
+//!
+//! The measures reported are each one's median over [`SensorConfig::smooth_frames`] frames
+//! centred on the frame ([`Centred`]), so a stretch of defects is reported at the frames and
+//! millimetres where it is. The report of frame `f` therefore waits for the frames after it:
+//! it leaves with frame `f + k`, `k =` [`SensorConfig::latency_frames`] `= smooth_frames / 2`
+//! (2 frames by default: 67 ms at 30 fps; none with a window of one frame). Until then the
+//! sensor holds it (at most [`MAX_LATENCY_FRAMES`] `+ 1` reports, in fixed memory), with the
+//! frame's own header, section points and flags; the median and the spec's judgement are
+//! added when it leaves, in frame order. At the end of a stream, [`WeldSensor::flush`] gives
+//! out the last `k` frames' reports, their windows cut short as at the stream's start.
 //!
 //! What a frame does depends on where the sensor is:
 //!
@@ -44,7 +54,7 @@ use crate::profile::levels::Levels;
 use crate::profile::section::{
     ring_rows, FrameSection, Outcome, RowStore, Scene, SectionPoint, SectionStorage, STRAIGHT,
 };
-use crate::profile::smooth::{Shape, Smoother};
+use crate::profile::smooth::{Centred, Shape, SMOOTH_MAX};
 use crate::profile::{PlatePlane, Travel};
 use crate::quality::{self, Judgement, Rules};
 use crate::rectify::{RectifiedRow, RemapTable, StereoRectifier};
@@ -61,6 +71,11 @@ pub const RELOCK_MAX: usize = 320;
 pub const REFINE_REACH_MM: f32 = 2.0;
 /// Over-limit spans each rule over the weld's length keeps.
 pub const LENGTH_SPANS: usize = 64;
+/// Most frames a report is held back for its median ([`SensorConfig::latency_frames`] of the
+/// widest window).
+pub const MAX_LATENCY_FRAMES: usize = SMOOTH_MAX / 2;
+/// Reports the sensor holds: those waiting for the frames after them, and the one due.
+const PENDING: usize = MAX_LATENCY_FRAMES + 1;
 
 /// When a frame was taken and where along the weld.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -166,11 +181,20 @@ struct State {
     relock_at: usize,
     relocked: bool,
     travel: Travel,
-    smooth: Smoother,
+    smooth: Centred,
     rules: Option<(bool, Rules<LENGTH_SPANS>)>,
+    /// Rules for another joint, from the survey of the frame given on: they judge the reports
+    /// of that frame and after.
+    rules_next: Option<(u32, bool, Rules<LENGTH_SPANS>)>,
     first_us: Option<u64>,
     counts: Counts,
+    /// The frames' reports waiting for their medians, oldest at `head`.
+    pending: [Report; PENDING],
+    head: usize,
+    queued: usize,
+    /// The last report given out, and whether the last call gave it.
     report: Report,
+    due: bool,
     /// The rectified left rows' histogram, and the pool and glare levels the frames so far
     /// give.
     levels: Levels,
@@ -254,11 +278,16 @@ impl<'a> WeldSensor<'a> {
             relock_at: RELOCK_AFTER,
             relocked: false,
             travel: Travel::BeadBelow,
-            smooth: Smoother::new(cfg.smooth_frames)?,
+            smooth: Centred::new(cfg.smooth_frames)?,
             rules,
+            rules_next: None,
             first_us: None,
             counts: Counts::default(),
+            pending: core::array::from_fn(|_| Report::default()),
+            head: 0,
+            queued: 0,
             report: Report::default(),
+            due: false,
             levels: Levels::default(),
             derived: None,
         };
@@ -309,16 +338,43 @@ impl<'a> WeldSensor<'a> {
         self.st.frame
     }
 
-    /// The last frame's report.
-    pub fn report(&self) -> &Report {
-        &self.st.report
+    /// The report the last [`Frame::finish`], [`skip_frame`](Self::skip_frame) or
+    /// [`flush`](Self::flush) gave out: `None` when it gave none.
+    pub fn report(&self) -> Option<&Report> {
+        self.st.due.then_some(&self.st.report)
     }
 
-    /// The last report's resampled section: `(lateral mm, height above the plate mm)` of each
-    /// bin that has points, in order.
+    /// Frames a frame's report waits for: the report of frame `f` leaves with frame
+    /// `f + latency_frames()` (see [`SensorConfig::latency_frames`]).
+    pub fn latency_frames(&self) -> usize {
+        self.st.smooth.lag()
+    }
+
+    /// Reports held back, waiting for the frames after them.
+    pub fn pending(&self) -> usize {
+        self.st.queued
+    }
+
+    /// Give out the oldest report held back, its median over the frames there are (the window
+    /// cut short at the stream's end, as at its start): call it until `None` at the end of a
+    /// stream, so that every frame's report leaves, in frame order. Frames after a flush are
+    /// reported as before it.
+    pub fn flush(&mut self) -> Option<&Report> {
+        self.st.release();
+        self.report()
+    }
+
+    /// What the last finished or skipped frame was used for (its report may be held back).
+    pub fn last_kind(&self) -> FrameKind {
+        self.st.newest().kind
+    }
+
+    /// The last finished or skipped frame's resampled section (its report may be held back):
+    /// `(lateral mm, height above the plate mm)` of each bin that has points, in order. Only
+    /// the last frame's is kept: the points of a report given out later are in its message.
     pub fn points(&self) -> impl Iterator<Item = (f32, f32)> + Clone + '_ {
         section_points(
-            &self.st.report.outcome,
+            &self.st.newest().outcome,
             self.mem.heights,
             self.cfg.section.spacing_mm,
         )
@@ -337,8 +393,9 @@ impl<'a> WeldSensor<'a> {
     }
 
     /// A frame that cannot be processed (unreadable): it is flagged `why`, takes its place in
-    /// the measures' window, and its message goes out like any other.
-    pub fn skip_frame(&mut self, stamp: Stamp, why: Status) -> &Report {
+    /// the measures' window, and its message goes out like any other. Gives the report now due
+    /// (as [`Frame::finish`]).
+    pub fn skip_frame(&mut self, stamp: Stamp, why: Status) -> Option<&Report> {
         let out = Outcome {
             flags: why,
             ..Outcome::default()
@@ -356,7 +413,7 @@ impl<'a> WeldSensor<'a> {
             None,
             heights,
         );
-        &self.st.report
+        self.report()
     }
 
     /// Start the next frame.
@@ -777,9 +834,11 @@ impl<'s> Frame<'s> {
         Ok(())
     }
 
-    /// End the frame: the last rows drain, the frame is concluded and its report (with its
-    /// message) is returned.
-    pub fn finish(mut self) -> &'s Report {
+    /// End the frame: the last rows drain and the frame is concluded. Returns the report (with
+    /// its message) now due: that of the frame [`WeldSensor::latency_frames`] before this one,
+    /// whose median this frame completes; `None` while the first frames wait (or all of
+    /// theirs, with a window of one frame, this frame's own).
+    pub fn finish(mut self) -> Option<&'s Report> {
         if let Some(rect) = self.rect.as_mut() {
             let work = &mut self.work;
             let failed = &mut self.failed;
@@ -826,7 +885,7 @@ impl<'s> Frame<'s> {
         }
         let raw = st.after(kind, &mut out);
         st.conclude(cfg, frame, kind, stamp, out, raw, storage.heights);
-        &st.report
+        st.due.then_some(&st.report)
     }
 }
 
@@ -1129,15 +1188,20 @@ impl State {
         t.joint = joint;
         t.band = heights;
         let fillet = matches!(joint, Joint::Lap { .. });
-        if let (Some(spec), Some((was, _))) = (&cfg.spec, &self.rules) {
-            if *was != fillet {
+        let was = match (&self.rules_next, &self.rules) {
+            (Some((_, was, _)), _) | (None, Some((was, _))) => Some(*was),
+            (None, None) => None,
+        };
+        if let (Some(spec), Some(was)) = (&cfg.spec, was) {
+            if was != fillet {
                 let j = if fillet {
                     quality::Joint::Fillet
                 } else {
                     quality::Joint::Butt
                 };
                 if let Ok(r) = Rules::new(spec, j, placed(cfg)) {
-                    self.rules = Some((fillet, r));
+                    // The reports still held back were the other joint's.
+                    self.rules_next = Some((self.frame.saturating_sub(1), fillet, r));
                 }
             }
         }
@@ -1151,9 +1215,10 @@ impl State {
             out.flags.insert(Status::RELOCKED);
             self.relocked = false;
         }
-        // Lock-on and survey frames are not part of the weld: they neither count as lost nor
-        // enter the median's window.
+        // Lock-on and survey frames are not part of the weld: they do not count as lost, and
+        // are gaps in the median's window.
         if !matches!(kind, FrameKind::Whole | FrameKind::Window) {
+            self.smooth.skip();
             return None;
         }
         if out.measures.is_some() || out.fillet.is_some() {
@@ -1171,17 +1236,19 @@ impl State {
         self.smooth_measures(out)
     }
 
+    /// The frame's own measures into the median's window; its median is set when its report
+    /// is given out ([`release`](Self::release)).
     fn smooth_measures(&mut self, out: &mut Outcome) -> Option<[f32; 7]> {
-        if let Some(m) = out.measures.as_mut() {
+        if let Some(m) = out.measures.as_ref() {
             let raw = m.values();
-            m.set_values(self.smooth.push(Shape::Bead, raw));
+            self.smooth.push(Shape::Bead, raw);
             Some(raw)
-        } else if let Some(f) = out.fillet.as_mut() {
+        } else if let Some(f) = out.fillet.as_ref() {
             let raw = f.values();
             let shape = Shape::Fillet {
                 upper_on_right: f.upper_on_right(),
             };
-            f.set_values(self.smooth.push(shape, raw));
+            self.smooth.push(shape, raw);
             Some(raw)
         } else {
             self.smooth.skip();
@@ -1189,7 +1256,8 @@ impl State {
         }
     }
 
-    /// Place, judge and encode the frame.
+    /// Place the frame and encode its own section; hold its report back until the frames its
+    /// median takes are in, and give out the report now due.
     #[allow(clippy::too_many_arguments)]
     fn conclude(
         &mut self,
@@ -1209,14 +1277,6 @@ impl State {
             let (t, t0) = (stamp.timestamp_us?, self.first_us?);
             Some(v * t.saturating_sub(t0) as f64 * 1e-6)
         });
-        let placed_mm = position_mm.map(|v| v as f32);
-        let input = message::measured(&out);
-        // Lock-on and survey frames are not part of the weld's inspection: nothing is judged
-        // on them.
-        let judged = match kind {
-            FrameKind::Locking | FrameKind::Survey => None,
-            _ => self.rules.as_mut().map(|(_, r)| r.judge(&input, placed_mm)),
-        };
         let fillet = self
             .track
             .is_some_and(|t| matches!(t.joint, Joint::Lap { .. }));
@@ -1227,22 +1287,102 @@ impl State {
             position_mm,
             fillet,
         };
+        // The frame's own section: the points are gone by the time its median is known.
         let profile = message::profile(
             &header,
             &out,
-            judged.as_ref(),
+            None,
             section_points(&out, heights, cfg.section.spacing_mm),
         );
-        self.report = Report {
+        let held = Report {
             frame,
             kind,
             outcome: out,
             raw,
-            judged,
+            judged: None,
             timestamp_us: stamp.timestamp_us,
             position_mm,
             profile,
         };
+        if self.queued >= PENDING {
+            // Cannot happen (at most the lag's frames wait): give the oldest out unsmoothed
+            // rather than lose it.
+            self.release();
+        }
+        if let Some(slot) = self.pending.get_mut((self.head + self.queued) % PENDING) {
+            *slot = held;
+            self.queued += 1;
+        }
+        self.due = false;
+        if self.queued > self.smooth.lag() {
+            self.release();
+        }
+    }
+
+    /// The last concluded frame's report: the newest held back, else the last given out.
+    fn newest(&self) -> &Report {
+        match self.queued {
+            0 => &self.report,
+            n => self
+                .pending
+                .get((self.head + n - 1) % PENDING)
+                .unwrap_or(&self.report),
+        }
+    }
+
+    /// Give out the oldest report held back: its measures become their median over its window
+    /// (the frames there are so far), then it is judged and its message encoded. Sets `due`.
+    fn release(&mut self) {
+        self.due = false;
+        if self.queued == 0 {
+            return;
+        }
+        let back = self.queued - 1;
+        let Some(slot) = self.pending.get_mut(self.head) else {
+            return;
+        };
+        let mut r = core::mem::take(slot);
+        self.head = (self.head + 1) % PENDING;
+        self.queued -= 1;
+        if let (Some(_), Some(values)) = (r.raw, self.smooth.median(back)) {
+            if let Some(m) = r.outcome.measures.as_mut() {
+                m.set_values(values);
+            } else if let Some(f) = r.outcome.fillet.as_mut() {
+                f.set_values(values);
+            }
+        }
+        if self.rules_next.as_ref().is_some_and(|n| r.frame >= n.0) {
+            if let Some((_, fillet, rules)) = self.rules_next.take() {
+                self.rules = Some((fillet, rules));
+            }
+        }
+        let placed_mm = r.position_mm.map(|v| v as f32);
+        let input = message::measured(&r.outcome);
+        // Lock-on and survey frames are not part of the weld's inspection: nothing is judged
+        // on them.
+        r.judged = match r.kind {
+            FrameKind::Locking | FrameKind::Survey => None,
+            _ => self
+                .rules
+                .as_mut()
+                .map(|(_, rules)| rules.judge(&input, placed_mm)),
+        };
+        let header = message::Header {
+            seq: r.frame,
+            frame: r.frame,
+            timestamp_us: r.timestamp_us,
+            position_mm: r.position_mm,
+            fillet: r.profile.fillet,
+        };
+        let mut p = message::profile(&header, &r.outcome, r.judged.as_ref(), core::iter::empty());
+        p.x0_um = r.profile.x0_um;
+        p.dx_um = r.profile.dx_um;
+        p.z_scale_um = r.profile.z_scale_um;
+        p.z_offset_um = r.profile.z_offset_um;
+        p.points = core::mem::take(&mut r.profile.points);
+        r.profile = p;
+        self.report = r;
+        self.due = true;
     }
 }
 
