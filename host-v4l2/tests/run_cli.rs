@@ -360,7 +360,7 @@ fn widths(dir: &Path) -> Vec<(f64, f64)> {
 }
 
 #[test]
-fn reported_measures_are_the_median_of_the_last_frames() {
+fn reported_measures_are_the_median_of_the_frames_around() {
     let d = tmp("smooth");
     let args = ["run", "--source", "mock", "--seed", "31", "--frames", "9"];
     ok(&run(&[&args[..], &["--out", s(&d)]].concat()));
@@ -371,7 +371,10 @@ fn reported_measures_are_the_median_of_the_last_frames() {
     assert_eq!(summary["smooth_frames"], 5);
     let mut moved = 0;
     for (k, &(reported, _)) in got.iter().enumerate() {
-        let mut window: Vec<f64> = got[k.saturating_sub(4)..=k].iter().map(|w| w.1).collect();
+        // Centred: frames k-2..=k+2, cut short at the session's ends (every frame after
+        // lock-on's is measured here).
+        let around = k.saturating_sub(2)..(k + 3).min(got.len());
+        let mut window: Vec<f64> = got[around].iter().map(|w| w.1).collect();
         window.sort_by(f64::total_cmp);
         let n = window.len();
         let median = (window[(n - 1) / 2] + window[n / 2]) / 2.0;
@@ -968,7 +971,7 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         "at_mm = 0.6, length_mm = 2.0, width_factor = 0.8, height_factor = 0.8",
     );
     let source = format!("frames:{}", s(&shot));
-    let judge = |nominal: f32, frames: &str, k: usize| {
+    let judge = |nominal: f32, frames: &str, k: usize, extra: &[&str]| {
         let spec = d.join(format!("aws{k}.toml"));
         let text = format!("standard = \"aws-d1.1:10\"\nleg_nominal_mm = {nominal}\n");
         std::fs::write(&spec, text).unwrap();
@@ -984,6 +987,7 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         ];
         ok(&run(&[
             &args[..],
+            extra,
             &["--travel-mm-s", "6", "--out", s(&out)],
         ]
         .concat()));
@@ -994,7 +998,7 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
     // Nominal 4.5 mm (2 mm underrun allowed): the shrunk legs (about 3.8 mm) are undersized
     // but within the underrun, so every profile passes; over 20 frames they are more than
     // 10 % of the length and the weld fails.
-    let (profiles, weld) = judge(4.5, "20", 0);
+    let (profiles, weld) = judge(4.5, "20", 0, &[]);
     assert!(profiles.iter().all(|(v, _)| v == "pass"), "{profiles:?}");
     let under = profiles
         .iter()
@@ -1011,12 +1015,16 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
         "the report's statistics"
     );
     // The first undersized profile alone, in the weld up to it: under 10 %, the weld passes.
+    // Each frame's own measures: the centred median of a session's last frame would take
+    // frames after it that the cut session does not have.
+    let own = ["--smooth", "1"];
+    let (profiles, _) = judge(4.5, "20", 5, &own);
     let first = profiles
         .iter()
         .position(|(_, f)| f.contains("undersized"))
         .unwrap();
     // Two frames more for lock-on's and the survey's.
-    let (_, weld) = judge(4.5, &(first + 3).to_string(), 1);
+    let (_, weld) = judge(4.5, &(first + 3).to_string(), 1, &own);
     let share = weld["undersized"]["percent"].as_f64().unwrap();
     assert!(
         share > 0.0 && share <= 10.0 && weld["verdict"] == "pass",
@@ -1025,10 +1033,10 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
     // Nominal 3 mm: nothing undersized. Nominal 9 mm (3 mm allowed): the upper leg (about
     // 4.75 mm) is further under than the underrun, and every profile fails. (At 8 mm the limit
     // is 5 mm, within a single frame's leg error of the truth: frame 10 read 5.16 mm.)
-    let (_, weld) = judge(3.0, "20", 2);
+    let (_, weld) = judge(3.0, "20", 2, &[]);
     assert_eq!(weld["verdict"], "pass", "{weld}");
     assert_eq!(weld["undersized"]["percent"].as_f64(), Some(0.0), "{weld}");
-    let (profiles, _) = judge(9.0, "20", 3);
+    let (profiles, _) = judge(9.0, "20", 3, &[]);
     for (v, flags) in &profiles {
         assert!(
             v == "fail" && flags.contains("undersized-fillet"),
