@@ -62,11 +62,16 @@ fn encode(p: &Profile) -> Vec<u8> {
 fn host_messages(rig: &Rig, settings: &ProfileSettings, frames: &[(Grey, Grey)]) -> Vec<Vec<u8>> {
     let mut parts = SensorParts::new(&rig.calib, settings).unwrap();
     let mut sensor = parts.sensor().unwrap();
-    frames
-        .iter()
-        .enumerate()
-        .map(|(f, (l, r))| encode(&feed(&mut sensor, l, r, stamp(f)).unwrap().profile))
-        .collect()
+    let mut out = Vec::new();
+    for (f, (l, r)) in frames.iter().enumerate() {
+        if let Some(report) = feed(&mut sensor, l, r, stamp(f)).unwrap() {
+            out.push(encode(&report.profile));
+        }
+    }
+    while let Some(report) = sensor.flush() {
+        out.push(encode(&report.profile));
+    }
+    out
 }
 
 /// The board's path: nothing but the image's bytes and the core. Parse, the configuration,
@@ -82,18 +87,21 @@ fn board_messages(bytes: &[u8], frames: &[(Grey, Grey)]) -> Vec<Vec<u8>> {
     let mut arena = vec![0u64; memory.arena_words()];
     let mut sensor = WeldSensor::new(cfg, tl, tr, &mut arena).unwrap();
     let (w, h) = cfg.raw_size;
-    frames
-        .iter()
-        .enumerate()
-        .map(|(f, (l, r))| {
-            assert_eq!((l.width, l.height, r.width, r.height), (w, h, w, h));
-            let mut frame = sensor.start_frame(stamp(f));
-            for y in 0..h {
-                frame.push_row(l.row(y), r.row(y)).unwrap();
-            }
-            encode(&frame.finish().profile)
-        })
-        .collect()
+    let mut out = Vec::new();
+    for (f, (l, r)) in frames.iter().enumerate() {
+        assert_eq!((l.width, l.height, r.width, r.height), (w, h, w, h));
+        let mut frame = sensor.start_frame(stamp(f));
+        for y in 0..h {
+            frame.push_row(l.row(y), r.row(y)).unwrap();
+        }
+        if let Some(report) = frame.finish() {
+            out.push(encode(&report.profile));
+        }
+    }
+    while let Some(report) = sensor.flush() {
+        out.push(encode(&report.profile));
+    }
+    out
 }
 
 /// The settings `run` gives the sensor for the mock with these options (travel speed the

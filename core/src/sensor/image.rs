@@ -107,7 +107,10 @@
 //! for _ in 0..cfg.raw_size.1 {
 //!     frame.push_row(&row, &row)?;
 //! }
-//! let report = frame.finish();
+//! // A frame's report leaves `latency_frames()` frames later (the centred median), or at
+//! // the stream's end.
+//! assert!(frame.finish().is_none() && sensor.latency_frames() > 0);
+//! let report = sensor.flush().unwrap();
 //! assert_eq!(report.kind, FrameKind::Locking); // a blank frame: no plate yet
 //! let mut message = [0u8; Profile::MAX_LEN];
 //! let n = report.profile.encode(&mut message)?;
