@@ -204,14 +204,14 @@ def scene_file(exe, preset, overrides, tmp):
     return dump(scene)
 
 
-def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0):
+def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0, lead_out=0):
     d = os.path.join(tmp, name)
     os.makedirs(d, exist_ok=True)
     path = os.path.join(d, "scene.toml")
     with open(path, "w") as f:
         f.write(scene_file(exe, preset, overrides, tmp))
     rec = os.path.join(d, "rec")
-    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames + lead_in), "--out", rec],
+    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames + lead_in + lead_out), "--out", rec],
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     out = os.path.join(d, "out")
     subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out, *run_args], check=True,
@@ -226,7 +226,7 @@ def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0):
         got = {r["frame"]: r for r in read_csv(os.path.join(out, g_csv))}
         errs = []
         for t in truth:
-            if not t.get(m) or int(t["frame"]) < lead_in:
+            if not t.get(m) or not lead_in <= int(t["frame"]) < lead_in + frames:
                 continue
             g = got.get(t["frame"], {}).get(m)
             errs.append(float(g) - float(t[m]) if g else None)
@@ -253,6 +253,9 @@ def main():
     ap.add_argument("--lead-in", type=int, default=0,
                     help="frames rendered before the scored ones: the sensor locks on to the "
                          "plate on its first frame and measures from the next")
+    ap.add_argument("--lead-out", type=int, default=0,
+                    help="frames rendered after the scored ones, not scored: the frames a weld "
+                         "that goes on gives a median centred on each frame")
     ap.add_argument("--run-arg", action="append", default=[],
                     help="an argument for `run` (repeat for more), e.g. --run-arg=--whole")
     a = ap.parse_args()
@@ -270,10 +273,12 @@ def main():
             scene_file(a.exe, preset, {}, tmp)
         with ThreadPoolExecutor(a.jobs) as pool:
             results = list(pool.map(
-                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg, a.lead_in),
+                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg, a.lead_in,
+                                  a.lead_out),
                 names))
-    print(f"{len(names)} sessions of {a.frames} frames after {a.lead_in} lead-in; within = share "
-          "of frames within tolerance (unmeasured frames count as outside)")
+    print(f"{len(names)} sessions of {a.frames} frames after {a.lead_in} lead-in and before "
+          f"{a.lead_out} lead-out; within = share of frames within tolerance (unmeasured frames "
+          "count as outside)")
     print(f"{'session':<17}" + "".join(f"{m[:-3]:>14}" for m in MEASURES + FILLET))
     totals = {m: [] for m in MEASURES + FILLET}
     for name, report, errors in results:

@@ -23,7 +23,11 @@
 //!   cent of the pixels; with the glare left in, the arc's or the electrode's share pulls the
 //!   split above the pool. The arc's light always spreads a halo (and the optics a ramp)
 //!   around the pool; a tail holding the pool alone, with nothing between it and the body,
-//!   would be split inside the pool.
+//!   would be split inside the pool. When the tail ends in a clip, the split is taken over the
+//!   tail with the clipped pixels in (and kept below the glare): a pool rendered or exposed
+//!   into saturation is then split from its halo, where the halo alone, a ramp with no split
+//!   of its own, would be cut in its middle and the pool taken to reach into the halo; an arc
+//!   clipped over an unclipped pool still leaves the split between the halo and the pool.
 //!
 //! Both follow the exposure: halve it and the body, its edge and the tail's split all halve.
 //! [`Level`] says whether a setting is fixed or taken from the frames.
@@ -296,7 +300,15 @@ fn derive(c: impl Fn(usize) -> u32, pixels: u32) -> Option<(u8, u8)> {
         // A bright side of one level (the pool alone, flat) is not split: no glare.
         otsu(&c, split, hi).unwrap_or(usize::from(u8::MAX))
     };
-    let pool = otsu(&c, edge, glare.saturating_sub(1))?;
+    // A clipped top is the brightest class (the pool's core, the arc): the pool is split from
+    // the halo against it. Left out, the split would fall inside the halo, a ramp with no
+    // split of its own (a synthetic pool rendered into saturation then took the halo down to
+    // grey 161 in and moved its freeze line 12 rows onto the bead).
+    let pool = if clipped {
+        otsu(&c, edge, top)?.min(glare.saturating_sub(1))
+    } else {
+        otsu(&c, edge, glare.saturating_sub(1))?
+    };
     let level = |v: usize| u8::try_from(v).unwrap_or(u8::MAX);
     Some((level(pool), level(glare)))
 }
@@ -363,6 +375,31 @@ mod tests {
         let (pool, glare) = levels_of(&runs).unwrap();
         assert_eq!(glare, 249);
         assert!((131..=220).contains(&pool), "{pool}");
+    }
+
+    #[test]
+    fn a_pool_clipped_in_its_halo_is_split_from_the_halo_against_the_clip() {
+        // A rendered pool (the synthetic camera's, a fillet-lap frame) is clipped at 255, and
+        // the arc's halo around it is a ramp falling from the body to the clip: that frame's
+        // counts per 8 levels, spread evenly over them.
+        let per8 = [
+            0u32, 0, 0, 0, 0, 3, 987, 14758, 44211, 57819, 55404, 42659, 27581, 17992, 11553, 7106,
+            4977, 3451, 2284, 1585, 1313, 1013, 787, 764, 618, 493, 466, 462, 378, 355, 305, 278,
+        ];
+        let mut runs = [(0u8, 0u32); 256];
+        for (g, run) in runs.iter_mut().enumerate() {
+            let n = if g == 255 {
+                7598
+            } else {
+                per8.get(g / 8).map_or(0, |c| c / 8)
+            };
+            *run = (g as u8, n);
+        }
+        let (pool, glare) = levels_of(&runs).unwrap();
+        assert_eq!(glare, 250);
+        // Split within the halo alone, the level fell into the halo (161 on that frame) and
+        // the freeze line moved 12 rows onto the bead.
+        assert!((180..250).contains(&pool), "{pool}");
     }
 
     #[test]

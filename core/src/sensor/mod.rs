@@ -719,6 +719,15 @@ enum Work<'s> {
     Band(BandWork<'s>),
 }
 
+impl Work<'_> {
+    /// Whether the frame's left rows set the pool and glare levels: not a window's, whose rows
+    /// around the pool alone would weigh the histogram towards the pool's grey levels (on a
+    /// fillet session that moved the freeze line a row, and the convexity 0.2 mm).
+    fn sets_levels(&self) -> bool {
+        !matches!(self, Work::Band(b) if b.plan.window.is_some())
+    }
+}
+
 struct BandWork<'s> {
     plan: BandPlan,
     /// Rows came with their disparities from outside ([`Frame::push_matched`]).
@@ -753,11 +762,14 @@ impl<'s> Frame<'s> {
         let Some(rect) = self.rect.as_mut() else {
             return Ok(());
         };
+        let counted = self.work.sets_levels();
         let work = &mut self.work;
         let failed = &mut self.failed;
         let levels = &mut self.st.levels;
         rect.push_row(left, right, |r| {
-            levels.push_valid(r.left, r.left_valid);
+            if counted {
+                levels.push_valid(r.left, r.left_valid);
+            }
             push_rectified(work, failed, &r)
         })?;
         Ok(())
@@ -800,7 +812,9 @@ impl<'s> Frame<'s> {
                 });
             }
         }
-        self.st.levels.push_valid(row.left, row.left_valid);
+        if self.work.sets_levels() {
+            self.st.levels.push_valid(row.left, row.left_valid);
+        }
         push_rectified(&mut self.work, &mut self.failed, row);
         Ok(())
     }
@@ -829,7 +843,9 @@ impl<'s> Frame<'s> {
                 });
             }
         }
-        self.st.levels.push_valid(left, left_valid);
+        if self.work.sets_levels() {
+            self.st.levels.push_valid(left, left_valid);
+        }
         let Work::Band(b) = &mut self.work else {
             return Ok(());
         };
@@ -849,11 +865,14 @@ impl<'s> Frame<'s> {
     /// theirs, with a window of one frame, this frame's own).
     pub fn finish(mut self) -> Option<&'s Report> {
         if let Some(rect) = self.rect.as_mut() {
+            let counted = self.work.sets_levels();
             let work = &mut self.work;
             let failed = &mut self.failed;
             let levels = &mut self.st.levels;
             rect.finish(|r| {
-                levels.push_valid(r.left, r.left_valid);
+                if counted {
+                    levels.push_valid(r.left, r.left_valid);
+                }
                 push_rectified(work, failed, &r)
             });
         }
