@@ -216,7 +216,7 @@ impl PoolTracker {
         self.centre_hit = true;
     }
 
-    /// One rectified left row's pixels: those at or above `level` are pool-bright; most of the
+    /// One rectified left row's pixels: those at or above `level` are pool-bright; one of the
     /// three pixels at the pool's centre column being bright marks the row as
     /// [`on_centre`](Self::on_centre). `raised` and `min_bright` are as in
     /// [`push_row`](Self::push_row).
@@ -240,9 +240,11 @@ impl PoolTracker {
         if let Some(c) = self.centre() {
             let at = (libm::roundf(c.max(0.0)) as usize).min(row.len().saturating_sub(1));
             let near = row.get(at.saturating_sub(1)..(at + 2).min(row.len()));
-            // Most of the three: a lone noisy pixel, or a ripple's crest just behind the pool as
-            // bright as the level, is not the pool.
-            if near.is_some_and(|px| 2 * px.iter().filter(|&&p| p >= level).count() > px.len()) {
+            // One of the three: the pool's tail narrows to a few pixels at its trailing edge,
+            // where asking most of them to be bright ended the pool 2-3 rows early on synthetic
+            // fillets (their measures then cut 0.6 mm nearer the pool); the real frames'
+            // marked freeze rows are as near with one as with most.
+            if near.is_some_and(|px| px.iter().any(|&p| p >= level)) {
                 self.on_centre();
             }
         }
