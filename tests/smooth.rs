@@ -20,21 +20,38 @@ fn reference(history: &[Option<[f32; VALUES]>], window: usize) -> [f32; VALUES] 
         if !now[k].is_finite() {
             continue;
         }
-        let mut v: Vec<f32> = recent
+        let v: Vec<f32> = recent
             .iter()
             .flatten()
             .map(|f| f[k])
             .filter(|x| x.is_finite())
             .collect();
-        v.sort_by(f32::total_cmp);
-        let n = v.len();
-        out[k] = if !n.is_multiple_of(2) {
-            v[n / 2]
-        } else {
-            (v[n / 2 - 1] + v[n / 2]) / 2.0
-        };
+        out[k] = median(v);
     }
     out
+}
+
+/// The median of `v` (sorted here), the mean of the middle two for an even count.
+fn median(mut v: Vec<f32>) -> f32 {
+    v.sort_by(f32::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Each value equal to the reference's, NaN where it is NaN.
+fn assert_same(got: &[f32; VALUES], want: &[f32; VALUES], at: std::fmt::Arguments<'_>) {
+    for k in 0..VALUES {
+        assert!(
+            got[k] == want[k] || (got[k].is_nan() && want[k].is_nan()),
+            "{at}, value {k}: {} against {}",
+            got[k],
+            want[k]
+        );
+    }
 }
 
 #[test]
@@ -81,14 +98,7 @@ fn smoother_matches_the_sorted_window() {
             history.push(Some(v));
             let got = s.push(shape, v);
             let want = reference(&history, window);
-            for k in 0..VALUES {
-                assert!(
-                    got[k] == want[k] || (got[k].is_nan() && want[k].is_nan()),
-                    "window {window}, frame {frame}, value {k}: {} against {}",
-                    got[k],
-                    want[k]
-                );
-            }
+            assert_same(&got, &want, format_args!("window {window}, frame {frame}"));
         }
     }
 }
@@ -128,19 +138,13 @@ fn centred_reference(
         if !own[k].is_finite() {
             continue;
         }
-        let mut v: Vec<f32> = frames[lo..=hi]
+        let v: Vec<f32> = frames[lo..=hi]
             .iter()
             .filter(|f| f.0 == run)
             .filter_map(|f| f.1.map(|x| x[k]))
             .filter(|x| x.is_finite())
             .collect();
-        v.sort_by(f32::total_cmp);
-        let n = v.len();
-        out[k] = if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            (v[n / 2 - 1] + v[n / 2]) / 2.0
-        };
+        out[k] = median(v);
     }
     out
 }
@@ -197,14 +201,11 @@ fn centred_matches_the_sorted_window_around_each_frame() {
                 }
                 let got = got.unwrap();
                 let want = centred_reference(&frames, newest - back, window);
-                for k in 0..VALUES {
-                    assert!(
-                        got[k] == want[k] || (got[k].is_nan() && want[k].is_nan()),
-                        "window {window}, frame {frame}, back {back}, value {k}: {} against {}",
-                        got[k],
-                        want[k]
-                    );
-                }
+                assert_same(
+                    &got,
+                    &want,
+                    format_args!("window {window}, frame {frame}, back {back}"),
+                );
             }
         }
     }

@@ -415,20 +415,7 @@ impl SensorParts {
     pub fn new(cal: &Calibration, settings: &ProfileSettings) -> Result<Self, Error> {
         let (shape, left) = cal.remap_table(0, DEFAULT_GRID_LOG2)?;
         let (_, right) = cal.remap_table(1, DEFAULT_GRID_LOG2)?;
-        let cfg = sensor_config(cal, shape, settings);
-        let memory = cfg
-            .memory(
-                &RemapTable::new(shape, &left)?,
-                &RemapTable::new(shape, &right)?,
-            )
-            .map_err(|e| Error(format!("weld sensor: {e}")))?;
-        Ok(Self {
-            cfg,
-            left,
-            right,
-            arena: vec![0; memory.arena_words()],
-            memory,
-        })
+        Self::with_tables(sensor_config(cal, shape, settings), left, right)
     }
 
     /// The parts of a sensor image (`calib export`'s): its configuration
@@ -440,10 +427,17 @@ impl SensorParts {
         let cfg = SensorConfig::from_image(&img).map_err(failed)?;
         let n = cfg.shape.entries();
         let (mut left, mut right) = (vec![0; n], vec![0; n]);
+        img.left_table_into(&mut left).map_err(failed)?;
+        img.right_table_into(&mut right).map_err(failed)?;
+        Self::with_tables(cfg, left, right)
+    }
+
+    /// The parts over these tables' nodes: the memory sized, the arena allocated.
+    fn with_tables(cfg: SensorConfig, left: Vec<i16>, right: Vec<i16>) -> Result<Self, Error> {
         let memory = cfg
             .memory(
-                &img.left_table_into(&mut left).map_err(failed)?,
-                &img.right_table_into(&mut right).map_err(failed)?,
+                &RemapTable::new(cfg.shape, &left)?,
+                &RemapTable::new(cfg.shape, &right)?,
             )
             .map_err(|e| Error(format!("weld sensor: {e}")))?;
         Ok(Self {
