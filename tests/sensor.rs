@@ -254,7 +254,7 @@ fn configuration_errors_are_typed() {
         try_new(base, words - 1),
         Some(SensorError::Config(ConfigError::StorageTooSmall { .. }))
     ));
-    let cases: [(SensorConfig, &str); 5] = [
+    let cases: [(SensorConfig, &str); 7] = [
         (
             SensorConfig {
                 smooth_frames: 0,
@@ -276,6 +276,14 @@ fn configuration_errors_are_typed() {
             },
             "max_disparities",
         ),
+        (
+            SensorConfig {
+                band_columns: usize::from(base.max_disparities),
+                ..base
+            },
+            "band_columns",
+        ),
+        (SensorConfig { points: 0, ..base }, "points"),
         (
             SensorConfig {
                 q: [[f64::NAN; 4]; 4],
@@ -352,6 +360,43 @@ fn a_plate_disparity_past_the_nodes_reach_folds_exactly() {
     }
     // 1/256 px units: node rounding and the shifted cells' interpolation, under 0.1 px.
     assert!(worst <= 24, "worst {worst}/256 px");
+}
+
+/// The default sensor's memory for the mock's rig `height` rows tall.
+fn default_memory(height: usize) -> weldstereo_core::sensor::Memory {
+    let mut scene = Scene::preset("bead-on-plate").unwrap();
+    scene.rig.height = height;
+    let dir = std::env::temp_dir().join(format!(
+        "weldstereo-sensor-memory-{height}-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rig = Rig::new(&scene, &dir).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let (shape, left) = rig.calib.remap_table(0, 4).unwrap();
+    let (_, right) = rig.calib.remap_table(1, 4).unwrap();
+    let (tl, tr) = (
+        RemapTable::new(shape, &left).unwrap(),
+        RemapTable::new(shape, &right).unwrap(),
+    );
+    let cfg = weldstereo_host::weld::sensor_config(&rig.calib, shape, &ProfileSettings::default());
+    cfg.memory(&tl, &tr).unwrap()
+}
+
+#[test]
+fn the_default_arena_fits_384_kib_and_its_stages_do_not_grow_with_the_height() {
+    let (m, tall) = (default_memory(480), default_memory(960));
+    assert!(m.total() <= 384 * 1024, "{} B: {m:?}", m.total());
+    // The stages that keep rows keep a fixed number of them: the shared region and the matcher
+    // row are the same. The folded right table grows with the grid; the rectifier's rings with
+    // the lens's bend of the rows at the taller image's corners (capped by `max_ring_rows`);
+    // the bins with the rectified focal length. Twice the rows add 17,848 B of 365,744.
+    assert_eq!(
+        (m.shared(), m.out_row),
+        (tall.shared(), tall.out_row),
+        "{m:?}\n{tall:?}"
+    );
+    assert!(tall.total() < m.total() + 32 * 1024, "{m:?}\n{tall:?}");
 }
 
 #[test]

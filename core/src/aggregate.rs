@@ -256,6 +256,10 @@ pub struct Sgm<'a, T> {
     /// The previous row's slots of the pixel in hand and its left neighbour.
     held: &'a mut [T],
     left: &'a mut [T],
+    /// The row's path minima carried from one run of pixels to the next: the held slot's and
+    /// the left path's.
+    held_min: [T; ROW_PATHS],
+    left_min: T,
     /// The four path costs summed for the pixel in hand.
     sum: &'a mut [u16],
     /// The right path's costs of the row (empty without it), and its sweep's two runs.
@@ -282,6 +286,8 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             mins: carver.take((width + 2) * ROW_PATHS)?,
             held: carver.take(2 * slot)?,
             left: carver.take(2 * (num + 2))?,
+            held_min: [T::default(); ROW_PATHS],
+            left_min: T::default(),
             sum: carver.take(num)?,
             right: carver.take(right * width * num)?,
             right_runs: carver.take(right * 2 * (num + 2))?,
@@ -331,21 +337,88 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         guide: &[u8],
         mut each: impl FnMut(usize, &[u16]),
     ) -> bool {
+        self.begin_row();
+        let (p1, table) = (self.p1, &*self.p2_table);
+        let across = |a: u8, b: u8| {
+            table
+                .get(usize::from(a.abs_diff(b)))
+                .copied()
+                .unwrap_or(T::MAX)
+        };
+        sweep_from_right(costs, guide, p1, &across, self.right, self.right_runs);
+        self.push_pixels(0, costs, guide, &mut each);
+        self.end_row(guide);
+        true
+    }
+
+    /// Start a row fed in runs of pixels ([`push_pixels`](Self::push_pixels), then
+    /// [`end_row`](Self::end_row)), for a matcher that computes its costs a run at a time. Not
+    /// with the path from the right, which needs the whole row's costs first.
+    ///
+    /// ```
+    /// use weldstereo_core::aggregate::{Aggregation, Aggregator};
+    /// use weldstereo_core::storage::Carver;
+    /// let (w, n) = (9usize, 16usize);
+    /// let costs: Vec<u8> = (0..w * n).map(|i| (i * 7 % 23) as u8).collect();
+    /// let guide: Vec<u8> = (0..w).map(|x| (x * 40) as u8).collect();
+    /// let mode = Aggregation::Sgm { p1: 3, p2: 20, gamma: 0, from_right: false };
+    /// let (mut a, mut b) = ([0u64; 512], [0u64; 512]);
+    /// let (mut ca, mut cb) = (Carver::new(&mut a), Carver::new(&mut b));
+    /// let (Aggregator::Sgm8(mut one), Aggregator::Sgm8(mut runs)) = (
+    ///     Aggregator::new(mode, 24, w, n, &mut ca).unwrap(),
+    ///     Aggregator::new(mode, 24, w, n, &mut cb).unwrap(),
+    /// ) else { unreachable!() };
+    /// for _ in 0..3 {
+    ///     let (mut x, mut y) = (Vec::new(), Vec::new());
+    ///     one.push_each(&costs, &guide, |_, s| x.extend_from_slice(s));
+    ///     runs.begin_row();
+    ///     for first in (0..w).step_by(4) {
+    ///         let end = (first + 4).min(w);
+    ///         runs.push_pixels(first, &costs[first * n..end * n], &guide, &mut |_, s| y.extend_from_slice(s));
+    ///     }
+    ///     runs.end_row(&guide);
+    ///     assert_eq!(x, y);
+    /// }
+    /// ```
+    pub fn begin_row(&mut self) {
+        let run = self.num + 2;
+        let slot = ROW_PATHS * run;
+        let held = self.held.get_mut(..slot).unwrap_or_default();
+        // The border slot left of x = 0 stands in for the first pixel's up-left neighbour.
+        copy(self.rows.get(..slot).unwrap_or_default(), held);
+        // The left path restarts at x = 0 of every row.
+        let left = self.left.get_mut(..run).unwrap_or_default();
+        left.fill(T::default());
+        reset_sentinels(left);
+        self.held_min = [T::default(); ROW_PATHS];
+        self.left_min = T::default();
+    }
+
+    /// The pixels from `first` on whose costs `costs` holds (`num` each), in order after those
+    /// before them in the row; `guide` is the whole row's left image row.
+    pub fn push_pixels(
+        &mut self,
+        first: usize,
+        costs: &[u8],
+        guide: &[u8],
+        each: &mut impl FnMut(usize, &[u16]),
+    ) {
         let (num, run) = (self.num, self.num + 2);
         let slot = ROW_PATHS * run;
         let rows = &mut *self.rows;
         let mins = &mut *self.mins;
+        // The held slots and the left path swap roles at every pixel: the first pixel's
+        // parity says which is which.
         let (held_a, held_b) = self.held.split_at_mut(slot.min(self.held.len()));
-        let (mut held_prev, mut held_cur) = (held_a, held_b);
-        // The border slot left of x = 0 stands in for the first pixel's up-left neighbour.
-        copy(rows.get(..slot).unwrap_or_default(), held_prev);
-        let mut held_min = [T::default(); ROW_PATHS];
-        let (left_a, left_b) = self.left.split_at_mut(run);
-        let (mut left_prev, mut left_cur) = (left_a, left_b);
-        // The left path restarts at x = 0 of every row.
-        left_prev.fill(T::default());
-        reset_sentinels(left_prev);
-        let mut left_min = T::default();
+        let (left_a, left_b) = self.left.split_at_mut(run.min(self.left.len()));
+        let ((mut held_prev, mut held_cur), (mut left_prev, mut left_cur)) =
+            if first.is_multiple_of(2) {
+                ((held_a, held_b), (left_a, left_b))
+            } else {
+                ((held_b, held_a), (left_b, left_a))
+            };
+        let mut held_min = self.held_min;
+        let mut left_min = self.left_min;
         let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
         let (p1, above, table) = (self.p1, &*self.guide, &*self.p2_table);
         let across = |a: u8, b: u8| {
@@ -354,10 +427,10 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 .copied()
                 .unwrap_or(T::MAX)
         };
-        sweep_from_right(costs, guide, p1, &across, self.right, self.right_runs);
-        let mut right = self.right.chunks_exact(num);
+        let mut right = self.right.chunks_exact(num.max(1)).skip(first);
         let s = &mut *self.sum;
-        for (x, c) in costs.chunks_exact(num).enumerate() {
+        for (i, c) in costs.chunks_exact(num.max(1)).enumerate() {
+            let x = first + i;
             let g = pixel(guide, x);
             let p2 = [
                 across(g, pixel(guide, x.wrapping_sub(1))),
@@ -411,10 +484,15 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             core::mem::swap(&mut left_prev, &mut left_cur);
             core::mem::swap(&mut held_prev, &mut held_cur);
         }
+        self.held_min = held_min;
+        self.left_min = left_min;
+    }
+
+    /// End a row fed in runs: its guide row is the next row's row above.
+    pub fn end_row(&mut self, guide: &[u8]) {
         for (a, &g) in self.guide.iter_mut().zip(guide) {
             *a = g;
         }
-        true
     }
 }
 

@@ -555,12 +555,24 @@ pub fn match_costs<W: Word>(
     max_cost: u8,
     out: &mut [u8],
 ) {
+    match_costs_from(left, right_reversed, pixels, (min, num, max_cost), 0, out);
+}
+
+/// [`match_costs`] of the pixels from `first` on that `out` holds.
+fn match_costs_from<W: Word>(
+    left: &[W],
+    right_reversed: &[W],
+    pixels: RowPixels<'_>,
+    (min, num, max_cost): (u16, u16, u8),
+    first: usize,
+    out: &mut [u8],
+) {
     let ad = pixels.ad;
     cost_row(
         left,
         right_reversed,
         pixels,
-        (min, num, max_cost),
+        (min, num, max_cost, first),
         out,
         |l, span, head| {
             let right = right_reversed
@@ -591,18 +603,20 @@ struct Span<'r> {
 
 /// The per-pixel frame shared by the cost kernels: the valid disparities of each left pixel,
 /// `whole_blocks` for lengths that are a multiple of [`LANES`] (it returns `false` to decline),
-/// a scalar fallback otherwise, and `max_cost` where the right pixel is off the image.
+/// a scalar fallback otherwise, and `max_cost` where the right pixel is off the image. `out`
+/// holds the pixels from `first` on.
 fn cost_row<W: Word>(
     left: &[W],
     right_reversed: &[W],
     pixels: RowPixels<'_>,
-    (min, num, max_cost): (u16, u16, u8),
+    (min, num, max_cost, first): (u16, u16, u8, usize),
     out: &mut [u8],
     mut whole_blocks: impl FnMut(W, &Span<'_>, &mut [u8]) -> bool,
 ) {
     let (min, num) = (usize::from(min), usize::from(num));
     let width = left.len();
-    for (x, (costs, &l)) in out.chunks_exact_mut(num).zip(left).enumerate() {
+    let lefts = left.iter().enumerate().skip(first);
+    for (costs, (x, &l)) in out.chunks_exact_mut(num.max(1)).zip(lefts) {
         let valid = (x + 1).saturating_sub(min).min(num);
         let start = width - 1 - x + min;
         let (head, tail) = costs.split_at_mut(valid);
@@ -709,6 +723,18 @@ pub fn match_costs_planes(
     max_cost: u8,
     out: &mut [u8],
 ) {
+    let words = (left, right_reversed, right_planes);
+    match_costs_planes_from(words, pixels, (min, num, max_cost), 0, out);
+}
+
+/// [`match_costs_planes`] of the pixels from `first` on that `out` holds.
+fn match_costs_planes_from(
+    (left, right_reversed, right_planes): (&[u32], &[u32], &[u8]),
+    pixels: RowPixels<'_>,
+    (min, num, max_cost): (u16, u16, u8),
+    first: usize,
+    out: &mut [u8],
+) {
     let width = left.len();
     let count = right_planes.len().checked_div(width).unwrap_or(0);
     let plane = |k: usize| {
@@ -719,57 +745,49 @@ pub fn match_costs_planes(
     match count {
         1 => planes_row(
             [plane(0)],
-            left,
-            right_reversed,
+            (left, right_reversed),
             pixels,
-            min,
-            num,
-            max_cost,
+            (min, num, max_cost, first),
             out,
         ),
         2 => planes_row(
             [plane(0), plane(1)],
-            left,
-            right_reversed,
+            (left, right_reversed),
             pixels,
-            min,
-            num,
-            max_cost,
+            (min, num, max_cost, first),
             out,
         ),
         3 => planes_row(
             [plane(0), plane(1), plane(2)],
-            left,
-            right_reversed,
+            (left, right_reversed),
             pixels,
-            min,
-            num,
-            max_cost,
+            (min, num, max_cost, first),
             out,
         ),
         4 => planes_row(
             [plane(0), plane(1), plane(2), plane(3)],
+            (left, right_reversed),
+            pixels,
+            (min, num, max_cost, first),
+            out,
+        ),
+        _ => match_costs_from(
             left,
             right_reversed,
             pixels,
-            min,
-            num,
-            max_cost,
+            (min, num, max_cost),
+            first,
             out,
         ),
-        _ => match_costs(left, right_reversed, pixels, min, num, max_cost, out),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The costs of the pixels from `first` on that `out` holds, from the byte planes.
 fn planes_row<const P: usize>(
     planes: [&[u8]; P],
-    left: &[u32],
-    right_reversed: &[u32],
+    (left, right_reversed): (&[u32], &[u32]),
     pixels: RowPixels<'_>,
-    min: u16,
-    num: u16,
-    max_cost: u8,
+    (min, num, max_cost, first): (u16, u16, u8, usize),
     out: &mut [u8],
 ) {
     // Pixels whose every disparity lands in the image take whole blocks of 32 costs in one
@@ -782,18 +800,20 @@ fn planes_row<const P: usize>(
         && planes.iter().all(|p| fits(p))
         && fits(pixels.left)
         && fits(pixels.right_reversed);
+    // The edge's pixels among those `out` holds come first, then the interior's.
+    let from = edge.max(first);
     let (out, interior) = if tight {
-        out.split_at_mut((edge * n).min(out.len()))
+        out.split_at_mut(((from - first) * n).min(out.len()))
     } else {
         (out, &mut [][..])
     };
-    interior_costs(planes, left, pixels, (usize::from(min), n, edge), interior);
+    interior_costs(planes, left, pixels, (usize::from(min), n, from), interior);
     let ad = pixels.ad;
     cost_row(
         left,
         right_reversed,
         pixels,
-        (min, num, max_cost),
+        (min, num, max_cost, first),
         out,
         |l, span, head| {
             let slices = planes.map(|p| {
@@ -810,22 +830,23 @@ fn planes_row<const P: usize>(
     );
 }
 
-/// The costs of the interior pixels `edge..width` (`edge = min + n - 1`, so that each has all
-/// `n` disparities in the image) into `out`. Pixel `edge + i` reads the `n`-long window of the
-/// reversed right rows that starts at `width - n - i`, so the windows run back from the far end;
-/// every slice the blocks read is `n` long, which lets the compiler drop the per-block checks.
+/// The costs of interior pixels from `from` on (at least `min + n - 1`, so that each has all
+/// `n` disparities in the image) into `out`. Pixel `x` reads the `n`-long window of the
+/// reversed right rows that starts at `width - 1 - x + min`, so the windows run back from the
+/// far end; every slice the blocks read is `n` long, which lets the compiler drop the
+/// per-block checks.
 fn interior_costs<const P: usize>(
     planes: [&[u8]; P],
     left: &[u32],
     pixels: RowPixels<'_>,
-    (min, n, edge): (usize, usize, usize),
+    (min, n, from): (usize, usize, usize),
     out: &mut [u8],
 ) {
     let width = left.len();
-    let lefts = left.iter().zip(pixels.left).skip(edge);
+    let lefts = left.iter().zip(pixels.left).skip(from);
     let rows = out.chunks_exact_mut(n.max(1)).zip(lefts);
     for (i, (costs, (&l, &lp))) in rows.enumerate() {
-        let start = width.saturating_sub(n + i).max(min);
+        let start = (width + min).saturating_sub(from + i + 1).max(min);
         let Some(rp) = pixels.right_reversed.get(start..start + n) else {
             return;
         };
@@ -943,6 +964,36 @@ fn plane_distances<const P: usize, const B: usize>(
 
 /// [`match_costs`] on the census stage's current rows, with the intensity term `ad`.
 pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, out: &mut [u8]) {
+    match_census_costs_from(census, ad, (min, num), 0, out);
+}
+
+/// [`match_census_costs`] of the pixels from `first` on that `out` holds (`out.len() / num`
+/// of them): the same bits as those pixels' part of the whole row's costs.
+///
+/// ```
+/// use weldstereo_core::census::{match_census_costs, match_census_costs_from, AbsDiff, Census, CensusConfig};
+/// use weldstereo_core::storage::Carver;
+/// let (w, n) = (40usize, 8u16);
+/// let mut storage = [0u64; 512];
+/// let mut carver = Carver::new(&mut storage);
+/// let mut census = Census::new(CensusConfig::new(5, 5, false), w, &mut carver).unwrap();
+/// let row = |y: usize| (0..w).map(|x| ((x * 37 + y * 11) % 251) as u8).collect::<Vec<_>>();
+/// let mut y = 0;
+/// while census.push(&row(y), &row(y + 1)).is_none() { y += 1; }
+/// let ad = AbsDiff { shift: 2, cap: 4 };
+/// let mut whole = vec![0u8; w * 8];
+/// match_census_costs(&census, ad, 0, n, &mut whole);
+/// let mut part = vec![0u8; 12 * 8];
+/// match_census_costs_from(&census, ad, (0, n), 5, &mut part);
+/// assert_eq!(part, whole[5 * 8..17 * 8]);
+/// ```
+pub fn match_census_costs_from(
+    census: &Census<'_>,
+    ad: AbsDiff,
+    (min, num): (u16, u16),
+    first: usize,
+    out: &mut [u8],
+) {
     let bits = census.cfg.bits();
     let max_cost = ad.max_cost(bits).unwrap_or(u8::MAX);
     let pixels = RowPixels {
@@ -952,10 +1003,12 @@ pub fn match_census_costs(census: &Census<'_>, ad: AbsDiff, min: u16, num: u16, 
     };
     match (&census.left, &census.right_reversed) {
         (Words::Narrow(l), Words::Narrow(r)) => {
-            let planes = &*census.right_planes;
-            match_costs_planes(l, r, planes, pixels, min, num, max_cost, out)
+            let words = (&**l, &**r, &*census.right_planes);
+            match_costs_planes_from(words, pixels, (min, num, max_cost), first, out)
         }
-        (Words::Wide(l), Words::Wide(r)) => match_costs(l, r, pixels, min, num, max_cost, out),
+        (Words::Wide(l), Words::Wide(r)) => {
+            match_costs_from(l, r, pixels, (min, num, max_cost), first, out)
+        }
         _ => out.fill(max_cost),
     }
 }

@@ -238,6 +238,10 @@ impl<'a> Parts<'a> {
         let (w, n) = (cfg.width, usize::from(cfg.num_disparities));
         let max_cost = cfg.intensity.max_cost(cfg.census.bits())?;
         let local = matches!(cfg.aggregation, Aggregation::Local { .. });
+        let costs = match runs(cfg) {
+            true => COST_RUN.min(w) * n,
+            false => w * n,
+        };
         Ok(Self {
             census: Census::new(cfg.census, w, carver)?,
             planes: if local {
@@ -245,7 +249,7 @@ impl<'a> Parts<'a> {
             } else {
                 None
             },
-            costs: carver.take(w * n)?,
+            costs: carver.take(costs)?,
             aggregator: Aggregator::new(cfg.aggregation, max_cost, w, n, carver)?,
             sums: carver.take(if local { w * n } else { 0 })?,
             select: Select::new(cfg.selection(), w, carver)?,
@@ -262,6 +266,22 @@ impl<'a> Parts<'a> {
             },
         })
     }
+}
+
+/// Pixels whose costs SGM takes at a time when its paths run only left to right and down: the
+/// costs of a run, not of a row, are kept (1 byte per pixel and disparity less), with the same
+/// bits.
+pub const COST_RUN: usize = 32;
+
+/// Whether the matcher computes its costs [`COST_RUN`] pixels at a time.
+fn runs(cfg: &StereoConfig) -> bool {
+    matches!(
+        cfg.aggregation,
+        Aggregation::Sgm {
+            from_right: false,
+            ..
+        }
+    )
 }
 
 /// The streaming census stereo matcher.
@@ -477,6 +497,11 @@ impl<'a> StereoMatcher<'a> {
             self.cfg.num_disparities,
         );
         let max_cost = ad.max_cost(self.cfg.census.bits()).unwrap_or(u8::MAX);
+        if runs(&self.cfg) {
+            self.after_census_in_runs(max_cost);
+            self.next_centre += 1;
+            return self.after_selection(out);
+        }
         match p.planes.as_mut() {
             Some(planes) => {
                 planes.fill(&p.census);
@@ -525,6 +550,45 @@ impl<'a> StereoMatcher<'a> {
         }
     }
 
+    /// The census row's costs computed, invalidated and aggregated [`COST_RUN`] pixels at a
+    /// time, each pixel's sums straight to selection.
+    fn after_census_in_runs(&mut self, max_cost: u8) {
+        let p = &mut self.parts;
+        let (ad, min, num) = (
+            self.cfg.intensity,
+            self.cfg.min_disparity,
+            self.cfg.num_disparities,
+        );
+        let (w, n) = (self.cfg.width, usize::from(num));
+        let guide = p.census.centre_row();
+        let (select, raw) = (&mut p.select, &mut *p.raw);
+        select.begin_row();
+        let mut each = select_into(select, raw);
+        match &mut p.aggregator {
+            Aggregator::Sgm8(a) => a.begin_row(),
+            Aggregator::Sgm16(a) => a.begin_row(),
+            Aggregator::Local(_) => return,
+        }
+        for first in (0..w).step_by(COST_RUN) {
+            let count = COST_RUN.min(w - first);
+            let costs = p.costs.get_mut(..count * n).unwrap_or_default();
+            census::match_census_costs_from(&p.census, ad, (min, num), first, costs);
+            if let Some(masks) = p.masks.as_ref() {
+                masks.invalidate_run(self.next_centre, costs, (min, num), max_cost, first);
+            }
+            match &mut p.aggregator {
+                Aggregator::Sgm8(a) => a.push_pixels(first, costs, guide, &mut each),
+                Aggregator::Sgm16(a) => a.push_pixels(first, costs, guide, &mut each),
+                Aggregator::Local(_) => {}
+            }
+        }
+        match &mut p.aggregator {
+            Aggregator::Sgm8(a) => a.end_row(guide),
+            Aggregator::Sgm16(a) => a.end_row(guide),
+            Aggregator::Local(_) => {}
+        }
+    }
+
     /// At the end of a frame: the next delayed row of the aggregator, selected into `raw`.
     fn flush_aggregator(&mut self) -> bool {
         let p = &mut self.parts;
@@ -567,6 +631,41 @@ impl<'a> StereoMatcher<'a> {
         }
         self.next_out += 1;
         row
+    }
+}
+
+/// Costs laid out by pixel, of the pixels from `first` on, set to `max_cost` where the left
+/// pixel or the right pixel it lands on is invalid (`0` in the validity rows).
+fn by_pixel(
+    left: &[u8],
+    right: &[u8],
+    costs: &mut [u8],
+    (min, num): (usize, usize),
+    max_cost: u8,
+    first: usize,
+) {
+    let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
+    // Invalid right pixels among x - min - num + 1 ..= x - min, kept as x advances; for the
+    // first pixel those of the pixels before it.
+    let before = first.saturating_sub(min + num)..first.saturating_sub(min);
+    let mut invalid = before.filter(|&xr| is_invalid(xr)).count();
+    let pixels = costs.chunks_exact_mut(num.max(1));
+    for (c, (x, &ok)) in pixels.zip(left.iter().enumerate().skip(first)) {
+        if let Some(enter) = x.checked_sub(min) {
+            invalid += usize::from(is_invalid(enter));
+        }
+        if let Some(leave) = x.checked_sub(min + num) {
+            invalid -= usize::from(is_invalid(leave));
+        }
+        if ok == 0 {
+            c.fill(max_cost);
+        } else if invalid > 0 {
+            for (d, cost) in c.iter_mut().enumerate() {
+                if x.checked_sub(min + d).is_some_and(is_invalid) {
+                    *cost = max_cost;
+                }
+            }
+        }
     }
 }
 
@@ -664,26 +763,26 @@ impl<'a> Masks<'a> {
             }
             return;
         }
-        // Invalid right pixels among x - min - num + 1 ..= x - min, kept as x advances.
-        let mut invalid = 0usize;
-        let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
-        for (x, (c, &ok)) in costs.chunks_exact_mut(num).zip(left).enumerate() {
-            if let Some(enter) = x.checked_sub(min) {
-                invalid += usize::from(is_invalid(enter));
-            }
-            if let Some(leave) = x.checked_sub(min + num) {
-                invalid -= usize::from(is_invalid(leave));
-            }
-            if ok == 0 {
-                c.fill(max_cost);
-            } else if invalid > 0 {
-                for (d, cost) in c.iter_mut().enumerate() {
-                    if x.checked_sub(min + d).is_some_and(is_invalid) {
-                        *cost = max_cost;
-                    }
-                }
-            }
-        }
+        by_pixel(left, right, costs, (min, num), max_cost, 0);
+    }
+
+    /// [`invalidate_costs`](Self::invalidate_costs) of the pixels from `first` on whose costs
+    /// `costs` holds, laid out by pixel.
+    fn invalidate_run(
+        &self,
+        row: u32,
+        costs: &mut [u8],
+        (min, num): (u16, u16),
+        max_cost: u8,
+        first: usize,
+    ) {
+        let at = self.slot(row);
+        let w = self.width;
+        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
+            return;
+        };
+        let (min, num) = (usize::from(min), usize::from(num));
+        by_pixel(left, right, costs, (min, num), max_cost, first);
     }
 
     /// Invalidate the disparities of output `row` that start or land on an invalid pixel.

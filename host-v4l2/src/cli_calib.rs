@@ -582,10 +582,11 @@ fn show_image(a: &ShowImageArgs) -> Result<(), Error> {
     );
     match cfg.memory(&tables.0, &tables.1) {
         Ok(memory) => line(format!(
-            "weld sensor: arena {} B, {} section points (max_disparities {}, store_rows {}, sample_rows {})",
+            "weld sensor: arena {} B, {} section points (max_disparities {}, band_columns {}, store_rows {}, sample_rows {})",
             memory.arena_words() * 8,
             cfg.section_points(),
             cfg.max_disparities,
+            cfg.tracking_columns(),
             cfg.store_rows,
             cfg.sample_rows
         )),

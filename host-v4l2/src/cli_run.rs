@@ -1205,6 +1205,11 @@ struct SensorMemory {
     row_store: usize,
     waiting_rows: usize,
     samples_then_points: usize,
+    tracking: usize,
+    survey_matcher: usize,
+    survey_samples: usize,
+    survey: usize,
+    band_columns: usize,
     shared: usize,
     section_bins: usize,
     matcher_row: usize,
@@ -1213,16 +1218,21 @@ struct SensorMemory {
 }
 
 impl SensorMemory {
-    fn of(m: &weldstereo_core::sensor::Memory) -> Self {
+    fn of(m: &weldstereo_core::sensor::Memory, columns: usize) -> Self {
         Self {
             rectifier: m.rectifier,
             folded_table: m.folded_table,
             band_matcher: m.matcher,
             lock_on_window: m.lock_on,
-            lock_on_windows: m.lock_windows(),
+            lock_on_windows: m.parallel_locks(),
             row_store: m.store,
             waiting_rows: m.waiting,
             samples_then_points: m.samples,
+            tracking: m.band(),
+            survey_matcher: m.survey_matcher,
+            survey_samples: m.survey_samples,
+            survey: m.survey(),
+            band_columns: columns,
             shared: m.shared(),
             section_bins: m.bins,
             matcher_row: m.out_row,
@@ -1705,6 +1715,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         None => SensorParts::new(&cal, &settings)?,
     };
     let memory = parts.memory();
+    let band_columns = parts.config().tracking_columns();
     let mut sensor = parts.sensor()?;
     let csv_path = a.out.join("profiles.csv");
     let jsonl_path = a.out.join("profiles.jsonl");
@@ -1933,7 +1944,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
         plate_disparity_plane: [p.a, p.b, p.c],
         working_memory_bytes: memory.total(),
         section_memory_bytes: memory.store + memory.samples + memory.bins + memory.waiting,
-        sensor_memory: SensorMemory::of(&memory),
+        sensor_memory: SensorMemory::of(&memory, band_columns),
         section_points_dropped: counts.points_dropped,
         section_rows_unkept: counts.rows_unkept,
         process_ms_median: times.get(times.len() / 2).copied().unwrap_or(0.0),

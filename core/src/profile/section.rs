@@ -87,6 +87,8 @@ impl Disparities for FrameDisparities<'_> {
 /// ```
 pub struct RowStore<'a> {
     storage: &'a mut [u16],
+    /// The first column kept.
+    first: usize,
     width: usize,
     shift: Plane,
     /// Rows offered that are kept at all.
@@ -103,9 +105,27 @@ impl<'a> RowStore<'a> {
     /// A store of `storage.len() / width` rows of `width` pixels; disparities read back as
     /// `value / 16 + shift(u, v)`.
     pub fn new(storage: &'a mut [u16], width: usize, shift: Plane) -> Self {
+        Self::with_columns(storage, 0..width, shift)
+    }
+
+    /// A store of the `columns` of each row (rows are offered whole; the other columns read as
+    /// NaN), `storage.len() / columns.len()` rows.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Plane;
+    /// use weldstereo_core::profile::section::{Disparities, RowStore};
+    /// let mut storage = [0u16; 2 * 2];
+    /// let mut store = RowStore::with_columns(&mut storage, 1..3, Plane { a: 0.0, b: 0.0, c: 0.0 });
+    /// store.start(0..2);
+    /// store.push_row(0, &[16, 32, 48, 64]).unwrap();
+    /// assert_eq!((store.at(1, 0), store.at(2, 0)), (2.0, 3.0));
+    /// assert!(store.at(0, 0).is_nan() && store.at(3, 0).is_nan());
+    /// ```
+    pub fn with_columns(storage: &'a mut [u16], columns: Range<usize>, shift: Plane) -> Self {
         Self {
             storage,
-            width,
+            first: columns.start,
+            width: columns.len(),
             shift,
             rows: 0..0,
             next: 0,
@@ -203,6 +223,7 @@ impl<'a> RowStore<'a> {
             let Some(slot) = self.storage.get_mut(at..at + self.width) else {
                 return Err(v);
             };
+            let row = row.get(self.first..).unwrap_or_default();
             for (s, &d) in slot
                 .iter_mut()
                 .zip(row.iter().chain(core::iter::repeat(&INVALID)))
@@ -219,11 +240,11 @@ impl Disparities for RowStore<'_> {
         let Some(slot) = self.trail.slot(v).or_else(|| self.lead.slot(v)) else {
             return f32::NAN;
         };
-        if u >= self.width {
+        let Some(k) = u.checked_sub(self.first).filter(|&k| k < self.width) else {
             return f32::NAN;
-        }
+        };
         self.storage
-            .get(slot * self.width + u)
+            .get(slot * self.width + k)
             .map_or(f32::NAN, |&d| self.shift.disparity_above(d, u, v))
     }
 }
@@ -507,6 +528,27 @@ impl Scene {
         direction: &mut (f32, f32),
         store: &mut SectionStorage<'_>,
     ) -> Outcome {
+        self.finish_with(
+            pool,
+            disp,
+            columns,
+            (travel, travel.is_none()),
+            direction,
+            store,
+        )
+    }
+
+    /// [`finish`](Self::finish), measuring the weld's `direction` anew (where the frame shows
+    /// it) when `measure` says so, whatever the `travel`.
+    pub fn finish_with(
+        &self,
+        pool: Option<Pool>,
+        disp: &dyn Disparities,
+        columns: Range<usize>,
+        (travel, measure): (Option<Travel>, bool),
+        direction: &mut (f32, f32),
+        store: &mut SectionStorage<'_>,
+    ) -> Outcome {
         let columns = columns.start.min(self.size.0)..columns.end.min(self.size.0);
         let mut out = Outcome {
             pool: pool.map(|mut p| {
@@ -523,7 +565,7 @@ impl Scene {
         let freeze = self.freeze_point(&pool, disp);
         let along = Along { disp, columns };
         // The direction needs rows 4 mm beyond the section: only whole frames show them.
-        if travel.is_none() {
+        if measure {
             if let Some(d) = self.direction(&pool, freeze, &along, store) {
                 *direction = d;
             }
@@ -585,32 +627,90 @@ impl Scene {
         ];
         let (mut pool_side, mut bead_side) = (0, 0);
         for edge in (1..8).map(|k| k * h / 8) {
-            for (travel, axes) in [Travel::BeadBelow, Travel::BeadAbove]
-                .into_iter()
-                .flat_map(|t| directions.map(|d| (t, self.axes(d))))
-            {
-                let heights = [-cfg.floor_mm, 0.0, cfg.top_mm / 2.0, cfg.top_mm];
-                for (behind, freeze) in [cfg.behind_mm, far]
-                    .into_iter()
-                    .flat_map(|b| heights.map(|h| (b, h)))
-                {
-                    let Some(rows) = self.rows_behind(edge, travel, (behind, freeze), &axes) else {
-                        continue;
-                    };
-                    let (before, after) = (
-                        edge.saturating_sub(rows.start),
-                        rows.end.saturating_sub(edge + 1),
-                    );
-                    let (towards, away) = match travel {
-                        Travel::BeadBelow => (before, after),
-                        Travel::BeadAbove => (after, before),
-                    };
-                    pool_side = pool_side.max(towards);
-                    bead_side = bead_side.max(away);
-                }
+            for travel in [Travel::BeadBelow, Travel::BeadAbove] {
+                let (towards, away) = self.reach_at(edge, travel, &directions, far);
+                pool_side = pool_side.max(towards);
+                bead_side = bead_side.max(away);
             }
         }
         (pool_side + RING_MARGIN_ROWS, bead_side + RING_MARGIN_ROWS)
+    }
+
+    /// The rows a whole frame's section can draw on when its pool is `pool`'s (the frame before
+    /// saw it; its edge may move `margin` rows): as [`ring_reach`](Self::ring_reach) for that
+    /// pool's freeze edge and bead side only.
+    ///
+    /// ```
+    /// # use weldstereo_core::profile::section::{Scene, SectionConfig, Pinhole, STRAIGHT};
+    /// # use weldstereo_core::profile::{Pool, PlatePlane, Travel};
+    /// # use weldstereo_core::geometry::Reprojection;
+    /// # let q = [[1.0, 0.0, 0.0, -320.0], [0.0, 1.0, 0.0, -240.0], [0.0, 0.0, 0.0, 800.0], [0.0, 0.0, 0.02, 0.0]];
+    /// # let plate = PlatePlane { normal: [0.0, 0.0, -1.0], offset: -165.0 };
+    /// # let camera = Pinhole { f: 800.0, cx: 320.0, cy: 240.0 };
+    /// # let reproject = Reprojection::new(q).unwrap();
+    /// # let scene = Scene { reproject, plate, camera, size: (640, 480), lap: false, cfg: SectionConfig::default() };
+    /// let pool = Pool { rows: (150, 200), centre_rows: (150, 200), width_px: 60, column: 320.0, travel: Travel::BeadBelow };
+    /// let span = scene.section_span(&pool, STRAIGHT, 6);
+    /// let (pool_side, bead_side) = scene.ring_reach(STRAIGHT);
+    /// assert!(span.start < 200 && span.end > 200);
+    /// assert!(span.len() <= pool_side + bead_side + 1 + 12, "{span:?}");
+    /// ```
+    pub fn section_span(&self, pool: &Pool, direction: (f32, f32), margin: usize) -> Range<usize> {
+        let cfg = &self.cfg;
+        let far = cfg.behind_mm + (STEPS_BACK as f32 * STEP_BACK_MM).max(DIRECTION_MM.1);
+        let (s, c) = direction;
+        let (ts, tc) = (RING_TURN, libm::sqrtf(1.0 - RING_TURN * RING_TURN));
+        let directions = [
+            direction,
+            (s * tc + c * ts, c * tc - s * ts),
+            (s * tc - c * ts, c * tc + s * ts),
+        ];
+        let edge = pool.freeze_row() as usize;
+        let (towards, away) = self.reach_at(edge, pool.travel, &directions, far);
+        let (towards, away) = (
+            towards + RING_MARGIN_ROWS + margin,
+            away + RING_MARGIN_ROWS + margin,
+        );
+        let (before, after) = match pool.travel {
+            Travel::BeadBelow => (towards, away),
+            Travel::BeadAbove => (away, towards),
+        };
+        edge.saturating_sub(before)..(edge + after + 1).min(self.size.1)
+    }
+
+    /// The most rows towards the pool and away from it that a section from a pool edge at row
+    /// `edge` draws on, for welds running in `directions`, `behind_mm` to `far` mm behind.
+    fn reach_at(
+        &self,
+        edge: usize,
+        travel: Travel,
+        directions: &[(f32, f32)],
+        far: f32,
+    ) -> (usize, usize) {
+        let cfg = &self.cfg;
+        let (mut pool_side, mut bead_side) = (0, 0);
+        for axes in directions.iter().map(|&d| self.axes(d)) {
+            let heights = [-cfg.floor_mm, 0.0, cfg.top_mm / 2.0, cfg.top_mm];
+            for (behind, freeze) in [cfg.behind_mm, far]
+                .into_iter()
+                .flat_map(|b| heights.map(|h| (b, h)))
+            {
+                let Some(rows) = self.rows_behind(edge, travel, (behind, freeze), &axes) else {
+                    continue;
+                };
+                let (before, after) = (
+                    edge.saturating_sub(rows.start),
+                    rows.end.saturating_sub(edge + 1),
+                );
+                let (towards, away) = match travel {
+                    Travel::BeadBelow => (before, after),
+                    Travel::BeadAbove => (after, before),
+                };
+                pool_side = pool_side.max(towards);
+                bead_side = bead_side.max(away);
+            }
+        }
+        (pool_side, bead_side)
     }
 
     /// The rows of a section `behind` mm behind a pool's `edge` row at the image's middle
@@ -1036,6 +1136,8 @@ pub struct FrameSection<'a> {
     waiting: Option<(&'a mut [u8], [usize; MAX_WAITING_ROWS])>,
     /// Rows each ring keeps on the pool's side of its edge ([`Scene::ring_reach`]).
     pool_side: usize,
+    /// The frame shows the rows that give the weld's direction (a whole frame's).
+    direction: bool,
 }
 
 impl<'a> FrameSection<'a> {
@@ -1048,7 +1150,23 @@ impl<'a> FrameSection<'a> {
             store,
             waiting: None,
             pool_side: 0,
+            direction: false,
         }
+    }
+
+    /// The stage for a whole frame whose bead side is known and whose section lies in the rows
+    /// [`start`](Self::start) is given ([`Scene::section_span`] of the pool the frame before
+    /// saw): the weld's direction is measured anew, as on a frame finding its side.
+    pub fn whole(scene: Scene, store: RowStore<'a>) -> Self {
+        Self {
+            direction: true,
+            ..Self::new(scene, store)
+        }
+    }
+
+    /// The pool seen so far, on the side its rows show.
+    pub fn pool(&self) -> Option<Pool> {
+        self.tracker.finish()
     }
 
     /// The stage for a frame whose bead side is to be found: left rows wait in `rows`, whole
@@ -1065,6 +1183,7 @@ impl<'a> FrameSection<'a> {
         Self {
             waiting: Some((rows, [usize::MAX; MAX_WAITING_ROWS])),
             pool_side: reach.0,
+            direction: true,
             ..Self::new(scene, store)
         }
     }
@@ -1176,8 +1295,15 @@ impl<'a> FrameSection<'a> {
         storage: &mut SectionStorage<'_>,
     ) -> Outcome {
         let pool = self.tracker.finish_toward(travel);
-        self.scene
-            .finish(pool, &self.store, columns, travel, direction, storage)
+        let measure = self.direction || travel.is_none();
+        self.scene.finish_with(
+            pool,
+            &self.store,
+            columns,
+            (travel, measure),
+            direction,
+            storage,
+        )
     }
 }
 

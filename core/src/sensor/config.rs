@@ -18,9 +18,8 @@ pub const WORKING_RANGE_MM: (f32, f32) = (80.0, 400.0);
 /// Frames each measure's median is taken over by default: 1 mm of weld at 30 fps and 6 mm/s,
 /// the default slab's thickness.
 pub const SMOOTH_FRAMES: usize = 5;
-/// Rows of disparity samples a whole frame keeps by default: every 8th row of a 480-row frame.
-/// Their memory holds 7,200 section points at 640 columns, more than the most seen (5,335 over
-/// the four presets' 40-frame sessions).
+/// Rows of disparity samples a survey or whole frame keeps by default: every 8th row of a
+/// 480-row frame.
 pub const SAMPLE_ROWS: usize = 60;
 /// Most bins of a resampled section: 819 mm at the default 0.1 mm.
 pub const SECTION_BINS: usize = 8192;
@@ -86,8 +85,15 @@ pub struct SensorConfig {
     pub max_disparities: u16,
     /// Most raw rows either rectifier ring may hold.
     pub max_ring_rows: usize,
-    /// Disparity rows the section's store keeps (a window's rows, or a whole frame's two rings).
+    /// Disparity rows the section's store keeps: a window's rows, a whole frame's rows around
+    /// the pool the frame before it saw, or, when no frame saw one, two rings of half as many.
     pub store_rows: usize,
+    /// Most columns a tracking frame matches and keeps, around the bead: the band matcher's and
+    /// the store's width (the survey frame matches every column but keeps no rows).
+    pub band_columns: usize,
+    /// Section points a frame can measure from (their memory is the samples' of a tracking
+    /// frame, at least).
+    pub points: usize,
     /// Rows of disparity samples a whole frame keeps for the joint survey and the plate's
     /// refit (every [`SAMPLE_STEP`](crate::lockon::survey::SAMPLE_STEP)th column); the same
     /// memory then holds the section's points.
@@ -129,7 +135,9 @@ impl SensorConfig {
             tracking: true,
             max_disparities: 80,
             max_ring_rows: 128,
-            store_rows: 448,
+            store_rows: 208,
+            band_columns: 352,
+            points: 4000,
             sample_rows: SAMPLE_ROWS,
             spec: None,
             travel_mm_s: None,
@@ -167,18 +175,31 @@ impl SensorConfig {
         }
     }
 
-    /// Section points a frame can measure from: the samples' memory, reused once the plate is
-    /// refitted.
+    /// Section points a frame can measure from: the tracking frames' samples' memory, reused
+    /// once the plate is refitted (at least [`points`](Self::points)).
     pub const fn section_points(&self) -> usize {
-        self.samples_bytes() / core::mem::size_of::<SectionPoint>()
+        self.samples_bytes(self.tracking_columns()) / core::mem::size_of::<SectionPoint>()
     }
 
-    const fn samples_bytes(&self) -> usize {
-        12 * self
-            .shape
-            .width
-            .div_ceil(crate::lockon::survey::SAMPLE_STEP)
-            * self.sample_rows
+    /// Columns a tracking frame matches: [`band_columns`](Self::band_columns), at most the
+    /// width.
+    pub const fn tracking_columns(&self) -> usize {
+        if self.band_columns < self.shape.width {
+            self.band_columns
+        } else {
+            self.shape.width
+        }
+    }
+
+    /// Bytes of the samples over `columns` columns, at least those of `points` section points.
+    const fn samples_bytes(&self, columns: usize) -> usize {
+        let samples = 12 * columns.div_ceil(crate::lockon::survey::SAMPLE_STEP) * self.sample_rows;
+        let points = self.points * core::mem::size_of::<SectionPoint>();
+        if samples > points {
+            samples
+        } else {
+            points
+        }
     }
 
     /// Bins of the resampled section: the image's width on a plate at the far end of the
@@ -211,32 +232,46 @@ impl SensorConfig {
         if left.shape() != self.shape || right.shape() != self.shape {
             return Err(ConfigError::TableMismatch.into());
         }
-        if self.store_rows == 0 || self.max_disparities < 16 || self.sample_rows == 0 {
+        let columns = self.tracking_columns();
+        if self.store_rows == 0
+            || self.max_disparities < 16
+            || self.sample_rows == 0
+            || self.points == 0
+            || columns <= usize::from(self.max_disparities)
+        {
             return Err(SensorError::Memory);
         }
         crate::profile::smooth::Smoother::new(self.smooth_frames)?;
         if let Some(spec) = &self.spec {
             crate::quality::Rules::<1>::new(spec, crate::quality::Joint::Butt, false)?;
         }
-        crate::geometry::Reprojection::new(self.q)?;
-        let band = self.band_matcher(w, self.max_disparities, GLARE);
+        let reproject = crate::geometry::Reprojection::new(self.q)?;
+        let survey = self.band_matcher(w, self.max_disparities, GLARE);
+        survey.validate()?;
+        let band = self.band_matcher(columns, self.max_disparities, GLARE);
         band.validate()?;
         let rect = self.rectify().working_memory_words(left, right)?
             + 2 * (RING_SLACK_ROWS * self.raw_size.0).div_ceil(8);
-        let matcher = band.working_memory_words()?;
-        let lock = self.lock_on(GLARE).working_memory_words()?;
-        let words = |bytes: usize| bytes.div_ceil(8);
+        let lock_cfg = self.lock_on(GLARE);
+        let lock = lock_cfg.working_memory_words()?;
+        let windows = super::band::lock_windows(&reproject, &lock_cfg, self.working_range_mm)
+            .len()
+            .clamp(1, MAX_PARALLEL_LOCKS);
+        let words = |bytes: usize| bytes.div_ceil(8) * 8;
         let bins = self.section_bins();
         Ok(Memory {
             rectifier: rect * 8,
-            folded_table: words(2 * self.shape.entries()) * 8,
-            matcher: matcher * 8,
+            folded_table: words(2 * self.shape.entries()),
+            matcher: band.working_memory_words()? * 8,
             lock_on: lock * 8,
-            store: words(2 * self.store_rows * w) * 8,
-            waiting: words((band.latency_rows() + 2) * w) * 8,
-            samples: words(self.samples_bytes()) * 8,
-            bins: (words(4 * bins) + words(2 * bins)) * 8,
-            out_row: words(2 * w) * 8,
+            lock_windows: windows,
+            store: words(2 * self.store_rows * columns),
+            waiting: words((band.latency_rows() + 2) * w),
+            samples: words(self.samples_bytes(columns)),
+            survey_matcher: survey.working_memory_words()? * 8,
+            survey_samples: words(self.samples_bytes(w)),
+            bins: words(4 * bins) + words(2 * bins),
+            out_row: words(2 * w),
             section_bins: bins,
         })
     }
@@ -252,17 +287,23 @@ pub struct Memory {
     pub rectifier: usize,
     /// The right remap table with the plate folded in.
     pub folded_table: usize,
-    /// The band matcher at its most disparities over the whole width.
+    /// The band matcher at its most disparities over a tracking frame's columns.
     pub matcher: usize,
     /// One lock-on window's coarse matcher and samples.
     pub lock_on: usize,
+    /// Lock-on windows the working range takes (at most [`MAX_PARALLEL_LOCKS`]): the shared
+    /// region holds them side by side, so that lock-on takes one frame.
+    pub lock_windows: usize,
     /// The section's store of disparity rows.
     pub store: usize,
     /// Left rows waiting for their disparity rows on whole frames.
     pub waiting: usize,
-    /// A whole frame's disparity samples (the joint survey, the plate's refit), then the
-    /// section's points.
+    /// A tracking frame's disparity samples (the plate's refit), then the section's points.
     pub samples: usize,
+    /// The survey frame's band matcher, over every column.
+    pub survey_matcher: usize,
+    /// The survey frame's samples, over every column.
+    pub survey_samples: usize,
     /// The resampled section's bins.
     pub bins: usize,
     /// One matcher output row.
@@ -272,7 +313,8 @@ pub struct Memory {
 }
 
 impl Memory {
-    /// The band's stages together: the store, the waiting rows, the matcher and the samples.
+    /// A tracking frame's stages together: the store, the waiting rows, the matcher and the
+    /// samples.
     ///
     /// ```
     /// use weldstereo_core::sensor::Memory;
@@ -283,13 +325,34 @@ impl Memory {
         self.store + self.waiting + self.matcher + self.samples
     }
 
-    /// The region lock-on and band matching share, bytes.
-    pub fn shared(&self) -> usize {
-        self.band().max(self.lock_on)
+    /// The survey frame's stages together: its matcher and its samples (it keeps no rows).
+    ///
+    /// ```
+    /// use weldstereo_core::sensor::Memory;
+    /// let m = Memory { waiting: 8, survey_matcher: 32, survey_samples: 48, ..Memory::default() };
+    /// assert_eq!((m.survey(), m.shared()), (80, 80));
+    /// ```
+    pub fn survey(&self) -> usize {
+        self.survey_matcher + self.survey_samples
     }
 
-    /// Lock-on windows one frame runs side by side in the shared region.
-    pub fn lock_windows(&self) -> usize {
+    /// The region lock-on, the survey and tracking frames share, bytes.
+    pub fn shared(&self) -> usize {
+        let locks = self.lock_on * self.lock_windows.max(1);
+        self.band().max(self.survey()).max(locks)
+    }
+
+    /// Lock-on windows one frame runs side by side in the shared region: at least
+    /// [`lock_windows`](Self::lock_windows).
+    ///
+    /// ```
+    /// use weldstereo_core::sensor::Memory;
+    /// let m = Memory { matcher: 100, lock_on: 40, lock_windows: 2, ..Memory::default() };
+    /// assert_eq!((m.shared(), m.parallel_locks()), (100, 2));
+    /// let m = Memory { lock_windows: 4, ..m };
+    /// assert_eq!((m.shared(), m.parallel_locks()), (160, 4));
+    /// ```
+    pub fn parallel_locks(&self) -> usize {
         (self.shared() / self.lock_on.max(1)).min(MAX_PARALLEL_LOCKS)
     }
 
@@ -311,8 +374,8 @@ pub enum SensorError {
     Config(ConfigError),
     /// The weld spec.
     Spec(SpecError),
-    /// A memory setting is zero or too small (`store_rows`, `sample_rows`,
-    /// `max_disparities`).
+    /// A memory setting is zero or too small (`store_rows`, `sample_rows`, `points`,
+    /// `max_disparities`, or `band_columns` not above `max_disparities`).
     Memory,
 }
 
@@ -335,7 +398,7 @@ impl core::fmt::Display for SensorError {
             Self::Spec(e) => write!(f, "spec: {e}"),
             Self::Memory => write!(
                 f,
-                "store_rows and sample_rows must be at least 1 and max_disparities at least 16"
+                "store_rows, sample_rows and points must be at least 1, max_disparities at least 16, and band_columns above max_disparities"
             ),
         }
     }

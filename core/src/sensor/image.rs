@@ -1950,6 +1950,7 @@ impl SensorConfig {
     /// the section and every other weld setting as the image gives them, the spec if it has
     /// one. The memory settings ([`max_disparities`](Self::max_disparities),
     /// [`max_ring_rows`](Self::max_ring_rows), [`store_rows`](Self::store_rows),
+    /// [`band_columns`](Self::band_columns), [`points`](Self::points),
     /// [`sample_rows`](Self::sample_rows)) are
     /// [`SensorConfig::new`]'s, the board's to raise or lower before [`memory`](Self::memory).
     /// `weldstereo calib export` writes images from which this gives the configuration

@@ -20,16 +20,16 @@
 //! | phase | the frame's rows go through | at the frame's end |
 //! |---|---|---|
 //! | locking | the rectifier with the base tables, then up to [`MAX_PARALLEL_LOCKS`] lock-on windows side by side | the plate plane with the most support (more windows: the next frames) |
-//! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side, the samples | the joint (bead or lap) and its plate from the samples, and the measuring band; not measured |
-//! | tracking, whole | the rectifier with the measuring band folded in, the band matcher over every row, the section's rings and the samples | the plate refitted, the section, the bead's side and the weld's direction, the next window |
+//! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side and every column, the samples, the pool tracker | the joint (bead or lap) and its plate from the samples, the measuring band, the pool and its bead side (from the samples); not measured |
+//! | tracking, whole | the rectifier with the measuring band folded in, the band matcher over every row of [`SensorConfig::band_columns`] around the bead, the store (the rows the section can draw on around the pool the frame before saw; two rings when it saw none) and the samples | the plate refitted, the section, the bead's side and the weld's direction, the next window |
 //! | tracking, window | as whole, over the rows and columns the last freeze line gives | the section, the next window |
 //!
 //! A frame that does not measure is flagged and the next frame recovers: a window miss makes
 //! the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
 //! goes back to the old plate if no new one is found), an unreadable frame is skipped
 //! ([`WeldSensor::skip_frame`]). The memory is one caller-provided arena of
-//! [`Memory::arena_words`]: lock-on's windows and the band's stages share one region, and the
-//! section's points reuse the samples' memory once the plate is refitted.
+//! [`Memory::arena_words`]: lock-on's windows, the survey's stages and a tracking frame's share
+//! one region, and the section's points reuse the samples' memory once the plate is refitted.
 
 pub mod band;
 mod config;
@@ -55,7 +55,7 @@ use crate::profile::section::{
     ring_rows, FrameSection, Outcome, RowStore, Scene, SectionPoint, SectionStorage, STRAIGHT,
 };
 use crate::profile::smooth::{Centred, Shape, SMOOTH_MAX};
-use crate::profile::{PlatePlane, Travel};
+use crate::profile::{PlatePlane, Pool, Travel};
 use crate::quality::{self, Judgement, Rules};
 use crate::rectify::{RectifiedRow, RemapTable, StereoRectifier};
 use crate::storage::Carver;
@@ -184,6 +184,10 @@ struct State {
     relock_at: usize,
     relocked: bool,
     travel: Travel,
+    /// The pool the last band frame saw: a whole frame keeps the rows its section can draw on.
+    hint: Option<Pool>,
+    /// The bead's column last seen: a tracking frame's columns are around it.
+    column: Option<f32>,
     smooth: Centred,
     rules: Option<(bool, Rules<LENGTH_SPANS>)>,
     /// Rules for another joint, from the survey of the frame given on: they judge the reports
@@ -260,6 +264,8 @@ impl<'a> WeldSensor<'a> {
             relock_at: RELOCK_AFTER,
             relocked: false,
             travel: Travel::BeadBelow,
+            hint: None,
+            column: None,
             smooth: Centred::new(cfg.smooth_frames)?,
             rules,
             rules_next: None,
@@ -435,7 +441,9 @@ impl<'a> WeldSensor<'a> {
             }
             (None, Some(t)) => {
                 let plan = BandPlan::for_frame(cfg, st, &t);
-                let band = BandRegions::carve(&memory, cfg, folded, rect, shared, out_row);
+                let survey = plan.kind == FrameKind::Survey;
+                let band =
+                    BandRegions::carve(&memory, (cfg, survey), folded, rect, shared, out_row);
                 match band
                     .ok_or(Status::NO_LOCK)
                     .and_then(|band| start_band(cfg, st, plan, &t, (self.left, self.right), band))
@@ -474,17 +482,27 @@ struct BandRegions<'s> {
 }
 
 impl<'s> BandRegions<'s> {
-    /// The band's stages carved from the shared region.
+    /// The band's stages carved from the shared region: a survey frame's over every column
+    /// and without a store, a tracking frame's over its columns.
     fn carve(
         memory: &Memory,
-        cfg: &SensorConfig,
+        (cfg, survey): (&SensorConfig, bool),
         folded: &'s mut [i16],
         rect: &'s mut [u64],
         shared: &'s mut [u64],
         out_row: &'s mut [u16],
     ) -> Option<Self> {
-        let mut c = Carver::with_at_least(shared, memory.band() / 8).ok()?;
-        let samples = c.take::<f32>(memory.samples / 4).ok()?;
+        let (samples, store, waiting, matcher) = match survey {
+            true => (memory.survey_samples, 0, 0, memory.survey_matcher),
+            false => (
+                memory.samples,
+                cfg.store_rows * cfg.tracking_columns(),
+                memory.waiting,
+                memory.matcher,
+            ),
+        };
+        let mut c = Carver::with_at_least(shared, memory.shared() / 8).ok()?;
+        let samples = c.take::<f32>(samples / 4).ok()?;
         let samples = bytemuck::try_cast_slice_mut(
             samples
                 .get_mut(..samples.len() / 12 * 12)
@@ -495,9 +513,9 @@ impl<'s> BandRegions<'s> {
             folded,
             rect,
             samples,
-            store: c.take(cfg.store_rows * cfg.shape.width).ok()?,
-            waiting: c.take(memory.waiting).ok()?,
-            matcher: c.take(memory.matcher / 8).ok()?,
+            store: c.take(store).ok()?,
+            waiting: c.take(waiting).ok()?,
+            matcher: c.take(matcher / 8).ok()?,
             out_row,
         })
     }
@@ -535,38 +553,55 @@ fn start_band<'s>(
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
     let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
     let scene = st.scene(cfg, t);
+    let survey = plan.kind == FrameKind::Survey;
     let whole = plan.window.is_none();
-    let reach = if whole {
-        scene.ring_reach(st.weld_direction)
-    } else {
-        (0, 0)
+    // A whole frame after a frame that saw the pool keeps the rows its section can draw on
+    // around that pool; one after none keeps two rings, for either side of a pool anywhere.
+    let span = match (&plan.window, st.hint) {
+        (None, Some(pool)) if !survey => {
+            Some(scene.section_span(&pool, st.weld_direction, plan::WINDOW_MARGIN))
+        }
+        _ => None,
     };
-    let asked = if whole {
-        (2 * ring_rows(reach)).min(plan.rows.len())
-    } else {
-        plan.rows.len()
+    let reach = match (whole && span.is_none(), survey) {
+        (true, false) => scene.ring_reach(st.weld_direction),
+        _ => (0, 0),
+    };
+    let asked = match (&span, survey) {
+        (_, true) => 0,
+        (Some(span), _) => span.len(),
+        (None, _) if whole => (2 * ring_rows(reach)).min(plan.rows.len()),
+        (None, _) => plan.rows.len(),
     };
     st.counts.store_rows_asked = st.counts.store_rows_asked.max(asked);
     let store_rows = asked.min(cfg.store_rows);
-    let store = RowStore::new(
-        mem.store.get_mut(..store_rows * w).unwrap_or_default(),
-        w,
+    let cols = plan.columns.clone();
+    let store = RowStore::with_columns(
+        mem.store
+            .get_mut(..store_rows * cols.len())
+            .unwrap_or_default(),
+        cols,
         shift,
     );
-    let mut section = if whole {
-        let rows = (m.latency_rows() + 2) * w;
-        FrameSection::finding_side(
-            scene,
-            store,
-            mem.waiting.get_mut(..rows).unwrap_or_default(),
-            reach,
-        )
-    } else {
-        FrameSection::new(scene, store)
+    let mut section = match (survey, &span) {
+        // The survey's rows are not kept: it only tracks the pool, for the frames after it.
+        (true, _) => FrameSection::new(scene, store),
+        (false, Some(_)) => FrameSection::whole(scene, store),
+        (false, None) if whole => {
+            let rows = (m.latency_rows() + 2) * w;
+            FrameSection::finding_side(
+                scene,
+                store,
+                mem.waiting.get_mut(..rows).unwrap_or_default(),
+                reach,
+            )
+        }
+        (false, None) => FrameSection::new(scene, store),
     };
-    section.start(plan.rows.clone());
+    section.start(span.clone().unwrap_or(plan.rows.clone()));
     let (samples, spare) = if whole {
-        (Some(Samples::for_frame(mem.samples, w, h)), None)
+        let sampled = if survey { w } else { plan.columns.len() };
+        (Some(Samples::for_frame(mem.samples, sampled, h)), None)
     } else {
         (None, Some(mem.samples))
     };
@@ -584,6 +619,7 @@ fn start_band<'s>(
             next,
             refused: None,
             external: false,
+            known_side: span.is_some(),
         },
     ))
 }
@@ -682,7 +718,7 @@ impl BandPlan {
                 kind: FrameKind::Window,
                 setup: t.setup,
                 rows: win.matched.start.min(h)..win.matched.end.min(h),
-                columns: win.columns.start.min(w)..win.columns.end.min(w),
+                columns: plan::within(win.columns.clone(), cfg.tracking_columns(), w),
                 window: Some(win),
             },
             None => {
@@ -695,7 +731,12 @@ impl BandPlan {
                     },
                     setup: t.setup,
                     rows: 0..h,
-                    columns: 0..w,
+                    columns: if t.surveying {
+                        0..w
+                    } else {
+                        let c = libm::roundf(st.column.unwrap_or(w as f32 / 2.0)).max(0.0) as usize;
+                        plan::around(c, cfg.tracking_columns(), w)
+                    },
                     window: None,
                 }
             }
@@ -732,6 +773,8 @@ struct BandWork<'s> {
     plan: BandPlan,
     /// Rows came with their disparities from outside ([`Frame::push_matched`]).
     external: bool,
+    /// A whole frame whose bead side the frame before gave.
+    known_side: bool,
     matcher: StereoMatcher<'s>,
     section: FrameSection<'s>,
     samples: Option<Samples<'s>>,
@@ -1045,6 +1088,8 @@ impl State {
                 self.track = Some(t);
                 self.weld_direction = STRAIGHT;
                 self.travel = Travel::BeadBelow;
+                self.hint = None;
+                self.column = None;
                 self.window = None;
                 self.since_whole = 0;
                 self.lost = 0;
@@ -1116,6 +1161,15 @@ impl State {
             b.section.set_plate(t.plate);
         }
         if kind == FrameKind::Survey {
+            self.hint = b.section.pool().map(|pool| {
+                let travel = samples
+                    .as_ref()
+                    .and_then(|s| bead_side(s.as_slice(), &t, &pool))
+                    .unwrap_or(pool.travel);
+                Pool { travel, ..pool }
+            });
+            self.travel = self.hint.map_or(self.travel, |p| p.travel);
+            self.column = self.hint.map(|p| p.column).or(self.column);
             // The survey's frame is part of the acquisition: its rows were matched in the wide
             // band around the coarse lock, and its bead side was judged against that coarse
             // plate, so it is not measured. The next frame is matched whole in the measuring
@@ -1131,7 +1185,7 @@ impl State {
                 },
             );
         }
-        let travel = b.plan.window.as_ref().map(|_| self.travel);
+        let travel = (b.plan.window.is_some() || b.known_side).then_some(self.travel);
         let columns = b.plan.columns.clone();
         let mut direction = self.weld_direction;
         // The plate is refitted: the samples' memory now holds the section's points.
@@ -1155,6 +1209,15 @@ impl State {
         }
         self.counts.points_dropped += out.dropped;
         self.weld_direction = direction;
+        self.hint = out.pool;
+        let section_middle = out
+            .section_columns
+            .as_ref()
+            .filter(|c| !c.is_empty())
+            .map(|c| (c.start + c.end) as f32 / 2.0);
+        self.column = section_middle
+            .or(out.pool.map(|p| p.column))
+            .or(self.column);
         let measured = out.measures.is_some() || out.fillet.is_some();
         match &b.plan.window {
             Some(win) => {
@@ -1427,6 +1490,38 @@ impl State {
     }
 }
 
+/// Heights above the plate a sample must stand to count as the bead's, mm.
+const BEAD_SIDE_MM: f32 = 0.5;
+/// Reach of the samples beside a pool that decide its bead side, mm.
+const BEAD_SIDE_REACH_MM: f32 = 10.0;
+
+/// The pool's bead side from the survey frame's samples, against the plate refitted to them:
+/// the side, along the image's rows, where more samples near the pool's column stand on the
+/// bead (the survey's pool tracker judged its side against the coarse lock's plate). `None`
+/// when neither side has such samples.
+fn bead_side(samples: &[[f32; 3]], t: &Track, pool: &Pool) -> Option<Travel> {
+    let px = t.setup.px_per_mm;
+    let (raised, reach) = (BEAD_SIDE_MM * px, BEAD_SIDE_REACH_MM * px);
+    let half = pool.width_px as f32 / 2.0 + 2.0 * px;
+    let (first, last) = (pool.rows.0 as f32, pool.rows.1 as f32);
+    let (mut above, mut below) = (0usize, 0usize);
+    for &[u, v, d] in samples {
+        if (u - pool.column).abs() > half || d - t.plate_disparity.at(u, v) < raised {
+            continue;
+        }
+        if v < first && first - v <= reach {
+            above += 1;
+        } else if v > last && v - last <= reach {
+            below += 1;
+        }
+    }
+    match above.cmp(&below) {
+        core::cmp::Ordering::Greater => Some(Travel::BeadAbove),
+        core::cmp::Ordering::Less => Some(Travel::BeadBelow),
+        core::cmp::Ordering::Equal => None,
+    }
+}
+
 /// Refit the plate's disparity plane to a whole frame's samples near the current plane, so a
 /// bead or a lap joint's upper plate cannot take its place.
 fn refine_plate(
@@ -1468,20 +1563,66 @@ fn partition_near(samples: &mut [[f32; 3]], plane: &Plane, reach: f32) -> usize 
     near
 }
 #[cfg(test)]
-mod debug_tests {
+mod tests {
     extern crate std;
+    use super::*;
+
+    fn track() -> Track {
+        let plate = Plane {
+            a: 0.0,
+            b: 0.0,
+            c: 100.0,
+        };
+        Track {
+            setup: BandSetup {
+                shift: plate,
+                num: 48,
+                px_per_mm: 2.0,
+            },
+            band: Band::default(),
+            plate_disparity: plate,
+            plate: PlatePlane {
+                normal: [0.0, 0.0, -1.0],
+                offset: -200.0,
+            },
+            joint: Joint::Bead,
+            surveying: false,
+        }
+    }
+
     #[test]
-    fn windows() {
-        let q = [
-            [1.0, 0.0, 0.0, -320.0],
-            [0.0, 1.0, 0.0, -240.0],
-            [0.0, 0.0, 0.0, 1000.0],
-            [0.0, 0.0, 0.02, 0.0],
-        ];
-        let r = crate::geometry::Reprojection::new(q).unwrap();
-        std::println!(
-            "{:?}",
-            super::band::lock_windows(&r, &crate::lockon::LockOnConfig::new(640), (80.0, 400.0))
+    fn the_bead_side_is_where_the_samples_beside_the_pool_stand_on_the_bead() {
+        let pool = Pool {
+            rows: (100, 140),
+            centre_rows: (100, 140),
+            width_px: 20,
+            column: 320.0,
+            travel: Travel::BeadAbove,
+        };
+        // Plate everywhere; 2 mm of bead (4 px) on rows 141-160 at the pool's column.
+        let sample = |u: f32, v: f32| {
+            let bead = (141.0..=160.0).contains(&v) && (u - 320.0).abs() < 8.0;
+            [u, v, if bead { 104.0 } else { 100.0 }]
+        };
+        let mut samples = std::vec::Vec::new();
+        for v in (80..180).step_by(4) {
+            for u in (200..440).step_by(4) {
+                samples.push(sample(u as f32, v as f32));
+            }
+        }
+        assert_eq!(
+            bead_side(&samples, &track(), &pool),
+            Some(Travel::BeadBelow)
         );
+        // The same bead before the pool.
+        let flipped: std::vec::Vec<_> =
+            samples.iter().map(|&[u, v, d]| [u, 240.0 - v, d]).collect();
+        assert_eq!(
+            bead_side(&flipped, &track(), &pool),
+            Some(Travel::BeadAbove)
+        );
+        // A bead off the pool's column, or none, decides nothing.
+        let aside: std::vec::Vec<_> = samples.iter().map(|&[u, v, d]| [u + 60.0, v, d]).collect();
+        assert_eq!(bead_side(&aside, &track(), &pool), None);
     }
 }

@@ -101,3 +101,34 @@ pub fn columns(width: usize, out: &Outcome, band_num: u16) -> Range<usize> {
     let left = usize::from(band_num) + COLUMN_MARGIN;
     c.start.saturating_sub(left)..(c.end + COLUMN_MARGIN).min(width)
 }
+
+/// `columns` inside `0..width`, cut to at most `most` columns around their middle.
+///
+/// ```
+/// use weldstereo_core::sensor::plan::within;
+/// assert_eq!(within(100..500, 200, 640), 200..400);
+/// assert_eq!(within(300..320, 200, 640), 300..320);
+/// assert_eq!(within(0..640, 1000, 640), 0..640);
+/// ```
+pub fn within(columns: Range<usize>, most: usize, width: usize) -> Range<usize> {
+    let (start, end) = (columns.start.min(width), columns.end.min(width));
+    if end.saturating_sub(start) <= most {
+        return start..end.max(start);
+    }
+    around((start + end) / 2, most, width)
+}
+
+/// `most` columns around column `middle`, moved inside `0..width` (all of them when `most` is
+/// wider).
+///
+/// ```
+/// use weldstereo_core::sensor::plan::around;
+/// assert_eq!(around(300, 200, 640), 200..400);
+/// assert_eq!(around(600, 200, 640), 440..640);
+/// assert_eq!(around(10, 1000, 640), 0..640);
+/// ```
+pub fn around(middle: usize, most: usize, width: usize) -> Range<usize> {
+    let most = most.min(width);
+    let first = middle.saturating_sub(most / 2).min(width - most);
+    first..first + most
+}
