@@ -746,9 +746,8 @@ impl<'a> Masks<'a> {
         max_cost: u8,
         by_disparity: bool,
     ) {
-        let at = self.slot(row);
         let w = self.width;
-        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
+        let Some((left, right)) = self.validity(row) else {
             return;
         };
         let (min, num) = (usize::from(min), usize::from(num));
@@ -776,13 +775,16 @@ impl<'a> Masks<'a> {
         max_cost: u8,
         first: usize,
     ) {
-        let at = self.slot(row);
-        let w = self.width;
-        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
-            return;
-        };
-        let (min, num) = (usize::from(min), usize::from(num));
-        by_pixel(left, right, costs, (min, num), max_cost, first);
+        if let Some((left, right)) = self.validity(row) {
+            let range = (usize::from(min), usize::from(num));
+            by_pixel(left, right, costs, range, max_cost, first);
+        }
+    }
+
+    /// The left and right validity rows of input `row`.
+    fn validity(&self, row: u32) -> Option<(&[u8], &[u8])> {
+        let (at, w) = (self.slot(row), self.width);
+        self.rows.get(at..at + 2 * w).map(|both| both.split_at(w))
     }
 
     /// Invalidate the disparities of output `row` that start or land on an invalid pixel.

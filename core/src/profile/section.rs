@@ -615,16 +615,8 @@ impl Scene {
     /// it. A weld askew of the image's columns draws on more rows: its section's slab crosses
     /// the rows diagonally out to the image's sides.
     pub fn ring_reach(&self, direction: (f32, f32)) -> (usize, usize) {
-        let cfg = &self.cfg;
-        let far = cfg.behind_mm + (STEPS_BACK as f32 * STEP_BACK_MM).max(DIRECTION_MM.1);
+        let (far, directions) = (self.far_reach(), turned(direction));
         let h = self.size.1;
-        let (s, c) = direction;
-        let (ts, tc) = (RING_TURN, libm::sqrtf(1.0 - RING_TURN * RING_TURN));
-        let directions = [
-            direction,
-            (s * tc + c * ts, c * tc - s * ts),
-            (s * tc - c * ts, c * tc + s * ts),
-        ];
         let (mut pool_side, mut bead_side) = (0, 0);
         for edge in (1..8).map(|k| k * h / 8) {
             for travel in [Travel::BeadBelow, Travel::BeadAbove] {
@@ -656,15 +648,7 @@ impl Scene {
     /// assert!(span.len() <= pool_side + bead_side + 1 + 12, "{span:?}");
     /// ```
     pub fn section_span(&self, pool: &Pool, direction: (f32, f32), margin: usize) -> Range<usize> {
-        let cfg = &self.cfg;
-        let far = cfg.behind_mm + (STEPS_BACK as f32 * STEP_BACK_MM).max(DIRECTION_MM.1);
-        let (s, c) = direction;
-        let (ts, tc) = (RING_TURN, libm::sqrtf(1.0 - RING_TURN * RING_TURN));
-        let directions = [
-            direction,
-            (s * tc + c * ts, c * tc - s * ts),
-            (s * tc - c * ts, c * tc + s * ts),
-        ];
+        let (far, directions) = (self.far_reach(), turned(direction));
         let edge = pool.freeze_row() as usize;
         let (towards, away) = self.reach_at(edge, pool.travel, &directions, far);
         let (towards, away) = (
@@ -676,6 +660,12 @@ impl Scene {
             Travel::BeadAbove => (away, towards),
         };
         edge.saturating_sub(before)..(edge + after + 1).min(self.size.1)
+    }
+
+    /// The farthest behind the freeze line a whole frame's section draws on, mm: its step-back
+    /// range, or the rows the weld's direction is measured on.
+    fn far_reach(&self) -> f32 {
+        self.cfg.behind_mm + (STEPS_BACK as f32 * STEP_BACK_MM).max(DIRECTION_MM.1)
     }
 
     /// The most rows towards the pool and away from it that a section from a pool edge at row
@@ -1305,6 +1295,17 @@ impl<'a> FrameSection<'a> {
             storage,
         )
     }
+}
+
+/// A weld's `direction` and the two [`RING_TURN`] either side of it.
+fn turned(direction: (f32, f32)) -> [(f32, f32); 3] {
+    let (s, c) = direction;
+    let (ts, tc) = (RING_TURN, libm::sqrtf(1.0 - RING_TURN * RING_TURN));
+    [
+        direction,
+        (s * tc + c * ts, c * tc - s * ts),
+        (s * tc - c * ts, c * tc + s * ts),
+    ]
 }
 
 /// Rows each of a whole frame's two rings ([`RowStore::start_rings`]) must hold for a
