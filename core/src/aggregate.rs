@@ -163,6 +163,41 @@ impl<'a> Aggregator<'a> {
             Aggregator::Sgm16(a) => a.reset(),
         }
     }
+
+    /// Start a row fed in runs of pixels ([`Sgm::begin_row`]); `false` for the local box,
+    /// which takes whole rows only.
+    pub fn begin_row(&mut self) -> bool {
+        match self {
+            Aggregator::Local(_) => return false,
+            Aggregator::Sgm8(a) => a.begin_row(),
+            Aggregator::Sgm16(a) => a.begin_row(),
+        }
+        true
+    }
+
+    /// The next run of a row's pixels ([`Sgm::push_pixels`]); nothing for the local box.
+    pub fn push_pixels(
+        &mut self,
+        first: usize,
+        costs: &[u8],
+        guide: &[u8],
+        each: &mut impl FnMut(usize, &[u16]),
+    ) {
+        match self {
+            Aggregator::Local(_) => {}
+            Aggregator::Sgm8(a) => a.push_pixels(first, costs, guide, each),
+            Aggregator::Sgm16(a) => a.push_pixels(first, costs, guide, each),
+        }
+    }
+
+    /// End a row fed in runs ([`Sgm::end_row`]); nothing for the local box.
+    pub fn end_row(&mut self, guide: &[u8]) {
+        match self {
+            Aggregator::Local(_) => {}
+            Aggregator::Sgm8(a) => a.end_row(guide),
+            Aggregator::Sgm16(a) => a.end_row(guide),
+        }
+    }
 }
 
 /// An unsigned path-cost integer.

@@ -564,10 +564,8 @@ impl<'a> StereoMatcher<'a> {
         let (select, raw) = (&mut p.select, &mut *p.raw);
         select.begin_row();
         let mut each = select_into(select, raw);
-        match &mut p.aggregator {
-            Aggregator::Sgm8(a) => a.begin_row(),
-            Aggregator::Sgm16(a) => a.begin_row(),
-            Aggregator::Local(_) => return,
+        if !p.aggregator.begin_row() {
+            return;
         }
         for first in (0..w).step_by(COST_RUN) {
             let count = COST_RUN.min(w - first);
@@ -576,17 +574,9 @@ impl<'a> StereoMatcher<'a> {
             if let Some(masks) = p.masks.as_ref() {
                 masks.invalidate_run(self.next_centre, costs, (min, num), max_cost, first);
             }
-            match &mut p.aggregator {
-                Aggregator::Sgm8(a) => a.push_pixels(first, costs, guide, &mut each),
-                Aggregator::Sgm16(a) => a.push_pixels(first, costs, guide, &mut each),
-                Aggregator::Local(_) => {}
-            }
+            p.aggregator.push_pixels(first, costs, guide, &mut each);
         }
-        match &mut p.aggregator {
-            Aggregator::Sgm8(a) => a.end_row(guide),
-            Aggregator::Sgm16(a) => a.end_row(guide),
-            Aggregator::Local(_) => {}
-        }
+        p.aggregator.end_row(guide);
     }
 
     /// At the end of a frame: the next delayed row of the aggregator, selected into `raw`.
@@ -746,23 +736,22 @@ impl<'a> Masks<'a> {
         max_cost: u8,
         by_disparity: bool,
     ) {
+        if !by_disparity {
+            return self.invalidate_run(row, costs, (min, num), max_cost, 0);
+        }
         let w = self.width;
         let Some((left, right)) = self.validity(row) else {
             return;
         };
         let (min, num) = (usize::from(min), usize::from(num));
-        if by_disparity {
-            for (d, row) in costs.chunks_exact_mut(w.max(1)).take(num).enumerate() {
-                for (x, (c, &ok)) in row.iter_mut().zip(left).enumerate() {
-                    let lands = x.checked_sub(min + d).and_then(|xr| right.get(xr));
-                    if ok == 0 || lands == Some(&0) {
-                        *c = max_cost;
-                    }
+        for (d, row) in costs.chunks_exact_mut(w.max(1)).take(num).enumerate() {
+            for (x, (c, &ok)) in row.iter_mut().zip(left).enumerate() {
+                let lands = x.checked_sub(min + d).and_then(|xr| right.get(xr));
+                if ok == 0 || lands == Some(&0) {
+                    *c = max_cost;
                 }
             }
-            return;
         }
-        by_pixel(left, right, costs, (min, num), max_cost, 0);
     }
 
     /// [`invalidate_costs`](Self::invalidate_costs) of the pixels from `first` on whose costs
@@ -789,9 +778,7 @@ impl<'a> Masks<'a> {
 
     /// Invalidate the disparities of output `row` that start or land on an invalid pixel.
     fn apply(&self, row: u32, out: &mut [u16]) {
-        let at = self.slot(row);
-        let w = self.width;
-        let Some((left, right)) = self.rows.get(at..at + 2 * w).map(|both| both.split_at(w)) else {
+        let Some((left, right)) = self.validity(row) else {
             return;
         };
         for (x, (d, &ok)) in out.iter_mut().zip(left).enumerate() {

@@ -521,6 +521,18 @@ impl<'s> BandRegions<'s> {
     }
 }
 
+/// The rows a band frame's store keeps.
+enum Keep {
+    /// None: the survey's frame only tracks the pool.
+    Nothing,
+    /// A window's rows.
+    Rows(Range<usize>),
+    /// A whole frame's rows around the pool the frame before saw, its bead side known.
+    Around(Range<usize>),
+    /// Two rings laid out for this reach (a whole frame after one that saw no pool).
+    Rings((usize, usize)),
+}
+
 /// A band frame's stages: the band's plane folded into the right table (once per band), the
 /// rectifier, the band matcher, the section and, on whole frames, the samples.
 fn start_band<'s>(
@@ -553,25 +565,21 @@ fn start_band<'s>(
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
     let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
     let scene = st.scene(cfg, t);
-    let survey = plan.kind == FrameKind::Survey;
     let whole = plan.window.is_none();
     // A whole frame after a frame that saw the pool keeps the rows its section can draw on
     // around that pool; one after none keeps two rings, for either side of a pool anywhere.
-    let span = match (&plan.window, st.hint) {
-        (None, Some(pool)) if !survey => {
-            Some(scene.section_span(&pool, st.weld_direction, plan::WINDOW_MARGIN))
+    let keep = match (&plan.window, st.hint) {
+        _ if plan.kind == FrameKind::Survey => Keep::Nothing,
+        (Some(_), _) => Keep::Rows(plan.rows.clone()),
+        (None, Some(pool)) => {
+            Keep::Around(scene.section_span(&pool, st.weld_direction, plan::WINDOW_MARGIN))
         }
-        _ => None,
+        (None, None) => Keep::Rings(scene.ring_reach(st.weld_direction)),
     };
-    let reach = match (whole && span.is_none(), survey) {
-        (true, false) => scene.ring_reach(st.weld_direction),
-        _ => (0, 0),
-    };
-    let asked = match (&span, survey) {
-        (_, true) => 0,
-        (Some(span), _) => span.len(),
-        (None, _) if whole => (2 * ring_rows(reach)).min(plan.rows.len()),
-        (None, _) => plan.rows.len(),
+    let asked = match &keep {
+        Keep::Nothing => 0,
+        Keep::Rows(rows) | Keep::Around(rows) => rows.len(),
+        Keep::Rings(reach) => (2 * ring_rows(*reach)).min(plan.rows.len()),
     };
     st.counts.store_rows_asked = st.counts.store_rows_asked.max(asked);
     let store_rows = asked.min(cfg.store_rows);
@@ -583,25 +591,25 @@ fn start_band<'s>(
         cols,
         shift,
     );
-    let mut section = match (survey, &span) {
+    let known_side = matches!(keep, Keep::Around(_));
+    let (mut section, rows) = match keep {
         // The survey's rows are not kept: it only tracks the pool, for the frames after it.
-        (true, _) => FrameSection::new(scene, store),
-        (false, Some(_)) => FrameSection::whole(scene, store),
-        (false, None) if whole => {
-            let rows = (m.latency_rows() + 2) * w;
-            FrameSection::finding_side(
-                scene,
-                store,
-                mem.waiting.get_mut(..rows).unwrap_or_default(),
-                reach,
-            )
+        Keep::Nothing => (FrameSection::new(scene, store), plan.rows.clone()),
+        Keep::Rows(rows) => (FrameSection::new(scene, store), rows),
+        Keep::Around(rows) => (FrameSection::whole(scene, store), rows),
+        Keep::Rings(reach) => {
+            let waiting = (m.latency_rows() + 2) * w;
+            let waiting = mem.waiting.get_mut(..waiting).unwrap_or_default();
+            let section = FrameSection::finding_side(scene, store, waiting, reach);
+            (section, plan.rows.clone())
         }
-        (false, None) => FrameSection::new(scene, store),
     };
-    section.start(span.clone().unwrap_or(plan.rows.clone()));
+    section.start(rows);
     let (samples, spare) = if whole {
-        let sampled = if survey { w } else { plan.columns.len() };
-        (Some(Samples::for_frame(mem.samples, sampled, h)), None)
+        (
+            Some(Samples::for_frame(mem.samples, plan.columns.len(), h)),
+            None,
+        )
     } else {
         (None, Some(mem.samples))
     };
@@ -619,7 +627,7 @@ fn start_band<'s>(
             next,
             refused: None,
             external: false,
-            known_side: span.is_some(),
+            known_side,
         },
     ))
 }
