@@ -373,14 +373,10 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         mut each: impl FnMut(usize, &[u16]),
     ) -> bool {
         self.begin_row();
-        let (p1, table) = (self.p1, &*self.p2_table);
-        let across = |a: u8, b: u8| {
-            table
-                .get(usize::from(a.abs_diff(b)))
-                .copied()
-                .unwrap_or(T::MAX)
-        };
-        sweep_from_right(costs, guide, p1, &across, self.right, self.right_runs);
+        {
+            let across = penalty(&*self.p2_table);
+            sweep_from_right(costs, guide, self.p1, &across, self.right, self.right_runs);
+        }
         self.push_pixels(0, costs, guide, &mut each);
         self.end_row(guide);
         true
@@ -456,12 +452,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         let mut left_min = self.left_min;
         let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
         let (p1, above, table) = (self.p1, &*self.guide, &*self.p2_table);
-        let across = |a: u8, b: u8| {
-            table
-                .get(usize::from(a.abs_diff(b)))
-                .copied()
-                .unwrap_or(T::MAX)
-        };
+        let across = penalty(table);
         let mut right = self.right.chunks_exact(num.max(1)).skip(first);
         let s = &mut *self.sum;
         for (i, c) in costs.chunks_exact(num.max(1)).enumerate() {
@@ -573,6 +564,16 @@ fn sweep_from_right<T: PathCost>(
         o.copy_from_slice(dst);
         base = m;
         core::mem::swap(&mut prev, &mut cur);
+    }
+}
+
+/// The large penalty between two guide pixels, from the table of it by intensity step.
+fn penalty<T: PathCost>(table: &[T]) -> impl Fn(u8, u8) -> T + '_ {
+    |a, b| {
+        table
+            .get(usize::from(a.abs_diff(b)))
+            .copied()
+            .unwrap_or(T::MAX)
     }
 }
 
