@@ -89,6 +89,11 @@ impl FilletMeasures {
 const EDGE_SKIP_MM: f32 = 0.15;
 /// Face length next to the edge whose line gives the upper leg, mm.
 const EDGE_FACE_MM: f32 = 1.5;
+/// Section length either side of the edge that the edge's least-squares split weighs, mm.
+const EDGE_FIT_MM: f32 = 1.5;
+/// Distance past the rule's edge from which a wall's face line is fitted (the matcher's blur of
+/// the wall reaches about this far onto the face), mm.
+const EDGE_WALL_MM: f32 = 0.5;
 
 /// Measure a lap fillet's section `bins` (heights above a reference plane, NaN = empty; bin `i`
 /// at `start + i * spacing`), or why it cannot be measured.
@@ -158,10 +163,11 @@ pub fn measure_fillet(
     };
     // From the upper plate towards the lower one.
     let inward: isize = if mean(&upper) > mean(&lower) { -1 } else { 1 };
-    let edge_bin = edge(n, inward, |i| above(i, &upper), band).ok_or(Unmeasured::OnePlate)?;
-    let edge_at = at(edge_bin) + inward as f32 * spacing / 2.0;
+    let guess = edge(n, inward, |i| above(i, &upper), band).ok_or(Unmeasured::OnePlate)?;
+    let edge = fit_edge(|i| above(i, &upper), (guess, inward), &at, n, band);
+    let (edge_bin, edge_at) = (edge.bin, edge.at);
     let h = |i: usize| above(i, &lower);
-    let leg_upper = face_at_edge(&h, edge_bin, inward, edge_at, at, spacing)
+    let leg_upper = face_at_edge(&h, &edge, inward, at, spacing)
         .ok_or(Unmeasured::ToeHidden)?
         .min(step);
     if leg_upper < cfg.min_height {
@@ -299,25 +305,169 @@ fn edge(n: usize, inward: isize, above_upper: impl Fn(usize) -> f32, band: f32) 
     last
 }
 
+/// The edge by least squares: from `guess` (the last upper plate bin [`edge`] found) plateward,
+/// the last plate bin that best splits the bins within [`EDGE_FIT_MM`] either side into a level
+/// plate and a straight face stepping down from it; the guess itself when no split does.
+///
+/// [`edge`] takes bins within three bands of the plate for plate, so where the face ends only a
+/// little below the plate's top (a fillet that fills the edge) it puts the edge up to a few
+/// tenths of a millimetre out on the face. The plate side has a level of its own: near the edge
+/// the matcher pulls the plate's heights a little towards the face's, and the split follows the
+/// change of slope rather than the first bin that leaves the band.
+fn fit_edge(
+    above_upper: impl Fn(usize) -> f32,
+    (guess, inward): (usize, isize),
+    at: &impl Fn(usize) -> f32,
+    n: usize,
+    band: f32,
+) -> Edge {
+    let spacing = (at(1) - at(0)).abs();
+    let reach = (EDGE_FIT_MM / spacing) as isize;
+    let value = |i: isize| {
+        usize::try_from(i)
+            .ok()
+            .filter(|&i| i < n)
+            .map_or(f32::NAN, &above_upper)
+    };
+    // Bins inward of the guess lie more than three bands below the plate: never plate.
+    let best = (0..=reach)
+        .filter_map(|k| {
+            let last = guess as isize - k * inward;
+            let bin = usize::try_from(last).ok().filter(|&b| b < n)?;
+            split(&value, last, inward, reach, band).map(|s| (s, bin))
+        })
+        .fold(None, |b: Option<(Split, usize)>, c| match b {
+            Some(b) if b.0.residual <= c.0.residual => Some(b),
+            _ => Some(c),
+        });
+    let after = |bin: usize| Edge {
+        bin,
+        at: at(bin) + inward as f32 * spacing / 2.0,
+    };
+    match best {
+        Some((s, bin)) if s.step <= 3.0 * band => after(bin),
+        _ => half_step(&value, (guess, inward), reach, at)
+            .map_or(after(guess), |(bin, at)| Edge { bin, at }),
+    }
+}
+
+/// Where the upper plate ends.
+struct Edge {
+    /// The last upper plate bin.
+    bin: usize,
+    /// The edge's lateral position, mm.
+    at: f32,
+}
+
+/// A wall's edge: where the heights, walking in from the plate, cross halfway between the plate
+/// and the face's line (fitted from [`EDGE_WALL_MM`] past `guess`) at `guess`: the middle of
+/// the matcher's blur of the step. As `(last bin before the crossing, its position)`.
+fn half_step(
+    value: &impl Fn(isize) -> f32,
+    (guess, inward): (usize, isize),
+    reach: isize,
+    at: &impl Fn(usize) -> f32,
+) -> Option<(usize, f32)> {
+    let spacing = (at(1) - at(0)).abs();
+    let from = (EDGE_WALL_MM / spacing) as isize;
+    let g = guess as isize;
+    let mut fit = LineFit::default();
+    for m in from..=from + reach {
+        let v = value(g + m * inward);
+        if v.is_finite() {
+            fit.add(m as f32, v);
+        }
+    }
+    let face = fit.solve().filter(|_| fit.count() >= 3)?;
+    // Halfway at the rule's edge: the line, extrapolated onto the plate, rises through it.
+    let half = face.at(0.0) / 2.0;
+    let below = |m: isize| value(g + m * inward) - half;
+    let mut last: Option<(isize, f32)> = None;
+    for m in -reach..from {
+        let d = below(m);
+        if !d.is_finite() {
+            continue;
+        }
+        if d < 0.0 {
+            let (p, dp) = last?;
+            let t = dp / (dp - d);
+            let bin = usize::try_from(g + p * inward).ok()?;
+            let step = (m - p) as f32 * t * spacing * inward as f32;
+            return Some((bin, at(bin) + step));
+        }
+        last = Some((m, d));
+    }
+    None
+}
+
+/// The squared residual of splitting after plate bin `last`: the `reach` bins up to it about
+/// their mean level, and the `reach` bins past it about their line. `None` when a side has fewer
+/// than three seen bins, the plate side lies more than three bands off the plate, or a face bin
+/// lies within a band of the plate side's level or the face rises (the split is then not at
+/// the step).
+fn split(
+    value: &impl Fn(isize) -> f32,
+    last: isize,
+    inward: isize,
+    reach: isize,
+    band: f32,
+) -> Option<Split> {
+    let plate = || {
+        (0..reach)
+            .map(|j| value(last - j * inward))
+            .filter(|v| v.is_finite())
+    };
+    let (sum, count) = plate().fold((0.0f32, 0u16), |(s, c), v| (s + v, c + 1));
+    let level = sum / f32::from(count.max(1));
+    let face = || (1..=reach).map(|j| (j as f32, value(last + j * inward)));
+    let mut fit = LineFit::default();
+    for (x, v) in face().filter(|(_, v)| v.is_finite()) {
+        fit.add(x, v);
+    }
+    let line = fit.solve().filter(|_| fit.count() >= 3 && count >= 3)?;
+    // Unseen bins (NaN) do not count against the step.
+    let stepped = line.at(0.5) <= level - band;
+    if level < -3.0 * band || !stepped || line.a > 0.0 {
+        return None;
+    }
+    let plate_sse: f32 = plate().map(|v| (v - level) * (v - level)).sum();
+    let face_sse: f32 = face()
+        .map(|(x, v)| v - line.at(x))
+        .filter(|r| r.is_finite())
+        .map(|r| r * r)
+        .sum();
+    Some(Split {
+        residual: plate_sse + face_sse,
+        step: level - line.at(0.5),
+    })
+}
+
+/// A split of the bins around the edge into plate and face.
+struct Split {
+    /// Squared residual of both sides' fits.
+    residual: f32,
+    /// The plate's level above the face line at the split.
+    step: f32,
+}
+
 /// The face's height at the edge: a line through the face bins within [`EDGE_FACE_MM`] of it.
 fn face_at_edge(
     h: &impl Fn(usize) -> f32,
-    edge_bin: usize,
+    edge: &Edge,
     inward: isize,
-    edge_at: f32,
     at: impl Fn(usize) -> f32,
     spacing: f32,
 ) -> Option<f32> {
     let mut fit = LineFit::default();
     let reach = (EDGE_FACE_MM / spacing) as isize + 1;
     for k in 1..=reach {
-        let i = edge_bin as isize + inward * k;
+        let i = edge.bin as isize + inward * k;
         if i < 0 {
             break;
         }
         let (s, v) = (at(i as usize), h(i as usize));
-        if v.is_finite() && (s - edge_at).abs() >= EDGE_SKIP_MM {
-            fit.add(s - edge_at, v);
+        if v.is_finite() && (s - edge.at).abs() >= EDGE_SKIP_MM {
+            fit.add(s - edge.at, v);
         }
     }
     if fit.count() < 3 {
@@ -389,4 +539,78 @@ fn area(
         last = p;
     }
     sum
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A lap fillet over `spacing` mm bins: the lower plate at 0 left of the toe at -6 mm, a
+    /// straight face up to `leg_upper` at the edge at 0 mm, the upper plate 6 mm thick beyond,
+    /// the bin over the edge mixing both by its overlap.
+    fn fillet(leg_upper: f32, spacing: f32, offset: f32) -> [f32; 300] {
+        let face = |s: f32| leg_upper * (1.0 + s / 6.0);
+        core::array::from_fn(|i| {
+            let s = -15.0 + offset + i as f32 * spacing;
+            let (lo, hi) = (s - spacing / 2.0, s + spacing / 2.0);
+            if lo >= 0.0 {
+                6.0
+            } else if hi > 0.0 {
+                (face(lo.max(-6.0)) * -lo + 6.0 * hi) / spacing
+            } else if s > -6.0 {
+                face(s)
+            } else {
+                0.0
+            }
+        })
+    }
+
+    #[test]
+    fn a_face_that_stops_just_under_the_plate_top_gives_its_legs() {
+        // The face ends 0.25 mm under the plate's top, which three bands (0.36 mm) take for
+        // plate: the rule alone put the edge 0.2 mm out on the face.
+        for offset in [0.0, 0.02, 0.05, 0.08] {
+            let bins = fillet(5.75, 0.1, offset);
+            let m = measure_fillet(&bins, -15.0 + offset, 0.1, &MeasureConfig::default()).unwrap();
+            assert!((m.edge).abs() <= 0.06, "edge {} at offset {offset}", m.edge);
+            assert!(
+                (m.leg_lower - 6.0).abs() <= 0.06,
+                "lower leg {}",
+                m.leg_lower
+            );
+            assert!(
+                (m.leg_upper - 5.75).abs() <= 0.06,
+                "upper leg {}",
+                m.leg_upper
+            );
+        }
+    }
+
+    #[test]
+    fn a_blurred_wall_has_its_edge_at_the_blur_s_middle() {
+        // A matcher blurs a 2.5 mm wall over about half a millimetre: a 5-bin box here.
+        for offset in [0.0, 0.05] {
+            let sharp = fillet(3.5, 0.1, offset);
+            let bins: [f32; 300] = core::array::from_fn(|i| {
+                let near = sharp
+                    .get(i.saturating_sub(2)..(i + 3).min(300))
+                    .unwrap_or(&[]);
+                near.iter().sum::<f32>() / near.len() as f32
+            });
+            let m = measure_fillet(&bins, -15.0 + offset, 0.1, &MeasureConfig::default()).unwrap();
+            assert!(m.edge.abs() <= 0.06, "edge {} at offset {offset}", m.edge);
+        }
+    }
+
+    #[test]
+    fn a_tall_step_keeps_its_edge() {
+        for offset in [0.0, 0.05] {
+            let bins = fillet(3.5, 0.1, offset);
+            let m = measure_fillet(&bins, -15.0 + offset, 0.1, &MeasureConfig::default()).unwrap();
+            assert!(
+                m.edge.abs() <= 0.06 && (m.leg_upper - 3.5).abs() <= 0.06,
+                "{m:?}"
+            );
+        }
+    }
 }
