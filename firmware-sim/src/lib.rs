@@ -5,6 +5,7 @@
 //! for HDL test benches; and the host side of the firmware self-test.
 
 pub mod board;
+pub mod counts;
 pub mod firmware;
 pub mod model;
 pub mod vectors;

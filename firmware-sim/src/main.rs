@@ -7,7 +7,7 @@ use weldstereo_core::quality::SpecSource;
 use weldstereo_host::config::{merge, Config, DEFAULT_BAUD, DEFAULT_CAN_BITRATE};
 use weldstereo_sim::board::{Board, SHIPPED};
 use weldstereo_sim::model::{simulate, sweep, Report, Setup, Split, Sweep};
-use weldstereo_sim::{firmware, vectors};
+use weldstereo_sim::{counts, firmware, vectors};
 
 #[derive(Parser)]
 #[command(
@@ -52,6 +52,16 @@ enum Command {
         /// The spec the firmware was built with (`WELDSTEREO_SPEC`; default: its `spec.toml`).
         #[arg(long, value_name = "FILE")]
         spec: Option<PathBuf>,
+    },
+    /// The weld firmware's instructions per frame (docs/firmware.md), one `frame` line each:
+    /// from its output, with the TCG plugin's marker log where the target does not count them.
+    Counts {
+        /// The weld firmware's output.
+        #[arg(long)]
+        output: PathBuf,
+        /// The `weldstereo-icount` plugin's log (QEMU user mode: AArch64, RV32).
+        #[arg(long)]
+        marks: Option<PathBuf>,
     },
 }
 
@@ -316,6 +326,21 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
                 .map_err(|e| format!("{}: cannot read: {e}", output.display()))?;
             let board = Board::load(&board)?;
             println!("{}", firmware::check(&text, &board, 0.03, &source)?);
+        }
+        Some(Command::Counts { output, marks }) => {
+            let read = |p: &Path| {
+                std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))
+            };
+            let text = read(&output)?;
+            let mut frames =
+                counts::parse(&text).map_err(|e| format!("{}: {e}", output.display()))?;
+            if let Some(m) = &marks {
+                counts::with_marks(&mut frames, &read(m)?)
+                    .map_err(|e| format!("{}: {e}", m.display()))?;
+            }
+            for f in &frames {
+                println!("{f}");
+            }
         }
     }
     Ok(())

@@ -24,6 +24,7 @@ use weldstereo_host::link::{self, columns, toe_side};
 use weldstereo_host::pfm::{self, FloatImage};
 use weldstereo_host::queue::{Queue, WhenFull};
 use weldstereo_host::report;
+use weldstereo_host::rows_file::{Fed, RowsWriter};
 use weldstereo_host::synth::{render, scene::Scene, truth, world::World, Rig};
 use weldstereo_host::weld::{
     self, Band, FrameResult, LastFrame, ProfileSettings, SensorParts, SMOOTH_FRAMES,
@@ -79,6 +80,10 @@ pub struct RunArgs {
     /// --truth-disparity` writes, or another matcher's. Lock-on and the pool still use the views.
     #[arg(long, value_name = "DIR")]
     disparity: Option<PathBuf>,
+    /// Also write the raw rows the sensor is fed, with each frame's stamp, to this file: the
+    /// firmware replays it on a board under QEMU (docs/firmware.md). Not with `--disparity`.
+    #[arg(long, value_name = "FILE", conflicts_with = "disparity")]
+    rows_out: Option<PathBuf>,
     /// V4L2 (`--source v4l2:A,B` or `v4l2-sbs:A`): the pixel format (GREY, Y10, Y16, YUYV;
     /// default the first of these the device offers at the calibration's size).
     #[arg(long, value_name = "FOURCC")]
@@ -1394,8 +1399,8 @@ fn process_frames(
     a: &RunArgs,
     sensor: &mut WeldSensor<'_>,
     source: &Source,
-    input: &Queue<Acquired>,
-    out: &Queue<Processed>,
+    (input, out): (&Queue<Acquired>, &Queue<Processed>),
+    rows: &mut Rows,
     bar: &indicatif::ProgressBar,
 ) {
     let warn = |f: usize, e: &Error| bar.suspend(|| eprintln!("weldstereo: frame {f}: {e}"));
@@ -1433,6 +1438,7 @@ fn process_frames(
                         sensor.skip_frame(stamp, Status::BAD_FRAME);
                     }
                 }
+                rows.frame(stamp, Fed::Rows(&l, &r));
                 // The report's snapshot: the first frame measured from (not acquisition's).
                 let band = matches!(sensor.last_kind(), FrameKind::Whole | FrameKind::Window);
                 let snapshot = band && !snapshot_taken;
@@ -1454,6 +1460,7 @@ fn process_frames(
             Err(e) => {
                 warn(f, &e);
                 sensor.skip_frame(stamp, Status::UNREADABLE);
+                rows.frame(stamp, Fed::Skipped(Status::UNREADABLE));
             }
         }
         let kind = sensor.last_kind();
@@ -1489,6 +1496,37 @@ fn process_frames(
     while let Some(report) = sensor.flush() {
         if !give(&mut waiting, report, done) {
             return;
+        }
+    }
+}
+
+/// `--rows-out`: the rows file, if asked for; a write error stops it and is reported when the
+/// run ends (the profiles go on being written).
+struct Rows {
+    file: Option<RowsWriter>,
+    failed: Option<Error>,
+}
+
+impl Rows {
+    fn open(path: Option<&Path>, size: (usize, usize)) -> Result<Self, Error> {
+        Ok(Self {
+            file: path.map(|p| RowsWriter::create(p, size)).transpose()?,
+            failed: None,
+        })
+    }
+
+    fn frame(&mut self, stamp: weldstereo_core::sensor::Stamp, fed: Fed<'_>) {
+        if let Some(Err(e)) = self.file.as_mut().map(|w| w.frame(stamp, fed)) {
+            self.file = None;
+            self.failed = Some(e);
+        }
+    }
+
+    fn finish(self) -> Result<(), Error> {
+        match (self.failed, self.file) {
+            (Some(e), _) => Err(Error(format!("--rows-out: {e}"))),
+            (None, Some(w)) => w.finish(),
+            (None, None) => Ok(()),
         }
     }
 }
@@ -1763,13 +1801,22 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     };
     let stop = stop_on_ctrl_c();
     let sensor_ref = &mut sensor;
+    let mut rows = Rows::open(a.rows_out.as_deref(), cal_size)?;
+    let rows_ref = &mut rows;
     let outcome = std::thread::scope(|sc| {
         sc.spawn(|| {
             acquire(a, &source, None, &acquired, stop);
             acquired.close();
         });
         sc.spawn(|| {
-            process_frames(a, sensor_ref, &source, &acquired, &processed, &bar);
+            process_frames(
+                a,
+                sensor_ref,
+                &source,
+                (&acquired, &processed),
+                rows_ref,
+                &bar,
+            );
             processed.close();
         });
         let result = (|| -> Result<(), Error> {
@@ -1885,6 +1932,7 @@ pub fn run(a: &RunArgs, m: Option<&clap::ArgMatches>) -> Result<(), Error> {
     });
     bar.finish_and_clear();
     outcome?;
+    rows.finish()?;
     let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
     let dropped = acquired.dropped() + processed.dropped() + source.unmatched();
     if matches!(source, Source::Mock { .. }) {

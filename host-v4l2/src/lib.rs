@@ -20,6 +20,7 @@ pub mod queue;
 pub mod rds;
 pub mod rectify;
 pub mod report;
+pub mod rows_file;
 pub mod sensor_image;
 pub mod synth;
 pub mod weld;

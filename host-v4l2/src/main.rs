@@ -48,7 +48,7 @@ enum Command {
     Synth(SynthArgs),
     /// Measure the weld bead over a session: lock on to the plate, match in its band, find the
     /// freeze line, measure the cross-section behind it.
-    Run(cli_run::RunArgs),
+    Run(Box<cli_run::RunArgs>),
     /// Compare a run's profiles.csv with a synthetic session's truth.csv.
     EvalProfiles(cli_run::EvalProfilesArgs),
     /// Find the pool and its freeze line on one grey view (the pool stage, at the grey levels

@@ -271,16 +271,30 @@ fn recorded_session_goes_on_past_a_bad_frame() {
     ok(&run(&["synth", "--frames", "5", "--out", s(&session)]));
     std::fs::write(session.join("right/000001.png"), b"not a png").unwrap();
     let out = d.join("out");
+    let rows_file = d.join("session.rows");
     let o = run(&[
         "run",
         "--source",
         &format!("frames:{}", s(&session)),
         "--out",
         s(&out),
+        "--rows-out",
+        s(&rows_file),
     ]);
     ok(&o);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("000001.png"), "the bad frame is named: {err}");
+    // The rows file (docs/firmware.md): the header, then four frames of rows and the
+    // unreadable one as a skip with its status and, as the sensor was given, no time stamp.
+    let bytes = std::fs::read(&rows_file).unwrap();
+    let frame_bytes = 24 + 2 * 640 * 480;
+    assert_eq!(bytes.len(), 16 + 4 * frame_bytes + 24);
+    assert_eq!(&bytes[..12], b"WSRW\x01\x00\x00\x00\x80\x02\xe0\x01");
+    let skip = &bytes[16 + frame_bytes..16 + frame_bytes + 24];
+    assert_eq!(&skip[..4], &[1, 0, 0x00, 0x10], "skipped, UNREADABLE");
+    let third = &bytes[16 + frame_bytes + 24..];
+    assert_eq!(&third[..2], &[0, 1]);
+    assert_eq!(u64::from_le_bytes(third[8..16].try_into().unwrap()), 66_667);
     let csv = std::fs::read_to_string(out.join("profiles.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 5);

@@ -6,35 +6,19 @@
 #![no_std]
 #![no_main]
 
-use core::sync::atomic::{AtomicU32, Ordering};
-use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::{entry, exception};
-use cortex_m_semihosting::{debug, hprint, hprintln};
+use cortex_m_semihosting::{hprint, hprintln};
 use weldstereo_core::selftest;
+use weldstereo_firmware::{clock, exit};
 
 /// The weld spec compiled in by the build script (`WELDSTEREO_SPEC`).
 mod spec {
     include!(concat!(env!("OUT_DIR"), "/spec.rs"));
 }
 
-/// SysTick wraps (24-bit counter).
-static WRAPS: AtomicU32 = AtomicU32::new(0);
-const RELOAD: u32 = 0x00FF_FFFF;
-
 #[exception]
 fn SysTick() {
-    WRAPS.fetch_add(1, Ordering::Relaxed);
-}
-
-/// SysTick ticks since start.
-fn ticks() -> u64 {
-    loop {
-        let w = WRAPS.load(Ordering::Relaxed);
-        let v = cortex_m::peripheral::SYST::get_current();
-        if WRAPS.load(Ordering::Relaxed) == w {
-            return w as u64 * (RELOAD as u64 + 1) + (RELOAD - v) as u64;
-        }
-    }
+    clock::wrapped();
 }
 
 #[entry]
@@ -43,11 +27,7 @@ fn main() -> ! {
         Some(p) => p,
         None => exit(false),
     };
-    cp.SYST.set_clock_source(SystClkSource::Core);
-    cp.SYST.set_reload(RELOAD);
-    cp.SYST.clear_current();
-    cp.SYST.enable_interrupt();
-    cp.SYST.enable_counter();
+    clock::start(&mut cp.SYST);
 
     let mut storage = [0u64; selftest::STORAGE_WORDS * 4];
     let sums = selftest::run(&mut storage);
@@ -56,28 +36,28 @@ fn main() -> ! {
     let mut counts = [0u64; 8];
     let mut ok = true;
     for (count, (_, cfg)) in counts.iter_mut().zip(selftest::stage_variants()) {
-        let t = ticks();
+        let t = clock::instructions();
         ok &= selftest::match_with(cfg, &mut storage).is_ok();
-        *count = (ticks() - t) * 5;
+        *count = clock::instructions() - t;
     }
-    let t = ticks();
+    let t = clock::instructions();
     let profile = selftest::profile_checksum();
-    let profile_count = (ticks() - t) * 5;
+    let profile_count = clock::instructions() - t;
     let mut rect_storage = [0u64; selftest::RECTIFY_WORDS];
-    let t = ticks();
+    let t = clock::instructions();
     let rectified = selftest::rectify(&mut rect_storage);
-    let rectify_count = (ticks() - t) * 5;
-    let t = ticks();
+    let rectify_count = clock::instructions() - t;
+    let t = clock::instructions();
     let section = selftest::section_checksum();
-    let section_count = (ticks() - t) * 5;
+    let section_count = clock::instructions() - t;
     // A known count: 1 M iterations of a 2-instruction loop (subs, bne).
     let n: u32 = 1_000_000;
-    let t = ticks();
+    let t = clock::instructions();
     // SAFETY: a register-only loop; no memory is touched.
     unsafe {
         core::arch::asm!("1:", "subs {0}, {0}, #1", "bne 1b", inout(reg) n => _);
     }
-    let loop_count = (ticks() - t) * 5;
+    let loop_count = clock::instructions() - t;
     match sums {
         Ok(c)
             if ok
@@ -136,17 +116,6 @@ fn verdict() -> ! {
             hprintln!("verdict: spec error");
             exit(false)
         }
-    }
-}
-
-fn exit(ok: bool) -> ! {
-    debug::exit(if ok {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    loop {
-        cortex_m::asm::wfi();
     }
 }
 
