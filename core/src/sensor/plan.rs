@@ -6,6 +6,7 @@ use core::ops::Range;
 
 use crate::profile::section::{Outcome, Scene, STEPS_BACK, STEP_BACK_MM};
 use crate::profile::Pool;
+use crate::wire::Status;
 
 /// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
 pub const WHOLE_EVERY: usize = 30;
@@ -58,7 +59,15 @@ impl Window {
 pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, band_num: u16) -> Option<Window> {
     let pool = out.pool?;
     let height = scene.size.1;
-    let far = behind_mm + STEPS_BACK as f32 * STEP_BACK_MM;
+    // A section that did not step back is matched one step further at most: a section that
+    // steps back further misses and the next frame is whole. One that stepped back keeps
+    // every step (the glare that hid its toe is still there).
+    let steps = if out.flags.contains(Status::MOVED_BACK) {
+        STEPS_BACK
+    } else {
+        1
+    };
+    let far = behind_mm + steps as f32 * STEP_BACK_MM;
     let (lo, hi) = scene.profile_rows(&pool, behind_mm, far)?;
     let (lo, hi) = (lo as usize, hi as usize);
     // The cross-sections draw on rows around their profile rows as this frame's did.
