@@ -214,6 +214,20 @@ pub trait PathCost: bytemuck::Pod + Ord + Default {
     fn sub(self, other: Self) -> Self;
     /// Widened for the path sum.
     fn wide(self) -> u16;
+    /// The four paths' update of one pixel (`step_blocks`) in the target's SIMD lanes (the
+    /// core's `lanes` module), where it has a form for this cost type; `None` takes the scalar
+    /// form. Either gives the same bits.
+    #[inline(always)]
+    fn step_lanes(
+        _costs: &[u8],
+        _prev: [&[Self]; 4],
+        _prev_min: [Self; 4],
+        _penalties: (Self, [Self; 4]),
+        _out: &mut [&mut [Self]; 4],
+        _sum: &mut [u16],
+    ) -> Option<[Self; 4]> {
+        None
+    }
 }
 
 impl PathCost for u8 {
@@ -237,6 +251,30 @@ impl PathCost for u8 {
     #[inline(always)]
     fn wide(self) -> u16 {
         u16::from(self)
+    }
+    #[cfg(target_arch = "aarch64")]
+    #[inline(always)]
+    fn step_lanes(
+        costs: &[u8],
+        prev: [&[u8]; 4],
+        prev_min: [u8; 4],
+        penalties: (u8, [u8; 4]),
+        out: &mut [&mut [u8]; 4],
+        sum: &mut [u16],
+    ) -> Option<[u8; 4]> {
+        crate::lanes::neon::step_blocks(costs, prev, prev_min, penalties, out, sum)
+    }
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
+    #[inline(always)]
+    fn step_lanes(
+        costs: &[u8],
+        prev: [&[u8]; 4],
+        prev_min: [u8; 4],
+        penalties: (u8, [u8; 4]),
+        out: &mut [&mut [u8]; 4],
+        sum: &mut [u16],
+    ) -> Option<[u8; 4]> {
+        crate::lanes::words::step(costs, prev, prev_min, penalties, out, sum)
     }
 }
 
@@ -624,10 +662,27 @@ fn recurrence<T: PathCost>(c: u8, (below, at, above): (T, T, T), base: T, jump: 
     T::from_cost(c).sat_add(best.sub(base))
 }
 
-/// [`step`] when `num` is a multiple of [`LANES`]: all four paths per block, so the costs are
-/// loaded and the sums stored once, in whole vectors.
+/// [`step`] when `num` is a multiple of [`LANES`]: all four paths per block, in the target's
+/// SIMD lanes where it has them ([`PathCost::step_lanes`]), else [`step_blocks_scalar`].
 #[inline(never)]
 fn step_blocks<T: PathCost>(
+    costs: &[u8],
+    prev: [&[T]; 4],
+    prev_min: [T; 4],
+    (p1, p2): (T, [T; 4]),
+    mut out: [&mut [T]; 4],
+    sum: &mut [u16],
+) -> [T; 4] {
+    match T::step_lanes(costs, prev, prev_min, (p1, p2), &mut out, sum) {
+        Some(m) => m,
+        None => step_blocks_scalar(costs, prev, prev_min, (p1, p2), out, sum),
+    }
+}
+
+/// [`step_blocks`]' scalar reference: the costs loaded and the sums stored once per block of
+/// [`LANES`] disparities, which compilers vectorise where they can.
+#[inline(never)]
+fn step_blocks_scalar<T: PathCost>(
     costs: &[u8],
     prev: [&[T]; 4],
     prev_min: [T; 4],
@@ -735,9 +790,12 @@ fn step<T: PathCost>(
     prev: [&[T]; 4],
     prev_min: [T; 4],
     (p1, p2): (T, [T; 4]),
-    out: [&mut [T]; 4],
+    mut out: [&mut [T]; 4],
     sum: &mut [u16],
 ) -> [T; 4] {
+    if let Some(m) = T::step_lanes(costs, prev, prev_min, (p1, p2), &mut out, sum) {
+        return m;
+    }
     let num = costs.len();
     let mut mins = [T::MAX; 4];
     sum.fill(0);
@@ -1003,5 +1061,88 @@ fn add3(out: &mut [u16], a: &[u16], b: &[u16], c: &[u16]) {
 fn acc2(out: &mut [u16], a: &[u16], b: &[u16]) {
     for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
         *o += a + b;
+    }
+}
+
+/// Whether [`step_blocks`] (the target's lane form, where it has one), the four-lane word form
+/// (`lanes::words`: DSP instructions on ARMv7E-M, plain integer arithmetic elsewhere) and
+/// [`step_blocks_scalar`] give the same bits for 8-bit paths on `rounds` random pixels
+/// (xorshift from `seed`): random costs, previous paths, minima and penalties, 16 to 128
+/// disparities. Gives the first round that differs.
+pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
+    const MAX: usize = 128;
+    let mut x = seed.max(1);
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        x
+    };
+    for round in 0..rounds {
+        let n = LANES * (1 + next() as usize % (MAX / LANES));
+        let mut costs = [0u8; MAX];
+        let mut prev = [[0u8; MAX + 2]; 4];
+        for c in costs.iter_mut().take(n) {
+            *c = next() as u8 % 64;
+        }
+        let mut prev_min = [0u8; 4];
+        for (p, m) in prev.iter_mut().zip(&mut prev_min) {
+            for v in p.iter_mut().take(n + 2) {
+                *v = next() as u8;
+            }
+            p[0] = u8::MAX;
+            p[n + 1] = u8::MAX;
+            *m = p[1..=n].iter().copied().min().unwrap_or(u8::MAX);
+        }
+        let p1 = next() as u8 % 32;
+        let p2 = [0; 4].map(|_: u8| next() as u8);
+        let (mut a, mut b) = ([[0u8; MAX + 2]; 4], [[0u8; MAX + 2]; 4]);
+        let (mut sa, mut sb) = ([0u16; MAX], [0u16; MAX]);
+        let views: [&[u8]; 4] = core::array::from_fn(|k| &prev[k][..n + 2]);
+        let [a0, a1, a2, a3] = &mut a;
+        let ma = step_blocks(
+            &costs[..n],
+            views,
+            prev_min,
+            (p1, p2),
+            [&mut a0[..], &mut a1[..], &mut a2[..], &mut a3[..]],
+            &mut sa[..n],
+        );
+        let [b0, b1, b2, b3] = &mut b;
+        let mb = step_blocks_scalar(
+            &costs[..n],
+            views,
+            prev_min,
+            (p1, p2),
+            [&mut b0[..], &mut b1[..], &mut b2[..], &mut b3[..]],
+            &mut sb[..n],
+        );
+        let mut w = [[0u8; MAX + 2]; 4];
+        let mut sw = [0u16; MAX];
+        let [w0, w1, w2, w3] = &mut w;
+        let mw = crate::lanes::words::step(
+            &costs[..n],
+            views,
+            prev_min,
+            (p1, p2),
+            &mut [&mut w0[..], &mut w1[..], &mut w2[..], &mut w3[..]],
+            &mut sw[..n],
+        );
+        if ma != mb || a != b || sa != sb || mw != Some(mb) || w != b || sw != sb {
+            return Err(round);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod lane_tests {
+    /// The lane forms this target has (here the portable four-lane words), against the
+    /// scalar form on random pixels of 16 to 128 disparities.
+    #[test]
+    fn the_lane_forms_give_the_scalar_bits() {
+        for seed in [1, 0x5eed, 0xdead_beef] {
+            assert_eq!(super::lanes_agree(seed, 3000), Ok(()), "seed {seed:#x}");
+        }
     }
 }

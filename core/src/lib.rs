@@ -44,7 +44,7 @@
 //! - `std`: `std::error::Error` for the error types.
 #![no_std]
 #![deny(missing_docs)]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 mod fmt;
 pub mod storage;
@@ -54,6 +54,7 @@ pub mod census;
 pub mod disparity;
 pub mod error;
 pub mod geometry;
+mod lanes;
 pub mod lockon;
 pub mod pipeline;
 pub mod profile;

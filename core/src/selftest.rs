@@ -444,3 +444,15 @@ pub fn section_checksum() -> u32 {
         _ => fnv(FNV_START, &u32::MAX.to_le_bytes()),
     }
 }
+
+/// Whether the target's SIMD lane forms of the hot loops ([`crate::aggregate`]'s SGM path
+/// update; NEON on AArch64) give the same bits as their scalar references on `rounds` random
+/// pixels from `seed`; on targets without a lane form both sides are the scalar form. Gives the
+/// first round that differs. The firmware runs it on each target under QEMU.
+///
+/// ```
+/// assert_eq!(weldstereo_core::selftest::lanes_agree(7, 200), Ok(()));
+/// ```
+pub fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
+    crate::aggregate::lanes_agree(seed, rounds)
+}

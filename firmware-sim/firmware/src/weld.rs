@@ -17,6 +17,9 @@ pub const TABLE_MAX: usize = 16 * 1024;
 pub const ARENA_WORDS: usize = 64 * 1024;
 /// Widest raw row, px.
 pub const WIDTH_MAX: usize = 2048;
+/// Random pixels the lane forms are checked on at start, and their seed.
+const LANES_ROUNDS: usize = 2000;
+const LANES_SEED: u32 = 0x5eed;
 /// The rows file's magic, version, header and frame record (host-v4l2/src/rows_file.rs).
 const ROWS_MAGIC: &[u8; 4] = b"WSRW";
 const ROWS_VERSION: usize = 1;
@@ -105,6 +108,14 @@ impl fmt::Display for Failure<'_> {
 /// Run the session; prints one line per frame and a summary. On an error, prints it as one
 /// line and returns false.
 pub fn run<B: Board>(board: &mut B, paths: Paths<'_>) -> bool {
+    // The target's SIMD lane forms against their scalar references first.
+    if let Err(round) = weldstereo_core::selftest::lanes_agree(LANES_SEED, LANES_ROUNDS) {
+        board.line(format_args!(
+            "weld: the SIMD lane forms differ from the scalar ones (round {round})"
+        ));
+        return false;
+    }
+    board.line(format_args!("lanes agree rounds={LANES_ROUNDS}"));
     let mut image = [0u8; IMAGE_MAX];
     let mut tables = ([0i16; TABLE_MAX], [0i16; TABLE_MAX]);
     let mut arena = [0u64; ARENA_WORDS];

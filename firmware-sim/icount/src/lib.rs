@@ -5,6 +5,11 @@
 //!
 //! `qemu-aarch64 -plugin target/release/libweldstereo_icount.so,mark=0x4001f0,mark=0x400200,out=FILE PROGRAM`
 //!
+//! A profile too, with `symbols=FILE` (`nm -S --defined-only PROGRAM` output: address, size,
+//! type, name): every instruction is also counted to the function it lies in, and at exit the
+//! functions' counts are logged, most first, as `fn COUNT NAME`, between the marks numbered
+//! `from=N` and `to=M` (the N-th and M-th marker lines, from 0; default the whole run).
+//!
 //! Against QEMU 7.2's C plugin API (version 1; Debian's `qemu-user` and `qemu-system-*` export
 //! it and ship no plugins). The counts depend only on the guest's instructions: two runs of the
 //! same program on the same input log the same lines.
@@ -63,6 +68,16 @@ static mut COUNT: u64 = 0;
 struct State {
     marks: Vec<u64>,
     out: BufWriter<File>,
+    /// The profile's functions: start, end, name; sorted by start.
+    symbols: Vec<(u64, u64, String)>,
+    /// Each function's count (the translated code adds to them).
+    per_symbol: Box<[u64]>,
+    /// Marker lines logged so far.
+    logged: usize,
+    /// The profile's window of marker lines, and the counts at its start and end.
+    window: (usize, usize),
+    at_from: Option<Vec<u64>>,
+    at_to: Option<Vec<u64>>,
 }
 
 static STATE: Mutex<Option<State>> = Mutex::new(None);
@@ -78,15 +93,27 @@ extern "C" fn on_mark(_vcpu: c_uint, userdata: *mut c_void) {
     if let Ok(mut s) = STATE.lock() {
         if let Some(s) = s.as_mut() {
             let _ = writeln!(s.out, "{index} {}", count());
+            if s.logged == s.window.0 {
+                s.at_from = Some(s.per_symbol.to_vec());
+            }
+            if s.logged == s.window.1 {
+                s.at_to = Some(s.per_symbol.to_vec());
+            }
+            s.logged += 1;
         }
     }
 }
 
+/// The profile's function holding `at`, if any.
+fn symbol_of(symbols: &[(u64, u64, String)], at: u64) -> Option<usize> {
+    let i = symbols.partition_point(|s| s.0 <= at).checked_sub(1)?;
+    (at < symbols[i].1).then_some(i)
+}
+
 extern "C" fn on_translate(_id: PluginId, tb: *mut Tb) {
-    let marks = match STATE.lock() {
-        Ok(s) => s.as_ref().map(|s| s.marks.clone()).unwrap_or_default(),
-        Err(_) => return,
-    };
+    let Ok(mut guard) = STATE.lock() else { return };
+    let Some(state) = guard.as_mut() else { return };
+    let marks = &state.marks;
     // SAFETY: `tb` is the block QEMU is translating, valid for this callback; each instruction
     // handle it gives is too, and the counter is a static that outlives every block.
     unsafe {
@@ -102,6 +129,11 @@ extern "C" fn on_translate(_id: PluginId, tb: *mut Tb) {
                 core::ptr::addr_of_mut!(COUNT).cast(),
                 1,
             );
+            if let Some(k) = symbol_of(&state.symbols, at) {
+                // The counters live in a boxed slice that is never reallocated.
+                let slot: *mut u64 = &mut state.per_symbol[k];
+                qemu_plugin_register_vcpu_insn_exec_inline(insn, INLINE_ADD_U64, slot.cast(), 1);
+            }
         }
     }
 }
@@ -110,6 +142,21 @@ extern "C" fn on_exit(_id: PluginId, _userdata: *mut c_void) {
     if let Ok(mut s) = STATE.lock() {
         if let Some(mut s) = s.take() {
             let _ = writeln!(s.out, "total {}", count());
+            if !s.symbols.is_empty() {
+                let end = s.at_to.take().unwrap_or_else(|| s.per_symbol.to_vec());
+                let start = s.at_from.take().unwrap_or_else(|| vec![0; end.len()]);
+                let mut rows: Vec<(u64, &str)> = s
+                    .symbols
+                    .iter()
+                    .zip(end.iter().zip(&start))
+                    .map(|((_, _, name), (e, b))| (e - b, name.as_str()))
+                    .filter(|r| r.0 > 0)
+                    .collect();
+                rows.sort_by_key(|r| core::cmp::Reverse(r.0));
+                for (n, name) in rows {
+                    let _ = writeln!(s.out, "fn {n} {name}");
+                }
+            }
             let _ = s.out.flush();
         }
     }
@@ -118,6 +165,12 @@ extern "C" fn on_exit(_id: PluginId, _userdata: *mut c_void) {
 fn parse(args: &[&str]) -> Result<State, String> {
     let mut marks = Vec::new();
     let mut out = None;
+    let mut symbols = Vec::new();
+    let mut window = (usize::MAX, usize::MAX);
+    let index = |v: &str| {
+        v.parse::<usize>()
+            .map_err(|_| format!("{v}: not a marker line number"))
+    };
     for a in args {
         match a.split_once('=') {
             Some(("mark", v)) => {
@@ -128,15 +181,51 @@ fn parse(args: &[&str]) -> Result<State, String> {
                 );
             }
             Some(("out", v)) => out = Some(v.to_string()),
-            _ => return Err(format!("{a}: expected mark=0xADDR or out=FILE")),
+            Some(("from", v)) => window.0 = index(v)?,
+            Some(("to", v)) => window.1 = index(v)?,
+            Some(("symbols", v)) => symbols = read_symbols(v)?,
+            _ => {
+                return Err(format!(
+                    "{a}: expected mark=0xADDR, out=FILE, symbols=FILE, from=N or to=N"
+                ))
+            }
         }
     }
     let path = out.ok_or("out=FILE is missing")?;
     let file = File::create(&path).map_err(|e| format!("out={path}: {e}"))?;
+    let per_symbol = vec![0; symbols.len()].into_boxed_slice();
     Ok(State {
         marks,
         out: BufWriter::new(file),
+        symbols,
+        per_symbol,
+        logged: 0,
+        window,
+        at_from: None,
+        at_to: None,
     })
+}
+
+/// `nm -S --defined-only` lines: address, size, type, name; the text symbols, by address.
+fn read_symbols(path: &str) -> Result<Vec<(u64, u64, String)>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("symbols={path}: {e}"))?;
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        if let [at, size, kind, name] = w[..] {
+            if !kind.eq_ignore_ascii_case("t") {
+                continue;
+            }
+            let hex = |v: &str| u64::from_str_radix(v, 16).ok();
+            if let (Some(at), Some(size)) = (hex(at), hex(size)) {
+                // A Thumb function's symbol has bit 0 set; its instructions start below.
+                let at = at & !1;
+                out.push((at, at + size, name.to_string()));
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
 }
 
 /// QEMU's entry point: parse `mark=` and `out=`, register the callbacks.
