@@ -7,8 +7,8 @@ use weldstereo_sim::model::{simulate, sweep, Setup, Sweep};
 
 /// (board, verdict, freeze-line-to-sent bound in ms, highest fps bound).
 const EXPECTED: [(&str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "FAIL", 930.0, Some(1.0)),
-    ("cortex-m4f-180", "FAIL", 4_600.0, None),
+    ("cortex-m7-600", "FAIL", 680.0, Some(1.0)),
+    ("cortex-m4f-180", "FAIL", 3_340.0, None),
     ("a53-dual-1200", "FAIL", 585.0, Some(1.0)),
     ("riscv-mcu-160", "FAIL", 5_930.0, None),
     ("fpga-pipeline", "PASS", 12.0, Some(128.0)),
