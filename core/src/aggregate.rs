@@ -252,7 +252,6 @@ impl PathCost for u8 {
     fn wide(self) -> u16 {
         u16::from(self)
     }
-    #[cfg(target_arch = "aarch64")]
     #[inline(always)]
     fn step_lanes(
         costs: &[u8],
@@ -262,19 +261,7 @@ impl PathCost for u8 {
         out: &mut [&mut [u8]; 4],
         sum: &mut [u16],
     ) -> Option<[u8; 4]> {
-        crate::lanes::neon::step_blocks(costs, prev, prev_min, penalties, out, sum)
-    }
-    #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
-    #[inline(always)]
-    fn step_lanes(
-        costs: &[u8],
-        prev: [&[u8]; 4],
-        prev_min: [u8; 4],
-        penalties: (u8, [u8; 4]),
-        out: &mut [&mut [u8]; 4],
-        sum: &mut [u16],
-    ) -> Option<[u8; 4]> {
-        crate::lanes::words::step(costs, prev, prev_min, penalties, out, sum)
+        crate::lanes::step_u8(costs, prev, prev_min, penalties, out, sum)
     }
 }
 

@@ -9,6 +9,43 @@
 //!   8-bit paths ([`neon::step_blocks`]).
 #![allow(unsafe_code)]
 
+/// The target's lane form of the SGM path update for 8-bit paths (`aggregate::step_blocks`'s
+/// contract), where it has one: NEON on AArch64, DSP words on ARMv7E-M; `None` elsewhere, or
+/// when the lengths do not suit the form (the caller then takes the scalar form).
+#[inline(always)]
+pub(crate) fn step_u8(
+    costs: &[u8],
+    prev: [&[u8]; 4],
+    prev_min: [u8; 4],
+    penalties: (u8, [u8; 4]),
+    out: &mut [&mut [u8]; 4],
+    sum: &mut [u16],
+) -> Option<[u8; 4]> {
+    #[cfg(target_arch = "aarch64")]
+    return neon::step_blocks(costs, prev, prev_min, penalties, out, sum);
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
+    return words::step(costs, prev, prev_min, penalties, out, sum);
+    #[cfg(not(any(
+        target_arch = "aarch64",
+        all(target_arch = "arm", target_abi = "eabihf", target_os = "none")
+    )))]
+    {
+        let _ = (costs, prev, prev_min, penalties, out, sum);
+        None
+    }
+}
+
+/// Whether one pixel's slices have the lengths a lane form of `lanes` disparities needs:
+/// `costs` and `sum` `n` (a multiple of `lanes`), each `prev` `n + 2`, each `out` `n + 1`.
+#[inline(always)]
+fn fits(costs: &[u8], lanes: usize, prev: &[&[u8]; 4], out: &[&mut [u8]; 4], sum: &[u16]) -> bool {
+    let n = costs.len();
+    n.is_multiple_of(lanes)
+        && sum.len() >= n
+        && prev.iter().all(|p| p.len() >= n + 2)
+        && out.iter().all(|o| o.len() > n)
+}
+
 /// AArch64 NEON (always present on AArch64: `core::arch::aarch64`).
 #[cfg(target_arch = "aarch64")]
 pub(crate) mod neon {
@@ -30,11 +67,7 @@ pub(crate) mod neon {
         sum: &mut [u16],
     ) -> Option<[u8; 4]> {
         let n = costs.len();
-        if !n.is_multiple_of(LANES)
-            || sum.len() < n
-            || prev.iter().any(|p| p.len() < n + 2)
-            || out.iter().any(|o| o.len() < n + 1)
-        {
+        if !super::fits(costs, LANES, &prev, out, sum) {
             return None;
         }
         let jump = [0, 1, 2, 3].map(|k| prev_min[k].saturating_add(p2[k]));
@@ -207,11 +240,7 @@ pub(crate) mod words {
         sum: &mut [u16],
     ) -> Option<[u8; 4]> {
         let n = costs.len();
-        if !n.is_multiple_of(4)
-            || sum.len() < n
-            || prev.iter().any(|p| p.len() < n + 2)
-            || out.iter().any(|o| o.len() < n + 1)
-        {
+        if !super::fits(costs, 4, &prev, out, sum) {
             return None;
         }
         let p1 = splat(p1);
