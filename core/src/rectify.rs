@@ -480,8 +480,23 @@ impl<'a> Camera<'a> {
         }
     }
 
-    /// Rectify row `v` into `out` and `valid`; `arrived` raw rows of the frame are present.
-    fn rectify(&mut self, table: &RemapTable<'_>, v: usize, arrived: usize) {
+    /// Rectify row `v` into `out` and `valid` over `columns` (the rest black and invalid);
+    /// `arrived` raw rows of the frame are present.
+    fn rectify(
+        &mut self,
+        table: &RemapTable<'_>,
+        v: usize,
+        arrived: usize,
+        columns: core::ops::Range<usize>,
+    ) {
+        let (from, to) = (
+            columns.start.min(self.out.len()),
+            columns.end.min(self.out.len()),
+        );
+        for range in [0..from, to..self.out.len()] {
+            self.out.get_mut(range.clone()).unwrap_or_default().fill(0);
+            self.valid.get_mut(range).unwrap_or_default().fill(0);
+        }
         let rows = arrived.min(self.raw_height);
         let first = table.raw_rows(v, self.raw_height).0;
         let sampler = Sampler {
@@ -496,22 +511,29 @@ impl<'a> Camera<'a> {
         };
         let (s, bits) = (table.shape.step_log2, table.shape.interp_bits());
         let drop = bits - COORD_FRAC_BITS;
-        let mut n1 = table.row_node(0, v);
+        let mut n1 = table.row_node(from >> table.shape.step_log2, v);
         let mut rows = RowPair::default();
-        for k in 0..table.shape.cols() - 1 {
+        for k in (from >> s)..table.shape.cols() - 1 {
             let n0 = n1;
             n1 = table.row_node(k + 1, v);
-            let start = k << s;
-            let end = ((k + 1) << s).min(table.shape.width);
+            let cell = k << s;
+            let (start, end) = (
+                cell.max(from),
+                ((k + 1) << s).min(table.shape.width).min(to),
+            );
+            if start >= to {
+                break;
+            }
             let (Some(out), Some(valid)) =
                 (self.out.get_mut(start..end), self.valid.get_mut(start..end))
             else {
                 break;
             };
-            // Exactly `RemapTable::pixel`, stepped one pixel at a time.
-            let mut x = (n0.0 << s) + ((start as i32) << bits);
-            let mut y = (n0.1 << s) + ((v as i32) << bits);
+            // Exactly `RemapTable::pixel`, stepped one pixel at a time from the cell's node.
             let (step_x, step_y) = (n1.0 - n0.0 + (1 << bits), n1.1 - n0.1);
+            let skip = (start - cell) as i32;
+            let mut x = (n0.0 << s) + ((cell as i32) << bits) + skip * step_x;
+            let mut y = (n0.1 << s) + ((v as i32) << bits) + skip * step_y;
             for (o, m) in out.iter_mut().zip(valid) {
                 (*o, *m) = sampler.sample(x >> drop, y >> drop, &mut rows);
                 x += step_x;
@@ -648,6 +670,8 @@ pub struct StereoRectifier<'a> {
     right_rows: core::ops::Range<usize>,
     /// Rectified rows whose left view is computed.
     left_rows: core::ops::Range<usize>,
+    /// Columns of each view's rows that are computed (the rest black and invalid).
+    columns: core::ops::Range<usize>,
 }
 
 impl<'a> StereoRectifier<'a> {
@@ -670,7 +694,36 @@ impl<'a> StereoRectifier<'a> {
             next_out: 0,
             right_rows: 0..usize::MAX,
             left_rows: 0..usize::MAX,
+            columns: 0..usize::MAX,
         })
+    }
+
+    /// Compute both views only in the rectified columns `columns` (all by default), for a frame
+    /// whose later stages look only at those: the other pixels of each row are black and
+    /// marked invalid. The columns computed are the same bits as a whole row's.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+    /// let shape = TableShape { width: 32, height: 8, step_log2: 3 };
+    /// let nodes = [0i16; 2 * 5 * 2]; // identity: 5 columns x 2 rows of (dx, dy)
+    /// let table = || RemapTable::new(shape, &nodes).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 32, raw_height: 8, max_ring_rows: 8 };
+    /// let mut storage = vec![0u64; cfg.working_memory_words(&table(), &table()).unwrap()];
+    /// let mut rect = StereoRectifier::new(cfg, table(), table(), &mut storage).unwrap();
+    /// rect.set_columns(5..13);
+    /// let raw = [7u8; 32];
+    /// let mut lit = Vec::new();
+    /// let mut keep = |r: weldstereo_core::rectify::RectifiedRow<'_>| {
+    ///     lit.push(r.left.iter().zip(r.right_valid).filter(|(&p, &v)| p == 7 && v == 1).count())
+    /// };
+    /// for _ in 0..8 {
+    ///     rect.push_row(&raw, &raw, &mut keep).unwrap();
+    /// }
+    /// rect.finish(&mut keep);
+    /// assert_eq!(lit, [8; 8]);
+    /// ```
+    pub fn set_columns(&mut self, columns: core::ops::Range<usize>) {
+        self.columns = columns;
     }
 
     /// Compute the right view only for the rectified rows in `rows` (all rows by default), for a
@@ -794,14 +847,16 @@ impl<'a> StereoRectifier<'a> {
                 break;
             }
             let p = &mut self.parts;
+            let columns = self.columns.clone();
             if self.left_rows.contains(&v) {
-                p.left.rectify(&self.left_table, v, self.arrived);
+                p.left
+                    .rectify(&self.left_table, v, self.arrived, columns.clone());
             } else {
                 p.left.out.iter_mut().for_each(|x| *x = 0);
                 p.left.valid.iter_mut().for_each(|m| *m = 0);
             }
             if self.right_rows.contains(&v) {
-                p.right.rectify(&self.right_table, v, self.arrived);
+                p.right.rectify(&self.right_table, v, self.arrived, columns);
             } else {
                 p.right.valid.iter_mut().for_each(|m| *m = 0);
             }

@@ -560,7 +560,10 @@ fn start_band<'s>(
         StereoRectifier::new(cfg.rectify(), left, folded, mem.rect).map_err(|_| Status::NO_LOCK)?;
     rect.set_right_rows(plan.rows.clone());
     if let Some(win) = &plan.window {
+        // A window frame's stages look only at its columns: the matcher at both views', the
+        // pool tracker at the left view's (the pool lies on the bead, inside them).
         rect.set_left_rows(win.left.clone());
+        rect.set_columns(plan.columns.clone());
     }
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
     let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
