@@ -248,14 +248,17 @@ impl PoolTracker {
                 self.on_centre();
             }
         }
-        let (mut bright, mut sum) = (0u32, 0f64);
+        // Summed in integers (exact), then converted once: the same f64 as summing in f64
+        // (every partial sum is an integer below 2^53), without a software double add per
+        // pixel on boards whose FPU is single precision.
+        let (mut bright, mut sum) = (0u32, 0u64);
         for (u, &p) in row.iter().enumerate() {
             if p >= level {
                 bright += 1;
-                sum += u as f64;
+                sum += u as u64;
             }
         }
-        self.push_row(bright, sum, raised, min_bright);
+        self.push_row(bright, sum as f64, raised, min_bright);
     }
 
     /// One row: how many pixels are pool-bright and their column sum, and how many pixels stand
