@@ -90,8 +90,8 @@ pub fn parse(output: &str) -> Result<Vec<FrameCount>, String> {
 
 /// Fill the counts from the plugin's marker log (`INDEX COUNT` lines, then `total COUNT`):
 /// the firmware marks before and after each core call, so each frame takes `2 x calls` marks,
-/// its last pair the frame's end. A pair's difference includes the marker's own call (a dozen
-/// instructions; see docs/firmware.md).
+/// its last pair the frame's end. A pair's difference includes the marker's own call (its 7
+/// AArch64 instructions and the call around them; see docs/firmware.md).
 ///
 /// ```
 /// use weldstereo_sim::counts::{parse, with_marks};
