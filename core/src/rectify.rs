@@ -511,7 +511,7 @@ impl<'a> Camera<'a> {
         };
         let (s, bits) = (table.shape.step_log2, table.shape.interp_bits());
         let drop = bits - COORD_FRAC_BITS;
-        let mut n1 = table.row_node(from >> table.shape.step_log2, v);
+        let mut n1 = table.row_node(from >> s, v);
         let mut rows = RowPair::default();
         for k in (from >> s)..table.shape.cols() - 1 {
             let n0 = n1;

@@ -91,20 +91,6 @@ impl<'a> Paths<'a> {
     }
 }
 
-/// Why the program stopped early: the file and what was wrong with it.
-pub struct Failure<'a> {
-    /// The file.
-    pub path: &'a str,
-    /// What went wrong.
-    pub what: &'a dyn fmt::Display,
-}
-
-impl fmt::Display for Failure<'_> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "weld: {}: {}", self.path, self.what)
-    }
-}
-
 /// Run the session; prints one line per frame and a summary. On an error, prints it as one
 /// line and returns false.
 pub fn run<B: Board>(board: &mut B, paths: Paths<'_>) -> bool {
@@ -131,7 +117,7 @@ pub fn run<B: Board>(board: &mut B, paths: Paths<'_>) -> bool {
     session(board, paths, buffers, &mut failed);
     match failed {
         Some((path, what)) => {
-            board.line(format_args!("{}", Failure { path, what: &what }));
+            board.line(format_args!("weld: {path}: {what}"));
             false
         }
         None => true,
