@@ -1058,13 +1058,7 @@ fn acc2(out: &mut [u16], a: &[u16], b: &[u16]) {
 /// disparities. Gives the first round that differs.
 pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
     const MAX: usize = 128;
-    let mut x = seed.max(1);
-    let mut next = move || {
-        x ^= x << 13;
-        x ^= x >> 17;
-        x ^= x << 5;
-        x
-    };
+    let mut next = crate::selftest::xorshift(seed);
     for round in 0..rounds {
         let n = LANES * (1 + next() as usize % (MAX / LANES));
         let mut costs = [0u8; MAX];

@@ -103,6 +103,13 @@ pub trait Word: bytemuck::Pod + Default + core::ops::BitOr<Output = Self> {
     fn distance(self, other: Self) -> u8;
     /// The word's bits `shift .. shift + 8`.
     fn byte(self, shift: u32) -> u8;
+    /// The costs `distance(right[j]) + ad.term(px.0, px.1[j])` of the first entries of `out` in
+    /// the target's lanes, where it has a form for this word; how many it wrote (a multiple of
+    /// 4), 0 where it has none.
+    fn lane_costs(self, right: &[Self], px: (u8, &[u8]), ad: AbsDiff, out: &mut [u8]) -> usize {
+        let _ = (right, px, ad, out);
+        0
+    }
 }
 
 impl Word for u32 {
@@ -117,6 +124,10 @@ impl Word for u32 {
     #[inline(always)]
     fn byte(self, shift: u32) -> u8 {
         self.checked_shr(shift).unwrap_or(0) as u8
+    }
+    #[inline(always)]
+    fn lane_costs(self, right: &[Self], px: (u8, &[u8]), ad: AbsDiff, out: &mut [u8]) -> usize {
+        crate::lanes::census_costs(self, right, px, (ad.shift, ad.cap), out)
     }
 }
 
@@ -642,6 +653,10 @@ fn cost_row<W: Word>(
             if blocks > 0 && whole_blocks(l, &span, whole) {
                 done = blocks;
             }
+        }
+        if done == 0 {
+            let right = right_reversed.get(start..start + valid).unwrap_or_default();
+            done = l.lane_costs(right, (span.left_px, span.right_px), pixels.ad, head);
         }
         let right = right_reversed
             .get(start + done..start + valid)
@@ -1265,5 +1280,54 @@ impl Runs<'_> {
             }
         }
         o
+    }
+}
+
+/// The census costs' word form (`lanes::words`: DSP instructions on ARMv7E-M, plain integer
+/// arithmetic elsewhere) against the scalar form on `rounds` random pixels (random words, up to
+/// 130 disparities, every shift, caps up to 223); `Err` gives the first round that differs.
+pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
+    const MAX: usize = 130;
+    let mut next = crate::selftest::xorshift(seed);
+    for round in 0..rounds {
+        let n = next() as usize % (MAX + 1);
+        let l = next();
+        let (mut right, mut px) = ([0u32; MAX], [0u8; MAX]);
+        for (r, p) in right.iter_mut().zip(px.iter_mut()) {
+            *r = next();
+            *p = next() as u8;
+        }
+        let ad = AbsDiff {
+            shift: (next() % 8) as u8,
+            cap: (next() % 224) as u8,
+        };
+        let lp = next() as u8;
+        let (mut a, mut b) = ([0u8; MAX], [0u8; MAX]);
+        let m = crate::lanes::words::census_costs(
+            l,
+            &right[..n],
+            (lp, &px[..n]),
+            (ad.shift, ad.cap),
+            &mut a[..n],
+        );
+        for ((c, &r), &p) in b.iter_mut().zip(&right).zip(&px).take(m) {
+            *c = l.distance(r) + ad.term(lp, p);
+        }
+        if m != n / 4 * 4 || a != b {
+            return Err(round);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod lane_tests {
+    /// The census costs' word form this target has (here the portable one) against the scalar
+    /// form.
+    #[test]
+    fn the_word_form_gives_the_scalar_bits() {
+        for seed in [1, 0x5eed, 0xdead_beef] {
+            assert_eq!(super::lanes_agree(seed, 3000), Ok(()), "seed {seed:#x}");
+        }
     }
 }

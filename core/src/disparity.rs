@@ -430,7 +430,8 @@ fn choose(cfg: &Selection, multiplier: u64, s: &[u16], cost: u16) -> (u16, u16) 
     let (best, is_unique) = if s.len().is_multiple_of(LANES) && percent > 0 && cost > 0 {
         // One pass: the winner's index and the span of every cost a rival may not undercut.
         let limit = rival_limit(cost, multiplier);
-        let (best, first_low, last_low) = scan_blocks(s, cost, limit);
+        let (best, first_low, last_low) =
+            crate::lanes::scan(s, cost, limit).unwrap_or_else(|| scan_blocks(s, cost, limit));
         (best, first_low + 1 >= best && last_low <= best + 1)
     } else {
         match first_index(s, cost) {
@@ -714,6 +715,9 @@ fn first_index(s: &[u16], cost: u16) -> Option<usize> {
 #[inline(always)]
 /// Returns the smallest cost of `s` (`u16::MAX` when empty), found on the way.
 fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> u16 {
+    if let Some(least) = crate::lanes::update_right(s, cost, disp) {
+        return least;
+    }
     if s.len().is_multiple_of(LANES) && cost.len() == s.len() && disp.len() == s.len() {
         return update_right_blocks(s, cost, disp);
     }
@@ -1046,6 +1050,54 @@ fn replicate_ends(v: &mut [u16]) {
     }
     if let [.., _, before_last, last] = v {
         *last = *before_last;
+    }
+}
+
+/// The selection's lane forms (`lanes::words`: DSP instructions on ARMv7E-M, plain integer
+/// arithmetic elsewhere) against the block forms, on `rounds` random pixels of 16 to 128
+/// disparities (sums from a narrow range, so ties are common); `Err` gives the first round
+/// that differs.
+pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
+    const MAX: usize = 128;
+    let mut next = crate::selftest::xorshift(seed);
+    for round in 0..rounds {
+        let n = LANES * (1 + next() as usize % (MAX / LANES));
+        let spread = [4, 64, 4096, 65536][next() as usize % 4];
+        let mut s = [0u16; MAX];
+        for v in s.iter_mut().take(n) {
+            *v = (next() % spread) as u16;
+        }
+        let s = &s[..n];
+        let mut cost = [0u16; MAX];
+        let mut disp = [0u16; MAX];
+        for (c, d) in cost.iter_mut().zip(disp.iter_mut()) {
+            *c = (next() % spread) as u16;
+            *d = next() as u16;
+        }
+        let (mut c1, mut d1, mut c2, mut d2) = (cost, disp, cost, disp);
+        let a = crate::lanes::words::update_right(s, &mut c1[..n], &mut d1[..n]);
+        let b = update_right_blocks(s, &mut c2[..n], &mut d2[..n]);
+        let least = b;
+        let pick = next();
+        let target = if pick.is_multiple_of(2) { least } else { pick as u16 };
+        let limit = least.saturating_add((next() % 8) as u16);
+        let scanned = crate::lanes::words::scan(s, target, limit);
+        if a != Some(b) || c1 != c2 || d1 != d2 || scanned != Some(scan_blocks(s, target, limit)) {
+            return Err(round);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod lane_tests {
+    /// The selection's lane forms this target has (here the portable words), against the
+    /// block forms.
+    #[test]
+    fn the_lane_forms_give_the_block_forms_bits() {
+        for seed in [1, 0x5eed, 0xdead_beef] {
+            assert_eq!(super::lanes_agree(seed, 3000), Ok(()), "seed {seed:#x}");
+        }
     }
 }
 

@@ -35,6 +35,62 @@ pub(crate) fn step_u8(
     }
 }
 
+/// Whether the target takes the word forms of the census costs and of the selection's passes
+/// over 16-bit sums (two disparities a word): the DSP words of ARMv7E-M. Elsewhere the callers
+/// keep their block or scalar forms (which vectorise on x86-64 and AArch64).
+const SELECT_WORDS: bool = cfg!(all(
+    target_arch = "arm",
+    target_abi = "eabihf",
+    target_os = "none",
+    target_endian = "little"
+));
+
+/// `disparity::update_right`'s contract in the target's lanes: fold one left pixel's costs
+/// `s` into the right view's best `(cost, disp)` (strictly lower replaces; the smallest
+/// disparity wins ties) and give the least of `s`. `None` where the target has no such form or
+/// the lengths differ or are odd.
+#[inline(always)]
+pub(crate) fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> Option<u16> {
+    if SELECT_WORDS {
+        words::update_right(s, cost, disp)
+    } else {
+        None
+    }
+}
+
+/// `disparity::scan_blocks`'s contract in the target's lanes: in one pass over `s`, the first
+/// index holding `cost`, and the first and last index of the costs at or below `limit`
+/// (`u16::MAX` as the first, and 0 as the last, when there are none). `None` where the target
+/// has no such form or `s`'s length is odd.
+#[inline(always)]
+pub(crate) fn scan(s: &[u16], cost: u16, limit: u16) -> Option<(usize, usize, usize)> {
+    if SELECT_WORDS {
+        words::scan(s, cost, limit)
+    } else {
+        None
+    }
+}
+
+/// The census costs of one left pixel in the target's lanes, four disparities a word:
+/// `out[j] = popcount(l ^ right[j]) + min(|lp - rp[j]| >> shift, cap)` for the first
+/// `m = min(lengths) / 4 * 4` entries (the caller's costs fit a byte: at most 32 bits plus
+/// `cap`, which `AbsDiff::max_cost` checks). Returns `m`, or 0 where the target has no such
+/// form (its caller's scalar or block form does them all).
+#[inline(always)]
+pub(crate) fn census_costs(
+    l: u32,
+    right: &[u32],
+    (lp, rp): (u8, &[u8]),
+    (shift, cap): (u8, u8),
+    out: &mut [u8],
+) -> usize {
+    if SELECT_WORDS {
+        words::census_costs(l, right, (lp, rp), (shift, cap), out)
+    } else {
+        0
+    }
+}
+
 /// Whether one pixel's slices have the lengths a lane form of `lanes` disparities needs:
 /// `costs` and `sum` `n` (a multiple of `lanes`), each `prev` `n + 2`, each `out` `n + 1`.
 #[inline(always)]
@@ -162,6 +218,38 @@ pub(crate) mod words {
             let pick_a = (lt >> 7) * 0xff;
             (a & pick_a) | (b & !pick_a)
         }
+
+        /// Lane-wise `|a - b|`.
+        #[inline(always)]
+        pub(crate) fn absdiff8(a: u32, b: u32) -> u32 {
+            let m = min8(a, b);
+            sub8(a ^ b ^ m, m)
+        }
+
+        /// The sum of a word's four byte lanes.
+        #[inline(always)]
+        pub(crate) fn sum8(x: u32) -> u32 {
+            x.to_le_bytes().into_iter().map(u32::from).sum()
+        }
+
+        /// Two 16-bit lanes: `x` where `a >= b`, else `y`, lane by lane.
+        #[inline(always)]
+        pub(crate) fn ge_pick16(a: u32, b: u32, x: u32, y: u32) -> u32 {
+            let ge = |shift: u32| (a >> shift) as u16 >= (b >> shift) as u16;
+            let mask = (u32::from(ge(0)) * 0xffff) | (u32::from(ge(16)) * 0xffff_0000);
+            (x & mask) | (y & !mask)
+        }
+
+        /// [`ge_pick16`] with two selections from the same comparison.
+        #[inline(always)]
+        pub(crate) fn ge_pick16x2(
+            a: u32,
+            b: u32,
+            (x, y): (u32, u32),
+            (z, w): (u32, u32),
+        ) -> (u32, u32) {
+            (ge_pick16(a, b, x, y), ge_pick16(a, b, z, w))
+        }
     }
 
     /// The lane operations as single DSP instructions.
@@ -205,32 +293,85 @@ pub(crate) mod words {
             }
             r
         }
+
+        /// Lane-wise `|a - b|`: the two saturating differences (`UQSUB8`), one of them 0.
+        #[inline(always)]
+        pub(crate) fn absdiff8(a: u32, b: u32) -> u32 {
+            let r: u32;
+            // SAFETY: register-only DSP instructions (UQSUB8 and ORR do not touch the flags).
+            unsafe {
+                core::arch::asm!("uqsub8 {r}, {a}, {b}", "uqsub8 {t}, {b}, {a}", "orr {r}, {r}, {t}",
+                    r = out(reg) r, t = out(reg) _, a = in(reg) a, b = in(reg) b,
+                    options(pure, nomem, nostack, preserves_flags));
+            }
+            r
+        }
+
+        /// The sum of a word's four byte lanes: `USAD8` against 0.
+        #[inline(always)]
+        pub(crate) fn sum8(x: u32) -> u32 {
+            let r: u32;
+            // SAFETY: one register-only DSP instruction; no flags.
+            unsafe {
+                core::arch::asm!("usad8 {r}, {x}, {z}", r = lateout(reg) r, x = in(reg) x,
+                    z = in(reg) 0u32, options(pure, nomem, nostack, preserves_flags));
+            }
+            r
+        }
+
+        /// Two 16-bit lanes: `x` where `a >= b`, else `y`, lane by lane (`USUB16` sets each lane's
+        /// GE flags, `SEL` reads them).
+        #[inline(always)]
+        pub(crate) fn ge_pick16(a: u32, b: u32, x: u32, y: u32) -> u32 {
+            let r: u32;
+            // SAFETY: two register-only DSP instructions in one block (nothing between the flags
+            // and the SEL that reads them); no memory touched.
+            unsafe {
+                core::arch::asm!("usub16 {r}, {a}, {b}", "sel {r}, {x}, {y}", r = out(reg) r,
+                    a = in(reg) a, b = in(reg) b, x = in(reg) x, y = in(reg) y,
+                    options(pure, nomem, nostack));
+            }
+            r
+        }
+
+        /// [`ge_pick16`] with two selections from the same comparison.
+        #[inline(always)]
+        pub(crate) fn ge_pick16x2(
+            a: u32,
+            b: u32,
+            (x, y): (u32, u32),
+            (z, w): (u32, u32),
+        ) -> (u32, u32) {
+            let (r, q): (u32, u32);
+            // SAFETY: as `ge_pick16`: USUB16 then two SELs on its flags, registers only. `r` is
+            // written by the first SEL before `z` and `w` are read, so it may not share their
+            // registers (`lateout` is not used).
+            unsafe {
+                core::arch::asm!("usub16 {r}, {a}, {b}", "sel {r}, {x}, {y}", "sel {q}, {z}, {w}",
+                    r = out(reg) r, q = out(reg) q, a = in(reg) a, b = in(reg) b, x = in(reg) x,
+                    y = in(reg) y, z = in(reg) z, w = in(reg) w, options(pure, nomem, nostack));
+            }
+            (r, q)
+        }
     }
 
     #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
-    use dsp::{min8, qadd8, sub8};
+    use dsp::{absdiff8, ge_pick16, ge_pick16x2, min8, qadd8, sub8, sum8};
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf", target_os = "none")))]
-    use portable::{min8, qadd8, sub8};
+    use portable::{absdiff8, ge_pick16, ge_pick16x2, min8, qadd8, sub8, sum8};
 
-    /// Four bytes of `v` at `i`, little-endian (0 past its end, which the callers' length
-    /// checks rule out).
+    /// The smallest of a word's four lanes.
     #[inline(always)]
-    fn word(v: &[u8], i: usize) -> u32 {
-        v.get(i..i + 4)
-            .and_then(|w| w.try_into().ok())
-            .map_or(0, u32::from_le_bytes)
-    }
-
-    #[inline(always)]
-    fn put(v: &mut [u8], i: usize, w: u32) {
-        if let Some(dst) = v.get_mut(i..i + 4) {
-            dst.copy_from_slice(&w.to_le_bytes());
-        }
+    fn lane_min(w: u32) -> u8 {
+        w.to_le_bytes().into_iter().fold(u8::MAX, u8::min)
     }
 
     /// `aggregate::step_blocks` for 8-bit path costs, four disparities a word: `costs` and
     /// `sum` `n` long (a multiple of 4), each `prev` `n + 2`, each `out` at least `n + 1`.
     /// Gives each path's new minimum, or `None` (nothing written) when a length is not so.
+    ///
+    /// One path at a time over the whole pixel, then the sum over the four paths' outputs: one
+    /// path's working set fits in the Cortex-M's registers, the four paths' together did not.
     pub(crate) fn step(
         costs: &[u8],
         prev: [&[u8]; 4],
@@ -244,31 +385,190 @@ pub(crate) mod words {
             return None;
         }
         let p1 = splat(p1);
-        let base = prev_min.map(splat);
-        let jump = [0, 1, 2, 3].map(|k| splat(prev_min[k].saturating_add(p2[k])));
-        let mut m = [u32::MAX; 4];
-        for (i, s) in (0..n).step_by(4).zip(sum.chunks_exact_mut(4)) {
-            let c = word(costs, i);
+        let mut mins = [u8::MAX; 4];
+        for k in 0..4 {
+            let base = splat(prev_min[k]);
+            let jump = splat(prev_min[k].saturating_add(p2[k]));
+            let (c, p, o) = (costs.as_ptr(), prev[k].as_ptr(), out[k].as_mut_ptr());
+            let mut m = u32::MAX;
+            for i in (0..n).step_by(4) {
+                // SAFETY: `i + 4 <= n`; the loads read 4 bytes at `i` of `costs` (`n` long) and
+                // at `i`, `i + 1`, `i + 2` of `prev[k]` (at least `n + 2`, checked by `fits`),
+                // the store writes 4 at `i + 1` of `out[k]` (at least `n + 1`); unaligned reads
+                // and writes of plain bytes, and `out` is borrowed mutably, so nothing aliases.
+                let v = unsafe {
+                    let load = |q: *const u8| q.cast::<u32>().read_unaligned();
+                    let below = qadd8(load(p.add(i)), p1);
+                    let above = qadd8(load(p.add(i + 2)), p1);
+                    let best = min8(min8(load(p.add(i + 1)), jump), min8(below, above));
+                    let v = qadd8(load(c.add(i)), sub8(best, base));
+                    o.add(i + 1).cast::<u32>().write_unaligned(v);
+                    v
+                };
+                m = min8(m, v);
+            }
+            mins[k] = lane_min(m);
+        }
+        sum_paths(out, sum);
+        Some(mins)
+    }
+
+    /// `sum[d]` = the four paths' `out[k][d + 1]`, four disparities a word: lanes 0 and 2, and
+    /// 1 and 3, summed in 16-bit halves (at most 4 x 255). The lengths are `step`'s.
+    #[inline(always)]
+    fn sum_paths(out: &[&mut [u8]; 4], sum: &mut [u16]) {
+        let o = out.each_ref().map(|o| o.as_ptr());
+        let n = sum.len() / 4 * 4;
+        let s = sum.as_mut_ptr();
+        for i in (0..n).step_by(4) {
             let (mut even, mut odd) = (0u32, 0u32);
-            for k in 0..4 {
-                let p = prev[k];
-                let below = qadd8(word(p, i), p1);
-                let above = qadd8(word(p, i + 2), p1);
-                let best = min8(min8(word(p, i + 1), jump[k]), min8(below, above));
-                let v = qadd8(c, sub8(best, base[k]));
-                put(out[k], i + 1, v);
-                m[k] = min8(m[k], v);
-                // Lanes 0 and 2, and 1 and 3, summed in 16-bit halves (at most 4 x 255).
+            for q in o {
+                // SAFETY: `i + 4 <= n <= sum.len()`, and each `out` is at least `n + 1` long
+                // (`fits`): a 4-byte unaligned read at `i + 1` of each.
+                let v = u32::from_le(unsafe { q.add(i + 1).cast::<u32>().read_unaligned() });
                 even += v & 0x00ff_00ff;
                 odd += (v >> 8) & 0x00ff_00ff;
             }
-            s.copy_from_slice(&[
-                even as u16,
-                odd as u16,
-                (even >> 16) as u16,
-                (odd >> 16) as u16,
-            ]);
+            let (first, second) = (
+                (even & 0xffff) | (odd << 16),
+                (odd & 0xffff_0000) | (even >> 16),
+            );
+            // SAFETY: `i + 4 <= sum.len()`: 8 bytes written from `i` of `sum`, borrowed
+            // mutably; on a little-endian target as two unaligned words (each word's halves
+            // are the two `u16`s), elsewhere as four `u16`s.
+            unsafe {
+                if cfg!(target_endian = "little") {
+                    s.add(i).cast::<u32>().write_unaligned(first);
+                    s.add(i + 2).cast::<u32>().write_unaligned(second);
+                } else {
+                    s.add(i).write(first as u16);
+                    s.add(i + 1).write((first >> 16) as u16);
+                    s.add(i + 2).write(second as u16);
+                    s.add(i + 3).write((second >> 16) as u16);
+                }
+            }
         }
-        Some(m.map(|w| w.to_le_bytes().into_iter().fold(u8::MAX, u8::min)))
+    }
+
+    /// Two `u16` lanes at `i` of `v`, lane 0 the lower address (little-endian targets only:
+    /// the callers' gate).
+    ///
+    /// # Safety
+    /// `i + 2 <= v.len()`.
+    #[inline(always)]
+    unsafe fn pair(v: *const u16, i: usize) -> u32 {
+        // SAFETY: the caller's `i + 2 <= len`: a 4-byte unaligned read of plain integers.
+        unsafe { v.add(i).cast::<u32>().read_unaligned() }
+    }
+
+    /// # Safety
+    /// `i + 2 <= v.len()`, `v` borrowed mutably.
+    #[inline(always)]
+    unsafe fn put_pair(v: *mut u16, i: usize, w: u32) {
+        // SAFETY: the caller's `i + 2 <= len`: a 4-byte unaligned write of plain integers.
+        unsafe { v.add(i).cast::<u32>().write_unaligned(w) }
+    }
+
+    /// The smaller of a word's two `u16` lanes.
+    #[inline(always)]
+    fn half_min(w: u32) -> u16 {
+        (w as u16).min((w >> 16) as u16)
+    }
+
+    /// Indices of lanes 0 and 1 of the first pair, and the step to the next pair.
+    const INDEX: u32 = 0x0001_0000;
+    const INDEX_STEP: u32 = 0x0002_0002;
+
+    /// [`super::update_right`] two disparities a word.
+    pub(crate) fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> Option<u16> {
+        let n = s.len();
+        if !n.is_multiple_of(2) || cost.len() != n || disp.len() != n {
+            return None;
+        }
+        let (sp, cp, dp) = (s.as_ptr(), cost.as_mut_ptr(), disp.as_mut_ptr());
+        let (mut least, mut index) = (u32::MAX, INDEX);
+        for i in (0..n).step_by(2) {
+            // SAFETY: `i + 2 <= n`, the length of all three slices (checked above); `cost` and
+            // `disp` are borrowed mutably, so nothing aliases.
+            unsafe {
+                let (v, c, d) = (pair(sp, i), pair(cp, i), pair(dp, i));
+                // Where `v >= c` the right pixel keeps its best, elsewhere `v` and its index.
+                let (c, d) = ge_pick16x2(v, c, (c, v), (d, index));
+                put_pair(cp, i, c);
+                put_pair(dp, i, d);
+                least = ge_pick16(v, least, least, v);
+            }
+            index = index.wrapping_add(INDEX_STEP);
+        }
+        Some(half_min(least))
+    }
+
+    /// [`super::scan`] two disparities a word.
+    pub(crate) fn scan(s: &[u16], cost: u16, limit: u16) -> Option<(usize, usize, usize)> {
+        let n = s.len();
+        if !n.is_multiple_of(2) {
+            return None;
+        }
+        let (cost, limit) = (
+            u32::from(cost) * 0x0001_0001,
+            u32::from(limit) * 0x0001_0001,
+        );
+        let (mut first, mut low_first, mut low_last) = (u32::MAX, u32::MAX, 0u32);
+        let mut index = INDEX;
+        for i in (0..n).step_by(2) {
+            // SAFETY: `i + 2 <= n = s.len()`.
+            let v = unsafe { pair(s.as_ptr(), i) };
+            // A lane equals `cost` where `v ^ cost` is 0, that is `0 >= v ^ cost`.
+            let hit = ge_pick16(0, v ^ cost, index, u32::MAX);
+            first = ge_pick16(hit, first, first, hit);
+            let (low, last) = ge_pick16x2(limit, v, (index, u32::MAX), (index, low_last));
+            low_last = last;
+            low_first = ge_pick16(low, low_first, low_first, low);
+            index = index.wrapping_add(INDEX_STEP);
+        }
+        let last = (low_last as u16).max((low_last >> 16) as u16);
+        Some((
+            usize::from(half_min(first)),
+            usize::from(half_min(low_first)),
+            usize::from(last),
+        ))
+    }
+
+    /// The bits set in `x`: the classic halving steps to a count per byte, then the byte sum.
+    #[inline(always)]
+    fn popcount(x: u32) -> u32 {
+        let x = x - ((x >> 1) & 0x5555_5555);
+        let x = (x & 0x3333_3333) + ((x >> 2) & 0x3333_3333);
+        sum8((x + (x >> 4)) & 0x0f0f_0f0f)
+    }
+
+    /// [`super::census_costs`] four disparities a word.
+    pub(crate) fn census_costs(
+        l: u32,
+        right: &[u32],
+        (lp, rp): (u8, &[u8]),
+        (shift, cap): (u8, u8),
+        out: &mut [u8],
+    ) -> usize {
+        let m = right.len().min(rp.len()).min(out.len()) / 4 * 4;
+        let shift = u32::from(shift.min(7));
+        let (lp, keep, cap) = (splat(lp), splat(0xff >> shift), splat(cap));
+        let (r, p, o) = (right.as_ptr(), rp.as_ptr(), out.as_mut_ptr());
+        for i in (0..m).step_by(4) {
+            // SAFETY: `i + 4 <= m`, at most each slice's length: four `u32` read from `i` of
+            // `right`, four bytes of `rp` and four written to `out` (borrowed mutably), all
+            // unaligned reads and writes of plain integers.
+            unsafe {
+                let count = |j: usize| popcount(l ^ r.add(i + j).read_unaligned());
+                let counts = count(0) | (count(1) << 8) | (count(2) << 16) | (count(3) << 24);
+                let px = u32::from_le(p.add(i).cast::<u32>().read_unaligned());
+                let term = min8((absdiff8(px, lp) >> shift) & keep, cap);
+                // No lane carries: each is at most 32 + cap, which fits a byte.
+                o.add(i)
+                    .cast::<u32>()
+                    .write_unaligned((counts + term).to_le());
+            }
+        }
+        m
     }
 }

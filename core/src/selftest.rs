@@ -446,7 +446,8 @@ pub fn section_checksum() -> u32 {
 }
 
 /// Whether the target's SIMD lane forms of the hot loops ([`crate::aggregate`]'s SGM path
-/// update; NEON on AArch64) give the same bits as their scalar references on `rounds` random
+/// update: NEON on AArch64, DSP words on ARMv7E-M; [`crate::disparity`]'s selection passes
+/// and [`crate::census`]'s costs: DSP words on ARMv7E-M) give the same bits as their scalar references on `rounds` random
 /// pixels from `seed`; on targets without a lane form both sides are the scalar form. Gives the
 /// first round that differs. The firmware runs it on each target under QEMU.
 ///
@@ -454,5 +455,18 @@ pub fn section_checksum() -> u32 {
 /// assert_eq!(weldstereo_core::selftest::lanes_agree(7, 200), Ok(()));
 /// ```
 pub fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
-    crate::aggregate::lanes_agree(seed, rounds)
+    crate::aggregate::lanes_agree(seed, rounds)?;
+    crate::disparity::lanes_agree(seed, rounds)?;
+    crate::census::lanes_agree(seed, rounds)
+}
+
+/// The lane checks' random numbers: xorshift32 from `seed` (0 counts as 1).
+pub(crate) fn xorshift(seed: u32) -> impl FnMut() -> u32 {
+    let mut x = seed.max(1);
+    move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        x
+    }
 }

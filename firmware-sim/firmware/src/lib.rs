@@ -18,6 +18,19 @@ pub mod hostfs;
 pub mod linux;
 pub mod weld;
 
+/// The instruction marker, on every target: the plugin (`firmware-sim/icount`, `mark=` this function's
+/// address) logs the instructions executed so far each time it runs (on Cortex-M as well, for a
+/// per-function profile of chosen frames; SysTick counts there without it).
+#[no_mangle]
+#[inline(never)]
+pub extern "C" fn weld_mark() {
+    // Not empty, so the linker cannot fold it with another function.
+    core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
+    MARKS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
+}
+
+static MARKS: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
+
 /// The Cortex-M board: semihosted files and text, SysTick's instruction count.
 #[cfg(target_arch = "arm")]
 pub struct Semihosted;
@@ -45,6 +58,7 @@ impl weld::Board for Semihosted {
         cortex_m_semihosting::hprintln!("{}", text);
     }
     fn now(&mut self) -> u64 {
+        weld_mark();
         clock::instructions()
     }
 }

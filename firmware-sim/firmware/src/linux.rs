@@ -66,17 +66,6 @@ pub fn exit(code: usize) -> ! {
     }
 }
 
-/// The instruction marker: the plugin (`firmware-sim/icount`, `mark=` this function's
-/// address) logs the instructions executed so far each time it runs.
-#[no_mangle]
-#[inline(never)]
-pub extern "C" fn weld_mark() {
-    // Not empty, so the linker cannot fold it with another function.
-    core::sync::atomic::compiler_fence(core::sync::atomic::Ordering::SeqCst);
-    MARKS.fetch_add(1, core::sync::atomic::Ordering::Relaxed);
-}
-
-static MARKS: core::sync::atomic::AtomicUsize = core::sync::atomic::AtomicUsize::new(0);
 
 /// The process's arguments.
 pub struct Args {
@@ -202,7 +191,7 @@ impl Board for Process {
         let _ = writeln!(Stdout, "{text}");
     }
     fn now(&mut self) -> u64 {
-        weld_mark();
+        crate::weld_mark();
         0
     }
 }
