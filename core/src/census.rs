@@ -322,7 +322,7 @@ impl<'a> Census<'a> {
             (&*self.right_rows, &mut self.right_reversed),
         ] {
             match words {
-                Words::Narrow(w) if crate::BLOCKS => {
+                Words::Narrow(w) if crate::BLOCKS || crate::lanes::WORDS => {
                     transform_planes(&self.cfg, rows, stride, &slot, self.width, scratch, w)
                 }
                 _ => transform(&self.cfg, rows, stride, slot, self.width, words),
@@ -433,7 +433,10 @@ fn transform_planes(
             .nth(bit / 8)
             .unwrap_or_default();
         let mask = 1u8 << (bit % 8);
-        for ((p, &pa), &pb) in plane.iter_mut().zip(pa).zip(pb) {
+        let done = crate::lanes::census_plane(plane, pa, pb, mask);
+        let rest = plane.get_mut(done..).unwrap_or_default();
+        let (pa, pb) = (run8(pa, done), run8(pb, done));
+        for ((p, &pa), &pb) in rest.iter_mut().zip(pa).zip(pb) {
             *p |= mask & 0u8.wrapping_sub(u8::from(pa < pb));
         }
     }
@@ -443,6 +446,11 @@ fn transform_planes(
             *w |= u32::from(p) << (8 * k);
         }
     }
+}
+
+/// `v` from `start` (empty past its end).
+fn run8(v: &[u8], start: usize) -> &[u8] {
+    v.get(start.min(v.len())..).unwrap_or_default()
 }
 
 /// Each comparison of the window as `(bit, a, b)`: the row of pixels on each side of it.
@@ -1283,9 +1291,10 @@ impl Runs<'_> {
     }
 }
 
-/// The census costs' word form (`lanes::words`: DSP instructions on ARMv7E-M, plain integer
-/// arithmetic elsewhere) against the scalar form on `rounds` random pixels (random words, up to
-/// 130 disparities, every shift, caps up to 223); `Err` gives the first round that differs.
+/// The census costs' and transform's word forms (`lanes::words`: DSP instructions on ARMv7E-M,
+/// plain integer arithmetic elsewhere) against the scalar forms on `rounds` random pixels
+/// (random words, up to 130 disparities, every shift, caps up to 223; one comparison of
+/// random pixels into a random plane); `Err` gives the first round that differs.
 pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
     const MAX: usize = 130;
     let mut next = crate::selftest::xorshift(seed);
@@ -1313,7 +1322,18 @@ pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
         for ((c, &r), &p) in b.iter_mut().zip(&right).zip(&px).take(m) {
             *c = l.distance(r) + ad.term(lp, p);
         }
-        if m != n / 4 * 4 || a != b {
+        // One comparison of the transform: `px` against `a` (the costs, as bytes), into a plane.
+        let (mut plane, mut want) = ([0u8; MAX], [0u8; MAX]);
+        for (p, w) in plane.iter_mut().zip(want.iter_mut()) {
+            *p = next() as u8;
+            *w = *p;
+        }
+        let mask = 1u8 << (next() % 8);
+        let done = crate::lanes::words::census_plane(&mut plane[..n], &px[..n], &a[..n], mask);
+        for ((w, &p), &c) in want.iter_mut().zip(&px).zip(&a).take(done) {
+            *w |= mask & 0u8.wrapping_sub(u8::from(p < c));
+        }
+        if m != n / 4 * 4 || a != b || done != m || plane != want {
             return Err(round);
         }
     }
@@ -1322,8 +1342,8 @@ pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
 
 #[cfg(test)]
 mod lane_tests {
-    /// The census costs' word form this target has (here the portable one) against the scalar
-    /// form.
+    /// The census costs' and transform's word forms this target has (here the portable ones)
+    /// against the scalar forms.
     #[test]
     fn the_word_form_gives_the_scalar_bits() {
         for seed in [1, 0x5eed, 0xdead_beef] {

@@ -1079,7 +1079,11 @@ pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
         let b = update_right_blocks(s, &mut c2[..n], &mut d2[..n]);
         let least = b;
         let pick = next();
-        let target = if pick.is_multiple_of(2) { least } else { pick as u16 };
+        let target = if pick.is_multiple_of(2) {
+            least
+        } else {
+            pick as u16
+        };
         let limit = least.saturating_add((next() % 8) as u16);
         let scanned = crate::lanes::words::scan(s, target, limit);
         if a != Some(b) || c1 != c2 || d1 != d2 || scanned != Some(scan_blocks(s, target, limit)) {

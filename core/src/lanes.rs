@@ -35,10 +35,10 @@ pub(crate) fn step_u8(
     }
 }
 
-/// Whether the target takes the word forms of the census costs and of the selection's passes
-/// over 16-bit sums (two disparities a word): the DSP words of ARMv7E-M. Elsewhere the callers
+/// Whether the target takes the word forms of the census transform and costs and of the
+/// selection's passes over 16-bit sums (two disparities a word): the DSP words of ARMv7E-M. Elsewhere the callers
 /// keep their block or scalar forms (which vectorise on x86-64 and AArch64).
-const SELECT_WORDS: bool = cfg!(all(
+pub(crate) const WORDS: bool = cfg!(all(
     target_arch = "arm",
     target_abi = "eabihf",
     target_os = "none",
@@ -51,7 +51,7 @@ const SELECT_WORDS: bool = cfg!(all(
 /// the lengths differ or are odd.
 #[inline(always)]
 pub(crate) fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> Option<u16> {
-    if SELECT_WORDS {
+    if WORDS {
         words::update_right(s, cost, disp)
     } else {
         None
@@ -64,7 +64,7 @@ pub(crate) fn update_right(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> Opt
 /// has no such form or `s`'s length is odd.
 #[inline(always)]
 pub(crate) fn scan(s: &[u16], cost: u16, limit: u16) -> Option<(usize, usize, usize)> {
-    if SELECT_WORDS {
+    if WORDS {
         words::scan(s, cost, limit)
     } else {
         None
@@ -84,8 +84,20 @@ pub(crate) fn census_costs(
     (shift, cap): (u8, u8),
     out: &mut [u8],
 ) -> usize {
-    if SELECT_WORDS {
+    if WORDS {
         words::census_costs(l, right, (lp, rp), (shift, cap), out)
+    } else {
+        0
+    }
+}
+
+/// One comparison of the census transform in the target's lanes, four pixels a word:
+/// `plane[x] |= mask` where `a[x] < b[x]`, for the first `min(lengths) / 4 * 4` pixels; returns
+/// how many it did, 0 where the target has no such form.
+#[inline(always)]
+pub(crate) fn census_plane(plane: &mut [u8], a: &[u8], b: &[u8], mask: u8) -> usize {
+    if WORDS {
+        words::census_plane(plane, a, b, mask)
     } else {
         0
     }
@@ -219,6 +231,27 @@ pub(crate) mod words {
             (a & pick_a) | (b & !pick_a)
         }
 
+        /// Lanes 0 and 2 of `v` added to the two 16-bit halves of `acc`.
+        #[inline(always)]
+        pub(crate) fn add_even8(acc: u32, v: u32) -> u32 {
+            acc.wrapping_add(v & 0x00ff_00ff)
+        }
+
+        /// Lanes 1 and 3 of `v` added to the two 16-bit halves of `acc`.
+        #[inline(always)]
+        pub(crate) fn add_odd8(acc: u32, v: u32) -> u32 {
+            acc.wrapping_add((v >> 8) & 0x00ff_00ff)
+        }
+
+        /// Four 8-bit lanes: `x` where `a >= b`, else `y`, lane by lane.
+        #[inline(always)]
+        pub(crate) fn ge_pick8(a: u32, b: u32, x: u32, y: u32) -> u32 {
+            let (a, b) = (a.to_le_bytes(), b.to_le_bytes());
+            let ge: [u8; 4] = core::array::from_fn(|i| u8::from(a[i] >= b[i]) * 0xff);
+            let mask = u32::from_le_bytes(ge);
+            (x & mask) | (y & !mask)
+        }
+
         /// Lane-wise `|a - b|`.
         #[inline(always)]
         pub(crate) fn absdiff8(a: u32, b: u32) -> u32 {
@@ -294,6 +327,45 @@ pub(crate) mod words {
             r
         }
 
+        /// Lanes 0 and 2 of `v` added to the two 16-bit halves of `acc`: `UXTAB16`.
+        #[inline(always)]
+        pub(crate) fn add_even8(acc: u32, v: u32) -> u32 {
+            let r: u32;
+            // SAFETY: one register-only DSP instruction; no flags.
+            unsafe {
+                core::arch::asm!("uxtab16 {r}, {acc}, {v}", r = lateout(reg) r, acc = in(reg) acc,
+                    v = in(reg) v, options(pure, nomem, nostack, preserves_flags));
+            }
+            r
+        }
+
+        /// Lanes 1 and 3 of `v` added to the two 16-bit halves of `acc`: `UXTAB16` of `v`
+        /// rotated by 8.
+        #[inline(always)]
+        pub(crate) fn add_odd8(acc: u32, v: u32) -> u32 {
+            let r: u32;
+            // SAFETY: one register-only DSP instruction; no flags.
+            unsafe {
+                core::arch::asm!("uxtab16 {r}, {acc}, {v}, ror #8", r = lateout(reg) r,
+                    acc = in(reg) acc, v = in(reg) v, options(pure, nomem, nostack, preserves_flags));
+            }
+            r
+        }
+
+        /// Four 8-bit lanes: `x` where `a >= b`, else `y` (`USUB8`, then `SEL`).
+        #[inline(always)]
+        pub(crate) fn ge_pick8(a: u32, b: u32, x: u32, y: u32) -> u32 {
+            let r: u32;
+            // SAFETY: two register-only DSP instructions in one block (nothing between the
+            // flags and the SEL that reads them); no memory touched.
+            unsafe {
+                core::arch::asm!("usub8 {r}, {a}, {b}", "sel {r}, {x}, {y}", r = out(reg) r,
+                    a = in(reg) a, b = in(reg) b, x = in(reg) x, y = in(reg) y,
+                    options(pure, nomem, nostack));
+            }
+            r
+        }
+
         /// Lane-wise `|a - b|`: the two saturating differences (`UQSUB8`), one of them 0.
         #[inline(always)]
         pub(crate) fn absdiff8(a: u32, b: u32) -> u32 {
@@ -356,9 +428,13 @@ pub(crate) mod words {
     }
 
     #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
-    use dsp::{absdiff8, ge_pick16, ge_pick16x2, min8, qadd8, sub8, sum8};
+    use dsp::{
+        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick8, min8, qadd8, sub8, sum8,
+    };
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf", target_os = "none")))]
-    use portable::{absdiff8, ge_pick16, ge_pick16x2, min8, qadd8, sub8, sum8};
+    use portable::{
+        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick8, min8, qadd8, sub8, sum8,
+    };
 
     /// The smallest of a word's four lanes.
     #[inline(always)]
@@ -398,9 +474,9 @@ pub(crate) mod words {
                 // and writes of plain bytes, and `out` is borrowed mutably, so nothing aliases.
                 let v = unsafe {
                     let load = |q: *const u8| q.cast::<u32>().read_unaligned();
-                    let below = qadd8(load(p.add(i)), p1);
-                    let above = qadd8(load(p.add(i + 2)), p1);
-                    let best = min8(min8(load(p.add(i + 1)), jump), min8(below, above));
+                    // min(a + P1, b + P1) = min(a, b) + P1: the saturating add is monotone.
+                    let near = qadd8(min8(load(p.add(i)), load(p.add(i + 2))), p1);
+                    let best = min8(min8(load(p.add(i + 1)), jump), near);
                     let v = qadd8(load(c.add(i)), sub8(best, base));
                     o.add(i + 1).cast::<u32>().write_unaligned(v);
                     v
@@ -426,8 +502,7 @@ pub(crate) mod words {
                 // SAFETY: `i + 4 <= n <= sum.len()`, and each `out` is at least `n + 1` long
                 // (`fits`): a 4-byte unaligned read at `i + 1` of each.
                 let v = u32::from_le(unsafe { q.add(i + 1).cast::<u32>().read_unaligned() });
-                even += v & 0x00ff_00ff;
-                odd += (v >> 8) & 0x00ff_00ff;
+                (even, odd) = (add_even8(even, v), add_odd8(odd, v));
             }
             let (first, second) = (
                 (even & 0xffff) | (odd << 16),
@@ -567,6 +642,25 @@ pub(crate) mod words {
                 o.add(i)
                     .cast::<u32>()
                     .write_unaligned((counts + term).to_le());
+            }
+        }
+        m
+    }
+
+    /// [`super::census_plane`] four pixels a word: `USUB8` sets the GE flags where
+    /// `a >= b`, `SEL` takes 0 there and `mask` elsewhere.
+    pub(crate) fn census_plane(plane: &mut [u8], a: &[u8], b: &[u8], mask: u8) -> usize {
+        let m = plane.len().min(a.len()).min(b.len()) / 4 * 4;
+        let (o, pa, pb) = (plane.as_mut_ptr(), a.as_ptr(), b.as_ptr());
+        let mask = splat(mask);
+        for i in (0..m).step_by(4) {
+            // SAFETY: `i + 4 <= m`, at most each slice's length: four bytes read at `i` of
+            // `a`, `b` and `plane`, four written to `plane` (borrowed mutably), unaligned.
+            unsafe {
+                let load = |q: *const u8| q.add(i).cast::<u32>().read_unaligned();
+                let w = o.add(i).cast::<u32>();
+                let set = ge_pick8(load(pa), load(pb), 0, mask);
+                w.write_unaligned(w.read_unaligned() | set);
             }
         }
         m
