@@ -7,13 +7,16 @@
 #
 # usage: firmware-sim/weld-on-qemu.sh WELDSTEREO OUTDIR [FRAMES] [-- calib-export options...]
 #
-# - Cortex-M7 (mps2-an500, qemu-system-arm -icount shift=3): always; counts by SysTick.
+# - Cortex-M7 (mps2-an500, qemu-system-arm -icount shift=3): always; counts by SysTick too.
 # - AArch64 and RV32IMAC (qemu-aarch64 / qemu-riscv32 user mode): where their builds exist
 #   (cargo build --release --target aarch64-unknown-none --bin weld, and riscv32imac-unknown-
 #   none-elf), counted by the weldstereo-icount TCG plugin ($ICOUNT, default the
 #   libweldstereo_icount.so beside WELDSTEREO).
+# - Every target runs with the plugin: its marker log gives each core call's instructions, and
+#   its per-function profile (frames 3 to the last) the stages' shares.
 # Writes OUTDIR/{weld.img,weld.rows,host/,<target>.uart,<target>.txt,counts-<target>.txt}, the
-# last the frames' instruction counts (weldstereo-sim counts).
+# last the counts file the simulator plays (weldstereo-sim counts; firmware-sim/counts/ holds
+# the shipped ones).
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 bin="$(realpath "$1")"
@@ -42,23 +45,35 @@ compare() { # TARGET: its capture's decoded rows against the host's
 }
 failed() { cat "$1.txt"; echo "weld-on-qemu: $1: the firmware failed" >&2; exit 1; }
 
+[ -e "$icount" ] || { echo "weld-on-qemu: $icount: the plugin is not built (cargo build -p weldstereo-icount)" >&2; exit 1; }
+# The per-function profile covers frames 3 to the last (the mock's window frames: frame 0
+# locks, 1 surveys, 2 is whole): each fed frame makes 2 x (height + 2) marks.
+height=$(od -An -tu2 -j10 -N2 weld.rows | tr -d ' ')
+marks=$((2 * (height + 2)))
+profile="from=$((3 * marks)),to=$((frames * marks - 1))"
+plugin() { # TARGET: the plugin's arguments for its ELF (the marker's address without the Thumb bit)
+    local mark
+    mark=$(nm "$(elf $1)" | awk '$3 == "weld_mark" { print $1 }')
+    [ -n "$mark" ] || { echo "weld-on-qemu: $1: no weld_mark symbol" >&2; exit 1; }
+    nm -S --defined-only -C "$(elf $1)" > $1.symbols
+    echo "$icount,mark=0x$(printf '%x' $((0x$mark & ~1))),out=$1.marks,symbols=$1.symbols,$profile"
+}
+
 t=thumbv7em-none-eabihf
 timeout 900 qemu-system-arm -cpu cortex-m7 -machine mps2-an500 -nographic -icount shift=3 \
+    -plugin "$(plugin $t)" \
     -semihosting-config enable=on,target=native,arg=weld,arg=weld.img,arg=weld.rows,arg=$t.uart \
     -kernel "$(elf $t)" > $t.txt || failed $t
 cat $t.txt
 compare $t
-"$sim" counts --output $t.txt > counts-$t.txt
+"$sim" counts --output $t.txt --marks $t.marks --profiled 3..$frames > counts-$t.txt
 
 for t in aarch64-unknown-none riscv32imac-unknown-none-elf; do
     [ -x "$(elf $t)" ] || { echo "weld-on-qemu: $t: not built, skipped"; continue; }
-    [ -e "$icount" ] || { echo "weld-on-qemu: $icount: the plugin is not built (cargo build -p weldstereo-icount)" >&2; exit 1; }
     case $t in aarch64*) qemu=qemu-aarch64 ;; *) qemu=qemu-riscv32 ;; esac
-    mark=$(nm "$(elf $t)" | awk '$3 == "weld_mark" { print $1 }')
-    [ -n "$mark" ] || { echo "weld-on-qemu: $t: no weld_mark symbol" >&2; exit 1; }
-    timeout 900 $qemu -plugin "$icount,mark=0x$mark,out=$t.marks" "$(elf $t)" weld weld.img weld.rows $t.uart > $t.txt || failed $t
+    timeout 900 $qemu -plugin "$(plugin $t)" "$(elf $t)" weld weld.img weld.rows $t.uart > $t.txt || failed $t
     compare $t
     cmp thumbv7em-none-eabihf.uart $t.uart
     echo "weld-on-qemu: $t: UART bytes equal the Cortex-M7's"
-    "$sim" counts --output $t.txt --marks $t.marks > counts-$t.txt
+    "$sim" counts --output $t.txt --marks $t.marks --profiled 3..$frames > counts-$t.txt
 done

@@ -19,19 +19,26 @@ pub struct Board {
     pub cores: u32,
     /// RAM for the core's buffers (FPGA: block RAM), KiB.
     pub ram_kib: u64,
-    /// Instructions per pixel of a matched row (census, selection, subpixel, checks, median).
+    /// The weld firmware's counts this board plays: the target they were measured on
+    /// (`thumbv7em-none-eabihf`, `aarch64-unknown-none`, `riscv32imac-unknown-none-elf`: a
+    /// shipped counts file, see [`crate::counts::shipped`]), or a counts file's path.
+    pub counts: String,
+    /// The self-test frame's instructions per pixel of a matched row (census, selection,
+    /// subpixel, checks, median): the Cortex-M boards' regression check
+    /// (`weldstereo-sim check-firmware`), not used by the model.
     #[serde(default)]
     pub instructions_per_pixel: f64,
-    /// Instructions per cost cell (pixel x disparity: Hamming cost and SGM paths).
+    /// The self-test's instructions per cost cell (pixel x disparity: costs and SGM paths).
     #[serde(default)]
     pub instructions_per_cell: f64,
-    /// Instructions of one cross-section's measures.
+    /// The self-test's instructions of one cross-section's measures.
+    #[serde(default)]
     pub instructions_per_profile: f64,
-    /// Instructions per rectified pixel pair (both cameras' remap and interpolation).
+    /// The self-test's instructions per rectified pixel pair.
     #[serde(default)]
     pub instructions_per_rectified_pixel: f64,
-    /// Instructions of the section stage on the self-test's weld frame (192 x 96, streamed
-    /// row by row to its measures); the firmware's boards check it, the model does not use it.
+    /// The self-test's instructions of the section stage on its weld frame (192 x 96, streamed
+    /// row by row to its measures).
     #[serde(default)]
     pub instructions_per_section: f64,
     /// Cycles per instruction (an assumption per board, see its file).
@@ -87,34 +94,30 @@ impl Board {
     /// assert!(Board::load("no-such-board").unwrap_err().contains("cortex-m7-600"));
     /// ```
     pub fn load(name_or_path: &str) -> Result<Self, String> {
-        let (origin, text) = match SHIPPED.iter().find(|(n, _)| *n == name_or_path) {
-            Some((n, t)) => (format!("board {n}"), t.to_string()),
-            None if name_or_path.ends_with(".toml") => (
-                name_or_path.to_string(),
-                std::fs::read_to_string(name_or_path)
-                    .map_err(|e| format!("{name_or_path}: cannot read: {e}"))?,
-            ),
-            None => {
-                let names: Vec<&str> = SHIPPED.iter().map(|(n, _)| *n).collect();
-                return Err(format!(
-                    "--board: `{name_or_path}` is not a shipped board ({}) or a .toml file",
-                    names.join(", ")
-                ));
-            }
-        };
+        let (origin, text) =
+            crate::shipped_or_file(name_or_path, &SHIPPED, ("board", ".toml", "--board"))?;
         let b: Board = toml::from_str(&text).map_err(|e| {
-            let first = e.to_string();
-            format!("{origin}: {}", first.lines().next().unwrap_or(""))
+            let at = e.to_string();
+            let at = at.lines().next().unwrap_or("");
+            format!("{origin}: {at}: {}", e.message())
         })?;
         b.check().map_err(|e| format!("{origin}: {e}"))?;
         Ok(b)
+    }
+
+    /// The clock the weld sensor's software runs at, MHz: the CPU's (an FPGA board's
+    /// attached CPU).
+    pub fn cpu_mhz(&self) -> f64 {
+        match self.kind {
+            Kind::Cpu => self.clock_mhz,
+            Kind::Fpga => self.cpu_clock_mhz,
+        }
     }
 
     fn check(&self) -> Result<(), String> {
         let positive = [
             ("clock_mhz", self.clock_mhz),
             ("cycles_per_instruction", self.cycles_per_instruction),
-            ("instructions_per_profile", self.instructions_per_profile),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -124,12 +127,10 @@ impl Board {
         if self.cores == 0 {
             return Err("cores must be at least 1".into());
         }
+        if self.counts.is_empty() {
+            return Err("counts must name the weld counts the board plays".into());
+        }
         match self.kind {
-            Kind::Cpu
-                if !(self.instructions_per_pixel > 0.0 && self.instructions_per_cell > 0.0) =>
-            {
-                Err("a cpu board needs instructions_per_pixel and instructions_per_cell".into())
-            }
             Kind::Fpga if self.disparity_units == 0 || self.cpu_clock_mhz <= 0.0 => {
                 Err("an fpga board needs disparity_units and cpu_clock_mhz".into())
             }

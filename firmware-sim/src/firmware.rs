@@ -175,6 +175,12 @@ pub fn check(
         .find(|l| l.starts_with("instructions "))
         .ok_or("firmware output: no instructions line")?;
     let c = calibration(counts)?;
+    if board.instructions_per_pixel <= 0.0 {
+        return Err(format!(
+            "board {} has no self-test calibration (instructions_per_pixel and the rest)",
+            board.name
+        ));
+    }
     let mut off = Vec::new();
     for (name, got, want) in [
         ("per pixel", c.per_pixel, board.instructions_per_pixel),

@@ -4,9 +4,11 @@ use clap::{ArgMatches, Args, CommandFactory, FromArgMatches, Parser, Subcommand,
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use weldstereo_core::quality::SpecSource;
+use weldstereo_core::sensor::image::SensorImage;
 use weldstereo_host::config::{merge, Config, DEFAULT_BAUD, DEFAULT_CAN_BITRATE};
 use weldstereo_sim::board::{Board, SHIPPED};
-use weldstereo_sim::model::{simulate, sweep, Report, Setup, Split, Sweep};
+use weldstereo_sim::counts::Session;
+use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 use weldstereo_sim::{counts, firmware, vectors};
 
 #[derive(Parser)]
@@ -25,7 +27,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The highest frame rate, width or disparity range each board holds.
+    /// The highest frame rate each board holds.
     Sweep(SweepArgs),
     /// Per-stage rows of the core's self-test frame, for an HDL test bench.
     Vectors {
@@ -53,15 +55,29 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         spec: Option<PathBuf>,
     },
-    /// The weld firmware's instructions per frame (docs/firmware.md), one `frame` line each:
-    /// from its output, with the TCG plugin's marker log where the target does not count them.
+    /// The weld firmware's counts file (docs/firmware.md): its frames' lines, from its output
+    /// and the TCG plugin's marker log, the rows of the last frame of each kind and the stages
+    /// of the profiled frames.
     Counts {
         /// The weld firmware's output.
         #[arg(long)]
         output: PathBuf,
-        /// The `weldstereo-icount` plugin's log (QEMU user mode: AArch64, RV32).
+        /// The `weldstereo-icount` plugin's log.
         #[arg(long)]
         marks: Option<PathBuf>,
+        /// The frames the plugin profiled (`from=`/`to=`), as `A..B`.
+        #[arg(long, value_name = "A..B")]
+        profiled: Option<String>,
+    },
+    /// Check a fresh counts file against a shipped one (or another file): the same frames,
+    /// each frame's instructions, rows and end within 3 %.
+    CheckCounts {
+        /// The fresh counts file (`weld-on-qemu.sh` writes OUTDIR/counts-<target>.txt).
+        #[arg(long)]
+        measured: PathBuf,
+        /// The shipped counts (a target's name) or a counts file.
+        #[arg(long)]
+        counts: String,
     },
 }
 
@@ -78,36 +94,31 @@ fn load_spec(path: Option<&Path>) -> Result<SpecSource, String> {
 #[derive(Args, Clone)]
 struct SimArgs {
     /// A sensor configuration file, as `weldstereo run --config` reads (README): its camera
-    /// size, rate and blanking, `[matcher]` band and `[link]` give the defaults of the options
-    /// below, which win over it when given.
+    /// size (checked against the counts'), rate and blanking, `[matcher]` line buffer and
+    /// `[link]` give the defaults of the options below, which win over it when given.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// A shipped board (cortex-m7-600, cortex-m4f-180, a53-dual-1200, riscv-mcu-160,
     /// fpga-pipeline), a board .toml, or `all`.
     #[arg(long, default_value = "all")]
     board: String,
-    /// Only `mock` (the counts do not depend on the pixels; the mock's weld sets the defaults).
+    /// Only `mock`: the counts were measured on the mock session.
     #[arg(long, default_value = "mock")]
     source: String,
-    /// Image width, px.
-    #[arg(long, default_value_t = 640)]
-    width: usize,
-    /// Image height, rows.
-    #[arg(long, default_value_t = 480)]
-    height: usize,
+    /// The sensor image the counts must have been measured with (`weldstereo calib export`);
+    /// a different image is an error (measure it with firmware-sim/weld-on-qemu.sh).
+    #[arg(long, value_name = "IMAGE")]
+    sensor: Option<PathBuf>,
+    /// Play these counts instead of the board's: a shipped target's name or a counts file.
+    #[arg(long, value_name = "NAME|FILE")]
+    counts: Option<String>,
     /// Frames per second.
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
-    /// Disparities of the weld band.
-    #[arg(long, default_value_t = 48)]
-    disparities: u16,
-    /// Rows matched per frame (the weld's row window).
-    #[arg(long, default_value_t = 80)]
-    rows: usize,
     /// Vertical blanking, rows.
     #[arg(long, default_value_t = 45)]
     v_blank: usize,
-    /// Rectified row pairs buffered for core 0; a row that finds it full is dropped.
+    /// Raw row pairs buffered for core 0; a row that finds them all waiting is dropped.
     #[arg(long, default_value_t = 80)]
     line_buffer: usize,
     /// UART baud rate of the profile link.
@@ -116,11 +127,8 @@ struct SimArgs {
     /// Send on classic CAN at this bit rate instead of the UART.
     #[arg(long)]
     can_bitrate: Option<u32>,
-    /// Profile message size, bytes.
-    #[arg(long, default_value_t = 492)]
-    profile_bytes: usize,
-    /// Two-core CPU boards: `measure` (core 1 measures the section) or `rectify` (core 0
-    /// rectifies, core 1 matches and measures).
+    /// Two-core CPU boards: `measure` (core 1 runs the frame's end) or `rectify` (core 0
+    /// rectifies, core 1 does the rest).
     #[arg(long, value_enum, default_value = "measure")]
     split: SplitArg,
     /// Rows the FIFO between the cores holds (core 0 waits when it is full).
@@ -129,28 +137,21 @@ struct SimArgs {
     /// JSON instead of text.
     #[arg(long)]
     json: bool,
+    /// The `--config` file's camera size, if it gives one (checked against the counts').
+    #[arg(skip)]
+    camera: (Option<usize>, Option<usize>),
 }
 
 #[derive(Args)]
 struct SweepArgs {
     #[command(flatten)]
     sim: SimArgs,
-    /// What to sweep.
-    #[arg(long, value_enum, default_value = "fps")]
-    what: What,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum SplitArg {
     Measure,
     Rectify,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-enum What {
-    Fps,
-    Width,
-    Disparities,
 }
 
 fn boards(name: &str) -> Result<Vec<Board>, String> {
@@ -168,28 +169,14 @@ fn with_config(a: &SimArgs, m: &ArgMatches) -> Result<SimArgs, String> {
     };
     let c = Config::load(path).map_err(|e| e.to_string())?;
     let mut a = a.clone();
-    merge(m, "width", &mut a.width, c.camera.width.as_ref());
-    merge(m, "height", &mut a.height, c.camera.height.as_ref());
+    a.camera = (c.camera.width, c.camera.height);
     merge(m, "fps", &mut a.fps, c.camera.fps.as_ref());
     merge(m, "v_blank", &mut a.v_blank, c.camera.v_blank_rows.as_ref());
-    merge(
-        m,
-        "disparities",
-        &mut a.disparities,
-        c.matcher.disparities.as_ref(),
-    );
-    merge(m, "rows", &mut a.rows, c.matcher.rows.as_ref());
     merge(
         m,
         "line_buffer",
         &mut a.line_buffer,
         c.matcher.line_buffer.as_ref(),
-    );
-    merge(
-        m,
-        "profile_bytes",
-        &mut a.profile_bytes,
-        c.link.profile_bytes.as_ref(),
     );
     // The host's link: its UART at its baud rate (the host's default when the file has none),
     // or classic CAN when the file names a CAN interface.
@@ -214,14 +201,9 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
         return Err(format!("--source: `{}` is not mock", a.source));
     }
     Ok(Setup {
-        width: a.width,
-        height: a.height,
         fps: a.fps,
-        disparities: a.disparities,
-        rows: a.rows,
         v_blank: a.v_blank,
         line_buffer: a.line_buffer,
-        profile_bytes: a.profile_bytes,
         baud: a.baud,
         can_bitrate: a.can_bitrate,
         split: match a.split {
@@ -229,7 +211,40 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
             SplitArg::Rectify => Split::Rectify,
         },
         fifo_rows: a.fifo_rows.max(1),
+        ..Setup::default()
     })
+}
+
+/// The counts `b` plays (or `--counts`), checked against `--sensor` and the config's camera.
+fn session(a: &SimArgs, b: &Board) -> Result<Session, String> {
+    let c = counts::shipped(a.counts.as_deref().unwrap_or(&b.counts))?;
+    if let Some(path) = &a.sensor {
+        let bytes =
+            std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+        let img = SensorImage::parse(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        if img.checksum() != c.image {
+            return Err(format!(
+                "{}: image {:08x}, but the counts were measured on {:08x}: measure it with firmware-sim/weld-on-qemu.sh and pass --counts",
+                path.display(),
+                img.checksum(),
+                c.image
+            ));
+        }
+    }
+    for (name, want, have) in [
+        ("width", a.camera.0, c.raw.0),
+        ("height", a.camera.1, c.raw.1),
+    ] {
+        if want.is_some_and(|w| w != have) {
+            return Err(format!(
+                "--config: camera {name} {}, but the counts were measured at {}x{}",
+                want.unwrap_or(0),
+                c.raw.0,
+                c.raw.1
+            ));
+        }
+    }
+    Ok(c)
 }
 
 fn text(r: &Report) -> String {
@@ -239,22 +254,33 @@ fn text(r: &Report) -> String {
         .map(|u| format!("{:.1} %", u * 100.0))
         .collect();
     let mut s = format!(
-        "{}: {}\n  matcher {:.0} cycles/row, profile {:.0} cycles; utilisation {}; FIFO high water {} rows\n  worst row latency {:.1} us, freeze line to profile sent {:.2} ms; dropped rows {}\n  RAM {} of {} bytes; link {:.1} % busy",
+        "{}: {} ({} counts, image {}, {}x{} at {} fps)\n  utilisation {}; FIFO high water {} rows; dropped rows {}\n  freeze line to message sent {:.2} ms; lock-on {:.0} ms\n  RAM {} of {} bytes; link {:.1} % busy",
         r.board,
         r.verdict,
-        r.matcher_cycles_per_row,
-        r.profile_cycles,
+        r.counts,
+        r.image,
+        r.raw.0,
+        r.raw.1,
+        r.setup.fps,
         util.join(" / "),
         r.fifo_high_water,
-        r.worst_row_latency_us,
-        r.freeze_to_sent_us / 1e3,
         r.dropped_rows,
+        r.freeze_to_sent_ms,
+        r.lock_on_ms,
         r.ram_needed,
         r.ram_board,
         r.link_utilisation * 100.0
     );
-    for (stage, c) in &r.stage_cycles_per_row {
-        s.push_str(&format!("\n  {stage}: {c:.0} cycles/row"));
+    for f in &r.frames {
+        s.push_str(&format!(
+            "\n  {} frame: {:.1} M instructions (a row at most {:.2} M), {:.1} ms on its busiest core, freeze line to sent {:.1} ms, {} rows dropped",
+            f.kind,
+            f.instructions as f64 / 1e6,
+            f.row_max as f64 / 1e6,
+            f.busy_ms,
+            f.freeze_to_sent_ms,
+            f.dropped_rows
+        ));
     }
     for why in &r.reasons {
         s.push_str(&format!("\n  - {why}"));
@@ -267,10 +293,10 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
         None => {
             let sim = with_config(&cli.sim, m)?;
             let s = setup(&sim)?;
-            let reports: Vec<Report> = boards(&sim.board)?
-                .iter()
-                .map(|b| simulate(b, &s))
-                .collect::<Result<_, _>>()?;
+            let mut reports = Vec::new();
+            for b in boards(&sim.board)? {
+                reports.push(simulate(&b, &session(&sim, &b)?, &s)?);
+            }
             if sim.json {
                 println!(
                     "{}",
@@ -287,14 +313,21 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
                 a.sim = with_config(&a.sim, sub)?;
             }
             let s = setup(&a.sim)?;
-            let what = match a.what {
-                What::Fps => Sweep::Fps,
-                What::Width => Sweep::Width,
-                What::Disparities => Sweep::Disparities,
-            };
             let mut out = Vec::new();
             for b in boards(&a.sim.board)? {
-                out.push(serde_json::json!({ "board": b.name, "max": sweep(&b, &s, what) }));
+                let c = session(&a.sim, &b)?;
+                let max = sweep_fps(&b, &c, &s);
+                let r = simulate(&b, &c, &s)?;
+                let ram = if r.ram_needed <= r.ram_board {
+                    "fits"
+                } else {
+                    "does not fit"
+                };
+                out.push(serde_json::json!({
+                    "board": b.name,
+                    "max_fps": max,
+                    "ram": format!("{} of {} bytes: {ram}", r.ram_needed, r.ram_board),
+                }));
             }
             if a.sim.json {
                 println!(
@@ -303,7 +336,14 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
                 );
             } else {
                 for o in &out {
-                    println!("{}: {}", o["board"].as_str().unwrap_or(""), o["max"]);
+                    let fps = o["max_fps"]
+                        .as_f64()
+                        .map_or("none".into(), |f| format!("{f} fps"));
+                    println!(
+                        "{}: keeps up to {fps}; RAM {}",
+                        o["board"].as_str().unwrap_or(""),
+                        o["ram"].as_str().unwrap_or("")
+                    );
                 }
             }
         }
@@ -327,23 +367,45 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
             let board = Board::load(&board)?;
             println!("{}", firmware::check(&text, &board, 0.03, &source)?);
         }
-        Some(Command::Counts { output, marks }) => {
-            let read = |p: &Path| {
-                std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))
-            };
+        Some(Command::Counts {
+            output,
+            marks,
+            profiled,
+        }) => {
             let text = read(&output)?;
-            let mut frames =
-                counts::parse(&text).map_err(|e| format!("{}: {e}", output.display()))?;
+            let mut c = counts::parse(&text).map_err(|e| format!("{}: {e}", output.display()))?;
+            let profiled = profiled.as_deref().map(frames_range).transpose()?;
             if let Some(m) = &marks {
-                counts::with_marks(&mut frames, &read(m)?)
+                counts::with_marks(&mut c, &read(m)?, profiled)
                     .map_err(|e| format!("{}: {e}", m.display()))?;
             }
-            for f in &frames {
-                println!("{f}");
-            }
+            print!("{c}");
+        }
+        Some(Command::CheckCounts { measured, counts }) => {
+            let fresh = counts::parse(&read(&measured)?)
+                .map_err(|e| format!("{}: {e}", measured.display()))?;
+            let file = counts::shipped(&counts)?;
+            let n = counts::check(&fresh, &file, 0.03).map_err(|e| {
+                format!(
+                    "{}: the counts moved more than 3 % from {counts} (update firmware-sim/counts if intended): {e}",
+                    measured.display()
+                )
+            })?;
+            println!("{}: {n} frames within 3 % of {counts}", measured.display());
         }
     }
     Ok(())
+}
+
+fn read(p: &Path) -> Result<String, String> {
+    std::fs::read_to_string(p).map_err(|e| format!("{}: cannot read: {e}", p.display()))
+}
+
+/// `A..B` as frame numbers.
+fn frames_range(v: &str) -> Result<std::ops::Range<u32>, String> {
+    let bad = || format!("--profiled: `{v}` is not A..B");
+    let (a, b) = v.split_once("..").ok_or_else(bad)?;
+    Ok(a.parse().map_err(|_| bad())?..b.parse().map_err(|_| bad())?)
 }
 
 /// End quietly when the reader of stdout goes away (`... | head`), as command-line tools do,

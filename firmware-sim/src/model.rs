@@ -1,85 +1,99 @@
-//! The cycle-budget model: the core's operation counts times a board's instructions per
-//! operation and cycles per instruction, played against the sensor's row timing.
+//! The cycle-budget model: the weld firmware's measured instructions ([`crate::counts`], the
+//! real sensor on a mock session under QEMU, row by row and frame by frame) times a board's
+//! cycles per instruction, played against the sensor's row timing.
 //!
-//! - Sensor: `height + v_blank` row times per frame; a row is whole at the end of its line.
-//! - Core 0 matches the weld's row window (`rows` rows around the freeze line; the host's row
-//!   window is 74 rows on the mock) as the rows arrive; a row that arrives while more than
-//!   `line_buffer` rows wait is dropped. By default the whole window is buffered (its rows
-//!   count in the RAM), so a slow core is late rather than lossy.
-//! - Matched rows go through a FIFO of `fifo_rows` rows to core 1 (core 0 itself on a one-core
-//!   board), which builds the cross-section and measures it once per frame, then sends the
-//!   profile on the link. With [`Split::Rectify`] core 0 only rectifies and core 1 matches the
-//!   rectified rows too. A full FIFO holds core 0 back.
-//! - FPGA boards match in fabric, `disparity_units` disparities per clock; the profile runs on
-//!   the attached CPU.
+//! - Sensor: `height + v_blank` row times per frame; a row is whole at the end of its line and
+//!   waits in a line buffer of `line_buffer` raw row pairs until core 0 takes it; a row that
+//!   finds the buffer full is dropped.
+//! - Each row costs what its push measured (rectification, matching and the section's row
+//!   work of that frame kind); the frame's end (the last rows' drain, the section, the
+//!   measures, the rules) and the message's encoding what theirs did; then the message goes
+//!   out on the link.
+//! - Steady state: a whole frame every [`Setup::whole_every`] frames (the sensor's
+//!   [`WHOLE_EVERY`]), window frames between, each played with the session's last frame of
+//!   that kind. The cycle is played twice and the second is reported. Lock-on (its locking
+//!   and survey frames, as after a relock) is reported as the time it takes.
+//! - Two cores ([`Split`]): core 1 takes the frame's end and encoding while core 0 goes on
+//!   with the next frame's rows (the section's memory twice), or also the rows' matching and
+//!   section work, core 0 rectifying (the rectification share from the per-function profile),
+//!   through a FIFO of `fifo_rows` rows.
+//! - FPGA boards match in fabric, in line with the sensor, `disparity_units` disparities per
+//!   clock over the whole row; their CPU runs the rest (the counts of its ISA without the
+//!   matcher's share).
 //!
-//! Left out: caches and memory wait states (in the board's cycles per instruction, an
-//! assumption), interrupts and DMA. Rectification is counted for the matched rows (the core
-//! rectifies only the rows the window needs); an FPGA board rectifies in fabric, in line.
+//! Left out, in the board's cycles per instruction (an assumption per board): caches, memory
+//! wait states, interrupts; the rows arrive by DMA at no CPU cost.
 
 use crate::board::{Board, Kind};
+use crate::counts::{FrameCount, Session};
 use serde::Serialize;
-use weldstereo_core::pipeline::StereoConfig;
+use std::collections::VecDeque;
+pub use weldstereo_core::sensor::plan::WHOLE_EVERY;
 
-/// What is simulated.
+/// What is simulated besides the counts.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Setup {
-    /// Image width, px.
-    pub width: usize,
-    /// Image height, rows.
-    pub height: usize,
     /// Frames per second.
     pub fps: f64,
-    /// Disparities matched (the weld band's).
-    pub disparities: u16,
-    /// Rows matched per frame (the weld's row window).
-    pub rows: usize,
     /// Vertical blanking, rows.
     pub v_blank: usize,
-    /// Rows core 0 can fall behind before a row is dropped.
+    /// Raw row pairs buffered for core 0; a row that finds them all waiting is dropped.
     pub line_buffer: usize,
-    /// The profile message, bytes (before framing).
-    pub profile_bytes: usize,
     /// UART baud rate (8N1).
     pub baud: u32,
     /// Classic CAN bit rate instead of the UART: the verdict in one frame, the profile over
     /// ISO-TP with one flow control.
     pub can_bitrate: Option<u32>,
-    /// Which stages core 1 runs on a two-core CPU board.
+    /// How a two-core CPU board shares the work.
     pub split: Split,
-    /// Rows the FIFO between the cores holds; core 0 waits when it is full.
+    /// Rows the FIFO between the cores holds ([`Split::Rectify`]); core 0 waits when full.
     pub fifo_rows: usize,
+    /// Every this many frames one is matched whole (the sensor's [`WHOLE_EVERY`]).
+    pub whole_every: usize,
 }
 
-/// Where a two-core CPU board splits the stages between its cores (one-core boards run all on
-/// core 0; FPGA boards match in fabric and measure on the CPU).
+/// Where a two-core CPU board splits the work (one-core boards run all on core 0).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Split {
-    /// Core 0 rectifies and matches; core 1 builds and measures the cross-section.
+    /// Core 0 pushes the rows; core 1 runs the frame's end and the encoding.
     #[default]
     Measure,
-    /// Core 0 rectifies; core 1 matches the rectified rows and measures.
+    /// Core 0 rectifies; core 1 the rest of each row, the frame's end and the encoding.
     Rectify,
 }
 
 impl Default for Setup {
     fn default() -> Self {
         Self {
-            width: 640,
-            height: 480,
             fps: 30.0,
-            disparities: 48,
-            rows: 80,
             v_blank: 45,
             line_buffer: 80,
-            profile_bytes: 92 + 2 * 200,
             baud: 921_600,
             can_bitrate: None,
             split: Split::Measure,
             fifo_rows: 16,
+            whole_every: WHOLE_EVERY,
         }
     }
+}
+
+/// One frame kind's figures in the steady cycle.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameFigures {
+    /// `whole` or `window`.
+    pub kind: String,
+    /// Its instructions: rows, the frame's end, the encoding.
+    pub instructions: u64,
+    /// The most one row took, instructions.
+    pub row_max: u64,
+    /// Its busiest core's work, ms.
+    pub busy_ms: f64,
+    /// Worst time from its freeze line's row on the sensor to its message's last byte on the
+    /// link, ms.
+    pub freeze_to_sent_ms: f64,
+    /// Its rows dropped over the cycle.
+    pub dropped_rows: usize,
 }
 
 /// The simulation's findings.
@@ -87,166 +101,330 @@ impl Default for Setup {
 pub struct Report {
     /// Board name.
     pub board: String,
+    /// The counts played (the target they were measured on).
+    pub counts: String,
+    /// The sensor image they were measured with.
+    pub image: String,
+    /// Raw `(width, height)`.
+    pub raw: (usize, usize),
     /// What was simulated.
     pub setup: Setup,
-    /// Core 0's cycles per matched row.
-    pub matcher_cycles_per_row: f64,
-    /// The matched row's cycles by stage: `(stage, cycles)`.
-    pub stage_cycles_per_row: Vec<(&'static str, f64)>,
-    /// Cycles of one profile's measures.
-    pub profile_cycles: f64,
-    /// The work a frame needs over the frame period, per core (FPGA: fabric, then the CPU);
-    /// above 1 the core cannot keep up.
+    /// The steady cycle's frame kinds.
+    pub frames: Vec<FrameFigures>,
+    /// Each core's work over the steady cycle's time (FPGA: the fabric, then the CPU); above 1
+    /// the core cannot keep up.
     pub utilisation: Vec<f64>,
     /// Most rows in the FIFO between the cores.
     pub fifo_high_water: usize,
-    /// Longest arrival-to-matched time of a row, µs.
-    pub worst_row_latency_us: f64,
-    /// From the freeze line's row on the sensor to the profile's last byte on the link, µs.
-    pub freeze_to_sent_us: f64,
-    /// Rows dropped because core 0 fell more than `line_buffer` rows behind.
+    /// Rows dropped over the steady cycle.
     pub dropped_rows: usize,
-    /// RAM the buffers need, bytes.
+    /// Worst freeze line to message sent over the steady cycle, ms.
+    pub freeze_to_sent_ms: f64,
+    /// Lock-on's work (its locking and survey frames; again after a relock), ms.
+    pub lock_on_ms: f64,
+    /// RAM the weld sensor needs: its arena, both remap tables and the line buffer (and a
+    /// second arena where core 1 measures while core 0 matches), bytes.
     pub ram_needed: u64,
     /// RAM the board has, bytes.
     pub ram_board: u64,
     /// Link time over the frame period.
     pub link_utilisation: f64,
-    /// `PASS` or `FAIL`.
+    /// Whether the board keeps up in time: nothing dropped, no core and not the link over its
+    /// time, every message sent within a frame period of its freeze line (RAM aside).
+    pub keeps_up: bool,
+    /// `PASS` (it keeps up and its RAM holds the sensor) or `FAIL`.
     pub verdict: &'static str,
     /// Why not PASS.
     pub reasons: Vec<String>,
-}
-
-/// Static RAM the core's buffers need: the matcher's exact working memory, the rectifier's raw
-/// row rings (48 rows a camera) and remap table (16 px grid), the line buffer of rectified row
-/// pairs and the section's bins.
-pub fn ram_needed(s: &Setup) -> Result<u64, String> {
-    let matcher = StereoConfig::new(s.width, s.disparities)
-        .working_memory_bytes()
-        .map_err(|e| e.to_string())? as u64;
-    let ring = 2 * 48 * s.width as u64;
-    let table = ((s.width / 16 + 2) * (s.height / 16 + 2) * 2 * 8) as u64;
-    let fifo = (s.line_buffer * s.width * 2) as u64; // rectified left and right rows
-    let bins = 8192 * 6;
-    Ok(matcher + ring + table + fifo + bins)
 }
 
 /// Bits of a classic CAN frame with 8 data bytes: 111, plus stuff bits at a worst-case average
 /// of 20 % over the stuffed part.
 const CAN_FRAME_BITS: f64 = 111.0 + 0.2 * 98.0;
 
-/// Seconds the link takes for one frame's messages: on a UART the profile's COBS frame with its
-/// CRC (10 bits a byte); on CAN the verdict frame, the profile's ISO-TP frames and the flow
-/// control.
-fn link_seconds(s: &Setup) -> f64 {
+/// The profile message inside a UART frame of `sent` bytes (COBS: a byte per 254 and the
+/// delimiter; the CRC-32 and the length, 6 bytes in all besides).
+fn message_bytes(sent: usize) -> usize {
+    (0..=sent)
+        .rev()
+        .find(|p| p + 6 + (p + 4).div_ceil(254) <= sent)
+        .unwrap_or(0)
+}
+
+/// Seconds the link takes for a message sent as a `sent`-byte UART frame: the frame at 10
+/// bits a byte, or on CAN the verdict frame, the message's ISO-TP frames and the flow control.
+fn link_seconds(s: &Setup, sent: usize) -> f64 {
     match s.can_bitrate {
-        None => {
-            let bytes = s.profile_bytes + 6 + (s.profile_bytes + 4).div_ceil(254);
-            bytes as f64 * 10.0 / s.baud as f64
-        }
+        None => sent as f64 * 10.0 / f64::from(s.baud),
         Some(rate) => {
-            let frames =
-                weldstereo_core::wire::isotp::Link::Classic.frames_for(s.profile_bytes) + 2;
-            frames as f64 * CAN_FRAME_BITS / rate as f64
+            let m = message_bytes(sent);
+            let frames = weldstereo_core::wire::isotp::Link::Classic.frames_for(m) + 2;
+            frames as f64 * CAN_FRAME_BITS / f64::from(rate)
         }
     }
 }
 
-/// Simulate three frames of `s` on `b`.
+/// The work of one frame, seconds: each row's on core 0 and core 1, then the frame's end and
+/// encoding (on core 1 when there is one), and the freeze row.
+#[derive(Clone, Debug)]
+struct Work {
+    rows: Vec<(f64, f64)>,
+    end: f64,
+    freeze: usize,
+    sent: usize,
+}
+
+/// The played frame kinds: the session's last whole and window frames.
+fn steady(c: &Session) -> Result<(&FrameCount, &FrameCount), String> {
+    let pick = |kind| {
+        c.last(kind)
+            .ok_or_else(|| format!("the counts have no {kind} frame with its rows' counts"))
+    };
+    Ok((pick("whole")?, pick("window")?))
+}
+
+/// The freeze row the session's messages gave (their median), else the middle row.
+fn freeze_row(c: &Session) -> usize {
+    let mut rows: Vec<u32> = c.frames.iter().filter_map(|f| f.freeze).collect();
+    rows.sort_unstable();
+    rows.get(rows.len() / 2)
+        .map_or(c.raw.1 / 2, |r| *r as usize)
+}
+
+/// The fractions of a row's instructions that are rectification and matching, from the
+/// profile's stages (rows only: the frame's end neither rectifies nor matches).
+fn row_shares(c: &Session) -> Result<(f64, f64), String> {
+    let st = c
+        .stages
+        .as_ref()
+        .ok_or("the counts have no stages (the plugin's per-function profile)")?;
+    let profiled = c.frames.iter().filter(|f| st.frames.contains(&f.frame));
+    let rows: u64 = profiled.map(|f| f.rows).sum();
+    if rows == 0 {
+        return Err("the profiled frames have no rows".into());
+    }
+    // `other` (memcpy and the like) split in the proportion of the core's own stages.
+    let core = (st.rectify + st.matcher + st.section + st.encode).max(1) as f64;
+    let scale = st.total() as f64 / core / rows as f64;
+    Ok((
+        (st.rectify as f64 * scale).min(1.0),
+        (st.matcher as f64 * scale).min(1.0),
+    ))
+}
+
+/// A frame's work on `b`.
+fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, String> {
+    let secs = |instructions: f64| instructions * b.cycles_per_instruction / (b.cpu_mhz() * 1e6);
+    let two = b.cores >= 2 && b.kind == Kind::Cpu;
+    let (rectify, matcher) = row_shares(c)?;
+    let rows = f
+        .row_counts
+        .iter()
+        .map(|&n| {
+            let n = n as f64;
+            match (b.kind, two, s.split) {
+                (Kind::Fpga, ..) => (0.0, secs(n * (1.0 - matcher - rectify))),
+                (Kind::Cpu, true, Split::Rectify) => (secs(n * rectify), secs(n * (1.0 - rectify))),
+                _ => (secs(n), 0.0),
+            }
+        })
+        .collect();
+    Ok(Work {
+        rows,
+        end: secs((f.finish + f.encode) as f64),
+        freeze: freeze_row(c),
+        sent: f.sent,
+    })
+}
+
+/// What playing frames saw.
+#[derive(Default)]
+struct Played {
+    dropped: Vec<usize>,
+    high: usize,
+    freeze_to_sent: Vec<f64>,
+}
+
+/// The sensor's rows through the cores, frame after frame.
+struct Cores<'a> {
+    setup: &'a Setup,
+    row_time: f64,
+    frame_time: f64,
+    /// Rows go on to core 1 through the FIFO (the rectify split, or an FPGA's CPU after its
+    /// fabric).
+    rows_on_1: bool,
+    /// The frame's end runs on core 1 (any second core).
+    second: bool,
+    free: [f64; 2],
+    /// Core 0's start times of the rows in the line buffer.
+    waiting: VecDeque<f64>,
+    /// Core 1's start times of the rows that went through the FIFO.
+    taken: VecDeque<f64>,
+}
+
+impl Cores<'_> {
+    /// Play frame `k` of `w`, noting its rows dropped and its freeze line to sent in `out`.
+    fn frame(&mut self, k: usize, w: &Work, out: &mut Played) -> usize {
+        let t0 = k as f64 * self.frame_time;
+        let mut dropped = 0;
+        let freeze = t0 + (w.freeze + 1) as f64 * self.row_time;
+        let mut last = t0;
+        for (r, &(a, b)) in w.rows.iter().enumerate() {
+            let arrive = t0 + (r + 1) as f64 * self.row_time;
+            while self.waiting.front().is_some_and(|&start| start <= arrive) {
+                self.waiting.pop_front();
+            }
+            if self.waiting.len() >= self.setup.line_buffer {
+                dropped += 1;
+                continue;
+            }
+            let start0 = self.free[0].max(arrive);
+            self.waiting.push_back(start0);
+            let mut done0 = start0 + a;
+            if !self.rows_on_1 {
+                self.free[0] = done0;
+                last = done0;
+                continue;
+            }
+            // A full FIFO holds core 0 until core 1 takes the row `fifo_rows` back.
+            let n = self.taken.len();
+            if let Some(&left) = n
+                .checked_sub(self.setup.fifo_rows)
+                .and_then(|i| self.taken.get(i))
+            {
+                done0 = done0.max(left);
+            }
+            self.free[0] = done0;
+            let start1 = self.free[1].max(done0);
+            self.free[1] = start1 + b;
+            let queued = self.taken.iter().rev().take_while(|t| **t > done0).count();
+            out.high = out.high.max(queued + usize::from(start1 > done0));
+            self.taken.push_back(start1);
+            if self.taken.len() > self.setup.fifo_rows + 1 {
+                self.taken.pop_front();
+            }
+            last = self.free[1];
+        }
+        // The frame's end on core 1 when there is one (core 0 goes on with the next rows).
+        let core = usize::from(self.second);
+        let start = last.max(self.free[core]);
+        let done = start + w.end;
+        self.free[core] = done;
+        let sent = done + link_seconds(self.setup, w.sent);
+        out.freeze_to_sent.push(sent - freeze);
+        out.dropped.push(dropped);
+        dropped
+    }
+}
+
+/// Simulate the steady cycle of `c`'s session on `b`.
 ///
 /// ```
-/// use weldstereo_sim::{board::Board, model::{simulate, Setup}};
-/// let fpga = Board::load("fpga-pipeline").unwrap();
-/// assert_eq!(simulate(&fpga, &Setup::default()).unwrap().verdict, "PASS");
-/// let m4 = Board::load("cortex-m4f-180").unwrap();
-/// let r = simulate(&m4, &Setup::default()).unwrap();
-/// assert!(r.reasons.iter().any(|why| why.contains("RAM")));
+/// use weldstereo_sim::{board::Board, counts, model::{simulate, Setup}};
+/// let b = Board::load("cortex-m7-600").unwrap();
+/// let c = counts::shipped(&b.counts).unwrap();
+/// let r = simulate(&b, &c, &Setup::default()).unwrap();
+/// assert_eq!(r.frames.len(), 2);
+/// assert!(r.ram_needed > c.arena);
 /// ```
-pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
-    if s.width == 0
-        || s.height == 0
-        || s.fps.is_nan()
-        || s.fps <= 0.0
-        || s.rows == 0
-        || s.rows > s.height
-    {
-        return Err("width, height, fps and rows must be positive, rows at most the height".into());
+pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
+    if !(s.fps.is_finite() && s.fps > 0.0) || s.line_buffer == 0 || s.whole_every == 0 {
+        return Err("fps, line_buffer and whole_every must be positive".into());
     }
-    let cfg = StereoConfig::new(s.width, s.disparities);
-    cfg.validate().map_err(|e| e.to_string())?;
-    let ops = cfg.row_ops();
-    let frame = 1.0 / s.fps;
-    let row_time = frame / (s.height + s.v_blank) as f64;
-    let (row_secs, profile_secs, profile_cycles, stages) = match b.kind {
-        Kind::Cpu => {
-            let cpi = b.cycles_per_instruction;
-            let rect = ops.pixels as f64 * b.instructions_per_rectified_pixel * cpi;
-            let px = ops.pixels as f64 * b.instructions_per_pixel * cpi;
-            let cells = ops.cells as f64 * b.instructions_per_cell * cpi;
-            let p = b.instructions_per_profile * cpi;
-            let stages = vec![
-                ("rectification of both views", rect),
-                ("per pixel: census, selection, subpixel, checks, median", px),
-                ("per cost cell: costs and SGM paths", cells),
-            ];
-            (
-                (rect + px + cells) / (b.clock_mhz * 1e6),
-                p / (b.clock_mhz * 1e6),
-                p,
-                stages,
-            )
-        }
-        Kind::Fpga => {
-            let per_px = (s.disparities as u32).div_ceil(b.disparity_units) as f64;
-            let c = ops.pixels as f64 * per_px;
-            let p = b.instructions_per_profile * b.cycles_per_instruction;
-            let stages = vec![("fabric: census to winner, pipelined", c)];
-            (
-                c / (b.clock_mhz * 1e6),
-                p / (b.cpu_clock_mhz * 1e6),
-                p,
-                stages,
-            )
-        }
-    };
-    let cycles_row: f64 = stages.iter().map(|(_, c)| c).sum();
-    let second_core = b.cores >= 2 || b.kind == Kind::Fpga;
-    // Each matched row's time on core 0 and on core 1.
-    let per_row = match (second_core, b.kind, s.split) {
-        (true, Kind::Cpu, Split::Rectify) => {
-            let rect = stages.first().map_or(0.0, |(_, c)| *c) / (b.clock_mhz * 1e6);
-            (rect, row_secs - rect)
-        }
-        _ => (row_secs, 0.0),
-    };
-    let run = Pipeline {
+    let (whole, window) = steady(c)?;
+    let frame_time = 1.0 / s.fps;
+    let row_time = frame_time / (c.raw.1 + s.v_blank) as f64;
+    let works = [work(b, s, c, whole)?, work(b, s, c, window)?];
+    let second = (b.cores >= 2 && b.kind == Kind::Cpu) || b.kind == Kind::Fpga;
+    let mut cores = Cores {
+        setup: s,
         row_time,
-        first_row: s.height.saturating_sub(s.rows) / 2,
-        per_row,
-        profile_secs,
-        second_core,
-    }
-    .run(s, frame, link_seconds(s));
-    // The work a frame needs over the frame period (rows dropped still count: they were due).
-    let rows = s.rows as f64;
-    let utilisation = if second_core {
-        vec![
-            rows * per_row.0 * s.fps,
-            (rows * per_row.1 + profile_secs) * s.fps,
-        ]
-    } else {
-        vec![(rows * row_secs + profile_secs) * s.fps]
+        frame_time,
+        rows_on_1: b.kind == Kind::Fpga || (second && s.split == Split::Rectify),
+        second,
+        free: [0.0; 2],
+        waiting: VecDeque::new(),
+        taken: VecDeque::new(),
     };
-    let (worst, dropped, high, freeze_to_sent) =
-        (run.worst, run.dropped, run.high, run.freeze_to_sent);
-    let ram = ram_needed(s)?;
+    // Twice round the cycle; the second is the steady state.
+    let mut warm = Played::default();
+    let mut out = Played::default();
+    let cycle = s.whole_every;
+    let kind_of = |k: usize| usize::from(!k.is_multiple_of(cycle));
+    for k in 0..2 * cycle {
+        let into = if k < cycle { &mut warm } else { &mut out };
+        cores.frame(k, &works[kind_of(k)], into);
+    }
+    // Each frame kind's work on core 0 and core 1.
+    let load = |w: &Work| {
+        let rows = w
+            .rows
+            .iter()
+            .fold((0.0, 0.0), |(a, b), r| (a + r.0, b + r.1));
+        if second {
+            (rows.0, rows.1 + w.end)
+        } else {
+            (rows.0 + w.end, 0.0)
+        }
+    };
+    let loads = [load(&works[0]), load(&works[1])];
+    let mut figures = Vec::new();
+    for (i, f) in [whole, window].into_iter().enumerate() {
+        let mine = |v: &[f64]| {
+            v.iter()
+                .enumerate()
+                .filter(|(k, _)| kind_of(*k) == i)
+                .map(|(_, x)| *x)
+                .fold(0.0, f64::max)
+        };
+        figures.push(FrameFigures {
+            kind: f.kind.clone(),
+            instructions: f.instructions,
+            row_max: f.row_max,
+            busy_ms: loads[i].0.max(loads[i].1) * 1e3,
+            freeze_to_sent_ms: mine(&out.freeze_to_sent) * 1e3,
+            dropped_rows: out
+                .dropped
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| kind_of(*k) == i)
+                .map(|(_, d)| d)
+                .sum(),
+        });
+    }
+    // The work the cycle's frames need over its time (rows dropped count too: they were due).
+    let span = cycle as f64 * frame_time;
+    let windows = (cycle - 1) as f64;
+    let due = |core: fn(&(f64, f64)) -> f64| (core(&loads[0]) + windows * core(&loads[1])) / span;
+    let mut utilisation = vec![due(|l| l.0)];
+    if b.kind == Kind::Fpga {
+        utilisation[0] = fabric_seconds(b, c, window) / row_time;
+    }
+    if second {
+        utilisation.push(due(|l| l.1));
+    }
+    let lock_on: u64 = c
+        .frames
+        .iter()
+        .filter(|f| f.kind == "locking" || f.kind == "survey")
+        .map(|f| f.instructions)
+        .sum();
+    let lock_on_ms = lock_on as f64 * b.cycles_per_instruction / (b.cpu_mhz() * 1e3);
+    let line_bytes = (s.line_buffer * 2 * c.raw.0) as u64;
+    let arenas = if second && b.kind == Kind::Cpu && s.split == Split::Measure {
+        2
+    } else {
+        1
+    };
+    let ram = arenas * c.arena + c.tables + line_bytes;
     let ram_board = b.ram_kib * 1024;
-    let link = link_seconds(s) * s.fps;
+    let link = link_seconds(s, window.sent) * s.fps;
+    let dropped: usize = out.dropped.iter().sum();
+    let worst = out.freeze_to_sent.iter().copied().fold(0.0, f64::max);
     let mut reasons = Vec::new();
     if dropped > 0 {
         reasons.push(format!(
-            "{dropped} rows dropped: core 0 falls behind the sensor"
+            "{dropped} rows dropped over {cycle} frames: core 0 falls behind the sensor"
         ));
     }
     for (i, u) in utilisation.iter().enumerate() {
@@ -254,13 +432,17 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
             reasons.push(format!("core {i} {:.0} % busy", u * 100.0));
         }
     }
-    if freeze_to_sent > frame {
+    if worst > frame_time {
         reasons.push(format!(
-            "profile sent {:.1} ms after its freeze line, over the {:.1} ms frame period",
-            freeze_to_sent * 1e3,
-            frame * 1e3
+            "a message sent {:.1} ms after its freeze line, over the {:.1} ms frame period",
+            worst * 1e3,
+            frame_time * 1e3
         ));
     }
+    if link > 1.0 {
+        reasons.push(format!("the link {:.0} % busy", link * 100.0));
+    }
+    let keeps_up = reasons.is_empty();
     if ram > ram_board {
         reasons.push(format!(
             "needs {ram} bytes of RAM, the board has {ram_board}"
@@ -268,145 +450,54 @@ pub fn simulate(b: &Board, s: &Setup) -> Result<Report, String> {
     }
     Ok(Report {
         board: b.name.clone(),
+        counts: b.counts.clone(),
+        image: format!("{:08x}", c.image),
+        raw: c.raw,
         setup: *s,
-        matcher_cycles_per_row: cycles_row,
-        stage_cycles_per_row: stages,
-        profile_cycles,
+        frames: figures,
         utilisation,
-        fifo_high_water: high,
-        worst_row_latency_us: worst * 1e6,
-        freeze_to_sent_us: freeze_to_sent * 1e6,
+        fifo_high_water: out.high,
         dropped_rows: dropped,
+        freeze_to_sent_ms: worst * 1e3,
+        lock_on_ms,
         ram_needed: ram,
         ram_board,
         link_utilisation: link,
+        keeps_up,
         verdict: if reasons.is_empty() { "PASS" } else { "FAIL" },
         reasons,
     })
 }
 
-/// The sensor's rows through the two cores for three frames.
-struct Pipeline {
-    row_time: f64,
-    first_row: usize,
-    /// Seconds of a matched row on core 0 and core 1.
-    per_row: (f64, f64),
-    profile_secs: f64,
-    second_core: bool,
+/// An FPGA's fabric time per row: the whole row, `disparity_units` of the band's disparities
+/// per clock.
+fn fabric_seconds(b: &Board, c: &Session, window: &FrameCount) -> f64 {
+    let band = u32::from(window.band.max(16));
+    (c.raw.0 as f64) * f64::from(band.div_ceil(b.disparity_units.max(1))) / (b.clock_mhz * 1e6)
 }
 
-/// What [`Pipeline::run`] saw.
-struct Run {
-    /// Longest arrival-to-matched time of a row, s.
-    worst: f64,
-    dropped: usize,
-    /// Most rows waiting in the FIFO between the cores.
-    high: usize,
-    freeze_to_sent: f64,
-}
-
-impl Pipeline {
-    fn run(&self, s: &Setup, frame: f64, link: f64) -> Run {
-        let (t0, t1) = self.per_row;
-        let (mut free0, mut free1) = (0.0f64, 0.0f64);
-        let mut out = Run {
-            worst: 0.0,
-            dropped: 0,
-            high: 0,
-            freeze_to_sent: 0.0,
-        };
-        // Core 1's start time of each row that went through the FIFO.
-        let mut taken: Vec<f64> = Vec::new();
-        for k in 0..3 {
-            let t_frame = k as f64 * frame;
-            let mut last_done = t_frame;
-            let freeze_arrives = t_frame + (self.first_row + 1) as f64 * self.row_time;
-            for r in 0..s.rows {
-                let arrive = t_frame + (self.first_row + r + 1) as f64 * self.row_time;
-                let behind = ((free0 - arrive) / t0.max(1e-12)).ceil().max(0.0) as usize;
-                if behind > s.line_buffer {
-                    out.dropped += 1;
-                    continue;
-                }
-                let mut done0 = free0.max(arrive) + t0;
-                if !self.second_core {
-                    free0 = done0;
-                    out.worst = out.worst.max(done0 - arrive);
-                    last_done = done0;
-                    continue;
-                }
-                // A full FIFO holds core 0 until core 1 takes the row `fifo_rows` back.
-                if let Some(&left) = taken
-                    .len()
-                    .checked_sub(s.fifo_rows)
-                    .and_then(|i| taken.get(i))
-                {
-                    done0 = done0.max(left);
-                }
-                free0 = done0;
-                let start1 = free1.max(done0);
-                free1 = start1 + t1;
-                let waiting = taken.iter().rev().take_while(|t| **t > done0).count();
-                out.high = out.high.max(waiting + usize::from(start1 > done0));
-                taken.push(start1);
-                out.worst = out.worst.max(free1 - arrive);
-                last_done = free1;
-            }
-            let start = if self.second_core {
-                last_done.max(free1)
-            } else {
-                last_done.max(free0)
-            };
-            let done = start + self.profile_secs;
-            if self.second_core {
-                free1 = done;
-            } else {
-                free0 = done;
-            }
-            out.freeze_to_sent = out.freeze_to_sent.max(done + link - freeze_arrives);
-        }
-        out
-    }
-}
-
-/// What a sweep varies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Sweep {
-    /// Frames per second, 1..=2000.
-    Fps,
-    /// Image width, multiples of 16 up to 4096.
-    Width,
-    /// Disparities, multiples of 16 up to 256.
-    Disparities,
-}
-
-/// The highest value of `what` the board holds with the rest of `s`, if any.
+/// The highest frame rate (0.1 to 2000, in steps of 0.1) at which `b` keeps up in time ([`Report::keeps_up`],
+/// RAM aside: the report says whether it fits), if any.
 ///
 /// ```
-/// use weldstereo_sim::{board::Board, model::{sweep, Setup, Sweep}};
-/// let b = Board::load("cortex-m7-600").unwrap();
-/// let fps = sweep(&b, &Setup::default(), Sweep::Fps).unwrap();
-/// assert!(fps >= 1.0);
+/// use weldstereo_sim::{board::Board, counts, model::{sweep_fps, Setup}};
+/// let b = Board::load("fpga-pipeline").unwrap();
+/// let c = counts::shipped(&b.counts).unwrap();
+/// assert!(sweep_fps(&b, &c, &Setup::default()).unwrap() >= 30.0);
 /// ```
-pub fn sweep(b: &Board, s: &Setup, what: Sweep) -> Option<f64> {
-    let passes = |v: u32| {
-        let mut t = *s;
-        match what {
-            Sweep::Fps => t.fps = v as f64,
-            Sweep::Width => t.width = v as usize * 16,
-            Sweep::Disparities => t.disparities = v as u16 * 16,
-        }
-        simulate(b, &t).is_ok_and(|r| r.verdict == "PASS")
+pub fn sweep_fps(b: &Board, c: &Session, s: &Setup) -> Option<f64> {
+    let passes = |tenths: u32| {
+        let t = Setup {
+            fps: f64::from(tenths) / 10.0,
+            ..*s
+        };
+        simulate(b, c, &t).is_ok_and(|r| r.keeps_up)
     };
-    let (mut lo, mut hi) = match what {
-        Sweep::Fps => (1, 2000),
-        Sweep::Width => (4, 256),
-        Sweep::Disparities => (1, 16),
-    };
+    let (mut lo, mut hi) = (1, 20_000);
     if !passes(lo) {
         return None;
     }
-    // Passing falls off monotonically in each of these: bisect for the last pass.
+    // Passing falls off monotonically with the rate: bisect for the last pass.
     while lo < hi {
         let mid = (lo + hi).div_ceil(2);
         if passes(mid) {
@@ -415,8 +506,5 @@ pub fn sweep(b: &Board, s: &Setup, what: Sweep) -> Option<f64> {
             hi = mid - 1;
         }
     }
-    Some(match what {
-        Sweep::Fps => lo as f64,
-        Sweep::Width | Sweep::Disparities => lo as f64 * 16.0,
-    })
+    Some(f64::from(lo) / 10.0)
 }

@@ -73,15 +73,12 @@ pub struct Camera {
     pub max_skew_us: Option<u64>,
 }
 
-/// `[matcher]`: the weld band the simulator models.
+/// `[matcher]`: the simulator's line buffer (the band and the rows matched are the sensor's
+/// own, found at lock-on and in its measured counts).
 #[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Matcher {
-    /// Disparities of the weld band.
-    pub disparities: Option<u16>,
-    /// Rows matched per frame (the weld's row window).
-    pub rows: Option<usize>,
-    /// Rectified row pairs buffered before the matcher.
+    /// Raw row pairs buffered before the sensor (simulator).
     pub line_buffer: Option<usize>,
 }
 
@@ -155,8 +152,6 @@ pub struct Link {
     pub can_data_bitrate: Option<u32>,
     /// `run --can-ids`.
     pub can_ids: Option<String>,
-    /// Profile message size, bytes (simulator).
-    pub profile_bytes: Option<usize>,
 }
 
 impl Config {
@@ -197,8 +192,7 @@ impl Config {
         let counts = [
             ("camera.width", self.camera.width),
             ("camera.height", self.camera.height),
-            ("matcher.rows", self.matcher.rows),
-            ("link.profile_bytes", self.link.profile_bytes),
+            ("matcher.line_buffer", self.matcher.line_buffer),
         ];
         if let Some((key, _)) = counts.iter().find(|(_, v)| *v == Some(0)) {
             return Err(format!("{key}: must be at least 1"));
@@ -218,9 +212,6 @@ impl Config {
         ];
         if let Some((key, _)) = bits.iter().find(|(_, v)| *v == Some(0)) {
             return Err(format!("{key}: must be a positive bit rate"));
-        }
-        if self.matcher.disparities == Some(0) {
-            return Err("matcher.disparities: must be at least 1".into());
         }
         Ok(())
     }

@@ -66,7 +66,6 @@ pub fn exit(code: usize) -> ! {
     }
 }
 
-
 /// The process's arguments.
 pub struct Args {
     argv: *const *const u8,

@@ -169,8 +169,12 @@ fn session<'p, B: Board>(
     };
     let cfg = *sensor.config();
     board.line(format_args!(
-        "weld image={:08x} raw={}x{} arena={} B",
-        checksum, cfg.raw_size.0, cfg.raw_size.1, arena_bytes
+        "weld image={:08x} raw={}x{} arena={} B tables={} B",
+        checksum,
+        cfg.raw_size.0,
+        cfg.raw_size.1,
+        arena_bytes,
+        2 * cfg.shape.entries() * core::mem::size_of::<i16>()
     ));
     let Some(mut input) = board.open(paths.rows) else {
         return *failed = fail(paths.rows, What::Text("cannot open"));
@@ -198,37 +202,38 @@ fn session<'p, B: Board>(
             None => return *failed = fail(paths.rows, What::Text("a frame record is cut short")),
         }
         let stamp = stamp_of(&record);
-        let sent = if record[0] != 0 {
+        let (due, fed) = if record[0] != 0 {
             let status = Status(u16::from_le_bytes([record[2], record[3]]));
             let t = board.now();
             let due = sensor.skip_frame(stamp, status).is_some();
-            let spent = board.now().saturating_sub(t);
-            board.line(format_args!(
-                "frame {} kind=skipped calls=1 instructions={}",
-                frames, spent
-            ));
-            link.send(&mut output, sensor.report().filter(|_| due))
+            (due, Fed::skipped(board.now().saturating_sub(t)))
         } else {
-            let fed = feed(board, &mut sensor, &mut input, row, (w, h), stamp);
-            let Some(fed) = fed else {
-                return *failed = fail(paths.rows, What::Text("a frame's rows are cut short"));
-            };
-            board.line(format_args!(
-                "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} refused={}",
-                frames,
-                kind_name(sensor.last_kind()),
-                h + 1,
-                fed.rows + fed.finish,
-                fed.rows,
-                fed.row_max,
-                fed.finish,
-                fed.refused
-            ));
-            link.send(&mut output, sensor.report().filter(|_| fed.due))
+            match feed(board, &mut sensor, &mut input, row, (w, h), stamp) {
+                Some(fed) => (fed.due, fed),
+                None => {
+                    return *failed = fail(paths.rows, What::Text("a frame's rows are cut short"))
+                }
+            }
         };
-        if !sent {
+        // The message's encoding is the frame's too (counted); writing it out is the UART's.
+        let report = sensor.report().filter(|_| due);
+        let mut uart_frame = [0u8; uart::MAX_FRAME];
+        let t = board.now();
+        let encoded = link.encode(report, &mut uart_frame);
+        let encode = board.now().saturating_sub(t);
+        let written = encoded.and_then(|n| uart_frame.get(..n));
+        if !written.is_some_and(|bytes| bytes.is_empty() || output.write_all(bytes)) {
             return *failed = fail(paths.out, What::Text("a profile did not encode or write"));
         }
+        let freeze = report.and_then(|r| r.profile.freeze_row);
+        let bytes = written.map_or(0, <[u8]>::len);
+        let band = sensor.band_table().map_or(0, |(_, b)| b.num);
+        fed.print(
+            board,
+            (frames, sensor.last_kind(), band),
+            (encode, bytes),
+            freeze,
+        );
         frames += 1;
     }
     while let Some(report) = sensor.flush() {
@@ -271,13 +276,59 @@ fn boot<'a>(
     Ok((sensor, img.checksum(), memory.arena_words() * 8))
 }
 
-/// What one fed frame took.
+/// What one fed frame took (a skipped frame: its skip as the finish, no rows).
 struct Fed {
     rows: u64,
     row_max: u64,
     finish: u64,
     refused: usize,
     due: bool,
+    calls: usize,
+}
+
+impl Fed {
+    fn skipped(spent: u64) -> Self {
+        Self {
+            rows: 0,
+            row_max: 0,
+            finish: spent,
+            refused: 0,
+            due: false,
+            calls: 1,
+        }
+    }
+
+    /// The frame's line: its counts, the band's disparities (0 before a lock), the message's
+    /// encoding (one more call) and its UART bytes, and the freeze row of the profile it sent
+    /// (-1 for none).
+    fn print<B: Board>(
+        &self,
+        board: &mut B,
+        (frame, kind, band): (u32, FrameKind, u16),
+        (encode, bytes): (u64, usize),
+        freeze: Option<u16>,
+    ) {
+        let kind = if self.calls == 1 {
+            "skipped"
+        } else {
+            kind_name(kind)
+        };
+        board.line(format_args!(
+            "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} encode={} sent={} refused={} freeze={} band={}",
+            frame,
+            kind,
+            self.calls + 1,
+            self.rows + self.finish + encode,
+            self.rows,
+            self.row_max,
+            self.finish,
+            encode,
+            bytes,
+            self.refused,
+            freeze.map_or(-1, i32::from),
+            band,
+        ));
+    }
 }
 
 /// Push one frame's rows from the file; `None` if the file ends part way.
@@ -311,6 +362,7 @@ fn feed<B: Board>(
         finish,
         refused,
         due,
+        calls: h + 1,
     })
 }
 
@@ -324,24 +376,27 @@ struct Link {
 impl Link {
     /// Send the report's profile, if any; false if it did not encode or write.
     fn send(&mut self, file: &mut impl HostFile, report: Option<&Report>) -> bool {
+        let mut frame = [0u8; uart::MAX_FRAME];
+        match self.encode(report, &mut frame) {
+            Some(n) => frame
+                .get(..n)
+                .is_some_and(|bytes| n == 0 || file.write_all(bytes)),
+            None => false,
+        }
+    }
+
+    /// The report's UART frame into `frame`: its length (0 without a report), `None` if it
+    /// does not encode.
+    fn encode(&mut self, report: Option<&Report>, frame: &mut [u8]) -> Option<usize> {
         let Some(report) = report else {
-            return true;
+            return Some(0);
         };
         let mut message = [0u8; Profile::MAX_LEN];
-        let mut frame = [0u8; uart::MAX_FRAME];
-        let framed = report
-            .profile
-            .encode(&mut message)
-            .ok()
-            .and_then(|n| message.get(..n))
-            .and_then(|m| uart::encode(m, &mut frame).ok())
-            .and_then(|n| frame.get(..n));
-        let Some(bytes) = framed else {
-            return false;
-        };
+        let n = report.profile.encode(&mut message).ok()?;
+        let n = uart::encode(message.get(..n)?, frame).ok()?;
         self.sent += 1;
         self.measured += usize::from(report.profile.width_um.is_some());
-        file.write_all(bytes)
+        Some(n)
     }
 }
 
