@@ -294,14 +294,16 @@ const ROW_PATHS: usize = 3;
 
 /// Semi-global matching over the left, up-left, up and up-right paths in one raster pass.
 ///
-/// Memory: one row of `width + 2` slots, each slot holding the three row-crossing paths with
-/// `num + 2` entries (one `MAX` sentinel at each end of the disparity range, so the `d - 1` and
-/// `d + 1` neighbours need no branch); border slots stay zero, which starts a path with the
-/// plain matching cost. The row is updated in place, left to right: a pixel's up-right
-/// neighbour is still the previous row's, and the two slots it overwrites (its own, needed
-/// for its up path, and its left neighbour's, needed for the next pixel's up-left path) are
-/// held aside, which halves the memory of a previous and a current row. The left path keeps
-/// only the previous pixel.
+/// Memory: the three row-crossing paths each in a ring of `num + 2`-entry runs (one `MAX`
+/// sentinel at each end of the disparity range, so the `d - 1` and `d + 1` neighbours need no
+/// branch), with each run's path minimum. A row is written over the previous one, left to
+/// right, without copies: each path writes pixel `x` where the previous row's pixel that no
+/// later pixel reads lies, so its ring turns by that many runs a row. The up-right path reads
+/// the previous row's `x + 1` and writes `x` in place (`width + 1` runs, the last the right
+/// border); the up path reads `x` and writes over `x - 1` (`width + 1` runs, one free); the
+/// up-left path reads `x - 1` and writes over `x - 2` (`width + 3` runs: the left border and
+/// two free). Border runs stay zero, which starts a path with the plain matching cost. The left
+/// path keeps only the previous pixel.
 /// With [`from_right`](Aggregation::Sgm::from_right), the right path's costs of the whole row
 /// (`width * num`) and two runs of `num + 2` for its sweep.
 pub struct Sgm<'a, T> {
@@ -311,20 +313,50 @@ pub struct Sgm<'a, T> {
     /// The guide row of the previous image row.
     guide: &'a mut [u8],
     num: usize,
+    width: usize,
+    /// The up-left, up and up-right rings, one after the other.
     rows: &'a mut [T],
+    /// Each ring run's path minimum, the rings one after the other.
     mins: &'a mut [T],
-    /// The previous row's slots of the pixel in hand and its left neighbour.
-    held: &'a mut [T],
+    /// Where the row being written starts in the up-left and up rings (runs).
+    base: [usize; 2],
     left: &'a mut [T],
-    /// The row's path minima carried from one run of pixels to the next: the held slot's and
-    /// the left path's.
-    held_min: [T; ROW_PATHS],
+    /// The left path's minimum carried from one run of pixels to the next.
     left_min: T,
     /// The four path costs summed for the pixel in hand.
     sum: &'a mut [u16],
     /// The right path's costs of the row (empty without it), and its sweep's two runs.
     right: &'a mut [T],
     right_runs: &'a mut [T],
+}
+
+/// Runs in the up-left, up and up-right rings of a `width`-pixel row.
+const fn ring_runs(width: usize) -> [usize; ROW_PATHS] {
+    [width + 3, width + 1, width + 1]
+}
+
+/// `i` (below `2 m`) wrapped into a ring of `m`.
+#[inline(always)]
+fn wrap(i: usize, m: usize) -> usize {
+    if i >= m {
+        i - m
+    } else {
+        i
+    }
+}
+
+/// Run `read` of `ring` to read and run `write` to write (different runs), `run` long.
+#[inline(always)]
+fn two_runs<T>(ring: &mut [T], read: usize, write: usize, run: usize) -> (&[T], &mut [T]) {
+    if read < write {
+        let (a, b) = ring.split_at_mut((write * run).min(ring.len()));
+        let r = a.get(read * run..(read + 1) * run).unwrap_or_default();
+        (r, b.get_mut(..run).unwrap_or_default())
+    } else {
+        let (a, b) = ring.split_at_mut((read * run).min(ring.len()));
+        let w = a.get_mut(write * run..(write + 1) * run);
+        (b.get(..run).unwrap_or_default(), w.unwrap_or_default())
+    }
 }
 
 impl<'a, T: PathCost> Sgm<'a, T> {
@@ -335,18 +367,18 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         num: usize,
         carver: &mut Carver<'a>,
     ) -> Result<Self, ConfigError> {
-        let slot = ROW_PATHS * (num + 2);
+        let runs: usize = ring_runs(width).iter().sum();
         let right = usize::from(from_right);
         let mut sgm = Self {
             p1,
             p2_table: carver.take(256)?,
             guide: carver.take(width)?,
             num,
-            rows: carver.take((width + 2) * slot)?,
-            mins: carver.take((width + 2) * ROW_PATHS)?,
-            held: carver.take(2 * slot)?,
+            width,
+            rows: carver.take(runs * (num + 2))?,
+            mins: carver.take(runs)?,
+            base: [0; 2],
             left: carver.take(2 * (num + 2))?,
-            held_min: [T::default(); ROW_PATHS],
             left_min: T::default(),
             sum: carver.take(num)?,
             right: carver.take(right * width * num)?,
@@ -376,6 +408,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             }
         }
         self.mins.fill(T::default());
+        self.base = [0; 2];
     }
 
     /// Aggregate one cost row into `out` (sum of the four path costs); always produces a row.
@@ -438,15 +471,26 @@ impl<'a, T: PathCost> Sgm<'a, T> {
     /// ```
     pub fn begin_row(&mut self) {
         let run = self.num + 2;
-        let slot = ROW_PATHS * run;
-        let held = self.held.get_mut(..slot).unwrap_or_default();
-        // The border slot left of x = 0 stands in for the first pixel's up-left neighbour.
-        copy(self.rows.get(..slot).unwrap_or_default(), held);
+        // The rings turn: the up-left ring by two runs, the up ring by one.
+        let [m0, m1, _] = ring_runs(self.width);
+        self.base = [
+            wrap(self.base[0] + m0 - 2, m0),
+            wrap(self.base[1] + m1 - 1, m1),
+        ];
+        // The new row's left border in the up-left ring (the previous row's data do not use
+        // that run), for the first pixel's up-left neighbour.
+        let border = self.base[0];
+        if let Some(b) = self.rows.get_mut(border * run..(border + 1) * run) {
+            b.fill(T::default());
+            reset_sentinels(b);
+        }
+        if let Some(m) = self.mins.get_mut(border) {
+            *m = T::default();
+        }
         // The left path restarts at x = 0 of every row.
         let left = self.left.get_mut(..run).unwrap_or_default();
         left.fill(T::default());
         reset_sentinels(left);
-        self.held_min = [T::default(); ROW_PATHS];
         self.left_min = T::default();
     }
 
@@ -460,20 +504,22 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         each: &mut impl FnMut(usize, &[u16]),
     ) {
         let (num, run) = (self.num, self.num + 2);
-        let slot = ROW_PATHS * run;
-        let rows = &mut *self.rows;
-        let mins = &mut *self.mins;
-        // The held slots and the left path swap roles at every pixel: the first pixel's
-        // parity says which is which.
-        let (held_a, held_b) = self.held.split_at_mut(slot.min(self.held.len()));
+        let [m0, m1, _] = ring_runs(self.width);
+        let (ring0, rest) = self.rows.split_at_mut((m0 * run).min(self.rows.len()));
+        let (ring1, ring2) = rest.split_at_mut((m1 * run).min(rest.len()));
+        let (mins0, rest) = self.mins.split_at_mut(m0.min(self.mins.len()));
+        let (mins1, mins2) = rest.split_at_mut(m1.min(rest.len()));
+        // Pixel x of the row being written is at `base + x + 1` of the up-left ring and at
+        // `base + x` of the up ring; the previous row's two and one runs further on.
+        let [b0, b1] = self.base;
+        // The left path's two runs swap roles at every pixel: the first pixel's parity says
+        // which is which.
         let (left_a, left_b) = self.left.split_at_mut(run.min(self.left.len()));
-        let ((mut held_prev, mut held_cur), (mut left_prev, mut left_cur)) =
-            if first.is_multiple_of(2) {
-                ((held_a, held_b), (left_a, left_b))
-            } else {
-                ((held_b, held_a), (left_b, left_a))
-            };
-        let mut held_min = self.held_min;
+        let (mut left_prev, mut left_cur) = if first.is_multiple_of(2) {
+            (left_a, left_b)
+        } else {
+            (left_b, left_a)
+        };
         let mut left_min = self.left_min;
         let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
         let (p1, above, table) = (self.p1, &*self.guide, &*self.p2_table);
@@ -489,26 +535,21 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 across(g, pixel(above, x)),
                 across(g, pixel(above, x + 1)),
             ];
-            let tail = rows.get_mut((x + 1) * slot..).unwrap_or_default();
-            let (cur_slot, after) = tail.split_at_mut(slot.min(tail.len()));
-            copy(cur_slot, held_cur);
-            let ul = path(held_prev, 0, 0, slot, run);
-            let up = path(held_cur, 0, 1, slot, run);
-            let ur = path(after, 0, 2, slot, run);
-            let own_min = [
-                at(mins, (x + 1) * ROW_PATHS),
-                at(mins, (x + 1) * ROW_PATHS + 1),
-                at(mins, (x + 1) * ROW_PATHS + 2),
+            // Read the previous row's x - 1, x and x + 1; write x over its x - 2, x - 1 and x.
+            let at = [
+                (wrap(b0 + 2 + x, m0), wrap(b0 + x + 1, m0)),
+                (wrap(b1 + 1 + x, m1), wrap(b1 + x, m1)),
+                (x + 1, x),
             ];
+            let (ul, o_ul) = two_runs(ring0, at[0].0, at[0].1, run);
+            let (up, o_up) = two_runs(ring1, at[1].0, at[1].1, run);
+            let (ur, o_ur) = two_runs(ring2, at[2].0, at[2].1, run);
             let mins_prev = [
                 left_min,
-                held_min[0],
-                own_min[1],
-                at(mins, (x + 2) * ROW_PATHS + 2),
+                at_or_default(mins0, at[0].0),
+                at_or_default(mins1, at[1].0),
+                at_or_default(mins2, at[2].0),
             ];
-            held_min = own_min;
-            let (o_ul, rest) = cur_slot.split_at_mut(run.min(cur_slot.len()));
-            let (o_up, o_ur) = rest.split_at_mut(run.min(rest.len()));
             let kernel = if crate::BLOCKS && num.is_multiple_of(LANES) {
                 step_blocks
             } else {
@@ -523,8 +564,14 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 s,
             );
             left_min = m[0];
-            if let Some(dst) = mins.get_mut((x + 1) * ROW_PATHS..(x + 2) * ROW_PATHS) {
-                dst.copy_from_slice(&m[1..]);
+            for (mins, (k, v)) in [&mut *mins0, &mut *mins1, &mut *mins2].into_iter().zip([
+                (at[0].1, m[1]),
+                (at[1].1, m[2]),
+                (at[2].1, m[3]),
+            ]) {
+                if let Some(slot) = mins.get_mut(k) {
+                    *slot = v;
+                }
             }
             if let Some(r) = right.next() {
                 for (s, r) in s.iter_mut().zip(r) {
@@ -533,9 +580,7 @@ impl<'a, T: PathCost> Sgm<'a, T> {
             }
             each(x, s);
             core::mem::swap(&mut left_prev, &mut left_cur);
-            core::mem::swap(&mut held_prev, &mut held_cur);
         }
-        self.held_min = held_min;
         self.left_min = left_min;
     }
 
@@ -623,20 +668,8 @@ fn reset_sentinels<T: PathCost>(path: &mut [T]) {
 }
 
 #[inline(always)]
-fn at<T: PathCost>(v: &[T], i: usize) -> T {
+fn at_or_default<T: PathCost>(v: &[T], i: usize) -> T {
     v.get(i).copied().unwrap_or_default()
-}
-
-fn copy<T: Copy>(from: &[T], to: &mut [T]) {
-    for (t, &f) in to.iter_mut().zip(from) {
-        *t = f;
-    }
-}
-
-#[inline(always)]
-fn path<T>(row: &[T], slot_index: usize, p: usize, slot: usize, run: usize) -> &[T] {
-    let start = slot_index * slot + p * run;
-    row.get(start..start + run).unwrap_or_default()
 }
 
 /// The SGM recurrence for one path, pixel and disparity: the matching cost `c` plus the cheapest

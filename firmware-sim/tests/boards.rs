@@ -13,22 +13,22 @@ const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
         "cortex-m7-600",
         "thumbv7em-none-eabihf",
         "FAIL",
-        220.0,
+        250.0,
         Some(1.0),
     ),
     (
         "cortex-m4f-180",
         "thumbv7em-none-eabihf",
         "FAIL",
-        2_650.0,
+        2_550.0,
         Some(0.2),
     ),
     (
         "a53-dual-1200",
         "aarch64-unknown-none",
         "FAIL",
-        70.0,
-        Some(4.2),
+        65.0,
+        Some(5.0),
     ),
     (
         "riscv-mcu-160",
@@ -42,7 +42,7 @@ const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
         "aarch64-unknown-none",
         "PASS",
         26.0,
-        Some(31.2),
+        Some(31.9),
     ),
 ];
 
@@ -131,7 +131,7 @@ fn ram_is_the_weld_sensors_arena_tables_and_line_buffer() {
     let s = Setup::default();
     let (_, c, m4) = play("cortex-m4f-180", &s);
     let line = (s.line_buffer * 2 * c.raw.0) as u64;
-    assert_eq!(c.arena, 365_744);
+    assert_eq!(c.arena, 365_168);
     assert_eq!(m4.ram_needed, c.arena + c.tables + line);
     assert!(m4.ram_needed > m4.ram_board);
     assert!(m4.reasons.iter().any(|r| r.contains("RAM")));
