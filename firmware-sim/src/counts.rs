@@ -66,9 +66,13 @@ pub struct Stages {
     pub frames: Range<u32>,
     /// Rectification (`rectify::`).
     pub rectify: u64,
-    /// Matching: census, costs, the SGM paths, selection, median (`census::`, `aggregate::`,
-    /// `disparity::`, `pipeline::`, `lanes::`).
-    pub matcher: u64,
+    /// The census transform, the costs, their validity masks and the matcher's driver
+    /// (`census::`, `pipeline::`, the costs' lane forms).
+    pub costs: u64,
+    /// The SGM paths (`aggregate::`, the path update's lane forms).
+    pub paths: u64,
+    /// Selection, the left-right check, the median (`disparity::`, the selection's lane forms).
+    pub select: u64,
     /// Everything else of the core (the pool, the section, the measures, the rules, lock-on,
     /// the sensor's own bookkeeping).
     pub section: u64,
@@ -81,20 +85,33 @@ pub struct Stages {
 impl Stages {
     /// Add a function's count to its stage, by the function's path.
     fn add(&mut self, name: &str, count: u64) {
-        let core = name.strip_prefix("weldstereo_core::");
-        let stage = match core.and_then(|rest| rest.split("::").next()) {
-            None => &mut self.other,
+        let Some(core) = name.strip_prefix("weldstereo_core::") else {
+            self.other += count;
+            return;
+        };
+        let lanes = core.strip_prefix("lanes::").unwrap_or("");
+        let stage = match core.split("::").next() {
             Some("rectify") => &mut self.rectify,
-            Some("census" | "aggregate" | "disparity" | "pipeline" | "lanes") => &mut self.matcher,
+            Some("census" | "pipeline") => &mut self.costs,
+            Some("aggregate") => &mut self.paths,
+            Some("disparity") => &mut self.select,
+            Some("lanes") if lanes.contains("census") => &mut self.costs,
+            Some("lanes") if lanes.contains("step") => &mut self.paths,
+            Some("lanes") => &mut self.select,
             Some("wire") => &mut self.encode,
-            Some(_) => &mut self.section,
+            _ => &mut self.section,
         };
         *stage += count;
     }
 
+    /// The matcher's stages: costs, paths and selection.
+    pub fn matcher(&self) -> u64 {
+        self.costs + self.paths + self.select
+    }
+
     /// All of the profiled instructions.
     pub fn total(&self) -> u64 {
-        self.rectify + self.matcher + self.section + self.encode + self.other
+        self.rectify + self.matcher() + self.section + self.encode + self.other
     }
 }
 
@@ -150,8 +167,16 @@ impl fmt::Display for Session {
         if let Some(s) = &self.stages {
             writeln!(
                 f,
-                "stages frames={}..{} rectify={} match={} section={} encode={} other={}",
-                s.frames.start, s.frames.end, s.rectify, s.matcher, s.section, s.encode, s.other
+                "stages frames={}..{} rectify={} costs={} paths={} select={} section={} encode={} other={}",
+                s.frames.start,
+                s.frames.end,
+                s.rectify,
+                s.costs,
+                s.paths,
+                s.select,
+                s.section,
+                s.encode,
+                s.other
             )?;
         }
         Ok(())
@@ -262,7 +287,9 @@ fn stages<'a>(words: impl Iterator<Item = &'a str>) -> Result<Stages, String> {
         let v = value.parse::<u64>().map_err(|_| key.to_string())?;
         match key {
             "rectify" => s.rectify = v,
-            "match" => s.matcher = v,
+            "costs" => s.costs = v,
+            "paths" => s.paths = v,
+            "select" => s.select = v,
             "section" => s.section = v,
             "encode" => s.encode = v,
             "other" => s.other = v,

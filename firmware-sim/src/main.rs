@@ -127,9 +127,10 @@ struct SimArgs {
     /// Send on classic CAN at this bit rate instead of the UART.
     #[arg(long)]
     can_bitrate: Option<u32>,
-    /// Two-core CPU boards: `measure` (core 1 runs the frame's end) or `rectify` (core 0
-    /// rectifies, core 1 does the rest).
-    #[arg(long, value_enum, default_value = "measure")]
+    /// Two-core CPU boards: `costs` (core 0 rectifies and computes the costs, core 1
+    /// aggregates, selects and measures), `measure` (core 1 runs only the frame's end) or
+    /// `rectify` (core 0 only rectifies).
+    #[arg(long, value_enum, default_value = "costs")]
     split: SplitArg,
     /// Rows the FIFO between the cores holds (core 0 waits when it is full).
     #[arg(long, default_value_t = 16)]
@@ -152,6 +153,7 @@ struct SweepArgs {
 enum SplitArg {
     Measure,
     Rectify,
+    Costs,
 }
 
 fn boards(name: &str) -> Result<Vec<Board>, String> {
@@ -209,6 +211,7 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
         split: match a.split {
             SplitArg::Measure => Split::Measure,
             SplitArg::Rectify => Split::Rectify,
+            SplitArg::Costs => Split::Costs,
         },
         fifo_rows: a.fifo_rows.max(1),
         ..Setup::default()

@@ -14,9 +14,9 @@
 //!   that kind. The cycle is played twice and the second is reported. Lock-on (its locking
 //!   and survey frames, as after a relock) is reported as the time it takes.
 //! - Two cores ([`Split`]): core 1 takes the frame's end and encoding while core 0 goes on
-//!   with the next frame's rows (the section's memory twice), or also the rows' matching and
-//!   section work, core 0 rectifying (the rectification share from the per-function profile),
-//!   through a FIFO of `fifo_rows` rows.
+//!   with the next frame's rows (the sensor's arena twice), and by default also each row's
+//!   work past the costs (or past rectification), through a FIFO of `fifo_rows` rows; the
+//!   shares are the stages of the per-function profile.
 //! - FPGA boards match in fabric, in line with the sensor, `disparity_units` disparities per
 //!   clock over the whole row; their CPU runs the rest (the counts of its ISA without the
 //!   matcher's share).
@@ -57,10 +57,14 @@ pub struct Setup {
 #[serde(rename_all = "kebab-case")]
 pub enum Split {
     /// Core 0 pushes the rows; core 1 runs the frame's end and the encoding.
-    #[default]
     Measure,
     /// Core 0 rectifies; core 1 the rest of each row, the frame's end and the encoding.
     Rectify,
+    /// Core 0 rectifies and computes the costs (census, Hamming and intensity terms); core 1
+    /// aggregates, selects, does the section's row work, the frame's end and the encoding (the
+    /// most even of the three on the A53's counts).
+    #[default]
+    Costs,
 }
 
 impl Default for Setup {
@@ -71,7 +75,7 @@ impl Default for Setup {
             line_buffer: 80,
             baud: 921_600,
             can_bitrate: None,
-            split: Split::Measure,
+            split: Split::Costs,
             fifo_rows: 16,
             whole_every: WHOLE_EVERY,
         }
@@ -123,7 +127,8 @@ pub struct Report {
     /// Lock-on's work (its locking and survey frames; again after a relock), ms.
     pub lock_on_ms: f64,
     /// RAM the weld sensor needs: its arena, both remap tables and the line buffer (and a
-    /// second arena where core 1 measures while core 0 matches), bytes.
+    /// second arena on two cores, where core 1 ends a frame while core 0 takes the next
+    /// frame's rows), bytes.
     pub ram_needed: u64,
     /// RAM the board has, bytes.
     pub ram_board: u64,
@@ -191,9 +196,10 @@ fn freeze_row(c: &Session) -> usize {
         .map_or(c.raw.1 / 2, |r| *r as usize)
 }
 
-/// The fractions of a row's instructions that are rectification and matching, from the
-/// profile's stages (rows only: the frame's end neither rectifies nor matches).
-fn row_shares(c: &Session) -> Result<(f64, f64), String> {
+/// The fractions of a row's instructions that are rectification, the costs and the whole
+/// matcher, from the profile's stages (rows only: the frame's end neither rectifies nor
+/// matches).
+fn row_shares(c: &Session) -> Result<(f64, f64, f64), String> {
     let st = c
         .stages
         .as_ref()
@@ -203,28 +209,29 @@ fn row_shares(c: &Session) -> Result<(f64, f64), String> {
     if rows == 0 {
         return Err("the profiled frames have no rows".into());
     }
-    // `other` (memcpy and the like) split in the proportion of the core's own stages.
-    let core = (st.rectify + st.matcher + st.section + st.encode).max(1) as f64;
-    let scale = st.total() as f64 / core / rows as f64;
-    Ok((
-        (st.rectify as f64 * scale).min(1.0),
-        (st.matcher as f64 * scale).min(1.0),
-    ))
+    // Rectification runs only in the rows; the matcher nearly so (the frame's end drains its
+    // last rows). What is left of a row is the section's row work and code outside the core.
+    let share = |n: u64| n as f64 / rows as f64;
+    let rectify = share(st.rectify).min(1.0);
+    let matcher = share(st.matcher()).min(1.0 - rectify);
+    Ok((rectify, share(st.costs).min(matcher), matcher))
 }
 
 /// A frame's work on `b`.
 fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, String> {
     let secs = |instructions: f64| instructions * b.cycles_per_instruction / (b.cpu_mhz() * 1e6);
     let two = b.cores >= 2 && b.kind == Kind::Cpu;
-    let (rectify, matcher) = row_shares(c)?;
+    let (rectify, costs, matcher) = row_shares(c)?;
     let rows = f
         .row_counts
         .iter()
         .map(|&n| {
             let n = n as f64;
+            let on_0 = |share: f64| (secs(n * share), secs(n * (1.0 - share)));
             match (b.kind, two, s.split) {
                 (Kind::Fpga, ..) => (0.0, secs(n * (1.0 - matcher - rectify))),
-                (Kind::Cpu, true, Split::Rectify) => (secs(n * rectify), secs(n * (1.0 - rectify))),
+                (Kind::Cpu, true, Split::Rectify) => on_0(rectify),
+                (Kind::Cpu, true, Split::Costs) => on_0((rectify + costs).min(1.0)),
                 _ => (secs(n), 0.0),
             }
         })
@@ -250,8 +257,8 @@ struct Cores<'a> {
     setup: &'a Setup,
     row_time: f64,
     frame_time: f64,
-    /// Rows go on to core 1 through the FIFO (the rectify split, or an FPGA's CPU after its
-    /// fabric).
+    /// Rows go on to core 1 through the FIFO (the rectify and costs splits, or an FPGA's CPU
+    /// after its fabric).
     rows_on_1: bool,
     /// The frame's end runs on core 1 (any second core).
     second: bool,
@@ -340,7 +347,7 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
         setup: s,
         row_time,
         frame_time,
-        rows_on_1: b.kind == Kind::Fpga || (second && s.split == Split::Rectify),
+        rows_on_1: b.kind == Kind::Fpga || (second && s.split != Split::Measure),
         second,
         free: [0.0; 2],
         waiting: VecDeque::new(),
@@ -411,11 +418,8 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
         .sum();
     let lock_on_ms = lock_on as f64 * b.cycles_per_instruction / (b.cpu_mhz() * 1e3);
     let line_bytes = (s.line_buffer * 2 * c.raw.0) as u64;
-    let arenas = if second && b.kind == Kind::Cpu && s.split == Split::Measure {
-        2
-    } else {
-        1
-    };
+    // Core 1 ends a frame while core 0 takes the next frame's rows: a second arena.
+    let arenas = if second && b.kind == Kind::Cpu { 2 } else { 1 };
     let ram = arenas * c.arena + c.tables + line_bytes;
     let ram_board = b.ram_kib * 1024;
     let link = link_seconds(s, window.sent) * s.fps;

@@ -8,42 +8,13 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 
 /// (board, the counts it plays, verdict at 30 fps, freeze-line-to-sent bound in ms, the
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
+#[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    (
-        "cortex-m7-600",
-        "thumbv7em-none-eabihf",
-        "FAIL",
-        250.0,
-        Some(1.0),
-    ),
-    (
-        "cortex-m4f-180",
-        "thumbv7em-none-eabihf",
-        "FAIL",
-        2_550.0,
-        Some(0.2),
-    ),
-    (
-        "a53-dual-1200",
-        "aarch64-unknown-none",
-        "FAIL",
-        65.0,
-        Some(5.0),
-    ),
-    (
-        "riscv-mcu-160",
-        "riscv32imac-unknown-none-elf",
-        "FAIL",
-        36_500.0,
-        None,
-    ),
-    (
-        "fpga-pipeline",
-        "aarch64-unknown-none",
-        "PASS",
-        26.0,
-        Some(31.9),
-    ),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 250.0, Some(1.0)),
+    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 2_550.0, Some(0.2)),
+    ("a53-dual-1200", "aarch64-unknown-none", "FAIL", 50.0, Some(9.4)),
+    ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 36_500.0, None),
+    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 26.0, Some(31.7)),
 ];
 
 fn play(name: &str, s: &Setup) -> (Board, Session, Report) {
@@ -291,32 +262,41 @@ fn a_config_file_is_the_options_it_stands_for() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The rectify split moves all but rectification to core 1, through a FIFO that never holds
-/// more than its rows and holds core 0 back when full.
+/// The splits move stages between the cores through a FIFO that never holds more than its
+/// rows and holds core 0 back when full; the costs split (the default) is the most even.
 #[test]
 fn the_split_moves_stages_between_the_cores_through_a_bounded_fifo() {
-    let (_, c, measure) = play("a53-dual-1200", &Setup::default());
-    let s = Setup {
-        split: Split::Rectify,
+    let with = |split| Setup {
+        split,
         ..Setup::default()
     };
-    let (_, _, rectify) = play("a53-dual-1200", &s);
+    let (_, c, measure) = play("a53-dual-1200", &with(Split::Measure));
+    let (_, _, rectify) = play("a53-dual-1200", &with(Split::Rectify));
+    let (_, _, costs) = play("a53-dual-1200", &Setup::default());
     let total = |u: &[f64]| u.iter().sum::<f64>();
-    assert!((total(&measure.utilisation) - total(&rectify.utilisation)).abs() < 1e-9);
-    // Core 0 rectifies: the profile's rectification share of the rows.
+    for r in [&rectify, &costs] {
+        assert!((total(&measure.utilisation) - total(&r.utilisation)).abs() < 1e-9);
+        assert_eq!(r.fifo_high_water, Setup::default().fifo_rows);
+    }
+    // Core 0 rectifies (and computes the costs): the profile's shares of the rows.
     let st = c.stages.as_ref().unwrap();
-    assert!(st.rectify > 0 && st.matcher > st.rectify);
+    assert!(st.rectify > 0 && st.matcher() > st.rectify && st.costs > 0 && st.paths > 0);
     assert!(
         rectify.utilisation[0] < 0.5 * rectify.utilisation[1],
         "{:?}",
         rectify.utilisation
     );
-    assert_eq!(rectify.fifo_high_water, s.fifo_rows);
+    let busiest = |r: &Report| r.utilisation.iter().copied().fold(0.0, f64::max);
+    assert!(busiest(&costs) < busiest(&rectify) && busiest(&costs) < busiest(&measure));
+    assert!(costs.dropped_rows < rectify.dropped_rows);
     // A rate both cores keep up with: the FIFO stays within its bound and nothing is dropped.
-    let slow = Setup { fps: 2.0, ..s };
+    let slow = Setup {
+        fps: 2.0,
+        ..with(Split::Rectify)
+    };
     let (_, _, r) = play("a53-dual-1200", &slow);
     assert_eq!((r.verdict, r.dropped_rows), ("PASS", 0), "{:?}", r.reasons);
-    assert!(r.fifo_high_water <= s.fifo_rows);
+    assert!(r.fifo_high_water <= slow.fifo_rows);
 }
 
 /// The shipped counts files parse, name their image and hold every frame kind the session had.
