@@ -564,15 +564,9 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 s,
             );
             left_min = m[0];
-            for (mins, (k, v)) in [&mut *mins0, &mut *mins1, &mut *mins2].into_iter().zip([
-                (at[0].1, m[1]),
-                (at[1].1, m[2]),
-                (at[2].1, m[3]),
-            ]) {
-                if let Some(slot) = mins.get_mut(k) {
-                    *slot = v;
-                }
-            }
+            put(mins0, at[0].1, m[1]);
+            put(mins1, at[1].1, m[2]);
+            put(mins2, at[2].1, m[3]);
             if let Some(r) = right.next() {
                 for (s, r) in s.iter_mut().zip(r) {
                     *s += r.wide();
@@ -664,6 +658,14 @@ fn reset_sentinels<T: PathCost>(path: &mut [T]) {
     }
     if let Some(last) = path.last_mut() {
         *last = T::MAX;
+    }
+}
+
+/// `v[i] = x` where `i` is in `v`.
+#[inline(always)]
+fn put<T>(v: &mut [T], i: usize, x: T) {
+    if let Some(slot) = v.get_mut(i) {
+        *slot = x;
     }
 }
 

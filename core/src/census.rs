@@ -435,7 +435,10 @@ fn transform_planes(
         let mask = 1u8 << (bit % 8);
         let done = crate::lanes::census_plane(plane, pa, pb, mask);
         let rest = plane.get_mut(done..).unwrap_or_default();
-        let (pa, pb) = (run8(pa, done), run8(pb, done));
+        let (pa, pb) = (
+            crate::storage::tail(pa, done),
+            crate::storage::tail(pb, done),
+        );
         for ((p, &pa), &pb) in rest.iter_mut().zip(pa).zip(pb) {
             *p |= mask & 0u8.wrapping_sub(u8::from(pa < pb));
         }
@@ -446,11 +449,6 @@ fn transform_planes(
             *w |= u32::from(p) << (8 * k);
         }
     }
-}
-
-/// `v` from `start` (empty past its end).
-fn run8(v: &[u8], start: usize) -> &[u8] {
-    v.get(start.min(v.len())..).unwrap_or_default()
 }
 
 /// Each comparison of the window as `(bit, a, b)`: the row of pixels on each side of it.

@@ -271,7 +271,7 @@ impl<'a> Select<'a> {
     /// Fold disparity row `d` (`width` box sums) into the right view's winners: right pixel
     /// `xr` takes the sum of left pixel `xr + min + d`; the smallest disparity wins ties.
     pub fn right_row(&mut self, d: usize, row: &[u16]) {
-        let lefts = run(row, usize::from(self.cfg.min) + d);
+        let lefts = crate::storage::tail(row, usize::from(self.cfg.min) + d);
         let (cost, disp) = self.right_view();
         let index = d as u16;
         for (&v, (c, r)) in lefts.iter().zip(cost.iter_mut().zip(disp.iter_mut())) {
@@ -472,11 +472,6 @@ struct Tile<const N: usize> {
     before: [u16; N],
     after: [u16; N],
     rival: [u16; N],
-}
-
-/// `row` from `start` (empty past its end).
-fn run(row: &[u16], start: usize) -> &[u16] {
-    row.get(start.min(row.len())..).unwrap_or_default()
 }
 
 /// `yes` if `c`, else `no`, as a branch-free select that compiles to a vector blend.

@@ -314,7 +314,8 @@ pub(crate) mod words {
         }
 
         /// Lane-wise unsigned minimum: `USUB8` sets each lane's GE flag where `a >= b`, `SEL`
-        /// then takes `b` there and `a` elsewhere.
+        /// then takes `b` there and `a` elsewhere. Its own block, not `ge_pick8(a, b, b, a)`:
+        /// each operand once, so no register copy (that cost 0.5 % of a window frame).
         #[inline(always)]
         pub(crate) fn min8(a: u32, b: u32) -> u32 {
             let r: u32;

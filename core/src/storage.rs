@@ -87,3 +87,8 @@ impl<'a> Carver<'a> {
         Ok(all.get_mut(..n).unwrap_or_default())
     }
 }
+
+/// `v` from `start` (empty past its end).
+pub(crate) fn tail<T>(v: &[T], start: usize) -> &[T] {
+    v.get(start.min(v.len())..).unwrap_or_default()
+}

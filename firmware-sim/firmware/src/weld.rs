@@ -221,12 +221,10 @@ fn session<'p, B: Board>(
         let t = board.now();
         let encoded = link.encode(report, &mut uart_frame);
         let encode = board.now().saturating_sub(t);
-        let written = encoded.and_then(|n| uart_frame.get(..n));
-        if !written.is_some_and(|bytes| bytes.is_empty() || output.write_all(bytes)) {
+        let Some(bytes) = write_frame(&mut output, &uart_frame, encoded) else {
             return *failed = fail(paths.out, What::Text("a profile did not encode or write"));
-        }
+        };
         let freeze = report.and_then(|r| r.profile.freeze_row);
-        let bytes = written.map_or(0, <[u8]>::len);
         let band = sensor.band_table().map_or(0, |(_, b)| b.num);
         fed.print(
             board,
@@ -377,12 +375,8 @@ impl Link {
     /// Send the report's profile, if any; false if it did not encode or write.
     fn send(&mut self, file: &mut impl HostFile, report: Option<&Report>) -> bool {
         let mut frame = [0u8; uart::MAX_FRAME];
-        match self.encode(report, &mut frame) {
-            Some(n) => frame
-                .get(..n)
-                .is_some_and(|bytes| n == 0 || file.write_all(bytes)),
-            None => false,
-        }
+        let encoded = self.encode(report, &mut frame);
+        write_frame(file, &frame, encoded).is_some()
     }
 
     /// The report's UART frame into `frame`: its length (0 without a report), `None` if it
@@ -398,6 +392,13 @@ impl Link {
         self.measured += usize::from(report.profile.width_um.is_some());
         Some(n)
     }
+}
+
+/// Write the first `encoded` bytes of `frame` (an [`Link::encode`] result) to `file`: how many,
+/// or `None` if it did not encode or write.
+fn write_frame(file: &mut impl HostFile, frame: &[u8], encoded: Option<usize>) -> Option<usize> {
+    let bytes = frame.get(..encoded?)?;
+    (bytes.is_empty() || file.write_all(bytes)).then_some(bytes.len())
 }
 
 /// The rows file's header: magic, version and the raw size the image gives.
