@@ -13,7 +13,8 @@
 #   none-elf), counted by the weldstereo-icount TCG plugin ($ICOUNT, default the
 #   libweldstereo_icount.so beside WELDSTEREO).
 # - Every target runs with the plugin: its marker log gives each core call's instructions, and
-#   its per-function profile (frames 3 to the last) the stages' shares.
+#   its per-function profile (frames 3 to the last, the window frames) the stages' shares; a
+#   second run of the same program profiles the whole frame (frame 2) for that kind's shares.
 # Writes OUTDIR/{weld.img,weld.rows,host/,<target>.uart,<target>.txt,counts-<target>.txt}, the
 # last the counts file the simulator plays (weldstereo-sim counts; firmware-sim/counts/ holds
 # the shipped ones).
@@ -46,34 +47,47 @@ compare() { # TARGET: its capture's decoded rows against the host's
 failed() { cat "$1.txt"; echo "weld-on-qemu: $1: the firmware failed" >&2; exit 1; }
 
 [ -e "$icount" ] || { echo "weld-on-qemu: $icount: the plugin is not built (cargo build -p weldstereo-icount)" >&2; exit 1; }
-# The per-function profile covers frames 3 to the last (the mock's window frames: frame 0
-# locks, 1 surveys, 2 is whole): each fed frame makes 2 x (height + 2) marks.
+# The per-function profiles cover frames 3 to the last (the mock's window frames: frame 0
+# locks, 1 surveys) and frame 2 (whole): each fed frame makes 2 x (height + 2) marks.
 height=$(od -An -tu2 -j10 -N2 weld.rows | tr -d ' ')
 marks=$((2 * (height + 2)))
-profile="from=$((3 * marks)),to=$((frames * marks - 1))"
-plugin() { # TARGET: the plugin's arguments for its ELF (the marker's address without the Thumb bit)
+window="from=$((3 * marks)),to=$((frames * marks - 1))"
+whole="from=$((2 * marks)),to=$((3 * marks - 1))"
+plugin() { # TARGET LOG PROFILE: the plugin's arguments for its ELF (the marker's address without the Thumb bit)
     local mark
     mark=$(nm "$(elf $1)" | awk '$3 == "weld_mark" { print $1 }')
     [ -n "$mark" ] || { echo "weld-on-qemu: $1: no weld_mark symbol" >&2; exit 1; }
     nm -S --defined-only -C "$(elf $1)" > $1.symbols
-    echo "$icount,mark=0x$(printf '%x' $((0x$mark & ~1))),out=$1.marks,symbols=$1.symbols,$profile"
+    echo "$icount,mark=0x$(printf '%x' $((0x$mark & ~1))),out=$2,symbols=$1.symbols,$3"
+}
+counts() { # TARGET: its counts file, with the window frames' profile and the whole frame's
+    "$sim" counts --output $1.txt --marks $1.marks --profiled 3..$frames \
+        --profile $1.whole.marks --profile-frames 2..3 > counts-$1.txt
 }
 
 t=thumbv7em-none-eabihf
-timeout 900 qemu-system-arm -cpu cortex-m7 -machine mps2-an500 -nographic -icount shift=3 \
-    -plugin "$(plugin $t)" \
-    -semihosting-config enable=on,target=native,arg=weld,arg=weld.img,arg=weld.rows,arg=$t.uart \
-    -kernel "$(elf $t)" > $t.txt || failed $t
+m7() { # LOG PROFILE OUTPUT
+    timeout 900 qemu-system-arm -cpu cortex-m7 -machine mps2-an500 -nographic -icount shift=3 \
+        -plugin "$(plugin $t $1 $2)" \
+        -semihosting-config enable=on,target=native,arg=weld,arg=weld.img,arg=weld.rows,arg=$t.uart \
+        -kernel "$(elf $t)" > $3 || failed $t
+}
+m7 $t.marks "$window" $t.txt
 cat $t.txt
 compare $t
-"$sim" counts --output $t.txt --marks $t.marks --profiled 3..$frames > counts-$t.txt
+# The whole frame's profile: the same program again (deterministic), profiling frame 2.
+m7 $t.whole.marks "$whole" $t.whole.txt
+cmp $t.txt $t.whole.txt
+counts $t
 
 for t in aarch64-unknown-none riscv32imac-unknown-none-elf; do
     [ -x "$(elf $t)" ] || { echo "weld-on-qemu: $t: not built, skipped"; continue; }
     case $t in aarch64*) qemu=qemu-aarch64 ;; *) qemu=qemu-riscv32 ;; esac
-    timeout 900 $qemu -plugin "$(plugin $t)" "$(elf $t)" weld weld.img weld.rows $t.uart > $t.txt || failed $t
+    timeout 900 $qemu -plugin "$(plugin $t $t.marks "$window")" "$(elf $t)" weld weld.img weld.rows $t.uart > $t.txt || failed $t
     compare $t
     cmp thumbv7em-none-eabihf.uart $t.uart
     echo "weld-on-qemu: $t: UART bytes equal the Cortex-M7's"
-    "$sim" counts --output $t.txt --marks $t.marks --profiled 3..$frames > counts-$t.txt
+    timeout 900 $qemu -plugin "$(plugin $t $t.whole.marks "$whole")" "$(elf $t)" weld weld.img weld.rows $t.uart > $t.whole.txt || failed $t
+    cmp $t.txt $t.whole.txt
+    counts $t
 done

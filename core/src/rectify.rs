@@ -320,10 +320,28 @@ impl<'t> RemapTable<'t> {
         let drop = self.shape.interp_bits() - COORD_FRAC_BITS;
         let base = (v as i32) << self.shape.interp_bits();
         let (mut lo, mut hi) = (i32::MAX, i32::MIN);
-        for k in 0..self.shape.cols() {
-            let y = ((self.row_node(k, v).1 << s) + base) >> drop;
+        let mut see = |ny: i32| {
+            let y = ((ny << s) + base) >> drop;
             lo = lo.min(y);
             hi = hi.max(y);
+        };
+        // The two node rows side by side (`row_node`'s `y`, without its lookups per node).
+        let (j, fy) = (v >> s, (v & ((1 << s) - 1)) as i32);
+        let run = 2 * self.shape.cols();
+        match (
+            self.nodes.get(j * run..(j + 1) * run),
+            self.nodes.get((j + 1) * run..(j + 2) * run),
+        ) {
+            (Some(a), Some(b)) => {
+                for (a, b) in a.chunks_exact(2).zip(b.chunks_exact(2)) {
+                    let (ay, by) = (
+                        i32::from(a.get(1).copied().unwrap_or(0)),
+                        i32::from(b.get(1).copied().unwrap_or(0)),
+                    );
+                    see((ay << s) + (by - ay) * fy);
+                }
+            }
+            _ => (0..self.shape.cols()).for_each(|k| see(self.row_node(k, v).1)),
         }
         (lo, hi)
     }
@@ -454,6 +472,9 @@ struct Camera<'a> {
     ring_rows: usize,
     out: &'a mut [u8],
     valid: &'a mut [u8],
+    /// `out` is all black and `valid` all invalid: a row outside the view's rows leaves them so
+    /// without writing them again.
+    blank: bool,
 }
 
 impl<'a> Camera<'a> {
@@ -470,7 +491,17 @@ impl<'a> Camera<'a> {
             ring_rows,
             out: carver.take(width)?,
             valid: carver.take(width)?,
+            blank: false,
         })
+    }
+
+    /// Black and invalid, the row of a view outside its rows.
+    fn clear(&mut self) {
+        if !self.blank {
+            self.out.fill(0);
+            self.valid.fill(0);
+            self.blank = true;
+        }
     }
 
     fn store(&mut self, y: usize, row: &[u8]) {
@@ -480,15 +511,16 @@ impl<'a> Camera<'a> {
         }
     }
 
-    /// Rectify row `v` into `out` and `valid` over `columns` (the rest black and invalid);
-    /// `arrived` raw rows of the frame are present.
+    /// Rectify row `v`, whose first raw row is `first`, into `out` and `valid` over `columns`
+    /// (the rest black and invalid); `arrived` raw rows of the frame are present.
     fn rectify(
         &mut self,
         table: &RemapTable<'_>,
-        v: usize,
+        (v, first): (usize, usize),
         arrived: usize,
         columns: core::ops::Range<usize>,
     ) {
+        self.blank = false;
         let (from, to) = (
             columns.start.min(self.out.len()),
             columns.end.min(self.out.len()),
@@ -498,7 +530,6 @@ impl<'a> Camera<'a> {
             self.valid.get_mut(range).unwrap_or_default().fill(0);
         }
         let rows = arrived.min(self.raw_height);
-        let first = table.raw_rows(v, self.raw_height).0;
         let sampler = Sampler {
             ring: &*self.ring,
             width: self.raw_width,
@@ -534,6 +565,19 @@ impl<'a> Camera<'a> {
             let skip = (start - cell) as i32;
             let mut x = (n0.0 << s) + ((cell as i32) << bits) + skip * step_x;
             let mut y = (n0.1 << s) + ((v as i32) << bits) + skip * step_y;
+            if sampler.inner(
+                Step {
+                    x,
+                    y,
+                    step_x,
+                    step_y,
+                    drop,
+                },
+                out,
+                valid,
+            ) {
+                continue;
+            }
             for (o, m) in out.iter_mut().zip(valid) {
                 (*o, *m) = sampler.sample(x >> drop, y >> drop, &mut rows);
                 x += step_x;
@@ -567,6 +611,62 @@ impl Sampler<'_> {
         }
         let start = slot * self.width;
         self.ring.get(start..start + self.width).unwrap_or(&[])
+    }
+
+    /// [`sample`](Self::sample) over a run of pixels stepped from `at`, when every one of them
+    /// lies inside the image and reads the same two raw rows (most runs of a cell): then no
+    /// pixel needs the edge clamps. `false`, with nothing written, for any other run.
+    fn inner(&self, at: Step, out: &mut [u8], valid: &mut [u8]) -> bool {
+        let n = out.len() as i32;
+        let Step {
+            x,
+            y,
+            step_x,
+            step_y,
+            drop,
+        } = at;
+        // The coordinates step linearly, and so monotonically: the run's ends bound them.
+        let (x_end, y_end) = (
+            (x + (n - 1) * step_x) >> drop,
+            (y + (n - 1) * step_y) >> drop,
+        );
+        let (x_first, y_first) = (x >> drop, y >> drop);
+        let y0 = y_first >> COORD_FRAC_BITS;
+        let last_row = self.rows.saturating_sub(2) as i32;
+        if n == 0
+            || self.rows < 2
+            || x_first.min(x_end) < 0
+            || x_first.max(x_end) >= self.last_x
+            || y_first.min(y_end) < 0
+            || y_end >> COORD_FRAC_BITS != y0
+            || y0 > last_row
+        {
+            return false;
+        }
+        let (top, bottom) = (self.row(y0 as usize), self.row(y0 as usize + 1));
+        let (mut x, mut y) = (x, y);
+        let mask = (1 << COORD_FRAC_BITS) - 1;
+        for o in out.iter_mut() {
+            let xs = x >> drop;
+            let x0 = (xs >> COORD_FRAC_BITS) as usize;
+            let fx = xs & mask;
+            let fy = (y >> drop) & mask;
+            let pair = |row: &[u8]| match row.get(x0..x0 + 2) {
+                Some(&[a, b]) => {
+                    let (a, b) = (i32::from(a), i32::from(b));
+                    (a << COORD_FRAC_BITS) + (b - a) * fx
+                }
+                _ => 0,
+            };
+            let (t, b) = (pair(top), pair(bottom));
+            let value = ((t << COORD_FRAC_BITS) + (b - t) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
+                >> (2 * COORD_FRAC_BITS);
+            *o = value.clamp(0, 255) as u8;
+            x += step_x;
+            y += step_y;
+        }
+        valid.fill(1);
+        true
     }
 
     /// The pixel at `(x, y)` in 1/256 px and whether it lies inside the raw image; outside,
@@ -606,6 +706,17 @@ impl Sampler<'_> {
                 >> (2 * COORD_FRAC_BITS);
         (value.clamp(0, 255) as u8, u8::from(inside))
     }
+}
+
+/// A run's first source coordinates and their step per pixel, in the table's interpolation
+/// bits (`drop` more than the sampler's 1/256 px).
+#[derive(Clone, Copy)]
+struct Step {
+    x: i32,
+    y: i32,
+    step_x: i32,
+    step_y: i32,
+    drop: u32,
 }
 
 /// The two raw rows a sample blends, cached between samples.
@@ -666,6 +777,9 @@ pub struct StereoRectifier<'a> {
     arrived: usize,
     /// Next rectified row.
     next_out: usize,
+    /// The next row's raw rows, once known: the last either view reads and each view's first
+    /// (`row_span` walks a row's nodes, so each row's is found once, not at every raw row).
+    next_span: Option<RowSources>,
     /// Rectified rows whose right view is computed.
     right_rows: core::ops::Range<usize>,
     /// Rectified rows whose left view is computed.
@@ -692,6 +806,7 @@ impl<'a> StereoRectifier<'a> {
             parts,
             arrived: 0,
             next_out: 0,
+            next_span: None,
             right_rows: 0..usize::MAX,
             left_rows: 0..usize::MAX,
             columns: 0..usize::MAX,
@@ -831,6 +946,7 @@ impl<'a> StereoRectifier<'a> {
     pub fn reset(&mut self) {
         self.arrived = 0;
         self.next_out = 0;
+        self.next_span = None;
     }
 
     fn emit_ready(&mut self, sink: &mut impl FnMut(RectifiedRow<'_>), all: bool) -> usize {
@@ -838,27 +954,37 @@ impl<'a> StereoRectifier<'a> {
         while self.next_out < self.left_table.shape.height {
             let v = self.next_out;
             let h = self.cfg.raw_height;
-            let need = self
-                .left_table
-                .raw_rows(v, h)
-                .1
-                .max(self.right_table.raw_rows(v, h).1);
-            if !all && need >= self.arrived {
+            let (left_rows, right_rows) = (&self.left_rows, &self.right_rows);
+            let (left_table, right_table) = (&self.left_table, &self.right_table);
+            let span = *self.next_span.get_or_insert_with(|| {
+                // A row of neither view reads no raw row: it leaves as soon as its turn comes.
+                if !left_rows.contains(&v) && !right_rows.contains(&v) {
+                    return RowSources::default();
+                }
+                let (left, right) = (left_table.raw_rows(v, h), right_table.raw_rows(v, h));
+                RowSources {
+                    last: left.1.max(right.1),
+                    first: (left.0, right.0),
+                }
+            });
+            if !all && span.last >= self.arrived {
                 break;
             }
             let p = &mut self.parts;
             let columns = self.columns.clone();
             if self.left_rows.contains(&v) {
+                let at = (v, span.first.0);
                 p.left
-                    .rectify(&self.left_table, v, self.arrived, columns.clone());
+                    .rectify(&self.left_table, at, self.arrived, columns.clone());
             } else {
-                p.left.out.iter_mut().for_each(|x| *x = 0);
-                p.left.valid.iter_mut().for_each(|m| *m = 0);
+                p.left.clear();
             }
             if self.right_rows.contains(&v) {
-                p.right.rectify(&self.right_table, v, self.arrived, columns);
+                let at = (v, span.first.1);
+                p.right
+                    .rectify(&self.right_table, at, self.arrived, columns);
             } else {
-                p.right.valid.iter_mut().for_each(|m| *m = 0);
+                p.right.valid.fill(0);
             }
             sink(RectifiedRow {
                 y: v as u32,
@@ -868,8 +994,103 @@ impl<'a> StereoRectifier<'a> {
                 right_valid: &*p.right.valid,
             });
             self.next_out += 1;
+            self.next_span = None;
             emitted += 1;
         }
         emitted
+    }
+}
+
+/// The raw rows one rectified row reads.
+#[derive(Clone, Copy, Debug, Default)]
+struct RowSources {
+    /// The last raw row either view reads.
+    last: usize,
+    /// The first raw row of the left and the right view.
+    first: (usize, usize),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The run form of the sampler gives the per-pixel form's bits wherever it takes a run, on
+    /// random raw rows and runs that reach past every edge of the image.
+    #[test]
+    fn inner_runs_agree_with_pixels() {
+        let mut next = crate::selftest::xorshift(7);
+        let (width, ring_rows) = (37, 5);
+        let mut ring = [0u8; 37 * 5];
+        ring.iter_mut().for_each(|p| *p = next() as u8);
+        let mut taken = 0;
+        for round in 0..20_000 {
+            let rows = 1 + round % ring_rows;
+            let first = next() as usize % 3;
+            let sampler = Sampler {
+                ring: &ring,
+                width,
+                rows,
+                first,
+                first_slot: next() as usize % ring_rows,
+                ring_rows,
+                last_x: ((width - 1) as i32) << COORD_FRAC_BITS,
+                last_y: (rows.saturating_sub(1) as i32) << COORD_FRAC_BITS,
+            };
+            let drop = 6 + next() % 6;
+            let span =
+                |r: u32, reach: i32| ((r % (reach as u32 + 512)) << drop) as i32 - (256 << drop);
+            let at = Step {
+                x: span(next(), (width as i32) << COORD_FRAC_BITS),
+                y: span(next(), (rows as i32) << COORD_FRAC_BITS),
+                step_x: (next() % (600 << drop)) as i32 - (50 << drop),
+                step_y: (next() % (8 << drop)) as i32 - (4 << drop),
+                drop,
+            };
+            let n = 1 + next() as usize % 16;
+            let (mut out, mut valid) = ([0u8; 16], [0u8; 16]);
+            if !sampler.inner(at, &mut out[..n], &mut valid[..n]) {
+                continue;
+            }
+            taken += 1;
+            let mut pair = RowPair::default();
+            for i in 0..n {
+                let (x, y) = (at.x + i as i32 * at.step_x, at.y + i as i32 * at.step_y);
+                let want = sampler.sample(x >> drop, y >> drop, &mut pair);
+                assert_eq!((out[i], valid[i]), want, "round {round} pixel {i}");
+            }
+        }
+        assert!(taken > 2000, "only {taken} runs took the run form");
+    }
+
+    /// A row's source span from the node rows side by side is the span over `row_node`'s.
+    #[test]
+    fn row_span_is_the_nodes_span() {
+        let mut next = crate::selftest::xorshift(11);
+        let shape = TableShape {
+            width: 61,
+            height: 23,
+            step_log2: 3,
+        };
+        let mut nodes = [0i16; 2 * 9 * 4];
+        assert_eq!(nodes.len(), shape.entries());
+        let mut tables = 0;
+        for _ in 0..200 {
+            nodes
+                .iter_mut()
+                .for_each(|n| *n = (next() % 4000) as i16 - 2000);
+            let Ok(table) = RemapTable::new(shape, &nodes) else {
+                continue;
+            };
+            tables += 1;
+            for v in 0..shape.height {
+                let drop = shape.interp_bits() - COORD_FRAC_BITS;
+                let base = (v as i32) << shape.interp_bits();
+                let ys = (0..shape.cols())
+                    .map(|k| ((table.row_node(k, v).1 << shape.step_log2) + base) >> drop);
+                let want = (ys.clone().min().unwrap(), ys.max().unwrap());
+                assert_eq!(table.row_span(v), want, "row {v}");
+            }
+        }
+        assert_eq!(tables, 200);
     }
 }

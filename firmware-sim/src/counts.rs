@@ -128,11 +128,21 @@ pub struct Session {
     pub tables: u64,
     /// The frames, in order.
     pub frames: Vec<FrameCount>,
-    /// The per-function profile by stage, where the run had one.
-    pub stages: Option<Stages>,
+    /// The per-function profiles by stage, where the run had them: one per profiled range of
+    /// frames (the window frames', and the whole frame's).
+    pub stages: Vec<Stages>,
 }
 
 impl Session {
+    /// The profile whose frames hold a frame of `kind`.
+    pub fn stages_for(&self, kind: &str) -> Option<&Stages> {
+        self.stages.iter().find(|st| {
+            self.frames
+                .iter()
+                .any(|f| f.kind == kind && st.frames.contains(&f.frame))
+        })
+    }
+
     /// The last frame of `kind` with its rows' counts.
     pub fn last(&self, kind: &str) -> Option<&FrameCount> {
         self.frames
@@ -164,7 +174,7 @@ impl fmt::Display for Session {
                 writeln!(f, "rows {} {}", c.frame, rows.join(" "))?;
             }
         }
-        if let Some(s) = &self.stages {
+        for s in &self.stages {
             writeln!(
                 f,
                 "stages frames={}..{} rectify={} costs={} paths={} select={} section={} encode={} other={}",
@@ -222,7 +232,7 @@ pub fn parse(output: &str) -> Result<Session, String> {
                 f.ok_or_else(|| bad("rows of a frame not given before"))?
                     .row_counts = counts;
             }
-            Some("stages") => s.stages = Some(stages(words).map_err(|e| bad(&e))?),
+            Some("stages") => s.stages.push(stages(words).map_err(|e| bad(&e))?),
             _ => {}
         }
     }
@@ -313,7 +323,7 @@ fn stages<'a>(words: impl Iterator<Item = &'a str>) -> Result<Stages, String> {
 /// let f = &s.frames[0];
 /// assert_eq!((f.rows, f.row_max, f.finish, f.encode, f.instructions), (40, 30, 40, 3, 83));
 /// assert_eq!(f.row_counts, [10, 30]);
-/// assert_eq!(s.stages.unwrap().rectify, 7);
+/// assert_eq!(s.stages[0].rectify, 7);
 /// ```
 pub fn with_marks(s: &mut Session, log: &str, profiled: Option<Range<u32>>) -> Result<(), String> {
     let mut counts = Vec::new();
@@ -356,8 +366,37 @@ pub fn with_marks(s: &mut Session, log: &str, profiled: Option<Range<u32>>) -> R
         f.instructions = f.rows + f.finish + f.encode;
     }
     if profiled.is_some() && profiled_any {
-        s.stages = Some(stages);
+        s.stages.push(stages);
     }
+    Ok(())
+}
+
+/// Add the stages of another profiled run's log (`fn COUNT NAME` lines; its marks are the
+/// same run's again, deterministic, and are not read), for the frames `profiled`.
+///
+/// ```
+/// use weldstereo_sim::counts::{add_profile, parse};
+/// let mut s = parse("frame 0 kind=whole calls=4 instructions=0\nframe 1 kind=window calls=4 instructions=0\n").unwrap();
+/// add_profile(&mut s, "0 100\nfn 7 weldstereo_core::rectify::x\nfn 5 memcpy\n", 0..1).unwrap();
+/// let st = s.stages_for("whole").unwrap();
+/// assert_eq!((st.rectify, st.other), (7, 5));
+/// assert!(s.stages_for("window").is_none());
+/// ```
+pub fn add_profile(s: &mut Session, log: &str, profiled: Range<u32>) -> Result<(), String> {
+    let mut stages = Stages {
+        frames: profiled,
+        ..Stages::default()
+    };
+    for line in log.lines() {
+        let mut w = line.split_whitespace();
+        if let (Some("fn"), Some(v)) = (w.next(), w.next().and_then(|v| v.parse::<u64>().ok())) {
+            stages.add(w.next().unwrap_or(""), v);
+        }
+    }
+    if stages.total() == 0 {
+        return Err("the profile log has no `fn` lines".into());
+    }
+    s.stages.push(stages);
     Ok(())
 }
 

@@ -68,6 +68,13 @@ enum Command {
         /// The frames the plugin profiled (`from=`/`to=`), as `A..B`.
         #[arg(long, value_name = "A..B")]
         profiled: Option<String>,
+        /// The plugin's log of another run of the same program profiling other frames (the
+        /// whole frame's), whose stages are added.
+        #[arg(long, value_name = "FILE", requires = "profile_frames")]
+        profile: Option<PathBuf>,
+        /// The frames `--profile` profiled, as `A..B`.
+        #[arg(long, value_name = "A..B", requires = "profile")]
+        profile_frames: Option<String>,
     },
     /// Check a fresh counts file against a shipped one (or another file): the same frames,
     /// each frame's instructions, rows and end within 3 %.
@@ -374,13 +381,22 @@ fn run(cli: Cli, m: &ArgMatches) -> Result<(), String> {
             output,
             marks,
             profiled,
+            profile,
+            profile_frames,
         }) => {
             let text = read(&output)?;
             let mut c = counts::parse(&text).map_err(|e| format!("{}: {e}", output.display()))?;
-            let profiled = profiled.as_deref().map(frames_range).transpose()?;
+            let profiled = profiled
+                .as_deref()
+                .map(|v| frames_range(v, "--profiled"))
+                .transpose()?;
             if let Some(m) = &marks {
                 counts::with_marks(&mut c, &read(m)?, profiled)
                     .map_err(|e| format!("{}: {e}", m.display()))?;
+            }
+            if let (Some(p), Some(frames)) = (&profile, &profile_frames) {
+                counts::add_profile(&mut c, &read(p)?, frames_range(frames, "--profile-frames")?)
+                    .map_err(|e| format!("{}: {e}", p.display()))?;
             }
             print!("{c}");
         }
@@ -405,8 +421,8 @@ fn read(p: &Path) -> Result<String, String> {
 }
 
 /// `A..B` as frame numbers.
-fn frames_range(v: &str) -> Result<std::ops::Range<u32>, String> {
-    let bad = || format!("--profiled: `{v}` is not A..B");
+fn frames_range(v: &str, option: &str) -> Result<std::ops::Range<u32>, String> {
+    let bad = || format!("{option}: `{v}` is not A..B");
     let (a, b) = v.split_once("..").ok_or_else(bad)?;
     Ok(a.parse().map_err(|_| bad())?..b.parse().map_err(|_| bad())?)
 }

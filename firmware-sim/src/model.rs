@@ -196,13 +196,13 @@ fn freeze_row(c: &Session) -> usize {
         .map_or(c.raw.1 / 2, |r| *r as usize)
 }
 
-/// The fractions of a row's instructions that are rectification, the costs and the whole
-/// matcher, from the profile's stages (rows only: the frame's end neither rectifies nor
-/// matches).
-fn row_shares(c: &Session) -> Result<(f64, f64, f64), String> {
+/// The fractions of a row's instructions in frames of `kind` that are rectification, the costs
+/// and the whole matcher, from that kind's profile (the window frames' where the kind has
+/// none; rows only: the frame's end neither rectifies nor matches).
+fn row_shares(c: &Session, kind: &str) -> Result<(f64, f64, f64), String> {
     let st = c
-        .stages
-        .as_ref()
+        .stages_for(kind)
+        .or_else(|| c.stages_for("window"))
         .ok_or("the counts have no stages (the plugin's per-function profile)")?;
     let profiled = c.frames.iter().filter(|f| st.frames.contains(&f.frame));
     let rows: u64 = profiled.map(|f| f.rows).sum();
@@ -221,7 +221,7 @@ fn row_shares(c: &Session) -> Result<(f64, f64, f64), String> {
 fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, String> {
     let secs = |instructions: f64| instructions * b.cycles_per_instruction / (b.cpu_mhz() * 1e6);
     let two = b.cores >= 2 && b.kind == Kind::Cpu;
-    let (rectify, costs, matcher) = row_shares(c)?;
+    let (rectify, costs, matcher) = row_shares(c, &f.kind)?;
     let rows = f
         .row_counts
         .iter()

@@ -10,11 +10,11 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
 #[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 250.0, Some(1.0)),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 195.0, Some(1.0)),
     ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 2_550.0, Some(0.2)),
-    ("a53-dual-1200", "aarch64-unknown-none", "FAIL", 50.0, Some(9.4)),
+    ("a53-dual-1200", "aarch64-unknown-none", "FAIL", 53.0, Some(8.2)),
     ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 36_500.0, None),
-    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 26.0, Some(31.7)),
+    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 26.0, Some(31.6)),
 ];
 
 fn play(name: &str, s: &Setup) -> (Board, Session, Report) {
@@ -279,7 +279,7 @@ fn the_split_moves_stages_between_the_cores_through_a_bounded_fifo() {
         assert_eq!(r.fifo_high_water, Setup::default().fifo_rows);
     }
     // Core 0 rectifies (and computes the costs): the profile's shares of the rows.
-    let st = c.stages.as_ref().unwrap();
+    let st = c.stages_for("window").unwrap();
     assert!(st.rectify > 0 && st.matcher() > st.rectify && st.costs > 0 && st.paths > 0);
     assert!(
         rectify.utilisation[0] < 0.5 * rectify.utilisation[1],
@@ -313,9 +313,39 @@ fn the_shipped_counts_are_one_session_on_each_isa() {
             let f = s.last(kind).unwrap();
             assert_eq!(f.row_counts.len(), s.raw.1, "{kind}");
         }
-        assert!(s.stages.is_some());
+        assert!(s.stages_for("window").is_some() && s.stages_for("whole").is_some());
     }
     // Fewer instructions with NEON than with the DSP words, and fewest of all without either.
     let window = |i: usize| sessions[i].last("window").unwrap().instructions;
     assert!(window(1) < window(0) && window(0) < window(2));
+}
+
+/// A two-core split shares each frame kind's rows by that kind's own profile: the whole frame's
+/// core 1 takes its rows' share past rectification in the whole frame's profile, plus the end.
+#[test]
+fn each_frame_kind_is_split_by_its_own_profile() {
+    let s = Setup {
+        fps: 1.0,
+        split: Split::Rectify,
+        ..Setup::default()
+    };
+    let (b, c, r) = play("a53-dual-1200", &s);
+    let whole = c.last("whole").unwrap();
+    let (own, window) = (
+        c.stages_for("whole").unwrap(),
+        c.stages_for("window").unwrap(),
+    );
+    assert_ne!(own, window);
+    let past = |rectify: u64| {
+        let rows = whole.rows as f64;
+        rows * (1.0 - rectify as f64 / rows) + (whole.finish + whole.encode) as f64
+    };
+    let ms = |n: f64| n * b.cycles_per_instruction / (b.clock_mhz * 1e3);
+    let figures = r.frames.iter().find(|f| f.kind == "whole").unwrap();
+    assert!(
+        (figures.busy_ms - ms(past(own.rectify))).abs() < 1e-6,
+        "{} against {}",
+        figures.busy_ms,
+        ms(past(own.rectify))
+    );
 }
