@@ -178,23 +178,35 @@ impl<'a> Select<'a> {
             self.right_cost.get_mut(start..start + num),
             self.right_disp.get_mut(start..start + num),
         );
-        let (best, mut disp) = match whole {
+        let scan = match whole {
             (Some(all), Some(rc), Some(rd)) if crate::BLOCKS && num.is_multiple_of(LANES) => {
                 // A pixel whose every disparity lands in the image needs no range mask.
-                let scan = if valid == num {
+                Some(if valid == num {
                     scan_pixel::<false>(all, valid as u16, rc, rd)
                 } else {
                     scan_pixel::<true>(all, valid as u16, rc, rd)
-                };
-                if scan.cost == u16::MAX {
-                    // Saturated or no costs: the general path's tie rules, nothing to fold.
-                    choose(&self.cfg, self.multiplier, s, scan.cost)
-                } else {
-                    let is_unique = scan.unique(self.cfg.uniqueness_percent, self.multiplier);
-                    refine(&self.cfg, s, scan.best, scan.cost, is_unique)
-                }
+                })
             }
-            _ => {
+            (Some(all), Some(rc), Some(rd)) if valid == num => {
+                crate::lanes::select_pass(all, rc, rd).map(|[least, second, first]| {
+                    let (cost, best, rival) = pick_lanes(&least, &second, &first);
+                    Scan {
+                        best: usize::from(best),
+                        cost,
+                        rival,
+                    }
+                })
+            }
+            _ => None,
+        };
+        let (best, mut disp) = match scan {
+            // Saturated or no costs: the general path's tie rules, nothing to fold.
+            Some(scan) if scan.cost == u16::MAX => choose(&self.cfg, self.multiplier, s, scan.cost),
+            Some(scan) => {
+                let is_unique = scan.unique(self.cfg.uniqueness_percent, self.multiplier);
+                refine(&self.cfg, s, scan.best, scan.cost, is_unique)
+            }
+            None => {
                 let range = start..start + valid;
                 let (rc, rd) = (
                     self.right_cost.get_mut(range.clone()),
@@ -665,14 +677,25 @@ fn scan_pixel<const MASKED: bool>(s: &[u16], valid: u16, rc: &mut [u16], rd: &mu
 // Out of line: inlined after the block loop, the compiler unpacks the lanes into scalars.
 #[inline(never)]
 fn pick(least: &[u16; LANES], second: &[u16; LANES], first: &[u16; LANES]) -> (u16, u16, u16) {
+    pick_lanes(least, second, first)
+}
+
+/// [`pick`] over `N` lanes (a power of two, at least 4 so that at most one index of a lane is
+/// within one step of the winner).
+#[inline(always)]
+fn pick_lanes<const N: usize>(
+    least: &[u16; N],
+    second: &[u16; N],
+    first: &[u16; N],
+) -> (u16, u16, u16) {
     let cost = fold_min(least);
-    let mut at = [0u16; LANES];
-    for i in 0..LANES {
+    let mut at = [0u16; N];
+    for i in 0..N {
         at[i] = first[i] | !0u16.wrapping_sub(u16::from(least[i] == cost));
     }
     let best = fold_min(&at);
-    let mut rivals = [0u16; LANES];
-    for i in 0..LANES {
+    let mut rivals = [0u16; N];
+    for i in 0..N {
         // |first - best| <= 1 as one unsigned comparison.
         let near = first[i].wrapping_sub(best).wrapping_add(1) <= 2;
         let near = 0u16.wrapping_sub(u16::from(near));
@@ -875,9 +898,9 @@ fn lane_index(start: u16) -> [u16; LANES] {
 
 /// The smallest lane, folded as a tree of halves (which compiles to vector minima).
 #[inline(always)]
-fn fold_min<T: Copy + Ord>(m: &[T; LANES]) -> T {
+fn fold_min<T: Copy + Ord, const N: usize>(m: &[T; N]) -> T {
     let mut v = *m;
-    let mut half = LANES / 2;
+    let mut half = N / 2;
     while half > 0 {
         for i in 0..half {
             v[i] = v[i].min(v[i + half]);
@@ -1082,6 +1105,15 @@ pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
         let limit = least.saturating_add((next() % 8) as u16);
         let scanned = crate::lanes::words::scan(s, target, limit);
         if a != Some(b) || c1 != c2 || d1 != d2 || scanned != Some(scan_blocks(s, target, limit)) {
+            return Err(round);
+        }
+        // The four-lane pass against the sixteen-lane one, both folding into the right view.
+        let (mut c3, mut d3, mut c4, mut d4) = (cost, disp, cost, disp);
+        let four = crate::lanes::words::select_pass(s, &mut c3[..n], &mut d3[..n]);
+        let four = four.map(|[l, s, f]| pick_lanes(&l, &s, &f));
+        let sixteen = scan_pixel::<false>(s, n as u16, &mut c4[..n], &mut d4[..n]);
+        if four != Some((sixteen.cost, sixteen.best as u16, sixteen.rival)) || c3 != c4 || d3 != d4
+        {
             return Err(round);
         }
     }

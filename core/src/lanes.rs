@@ -71,6 +71,21 @@ pub(crate) fn scan(s: &[u16], cost: u16, limit: u16) -> Option<(usize, usize, us
     }
 }
 
+/// `disparity::scan_pixel`'s pass (unmasked) in the target's lanes, four lanes in two words:
+/// fold one left pixel's costs `s` into the right view's best `(cost, disp)` as
+/// [`update_right`] does, and give each lane's least, the least of its other entries and the
+/// first index of its least (lane `i` holds the indices `i, i + 4, ..`), for
+/// `disparity::pick_lanes`. `None` where the target has no such form or the lengths differ or
+/// are not a multiple of 4 (nothing is written then).
+#[inline(always)]
+pub(crate) fn select_pass(s: &[u16], cost: &mut [u16], disp: &mut [u16]) -> Option<[[u16; 4]; 3]> {
+    if WORDS {
+        words::select_pass(s, cost, disp)
+    } else {
+        None
+    }
+}
+
 /// The census costs of one left pixel in the target's lanes, four disparities a word:
 /// `out[j] = popcount(l ^ right[j]) + min(|lp - rp[j]| >> shift, cap)` for the first
 /// `m = min(lengths) / 4 * 4` entries (the caller's costs fit a byte: at most 32 bits plus
@@ -283,6 +298,12 @@ pub(crate) mod words {
         ) -> (u32, u32) {
             (ge_pick16(a, b, x, y), ge_pick16(a, b, z, w))
         }
+
+        /// [`ge_pick16`] with three selections from the same comparison.
+        #[inline(always)]
+        pub(crate) fn ge_pick16x3(a: u32, b: u32, picks: [(u32, u32); 3]) -> [u32; 3] {
+            picks.map(|(x, y)| ge_pick16(a, b, x, y))
+        }
     }
 
     /// The lane operations as single DSP instructions.
@@ -426,15 +447,34 @@ pub(crate) mod words {
             }
             (r, q)
         }
+
+        /// [`ge_pick16`] with three selections from the same comparison.
+        #[inline(always)]
+        pub(crate) fn ge_pick16x3(a: u32, b: u32, picks: [(u32, u32); 3]) -> [u32; 3] {
+            let [(x, y), (z, w), (u, v)] = picks;
+            let (r, q, t): (u32, u32, u32);
+            // SAFETY: as `ge_pick16x2`: USUB16 then three SELs on its flags, registers only;
+            // each result is written before the later SELs read their inputs, so none is a
+            // `lateout`.
+            unsafe {
+                core::arch::asm!("usub16 {r}, {a}, {b}", "sel {r}, {x}, {y}", "sel {q}, {z}, {w}",
+                    "sel {t}, {u}, {v}", r = out(reg) r, q = out(reg) q, t = out(reg) t,
+                    a = in(reg) a, b = in(reg) b, x = in(reg) x, y = in(reg) y, z = in(reg) z,
+                    w = in(reg) w, u = in(reg) u, v = in(reg) v, options(pure, nomem, nostack));
+            }
+            [r, q, t]
+        }
     }
 
     #[cfg(all(target_arch = "arm", target_abi = "eabihf", target_os = "none"))]
     use dsp::{
-        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick8, min8, qadd8, sub8, sum8,
+        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick16x3, ge_pick8, min8, qadd8,
+        sub8, sum8,
     };
     #[cfg(not(all(target_arch = "arm", target_abi = "eabihf", target_os = "none")))]
     use portable::{
-        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick8, min8, qadd8, sub8, sum8,
+        absdiff8, add_even8, add_odd8, ge_pick16, ge_pick16x2, ge_pick16x3, ge_pick8, min8, qadd8,
+        sub8, sum8,
     };
 
     /// The smallest of a word's four lanes.
@@ -577,6 +617,54 @@ pub(crate) mod words {
             index = index.wrapping_add(INDEX_STEP);
         }
         Some(half_min(least))
+    }
+
+    /// `lanes::select_pass`: the pass four lanes at a time, two words of two `u16` lanes
+    /// each (words A and B hold indices `4j, 4j + 1` and `4j + 2, 4j + 3`).
+    pub(crate) fn select_pass(
+        s: &[u16],
+        cost: &mut [u16],
+        disp: &mut [u16],
+    ) -> Option<[[u16; 4]; 3]> {
+        let n = s.len();
+        if !n.is_multiple_of(4) || cost.len() != n || disp.len() != n {
+            return None;
+        }
+        let (sp, cp, dp) = (s.as_ptr(), cost.as_mut_ptr(), disp.as_mut_ptr());
+        let (mut least, mut second, mut first) = ([u32::MAX; 2], [u32::MAX; 2], [u32::MAX; 2]);
+        // Word A's lanes, then word B's, each in its own pass: the state of one word's lanes
+        // stays in registers on Thumb-2 (both words' at once spilled a third of the loop).
+        for h in 0..2 {
+            let (mut l, mut sec, mut f) = (u32::MAX, u32::MAX, u32::MAX);
+            let mut index = INDEX.wrapping_add(h as u32 * INDEX_STEP);
+            for at in (2 * h..n).step_by(4) {
+                // SAFETY: `at + 2 <= n` (`n` a multiple of 4, `at` at most `n - 2`), the length
+                // of all three slices (checked above); `cost` and `disp` are borrowed mutably,
+                // so nothing aliases.
+                let v = unsafe {
+                    let (v, c, d) = (pair(sp, at), pair(cp, at), pair(dp, at));
+                    let (c, d) = ge_pick16x2(v, c, (c, v), (d, index));
+                    put_pair(cp, at, c);
+                    put_pair(dp, at, d);
+                    v
+                };
+                // A new least pushes the old one into `sec`; otherwise `sec` takes the
+                // smaller of itself and `v`.
+                let kept = ge_pick16(v, sec, sec, v);
+                [sec, f, l] = ge_pick16x3(v, l, [(kept, l), (f, index), (l, v)]);
+                index = index.wrapping_add(2 * INDEX_STEP);
+            }
+            (least[h], second[h], first[h]) = (l, sec, f);
+        }
+        let lanes = |w: [u32; 2]| {
+            [
+                w[0] as u16,
+                (w[0] >> 16) as u16,
+                w[1] as u16,
+                (w[1] >> 16) as u16,
+            ]
+        };
+        Some([lanes(least), lanes(second), lanes(first)])
     }
 
     /// [`super::scan`] two disparities a word.
