@@ -650,8 +650,17 @@ fn by_pixel(
         if ok == 0 {
             c.fill(max_cost);
         } else if invalid > 0 {
-            for (d, cost) in c.iter_mut().enumerate() {
-                if x.checked_sub(min + d).is_some_and(is_invalid) {
+            // Disparity `d` lands on right pixel `x - min - d`: the right row backwards from
+            // `x - min`; disparities past either end of the row land nowhere.
+            let top = (x + 1).saturating_sub(min);
+            let past = top.saturating_sub(right.len());
+            let end = top - past;
+            let reach = c.len().saturating_sub(past);
+            let lands = right
+                .get(end.saturating_sub(reach)..end)
+                .unwrap_or_default();
+            for (cost, &v) in c.iter_mut().skip(past).zip(lands.iter().rev()) {
+                if v == 0 {
                     *cost = max_cost;
                 }
             }
@@ -798,6 +807,43 @@ impl<'a> Masks<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `by_pixel` against its definition, disparity by disparity, on random validity rows.
+    #[test]
+    fn by_pixel_marks_each_disparity_that_lands_on_an_invalid_pixel() {
+        let mut next = crate::selftest::xorshift(3);
+        for _ in 0..3000 {
+            let width = 1 + next() as usize % 40;
+            let (min, num) = (next() as usize % 6, 1 + next() as usize % 20);
+            let first = next() as usize % width;
+            let mut left = [0u8; 40];
+            let mut right = [0u8; 40];
+            for v in left.iter_mut().chain(right.iter_mut()) {
+                *v = u8::from(!next().is_multiple_of(5));
+            }
+            let (left, right) = (&left[..width], &right[..width]);
+            let mut costs = [0u8; 40 * 20];
+            let costs = &mut costs[..(width - first) * num];
+            costs.iter_mut().for_each(|c| *c = next() as u8 % 100);
+            let mut want = [0u8; 40 * 20];
+            let want = &mut want[..costs.len()];
+            want.copy_from_slice(costs);
+            for (i, c) in want.chunks_exact_mut(num).enumerate() {
+                let x = first + i;
+                for (d, cost) in c.iter_mut().enumerate() {
+                    let lands = x.checked_sub(min + d).and_then(|xr| right.get(xr));
+                    if left[x] == 0 || lands == Some(&0) {
+                        *cost = 200;
+                    }
+                }
+            }
+            super::by_pixel(left, right, costs, (min, num), 200, first);
+            assert_eq!(
+                costs, want,
+                "width {width} min {min} num {num} first {first}"
+            );
+        }
+    }
 
     /// Invalidation by disparity is invalidation by pixel, transposed.
     #[test]
