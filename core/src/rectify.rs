@@ -741,6 +741,11 @@ pub struct RectifiedRow<'r> {
     pub left_valid: &'r [u8],
     /// As `left_valid`, for the right image.
     pub right_valid: &'r [u8],
+    /// The columns of `left` that were computed: outside them it is black (`0`) and invalid.
+    /// All of them (`0..width`) unless the rectifier was told to compute fewer
+    /// ([`StereoRectifier::set_columns`], [`StereoRectifier::set_left_rows`]); empty for a
+    /// row whose left view was not computed.
+    pub left_columns: core::ops::Range<usize>,
 }
 
 /// Rectifies a raw stereo pair row by row.
@@ -972,13 +977,16 @@ impl<'a> StereoRectifier<'a> {
             }
             let p = &mut self.parts;
             let columns = self.columns.clone();
-            if self.left_rows.contains(&v) {
+            let width = p.left.out.len();
+            let left_columns = if self.left_rows.contains(&v) {
                 let at = (v, span.first.0);
                 p.left
                     .rectify(&self.left_table, at, self.arrived, columns.clone());
+                columns.start.min(width)..columns.end.min(width)
             } else {
                 p.left.clear();
-            }
+                0..0
+            };
             if self.right_rows.contains(&v) {
                 let at = (v, span.first.1);
                 p.right
@@ -992,6 +1000,7 @@ impl<'a> StereoRectifier<'a> {
                 right: &*p.right.out,
                 left_valid: &*p.left.valid,
                 right_valid: &*p.right.valid,
+                left_columns,
             });
             self.next_out += 1;
             self.next_span = None;

@@ -10,7 +10,7 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
 #[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 190.0, Some(1.1)),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 240.0, Some(1.1)),
     ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 2_500.0, Some(0.2)),
     ("a53-dual-1200", "aarch64-unknown-none", "FAIL", 53.0, Some(8.2)),
     ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 36_500.0, None),

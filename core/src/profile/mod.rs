@@ -237,6 +237,32 @@ impl PoolTracker {
     /// assert_eq!((p.column, p.travel), (24.5, Travel::BeadBelow));
     /// ```
     pub fn push_pixels(&mut self, row: &[u8], level: u8, raised: u32, min_bright: u32) {
+        self.push_pixels_in(row, 0..row.len(), level, raised, min_bright);
+    }
+
+    /// [`push_pixels`](Self::push_pixels) of a row that is black (`0`) outside `columns`: only
+    /// those are summed, to the same result (a black pixel is pool-bright only at level 0,
+    /// where every column is summed).
+    ///
+    /// ```
+    /// use weldstereo_core::profile::PoolTracker;
+    /// let mut row = [0u8; 64];
+    /// row[20..30].fill(250);
+    /// let (mut a, mut b) = (PoolTracker::default(), PoolTracker::default());
+    /// for _ in 0..8 {
+    ///     a.push_pixels(&row, 200, 0, 4);
+    ///     b.push_pixels_in(&row, 16..40, 200, 0, 4);
+    /// }
+    /// assert_eq!(a.finish(), b.finish());
+    /// ```
+    pub fn push_pixels_in(
+        &mut self,
+        row: &[u8],
+        columns: core::ops::Range<usize>,
+        level: u8,
+        raised: u32,
+        min_bright: u32,
+    ) {
         if let Some(c) = self.centre() {
             let at = (libm::roundf(c.max(0.0)) as usize).min(row.len().saturating_sub(1));
             let near = row.get(at.saturating_sub(1)..(at + 2).min(row.len()));
@@ -248,14 +274,16 @@ impl PoolTracker {
                 self.on_centre();
             }
         }
+        let columns = if level == 0 { 0..row.len() } else { columns };
         // Summed in integers (exact), then converted once: the same f64 as summing in f64
         // (every partial sum is an integer below 2^53), without a software double add per
         // pixel on boards whose FPU is single precision.
         let (mut bright, mut sum) = (0u32, 0u64);
-        for (u, &p) in row.iter().enumerate() {
+        let (first, end) = (columns.start, columns.end.min(row.len()));
+        for (u, &p) in row.get(first..end).unwrap_or_default().iter().enumerate() {
             if p >= level {
                 bright += 1;
-                sum += u as u64;
+                sum += (first + u) as u64;
             }
         }
         self.push_row(bright, sum as f64, raised, min_bright);

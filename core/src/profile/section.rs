@@ -496,8 +496,21 @@ impl Scene {
         v: usize,
         disp: Option<&dyn Disparities>,
     ) {
+        self.track_row_in(tracker, (row, 0..row.len()), v, disp);
+    }
+
+    /// [`track_row`](Self::track_row) of a row black outside `columns`
+    /// ([`PoolTracker::push_pixels_in`]).
+    pub fn track_row_in(
+        &self,
+        tracker: &mut PoolTracker,
+        (row, columns): (&[u8], Range<usize>),
+        v: usize,
+        disp: Option<&dyn Disparities>,
+    ) {
         let raised = disp.map_or(0, |d| self.raised(row, v, d));
-        tracker.push_pixels(row, self.cfg.pool_level, raised, self.cfg.pool_min_px);
+        let (level, min) = (self.cfg.pool_level, self.cfg.pool_min_px);
+        tracker.push_pixels_in(row, columns, level, raised, min);
     }
 
     /// Pixels of rectified row `v` that are not pool-bright and stand clearly above the plate.
@@ -1200,9 +1213,17 @@ impl<'a> FrameSection<'a> {
 
     /// Rectified left row `v` (rows in order from 0).
     pub fn push_left(&mut self, v: usize, row: &[u8]) {
+        self.push_left_in(v, row, 0..row.len());
+    }
+
+    /// [`push_left`](Self::push_left) of a row black outside `columns` (the rectifier's
+    /// [`RectifiedRow::left_columns`](crate::rectify::RectifiedRow::left_columns)).
+    pub fn push_left_in(&mut self, v: usize, row: &[u8], columns: Range<usize>) {
         let width = self.scene.size.0;
         match &mut self.waiting {
-            None => self.scene.track_row(&mut self.tracker, row, v, None),
+            None => self
+                .scene
+                .track_row_in(&mut self.tracker, (row, columns), v, None),
             Some((rows, tags)) => {
                 let k = waiting_slot(rows.len(), width, v);
                 if let (Some(slot), Some(tag)) =

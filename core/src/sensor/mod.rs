@@ -988,7 +988,8 @@ fn push_rectified(work: &mut Work<'_>, failed: &mut Option<RowError>, r: &Rectif
 
 impl BandWork<'_> {
     fn push(&mut self, r: &RectifiedRow<'_>, failed: &mut Option<RowError>) {
-        self.section.push_left(r.y as usize, r.left);
+        self.section
+            .push_left_in(r.y as usize, r.left, r.left_columns.clone());
         if !self.plan.rows.contains(&(r.y as usize)) {
             return;
         }
