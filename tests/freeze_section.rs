@@ -140,7 +140,7 @@ fn whole_frame_of(above: bool, left: &dyn Fn(usize) -> Vec<u8>, buffers: &mut Bu
     let disp = FrameDisparities::new(&values, W);
     let mut tracker = PoolTracker::default();
     for v in 0..H {
-        scene.track_row(&mut tracker, &left(v), v, Some(&disp));
+        scene.track_row(&mut tracker, (&left(v), 0..W), v, Some(&disp));
     }
     let mut direction = SLANTED;
     scene.finish(
@@ -378,7 +378,7 @@ fn settings_out_of_range_give_flags_not_panics() {
     let mut tracker = PoolTracker::default();
     let base = scene();
     for v in 0..H {
-        base.track_row(&mut tracker, &left_row(v, false), v, Some(&disp));
+        base.track_row(&mut tracker, (&left_row(v, false), 0..W), v, Some(&disp));
     }
     for (spacing, slab, behind) in [
         (0.0, 1.0, 2.0),

@@ -651,17 +651,7 @@ impl Sampler<'_> {
             let x0 = (xs >> COORD_FRAC_BITS) as usize;
             let fx = xs & mask;
             let fy = (y >> drop) & mask;
-            let pair = |row: &[u8]| match row.get(x0..x0 + 2) {
-                Some(&[a, b]) => {
-                    let (a, b) = (i32::from(a), i32::from(b));
-                    (a << COORD_FRAC_BITS) + (b - a) * fx
-                }
-                _ => 0,
-            };
-            let (t, b) = (pair(top), pair(bottom));
-            let value = ((t << COORD_FRAC_BITS) + (b - t) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
-                >> (2 * COORD_FRAC_BITS);
-            *o = value.clamp(0, 255) as u8;
+            *o = mix(blend(top, x0, fx), blend(bottom, x0, fx), fy);
             x += step_x;
             y += step_y;
         }
@@ -690,22 +680,31 @@ impl Sampler<'_> {
                 bottom: self.row(y1),
             };
         }
-        let blend = |row: &[u8]| {
-            let (a, b) = match row.get(x0..x0 + 2) {
-                Some(&[a, b]) => (i32::from(a), i32::from(b)),
-                _ => (
-                    i32::from(row.get(x0).copied().unwrap_or(0)),
-                    i32::from(row.get(x0 + 1).copied().unwrap_or(0)),
-                ),
-            };
-            (a << COORD_FRAC_BITS) + (b - a) * fx
-        };
-        let (top, bottom) = (blend(rows.top), blend(rows.bottom));
-        let value =
-            ((top << COORD_FRAC_BITS) + (bottom - top) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
-                >> (2 * COORD_FRAC_BITS);
-        (value.clamp(0, 255) as u8, u8::from(inside))
+        let value = mix(blend(rows.top, x0, fx), blend(rows.bottom, x0, fx), fy);
+        (value, u8::from(inside))
     }
+}
+
+/// Pixels `x0` and `x0 + 1` of `row` blended by `fx` (1/256), in 1/256 of a grey level; a pixel
+/// past the row's end counts as 0.
+#[inline(always)]
+fn blend(row: &[u8], x0: usize, fx: i32) -> i32 {
+    let (a, b) = match row.get(x0..x0 + 2) {
+        Some(&[a, b]) => (i32::from(a), i32::from(b)),
+        _ => (
+            i32::from(row.get(x0).copied().unwrap_or(0)),
+            i32::from(row.get(x0 + 1).copied().unwrap_or(0)),
+        ),
+    };
+    (a << COORD_FRAC_BITS) + (b - a) * fx
+}
+
+/// Two rows' [`blend`]s mixed by `fy` (1/256) and rounded to a grey level.
+#[inline(always)]
+fn mix(top: i32, bottom: i32, fy: i32) -> u8 {
+    let value = ((top << COORD_FRAC_BITS) + (bottom - top) * fy + (1 << (2 * COORD_FRAC_BITS - 1)))
+        >> (2 * COORD_FRAC_BITS);
+    value.clamp(0, 255) as u8
 }
 
 /// A run's first source coordinates and their step per pixel, in the table's interpolation

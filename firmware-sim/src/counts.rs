@@ -327,19 +327,10 @@ fn stages<'a>(words: impl Iterator<Item = &'a str>) -> Result<Stages, String> {
 /// ```
 pub fn with_marks(s: &mut Session, log: &str, profiled: Option<Range<u32>>) -> Result<(), String> {
     let mut counts = Vec::new();
-    let mut stages = Stages {
-        frames: profiled.clone().unwrap_or(0..0),
-        ..Stages::default()
-    };
-    let mut profiled_any = false;
     for (i, line) in log.lines().enumerate() {
         let mut w = line.split_whitespace();
         match (w.next(), w.next().and_then(|v| v.parse::<u64>().ok())) {
-            (Some("total"), Some(_)) => {}
-            (Some("fn"), Some(v)) => {
-                stages.add(w.next().unwrap_or(""), v);
-                profiled_any = true;
-            }
+            (Some("total" | "fn"), Some(_)) => {}
             (Some(_), Some(v)) => counts.push(v),
             _ => return Err(format!("marker log line {}: {line}", i + 1)),
         }
@@ -365,14 +356,16 @@ pub fn with_marks(s: &mut Session, log: &str, profiled: Option<Range<u32>>) -> R
         }
         f.instructions = f.rows + f.finish + f.encode;
     }
-    if profiled.is_some() && profiled_any {
-        s.stages.push(stages);
+    if let Some(frames) = profiled {
+        // A run without the per-function profile has no `fn` lines: no stages then.
+        let _ = add_profile(s, log, frames);
     }
     Ok(())
 }
 
-/// Add the stages of another profiled run's log (`fn COUNT NAME` lines; its marks are the
-/// same run's again, deterministic, and are not read), for the frames `profiled`.
+/// Add the stages of a profiled run's log for the frames `profiled`: its `fn COUNT NAME` lines
+/// (other lines are not read, so the log may be another run's of the same program, whose marks
+/// are the same again). An error, and no stages, for a log without them.
 ///
 /// ```
 /// use weldstereo_sim::counts::{add_profile, parse};

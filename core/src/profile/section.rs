@@ -486,22 +486,10 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Feed rectified left row `v` to the pool tracker. `disp` gives the row's disparities
-    /// when the bead's side is to be found (pixels standing above the plate); `None` when it
-    /// is known already.
+    /// Feed rectified left row `v` to the pool tracker, a row black outside `columns`
+    /// ([`PoolTracker::push_pixels_in`]). `disp` gives the row's disparities when the bead's
+    /// side is to be found (pixels standing above the plate); `None` when it is known already.
     pub fn track_row(
-        &self,
-        tracker: &mut PoolTracker,
-        row: &[u8],
-        v: usize,
-        disp: Option<&dyn Disparities>,
-    ) {
-        self.track_row_in(tracker, (row, 0..row.len()), v, disp);
-    }
-
-    /// [`track_row`](Self::track_row) of a row black outside `columns`
-    /// ([`PoolTracker::push_pixels_in`]).
-    pub fn track_row_in(
         &self,
         tracker: &mut PoolTracker,
         (row, columns): (&[u8], Range<usize>),
@@ -1223,7 +1211,7 @@ impl<'a> FrameSection<'a> {
         match &mut self.waiting {
             None => self
                 .scene
-                .track_row_in(&mut self.tracker, (row, columns), v, None),
+                .track_row(&mut self.tracker, (row, columns), v, None),
             Some((rows, tags)) => {
                 let k = waiting_slot(rows.len(), width, v);
                 if let (Some(slot), Some(tag)) =
@@ -1262,7 +1250,9 @@ impl<'a> FrameSection<'a> {
             v,
             shift: self.store.shift,
         };
-        self.scene.track_row(&mut self.tracker, left, v, Some(&one));
+        let all = 0..left.len();
+        self.scene
+            .track_row(&mut self.tracker, (left, all), v, Some(&one));
         self.hold_rings(v);
         Ok(())
     }
