@@ -152,6 +152,21 @@ HOLDOUT5.update({
     "M6": ("undersize-run", {"seed": 9906, "rig.distance_mm": 172.0, "rig.elevation_deg": 58.0}),
 })
 
+# Sessions whose standoff drifts (2026-12-22): the rig rises or sinks at a steady rate, as over
+# a plate tilted 5-10 degrees along the weld at 6 mm/s. Written before the window frames' plate
+# refit was built, to judge it: run with `--frames 40 --lead-in 2`, long enough for the plate
+# to move the band's worth of a height tolerance several times over.
+DRIFT = {
+    "D1": ("bead-on-plate", {"seed": 9951, "rig.standoff_drift_mm_s": 0.6}),
+    "D2": ("undercut", {"seed": 9952, "rig.standoff_drift_mm_s": -0.6}),
+    "D3": ("fillet-lap", {"seed": 9953, "rig.standoff_drift_mm_s": 0.5}),
+    "D4": ("bead-on-plate", {"seed": 9954, "rig.standoff_drift_mm_s": -1.0,
+                             "rig.elevation_deg": 60.0, "bead.width_mm": 7.0}),
+    "D5": ("undersize-run", {"seed": 9955, "rig.standoff_drift_mm_s": 0.8}),
+    "D6": ("fillet-lap", {"seed": 9956, "rig.standoff_drift_mm_s": -0.8,
+                          "rig.azimuth_deg": 6.0, "bead.leg_horizontal_mm": 6.5}),
+}
+
 MEASURES = ["width_mm", "height_mm", "toe_left_deg", "toe_right_deg", "undercut_left_mm",
             "undercut_right_mm"]
 FILLET = ["throat_mm", "convexity_mm"]
@@ -204,15 +219,27 @@ def scene_file(exe, preset, overrides, tmp):
     return dump(scene)
 
 
-def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0, lead_out=0):
+def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0, lead_out=0,
+            cache=None):
+    render, exe = exe
     d = os.path.join(tmp, name)
     os.makedirs(d, exist_ok=True)
-    path = os.path.join(d, "scene.toml")
-    with open(path, "w") as f:
-        f.write(scene_file(exe, preset, overrides, tmp))
-    rec = os.path.join(d, "rec")
-    subprocess.run([exe, "synth", "--scene", path, "--frames", str(frames + lead_in + lead_out), "--out", rec],
-                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    text = scene_file(render, preset, overrides, tmp)
+    total = frames + lead_in + lead_out
+    # A cached recording is reused only for the same scene and frame count.
+    rec_dir = os.path.join(cache, name) if cache else d
+    rec = os.path.join(rec_dir, "rec")
+    stamp = os.path.join(rec_dir, "rendered.toml")
+    wanted = f"# frames {total}\n{text}"
+    if not (cache and os.path.exists(stamp) and open(stamp).read() == wanted):
+        os.makedirs(rec_dir, exist_ok=True)
+        path = os.path.join(rec_dir, "scene.toml")
+        with open(path, "w") as f:
+            f.write(text)
+        subprocess.run([render, "synth", "--scene", path, "--frames", str(total), "--out", rec],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        with open(stamp, "w") as f:
+            f.write(wanted)
     out = os.path.join(d, "out")
     subprocess.run([exe, "run", "--source", f"frames:{rec}", "--out", out, *run_args], check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -247,7 +274,7 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", default="fresh",
                     choices=["fresh", "tune", "holdout", "holdout2", "holdout3", "holdout4",
-                             "holdout5"],
+                             "holdout5", "drift"],
                     help="fresh sessions (the default), the tuning sessions or a held-out set")
     ap.add_argument("--only", nargs="*", help="session names to run")
     ap.add_argument("--lead-in", type=int, default=0,
@@ -256,25 +283,30 @@ def main():
     ap.add_argument("--lead-out", type=int, default=0,
                     help="frames rendered after the scored ones, not scored: the frames a weld "
                          "that goes on gives a median centred on each frame")
+    ap.add_argument("--render-exe", help="the weldstereo that renders the sessions (default: "
+                    "--exe), so a build without a newer scene key can be measured on them")
+    ap.add_argument("--cache", help="keep the rendered sessions in this folder and reuse them "
+                    "(the same scene and frame count) on the next run")
     ap.add_argument("--run-arg", action="append", default=[],
                     help="an argument for `run` (repeat for more), e.g. --run-arg=--whole")
     a = ap.parse_args()
     if a.set != "fresh":
         chosen = {"tune": TUNE, "holdout": HOLDOUT, "holdout2": HOLDOUT2,
                   "holdout3": HOLDOUT3, "holdout4": HOLDOUT4,
-                  "holdout5": HOLDOUT5}[a.set]
+                  "holdout5": HOLDOUT5, "drift": DRIFT}[a.set]
         SESSIONS.clear()
         SESSIONS.update(chosen)
     names = a.only or list(SESSIONS)
     tol = {}
     with tempfile.TemporaryDirectory() as tmp:
         # Presets first, so parallel sessions do not render the same one twice.
+        render = a.render_exe or a.exe
         for preset in {SESSIONS[n][0] for n in names}:
-            scene_file(a.exe, preset, {}, tmp)
+            scene_file(render, preset, {}, tmp)
         with ThreadPoolExecutor(a.jobs) as pool:
             results = list(pool.map(
-                lambda n: session(a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg, a.lead_in,
-                                  a.lead_out),
+                lambda n: session((render, a.exe), n, *SESSIONS[n], a.frames, tmp, a.run_arg,
+                                  a.lead_in, a.lead_out, a.cache),
                 names))
     print(f"{len(names)} sessions of {a.frames} frames after {a.lead_in} lead-in and before "
           f"{a.lead_out} lead-out; within = share of frames within tolerance (unmeasured frames "

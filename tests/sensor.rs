@@ -1,6 +1,7 @@
 //! The core weld sensor end to end on the synthetic camera: raw rows in, wire messages out;
 //! the same messages when an outside matcher (the core's own, standing in for an FPGA) gives
-//! the disparity rows; its typed configuration errors; a far rig whose plate disparity is past
+//! the disparity rows, and when a camera interface crops each frame to the rows it reads; its
+//! typed configuration errors; a far rig whose plate disparity is past
 //! the remap nodes' +-512 px; the median centred on each frame: a stretch of defects reported
 //! where it is, every report given out once and in order, a window of one frame at once.
 
@@ -193,6 +194,66 @@ fn an_outside_matcher_gives_the_same_messages() {
             Profile::decode(b)
         );
     }
+}
+
+/// A camera interface that crops each frame to the rows the sensor reads: the others are
+/// skipped, not pushed. The messages now due, with the frame's kind and rows skipped.
+fn cropped_frame(
+    sensor: &mut WeldSensor<'_>,
+    l: &Grey,
+    r: &Grey,
+    f: usize,
+) -> (Option<Vec<u8>>, usize) {
+    let mut frame = sensor.start_frame(stamp(f));
+    let needed = frame.raw_rows_needed();
+    let mut skipped = 0;
+    for y in 0..l.height {
+        if needed.contains(&y) {
+            frame.push_row(l.row(y), r.row(y)).unwrap();
+        } else {
+            frame.skip_row().unwrap();
+            skipped += 1;
+        }
+    }
+    // A row the frame reads is refused, and so is a row past the frame's end.
+    assert!(frame.skip_row().is_err());
+    (frame.finish().map(|r| encode(&r.profile)), skipped)
+}
+
+#[test]
+fn a_feed_cropped_to_the_rows_needed_gives_the_same_messages() {
+    let (rig, frames, _) = session("bead-on-plate", 8, |_| {});
+    let own = messages(&rig, &frames);
+    let mut parts = SensorParts::new(&rig.calib, &ProfileSettings::default()).unwrap();
+    let mut sensor = parts.sensor().unwrap();
+    let (mut cropped, mut skipped) = (Vec::new(), Vec::new());
+    for (f, (l, r)) in frames.iter().enumerate() {
+        let (m, s) = cropped_frame(&mut sensor, l, r, f);
+        cropped.extend(m);
+        skipped.push((sensor.last_kind(), s));
+    }
+    while let Some(rep) = sensor.flush() {
+        cropped.push(encode(&rep.profile));
+    }
+    assert_eq!(cropped, own);
+    // Window frames skip most rows; no other frame skips any.
+    for (kind, s) in skipped {
+        match kind {
+            FrameKind::Window => assert!(s > frames[0].0.height / 2, "{s} rows skipped"),
+            _ => assert_eq!(s, 0, "{kind:?}"),
+        }
+    }
+    // A row the frame reads cannot be skipped.
+    let (l, r) = &frames[4];
+    let mut frame = sensor.start_frame(stamp(8));
+    let needed = frame.raw_rows_needed();
+    for y in 0..needed.start {
+        frame.push_row(l.row(y), r.row(y)).unwrap();
+    }
+    assert_eq!(
+        frame.skip_row(),
+        Err(weldstereo_core::error::RowError::Needed { row: needed.start })
+    );
 }
 
 #[test]

@@ -265,6 +265,11 @@ pub enum RowError {
         /// Rows per frame.
         rows: usize,
     },
+    /// A raw row the frame reads cannot be skipped.
+    Needed {
+        /// The raw row.
+        row: usize,
+    },
 }
 
 impl fmt::Display for RowError {
@@ -277,6 +282,12 @@ impl fmt::Display for RowError {
             } => write!(f, "{which} row has {got} pixels, expected {expected}"),
             Self::FrameFull { rows } => {
                 write!(f, "frame already has all {rows} rows; finish it first")
+            }
+            Self::Needed { row } => {
+                write!(
+                    f,
+                    "raw row {row} is read by the frame and cannot be skipped"
+                )
             }
         }
     }

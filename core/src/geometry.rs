@@ -102,6 +102,36 @@ impl Reprojection {
         self.point(u as f32, v as f32, d)
     }
 
+    /// The disparity (px) at which the ray through rectified left pixel `(u, v)` meets the
+    /// plane `normal . p = offset` (mm); `None` where the ray runs along the plane or meets it
+    /// at or beyond infinity.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::Reprojection;
+    /// let q = [[1.0, 0.0, 0.0, -320.0], [0.0, 1.0, 0.0, -240.0],
+    ///          [0.0, 0.0, 0.0, 1000.0], [0.0, 0.0, 1.0 / 40.0, 0.0]];
+    /// let r = Reprojection::new(q).unwrap();
+    /// // The plane z = 200 mm, its normal towards the camera.
+    /// assert_eq!(r.disparity_on_plane(100.0, 50.0, ([0.0, 0.0, -1.0], -200.0)), Some(200.0));
+    /// assert_eq!(r.disparity_on_plane(100.0, 50.0, ([1.0, 0.0, 0.0], 0.0)), None);
+    /// ```
+    pub fn disparity_on_plane(
+        &self,
+        u: f32,
+        v: f32,
+        (normal, offset): ([f32; 3], f32),
+    ) -> Option<f32> {
+        // The point is (A + B d) / (C + D d) with A, C affine in (u, v): the plane's equation
+        // is linear in d.
+        let q = &self.q;
+        let base = |r: &[f32; 4]| r[0] * u + r[1] * v + r[3];
+        let along = |f: &dyn Fn(&[f32; 4]) -> f32| {
+            normal[0] * f(&q[0]) + normal[1] * f(&q[1]) + normal[2] * f(&q[2])
+        };
+        let d = (offset * base(&q[3]) - along(&base)) / (along(&|r| r[2]) - offset * q[3][2]);
+        (d.is_finite() && self.point(u, v, d).is_some()).then_some(d)
+    }
+
     /// The disparity (px) of a point at depth `z` mm seen at column `u`, row `v`
     /// (inverse of [`point`](Self::point) in depth).
     ///

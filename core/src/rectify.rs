@@ -790,6 +790,8 @@ pub struct StereoRectifier<'a> {
     left_rows: core::ops::Range<usize>,
     /// Columns of each view's rows that are computed (the rest black and invalid).
     columns: core::ops::Range<usize>,
+    /// The raw rows the computed rows read, once asked for ([`Self::raw_rows_needed`]).
+    needed: Option<core::ops::Range<usize>>,
 }
 
 impl<'a> StereoRectifier<'a> {
@@ -814,6 +816,7 @@ impl<'a> StereoRectifier<'a> {
             right_rows: 0..usize::MAX,
             left_rows: 0..usize::MAX,
             columns: 0..usize::MAX,
+            needed: None,
         })
     }
 
@@ -870,6 +873,7 @@ impl<'a> StereoRectifier<'a> {
     /// ```
     pub fn set_right_rows(&mut self, rows: core::ops::Range<usize>) {
         self.right_rows = rows;
+        self.needed = None;
     }
 
     /// Compute the left view only for the rectified rows in `rows` (all rows by default), for a
@@ -897,6 +901,46 @@ impl<'a> StereoRectifier<'a> {
     /// ```
     pub fn set_left_rows(&mut self, rows: core::ops::Range<usize>) {
         self.left_rows = rows;
+        self.needed = None;
+    }
+
+    /// The raw rows the computed rectified rows read (either view), `first..last + 1`; none
+    /// when no row is computed. The others can be skipped ([`skip_row`](Self::skip_row)), as a
+    /// camera interface that crops each frame to these rows leaves them out.
+    ///
+    /// ```
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+    /// let shape = TableShape { width: 32, height: 16, step_log2: 3 };
+    /// let nodes = [0i16; 2 * 5 * 3]; // identity
+    /// let table = || RemapTable::new(shape, &nodes).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 32, raw_height: 16, max_ring_rows: 16 };
+    /// let mut storage = vec![0u64; cfg.working_memory_words(&table(), &table()).unwrap()];
+    /// let mut rect = StereoRectifier::new(cfg, table(), table(), &mut storage).unwrap();
+    /// assert_eq!(rect.raw_rows_needed(), 0..16);
+    /// rect.set_left_rows(5..7);
+    /// rect.set_right_rows(6..8);
+    /// // Bilinear: a row reads the raw row below it too.
+    /// assert_eq!(rect.raw_rows_needed(), 5..9);
+    /// ```
+    pub fn raw_rows_needed(&mut self) -> core::ops::Range<usize> {
+        if let Some(n) = &self.needed {
+            return n.clone();
+        }
+        let (h, rows) = (self.cfg.raw_height, self.left_table.shape.height);
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        let views = [
+            (&self.left_table, &self.left_rows),
+            (&self.right_table, &self.right_rows),
+        ];
+        for (table, computed) in views {
+            for v in computed.start..computed.end.min(rows) {
+                let (first, last) = table.raw_rows(v, h);
+                (lo, hi) = (lo.min(first), hi.max(last + 1));
+            }
+        }
+        let needed = if lo < hi { lo..hi } else { 0..0 };
+        self.needed = Some(needed.clone());
+        needed
     }
 
     /// Raw rows held by the left and right rings.
@@ -930,6 +974,50 @@ impl<'a> StereoRectifier<'a> {
         }
         self.parts.left.store(self.arrived, left);
         self.parts.right.store(self.arrived, right);
+        self.arrived += 1;
+        Ok(self.emit_ready(&mut sink, false))
+    }
+
+    /// Count the next raw row pair without its pixels, as [`push_row`](Self::push_row) would
+    /// take it: for a row outside [`raw_rows_needed`](Self::raw_rows_needed), which no
+    /// computed row reads. A row inside is refused ([`RowError::Needed`]), as is one past
+    /// `raw_height`, and nothing is consumed.
+    ///
+    /// ```
+    /// use weldstereo_core::error::RowError;
+    /// use weldstereo_core::rectify::{RectifyConfig, RemapTable, StereoRectifier, TableShape};
+    /// let shape = TableShape { width: 32, height: 16, step_log2: 3 };
+    /// let nodes = [0i16; 2 * 5 * 3]; // identity
+    /// let table = || RemapTable::new(shape, &nodes).unwrap();
+    /// let cfg = RectifyConfig { raw_width: 32, raw_height: 16, max_ring_rows: 16 };
+    /// let mut storage = vec![0u64; cfg.working_memory_words(&table(), &table()).unwrap()];
+    /// let mut rect = StereoRectifier::new(cfg, table(), table(), &mut storage).unwrap();
+    /// rect.set_left_rows(5..7);
+    /// rect.set_right_rows(5..7);
+    /// let raw = [7u8; 32];
+    /// let mut lit = Vec::new();
+    /// let mut keep = |r: weldstereo_core::rectify::RectifiedRow<'_>| lit.push((r.y, r.left[0]));
+    /// for y in 0..16 {
+    ///     if rect.raw_rows_needed().contains(&y) {
+    ///         rect.push_row(&raw, &raw, &mut keep).unwrap();
+    ///     } else {
+    ///         rect.skip_row(&mut keep).unwrap();
+    ///     }
+    /// }
+    /// rect.finish(&mut keep);
+    /// assert_eq!(lit.iter().filter(|r| r.1 == 7).count(), 2);
+    /// assert_eq!(lit.len(), 16);
+    /// ```
+    pub fn skip_row(&mut self, mut sink: impl FnMut(RectifiedRow<'_>)) -> Result<usize, RowError> {
+        if self.arrived >= self.cfg.raw_height {
+            return Err(RowError::FrameFull {
+                rows: self.cfg.raw_height,
+            });
+        }
+        let row = self.arrived;
+        if self.raw_rows_needed().contains(&row) {
+            return Err(RowError::Needed { row });
+        }
         self.arrived += 1;
         Ok(self.emit_ready(&mut sink, false))
     }

@@ -35,6 +35,9 @@ pub struct FrameCount {
     pub freeze: Option<u32>,
     /// The band's disparities after the frame (0 before a lock).
     pub band: u16,
+    /// The raw rows the frame read (the others it skipped, as a camera interface that crops
+    /// the frame to these leaves them out); `None`: every row.
+    pub needed: Option<Range<usize>>,
     /// Each row push's instructions, in row order, where the marker log gave them.
     pub row_counts: Vec<u64>,
 }
@@ -43,7 +46,7 @@ impl fmt::Display for FrameCount {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} encode={} sent={} freeze={} band={}",
+            "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} encode={} sent={} freeze={} band={}{}",
             self.frame,
             self.kind,
             self.calls,
@@ -55,6 +58,9 @@ impl fmt::Display for FrameCount {
             self.sent,
             self.freeze.map_or(-1, i64::from),
             self.band,
+            self.needed
+                .as_ref()
+                .map_or(String::new(), |n| format!(" needed={}..{}", n.start, n.end)),
         )
     }
 }
@@ -203,13 +209,14 @@ fn pairs<'a>(words: impl Iterator<Item = &'a str>) -> impl Iterator<Item = (&'a 
 ///
 /// ```
 /// let out = "weld image=0000002a raw=64x48 arena=8 B tables=4 B\n\
-///            frame 0 kind=window calls=4 instructions=34 rows=20 row_max=12 finish=10 encode=4 sent=9 refused=0 freeze=7\n\
+///            frame 0 kind=window calls=4 instructions=34 rows=20 row_max=12 finish=10 encode=4 sent=9 refused=0 freeze=7 needed=0..2\n\
 ///            rows 0 8 12\n\
 ///            frame 1 kind=skipped calls=2 instructions=6 finish=4 encode=2\n";
 /// let s = weldstereo_sim::counts::parse(out).unwrap();
 /// assert_eq!((s.image, s.raw, s.arena, s.tables), (42, (64, 48), 8, 4));
 /// assert_eq!((s.frames[0].rows, s.frames[0].freeze, s.frames[1].finish), (20, Some(7), 4));
 /// assert_eq!(s.frames[0].row_counts, [8, 12]);
+/// assert_eq!((s.frames[0].needed.clone(), s.frames[1].needed.clone()), (Some(0..2), None));
 /// ```
 pub fn parse(output: &str) -> Result<Session, String> {
     let mut s = Session::default();
@@ -277,6 +284,10 @@ fn frame<'a>(mut words: impl Iterator<Item = &'a str>) -> Result<FrameCount, Str
             "sent" => c.sent = num()? as usize,
             "freeze" => c.freeze = value.parse::<u32>().ok(),
             "band" => c.band = num()? as u16,
+            "needed" => {
+                let (a, b) = value.split_once("..").ok_or("needed")?;
+                c.needed = Some(a.parse().map_err(|_| "needed")?..b.parse().map_err(|_| "needed")?);
+            }
             _ => {}
         }
     }

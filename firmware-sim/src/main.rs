@@ -221,7 +221,6 @@ fn setup(a: &SimArgs) -> Result<Setup, String> {
             SplitArg::Costs => Split::Costs,
         },
         fifo_rows: a.fifo_rows.max(1),
-        ..Setup::default()
     })
 }
 
@@ -264,7 +263,7 @@ fn text(r: &Report) -> String {
         .map(|u| format!("{:.1} %", u * 100.0))
         .collect();
     let mut s = format!(
-        "{}: {} ({} counts, image {}, {}x{} at {} fps)\n  utilisation {}; FIFO high water {} rows; dropped rows {}\n  freeze line to message sent {:.2} ms; lock-on {:.0} ms\n  RAM {} of {} bytes; link {:.1} % busy",
+        "{}: {} ({} counts, image {}, {}x{} at {} fps)\n  utilisation {}; FIFO high water {} rows; dropped rows {}\n  freeze line to message sent {:.2} ms; lock-on {:.0} ms; a whole frame (after lock-on or a miss) {:.1} ms\n  RAM {} of {} bytes; link {:.1} % busy",
         r.board,
         r.verdict,
         r.counts,
@@ -277,6 +276,7 @@ fn text(r: &Report) -> String {
         r.dropped_rows,
         r.freeze_to_sent_ms,
         r.lock_on_ms,
+        r.whole_frame_ms,
         r.ram_needed,
         r.ram_board,
         r.link_utilisation * 100.0

@@ -4,15 +4,18 @@
 //!
 //! - Sensor: `height + v_blank` row times per frame; a row is whole at the end of its line and
 //!   waits in a line buffer of `line_buffer` raw row pairs until core 0 takes it; a row that
-//!   finds the buffer full is dropped.
+//!   finds the buffer full is dropped. The camera interface crops each frame to the raw rows
+//!   the sensor reads ([`Frame::raw_rows_needed`](weldstereo_core::sensor::Frame::raw_rows_needed),
+//!   set before the frame starts: a window frame's from the frame before); the firmware skips
+//!   the others, and they never reach the line buffer.
 //! - Each row costs what its push measured (rectification, matching and the section's row
 //!   work of that frame kind); the frame's end (the last rows' drain, the section, the
 //!   measures, the rules) and the message's encoding what theirs did; then the message goes
 //!   out on the link.
-//! - Steady state: a whole frame every [`Setup::whole_every`] frames (the sensor's
-//!   [`WHOLE_EVERY`]), window frames between, each played with the session's last frame of
-//!   that kind. The cycle is played twice and the second is reported. Lock-on (its locking
-//!   and survey frames, as after a relock) is reported as the time it takes.
+//! - Steady state: window frames, each played with the session's last window frame, over
+//!   [`STEADY_FRAMES`] frames played twice (the second time is reported). The sensor matches a
+//!   frame whole only after a miss (and once after lock-on): a whole frame's work is reported
+//!   as the time it takes, as lock-on's (its locking and survey frames, as after a relock) is.
 //! - Two cores ([`Split`]): core 1 takes the frame's end and encoding while core 0 goes on
 //!   with the next frame's rows (the sensor's arena twice), and by default also each row's
 //!   work past the costs (or past rectification), through a FIFO of `fifo_rows` rows; the
@@ -28,7 +31,9 @@ use crate::board::{Board, Kind};
 use crate::counts::{FrameCount, Session};
 use serde::Serialize;
 use std::collections::VecDeque;
-pub use weldstereo_core::sensor::plan::WHOLE_EVERY;
+
+/// Frames of the steady state played (twice: the first warms the cores and the line buffer up).
+pub const STEADY_FRAMES: usize = 30;
 
 /// What is simulated besides the counts.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -48,8 +53,6 @@ pub struct Setup {
     pub split: Split,
     /// Rows the FIFO between the cores holds ([`Split::Rectify`]); core 0 waits when full.
     pub fifo_rows: usize,
-    /// Every this many frames one is matched whole (the sensor's [`WHOLE_EVERY`]).
-    pub whole_every: usize,
 }
 
 /// Where a two-core CPU board splits the work (one-core boards run all on core 0).
@@ -77,15 +80,14 @@ impl Default for Setup {
             can_bitrate: None,
             split: Split::Costs,
             fifo_rows: 16,
-            whole_every: WHOLE_EVERY,
         }
     }
 }
 
-/// One frame kind's figures in the steady cycle.
+/// One frame kind's figures in the steady state.
 #[derive(Clone, Debug, Serialize)]
 pub struct FrameFigures {
-    /// `whole` or `window`.
+    /// `window`.
     pub kind: String,
     /// Its instructions: rows, the frame's end, the encoding.
     pub instructions: u64,
@@ -96,7 +98,7 @@ pub struct FrameFigures {
     /// Worst time from its freeze line's row on the sensor to its message's last byte on the
     /// link, ms.
     pub freeze_to_sent_ms: f64,
-    /// Its rows dropped over the cycle.
+    /// Its rows dropped over the steady state.
     pub dropped_rows: usize,
 }
 
@@ -113,19 +115,21 @@ pub struct Report {
     pub raw: (usize, usize),
     /// What was simulated.
     pub setup: Setup,
-    /// The steady cycle's frame kinds.
+    /// The steady state's frame kinds.
     pub frames: Vec<FrameFigures>,
-    /// Each core's work over the steady cycle's time (FPGA: the fabric, then the CPU); above 1
+    /// Each core's work over the steady state's time (FPGA: the fabric, then the CPU); above 1
     /// the core cannot keep up.
     pub utilisation: Vec<f64>,
     /// Most rows in the FIFO between the cores.
     pub fifo_high_water: usize,
-    /// Rows dropped over the steady cycle.
+    /// Rows dropped over the steady state.
     pub dropped_rows: usize,
-    /// Worst freeze line to message sent over the steady cycle, ms.
+    /// Worst freeze line to message sent over the steady state, ms.
     pub freeze_to_sent_ms: f64,
     /// Lock-on's work (its locking and survey frames; again after a relock), ms.
     pub lock_on_ms: f64,
+    /// A whole frame's work on its busiest core (the frame after lock-on or a miss), ms.
+    pub whole_frame_ms: f64,
     /// RAM the weld sensor needs: its arena, both remap tables and the line buffer (and a
     /// second arena on two cores, where core 1 ends a frame while core 0 takes the next
     /// frame's rows), bytes.
@@ -174,12 +178,15 @@ fn link_seconds(s: &Setup, sent: usize) -> f64 {
 #[derive(Clone, Debug)]
 struct Work {
     rows: Vec<(f64, f64)>,
+    /// The rows the frame reads: the camera interface crops the frame to them, so the others
+    /// never reach the line buffer (their skips' few instructions are left out).
+    needed: std::ops::Range<usize>,
     end: f64,
     freeze: usize,
     sent: usize,
 }
 
-/// The played frame kinds: the session's last whole and window frames.
+/// The session's last whole and window frames.
 fn steady(c: &Session) -> Result<(&FrameCount, &FrameCount), String> {
     let pick = |kind| {
         c.last(kind)
@@ -222,6 +229,7 @@ fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, Strin
     let secs = |instructions: f64| instructions * b.cycles_per_instruction / (b.cpu_mhz() * 1e6);
     let two = b.cores >= 2 && b.kind == Kind::Cpu;
     let (rectify, costs, matcher) = row_shares(c, &f.kind)?;
+    let fabric = fabric_seconds(b, c, f);
     let rows = f
         .row_counts
         .iter()
@@ -229,7 +237,7 @@ fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, Strin
             let n = n as f64;
             let on_0 = |share: f64| (secs(n * share), secs(n * (1.0 - share)));
             match (b.kind, two, s.split) {
-                (Kind::Fpga, ..) => (0.0, secs(n * (1.0 - matcher - rectify))),
+                (Kind::Fpga, ..) => (fabric, secs(n * (1.0 - matcher - rectify))),
                 (Kind::Cpu, true, Split::Rectify) => on_0(rectify),
                 (Kind::Cpu, true, Split::Costs) => on_0((rectify + costs).min(1.0)),
                 _ => (secs(n), 0.0),
@@ -238,6 +246,7 @@ fn work(b: &Board, s: &Setup, c: &Session, f: &FrameCount) -> Result<Work, Strin
         .collect();
     Ok(Work {
         rows,
+        needed: f.needed.clone().unwrap_or(0..c.raw.1),
         end: secs((f.finish + f.encode) as f64),
         freeze: freeze_row(c),
         sent: f.sent,
@@ -277,6 +286,9 @@ impl Cores<'_> {
         let freeze = t0 + (w.freeze + 1) as f64 * self.row_time;
         let mut last = t0;
         for (r, &(a, b)) in w.rows.iter().enumerate() {
+            if !w.needed.contains(&r) {
+                continue;
+            }
             let arrive = t0 + (r + 1) as f64 * self.row_time;
             while self.waiting.front().is_some_and(|&start| start <= arrive) {
                 self.waiting.pop_front();
@@ -331,17 +343,17 @@ impl Cores<'_> {
 /// let b = Board::load("cortex-m7-600").unwrap();
 /// let c = counts::shipped(&b.counts).unwrap();
 /// let r = simulate(&b, &c, &Setup::default()).unwrap();
-/// assert_eq!(r.frames.len(), 2);
+/// assert_eq!(r.frames.len(), 1);
 /// assert!(r.ram_needed > c.arena);
 /// ```
 pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
-    if !(s.fps.is_finite() && s.fps > 0.0) || s.line_buffer == 0 || s.whole_every == 0 {
-        return Err("fps, line_buffer and whole_every must be positive".into());
+    if !(s.fps.is_finite() && s.fps > 0.0) || s.line_buffer == 0 {
+        return Err("fps and line_buffer must be positive".into());
     }
     let (whole, window) = steady(c)?;
     let frame_time = 1.0 / s.fps;
     let row_time = frame_time / (c.raw.1 + s.v_blank) as f64;
-    let works = [work(b, s, c, whole)?, work(b, s, c, window)?];
+    let (whole_work, work) = (work(b, s, c, whole)?, work(b, s, c, window)?);
     let second = (b.cores >= 2 && b.kind == Kind::Cpu) || b.kind == Kind::Fpga;
     let mut cores = Cores {
         setup: s,
@@ -353,16 +365,15 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
         waiting: VecDeque::new(),
         taken: VecDeque::new(),
     };
-    // Twice round the cycle; the second is the steady state.
+    // Twice over; the second time is the steady state.
     let mut warm = Played::default();
     let mut out = Played::default();
-    let cycle = s.whole_every;
-    let kind_of = |k: usize| usize::from(!k.is_multiple_of(cycle));
+    let cycle = STEADY_FRAMES;
     for k in 0..2 * cycle {
         let into = if k < cycle { &mut warm } else { &mut out };
-        cores.frame(k, &works[kind_of(k)], into);
+        cores.frame(k, &work, into);
     }
-    // Each frame kind's work on core 0 and core 1.
+    // A frame's work on core 0 and core 1.
     let load = |w: &Work| {
         let rows = w
             .rows
@@ -374,41 +385,22 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
             (rows.0 + w.end, 0.0)
         }
     };
-    let loads = [load(&works[0]), load(&works[1])];
-    let mut figures = Vec::new();
-    for (i, f) in [whole, window].into_iter().enumerate() {
-        let mine = |v: &[f64]| {
-            v.iter()
-                .enumerate()
-                .filter(|(k, _)| kind_of(*k) == i)
-                .map(|(_, x)| *x)
-                .fold(0.0, f64::max)
-        };
-        figures.push(FrameFigures {
-            kind: f.kind.clone(),
-            instructions: f.instructions,
-            row_max: f.row_max,
-            busy_ms: loads[i].0.max(loads[i].1) * 1e3,
-            freeze_to_sent_ms: mine(&out.freeze_to_sent) * 1e3,
-            dropped_rows: out
-                .dropped
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| kind_of(*k) == i)
-                .map(|(_, d)| d)
-                .sum(),
-        });
-    }
-    // The work the cycle's frames need over its time (rows dropped count too: they were due).
-    let span = cycle as f64 * frame_time;
-    let windows = (cycle - 1) as f64;
-    let due = |core: fn(&(f64, f64)) -> f64| (core(&loads[0]) + windows * core(&loads[1])) / span;
-    let mut utilisation = vec![due(|l| l.0)];
-    if b.kind == Kind::Fpga {
-        utilisation[0] = fabric_seconds(b, c, window) / row_time;
-    }
+    let (loads, whole_load) = (load(&work), load(&whole_work));
+    let worst = out.freeze_to_sent.iter().copied().fold(0.0, f64::max);
+    let dropped: usize = out.dropped.iter().sum();
+    let figures = vec![FrameFigures {
+        kind: window.kind.clone(),
+        instructions: window.instructions,
+        row_max: window.row_max,
+        busy_ms: loads.0.max(loads.1) * 1e3,
+        freeze_to_sent_ms: worst * 1e3,
+        dropped_rows: dropped,
+    }];
+    // The work the frames need over their time (rows dropped count too: they were due).
+    let due = |core: f64| core / frame_time;
+    let mut utilisation = vec![due(loads.0)];
     if second {
-        utilisation.push(due(|l| l.1));
+        utilisation.push(due(loads.1));
     }
     let lock_on: u64 = c
         .frames
@@ -423,8 +415,6 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
     let ram = arenas * c.arena + c.tables + line_bytes;
     let ram_board = b.ram_kib * 1024;
     let link = link_seconds(s, window.sent) * s.fps;
-    let dropped: usize = out.dropped.iter().sum();
-    let worst = out.freeze_to_sent.iter().copied().fold(0.0, f64::max);
     let mut reasons = Vec::new();
     if dropped > 0 {
         reasons.push(format!(
@@ -464,6 +454,7 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
         dropped_rows: dropped,
         freeze_to_sent_ms: worst * 1e3,
         lock_on_ms,
+        whole_frame_ms: whole_load.0.max(whole_load.1) * 1e3,
         ram_needed: ram,
         ram_board,
         link_utilisation: link,
@@ -473,10 +464,10 @@ pub fn simulate(b: &Board, c: &Session, s: &Setup) -> Result<Report, String> {
     })
 }
 
-/// An FPGA's fabric time per row: the whole row, `disparity_units` of the band's disparities
-/// per clock.
-fn fabric_seconds(b: &Board, c: &Session, window: &FrameCount) -> f64 {
-    let band = u32::from(window.band.max(16));
+/// An FPGA's fabric time per row of frame `f`: the whole row, `disparity_units` of the band's
+/// disparities per clock.
+fn fabric_seconds(b: &Board, c: &Session, f: &FrameCount) -> f64 {
+    let band = u32::from(f.band.max(16));
     (c.raw.0 as f64) * f64::from(band.div_ceil(b.disparity_units.max(1))) / (b.clock_mhz * 1e6)
 }
 

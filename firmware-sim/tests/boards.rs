@@ -10,11 +10,11 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
 #[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 240.0, Some(1.1)),
-    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 2_500.0, Some(0.2)),
-    ("a53-dual-1200", "aarch64-unknown-none", "FAIL", 53.0, Some(8.2)),
-    ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 36_500.0, None),
-    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 26.0, Some(31.6)),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 110.0, Some(9.2)),
+    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 1_400.0, Some(1.8)),
+    ("a53-dual-1200", "aarch64-unknown-none", "PASS", 22.0, Some(46.7)),
+    ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 29_000.0, Some(0.5)),
+    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 14.0, Some(89.0)),
 ];
 
 fn play(name: &str, s: &Setup) -> (Board, Session, Report) {
@@ -43,11 +43,11 @@ fn every_shipped_board_plays_its_own_isas_counts_as_expected() {
             r.freeze_to_sent_ms
         );
         assert_eq!(sweep_fps(&b, &c, &s), fps, "{name}");
-        // The steady cycle plays the session's whole and window frames.
+        // The steady state plays the session's window frames.
         let kinds: Vec<&str> = r.frames.iter().map(|f| f.kind.as_str()).collect();
-        assert_eq!(kinds, ["whole", "window"], "{name}");
+        assert_eq!(kinds, ["window"], "{name}");
         assert_eq!(
-            r.frames[1].instructions,
+            r.frames[0].instructions,
             c.last("window").unwrap().instructions
         );
         // The same input gives the same figures.
@@ -69,9 +69,9 @@ fn a_window_frame_costs_its_rows_and_its_end_at_the_boards_clock() {
     assert_eq!(w.rows, w.row_counts.iter().sum::<u64>());
     let ms = w.instructions as f64 * b.cycles_per_instruction / (b.clock_mhz * 1e3);
     assert!(
-        (r.frames[1].busy_ms - ms).abs() < 1e-9,
+        (r.frames[0].busy_ms - ms).abs() < 1e-9,
         "{} {ms}",
-        r.frames[1].busy_ms
+        r.frames[0].busy_ms
     );
     // Lock-on is its locking and survey frames.
     let lock: u64 = c
@@ -127,7 +127,7 @@ fn a_user_board_file_is_read_and_bad_ones_are_named() {
     let c = counts::shipped(&b.counts).unwrap();
     let fast = simulate(&b, &c, &Setup::default()).unwrap();
     let (_, _, slow) = play("cortex-m7-600", &Setup::default());
-    assert!((fast.frames[1].busy_ms * 2.0 - slow.frames[1].busy_ms).abs() < 1e-9);
+    assert!((fast.frames[0].busy_ms * 2.0 - slow.frames[0].busy_ms).abs() < 1e-9);
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, SHIPPED[0].1.replace("cores = 1", "cores = 0")).unwrap();
     let e = Board::load(bad.to_str().unwrap()).unwrap_err();
@@ -288,7 +288,11 @@ fn the_split_moves_stages_between_the_cores_through_a_bounded_fifo() {
     );
     let busiest = |r: &Report| r.utilisation.iter().copied().fold(0.0, f64::max);
     assert!(busiest(&costs) < busiest(&rectify) && busiest(&costs) < busiest(&measure));
-    assert!(costs.dropped_rows < rectify.dropped_rows);
+    let b = Board::load("a53-dual-1200").unwrap();
+    let rate = |split| sweep_fps(&b, &c, &with(split)).unwrap();
+    assert!(
+        rate(Split::Costs) > rate(Split::Rectify) && rate(Split::Rectify) > rate(Split::Measure)
+    );
     // A rate both cores keep up with: the FIFO stays within its bound and nothing is dropped.
     let slow = Setup {
         fps: 2.0,
@@ -341,11 +345,10 @@ fn each_frame_kind_is_split_by_its_own_profile() {
         rows * (1.0 - rectify as f64 / rows) + (whole.finish + whole.encode) as f64
     };
     let ms = |n: f64| n * b.cycles_per_instruction / (b.clock_mhz * 1e3);
-    let figures = r.frames.iter().find(|f| f.kind == "whole").unwrap();
     assert!(
-        (figures.busy_ms - ms(past(own.rectify))).abs() < 1e-6,
+        (r.whole_frame_ms - ms(past(own.rectify))).abs() < 1e-6,
         "{} against {}",
-        figures.busy_ms,
+        r.whole_frame_ms,
         ms(past(own.rectify))
     );
 }

@@ -723,10 +723,11 @@ impl Source {
             Source::Mock { scene, rig, .. } => {
                 let time = f as f64 / scene.fps;
                 let world = World::new(scene, scene.travel_mm_s * time);
+                let rig = rig.at(scene, time);
                 let l = render::render(scene, &world, &rig.left, time, f as u64, 0);
                 let r = render::render(scene, &world, &rig.right, time, f as u64, 1);
                 let us = (time * 1e6).round() as u64;
-                let t = truth::row(scene, &world, rig, f, us, f64::from(behind));
+                let t = truth::row(scene, &world, &rig, f, us, f64::from(behind));
                 Ok((l, r, Some(us), Some(t)))
             }
             Source::Live { cams, size, .. } => {

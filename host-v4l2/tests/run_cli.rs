@@ -1090,13 +1090,14 @@ fn aws_undersized_fillet_is_allowed_for_a_tenth_of_the_length() {
 fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     let d = tmp("thin-throat");
     std::fs::create_dir_all(&d).unwrap();
-    // A lap fillet (throat about 3.65 mm) that is 85 % of its size (about 3.1 mm) from 2 mm
-    // before the start: the section is on the smaller fillet for the second half of a 14-frame
-    // run.
+    // A lap fillet (throat about 3.65 mm) that is 85 % of its size (3.11 mm, the truth) from
+    // 6 mm before the start: every section, stepped back or not, is on the smaller fillet. (With
+    // the size's step 2 mm before the start, the section reached across it on the first frames
+    // and read throats from 2.64 to 3.70 mm there, with the window's rows as they were too.)
     let shot = fillet_with_step(
         &d,
         "14",
-        "at_mm = -2.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85",
+        "at_mm = -6.0, length_mm = 50.0, width_factor = 0.85, height_factor = 0.85",
     );
     // ISO 5817 C, a = 3.45 mm: 5213 allows 0.3 + 0.1 a = 0.645 mm under a, as a short
     // imperfection only.
@@ -1105,11 +1106,9 @@ fn iso_thin_throat_is_allowed_only_as_a_short_imperfection() {
     let text = format!("standard = \"iso5817:C:10\"\nthroat_nominal_mm = {a}\n");
     std::fs::write(&spec, text).unwrap();
     let source = format!("frames:{}", s(&shot));
-    // Each frame's own throat (`--smooth 1`): the rule is under test here, and the median over
-    // frames would move the step two frames later. The renderer's own grey levels (200, 250)
-    // keep the throats this test was laid out on: with the automatic levels the profile stage
-    // reads this session's throats nearer the truth (3.11 mm) on frames 0-8, but frame 4 at
-    // 2.64 mm, below the 2.805 mm floor (docs/pool.md).
+    // Each frame's own throat (`--smooth 1`): the rule is under test here. The renderer's own
+    // grey levels (200, 250) for the pool and the glare, as the test was first laid out with
+    // (docs/pool.md).
     let judge = |out: &str, travel: &[&str]| {
         let out = d.join(out);
         let args = [

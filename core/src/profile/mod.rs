@@ -10,7 +10,7 @@
 //! line from the rows that show it and measures it. [`smooth`] takes each measure's median over
 //! the last few frames.
 
-use crate::geometry::{Line, LineFit, PlaneFit, Point};
+use crate::geometry::{Line, LineFit, Plane, PlaneFit, Point, Reprojection};
 
 mod fillet;
 pub mod levels;
@@ -424,6 +424,36 @@ impl PlatePlane {
             offset = -offset;
         }
         Some(Self { normal: n, offset })
+    }
+
+    /// The plate as a plane in disparity space over a `(w, h)` image: the plane through the
+    /// disparities of the three pixels [`plate_plane`](crate::lockon::survey::plate_plane)
+    /// takes, so the two are each other's inverse. `None` where a ray misses the plate.
+    ///
+    /// ```
+    /// use weldstereo_core::geometry::{Plane, Reprojection};
+    /// use weldstereo_core::lockon::survey::plate_plane;
+    /// let q = [[1.0, 0.0, 0.0, -320.0], [0.0, 1.0, 0.0, -240.0], [0.0, 0.0, 0.0, 1000.0], [0.0, 0.0, 0.02, 0.0]];
+    /// let r = Reprojection::new(q).unwrap();
+    /// let d = Plane { a: 0.01, b: 0.1, c: 200.0 };
+    /// let back = plate_plane(&r, &d, (640, 480)).unwrap().disparity_plane(&r, (640, 480)).unwrap();
+    /// assert!((back.a - d.a).abs() < 1e-4 && (back.b - d.b).abs() < 1e-4 && (back.c - d.c).abs() < 1e-2);
+    /// ```
+    pub fn disparity_plane(
+        &self,
+        reproject: &Reprojection,
+        (w, h): (usize, usize),
+    ) -> Option<Plane> {
+        let (w, h) = (w as f32, h as f32);
+        let mut fit = PlaneFit::default();
+        for (u, v) in [(0.1 * w, 0.1 * h), (0.9 * w, 0.1 * h), (0.5 * w, 0.9 * h)] {
+            fit.add(
+                u,
+                v,
+                reproject.disparity_on_plane(u, v, (self.normal, self.offset))?,
+            );
+        }
+        fit.solve()
     }
 
     /// Signed height of `p` above the plate, towards the camera.

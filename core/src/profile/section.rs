@@ -406,8 +406,13 @@ pub struct Outcome {
     pub center_offset_mm: Option<f32>,
     /// Valid 3D points on the profile row, over the columns matched.
     pub valid_fraction: f32,
-    /// Rows the cross-section's points came from.
+    /// Rows the cross-section's points could come from (a slab's surface between the band's
+    /// floor and the bead's top, with headroom).
     pub section_rows: Option<Range<usize>>,
+    /// Rows the cross-section's points did come from: the first to the last that held one.
+    pub point_rows: Option<Range<usize>>,
+    /// Height of the profile row's highest point above the plate (0 at the least), mm.
+    pub top_mm: Option<f32>,
     /// Columns of the section's points within [`SIDE_MM`] of the measured bead (or fillet).
     pub section_columns: Option<Range<usize>>,
     /// What went wrong, if anything.
@@ -973,6 +978,7 @@ impl Scene {
         let rows = self.section_rows(row, at, axes, top + SECTION_HEADROOM_MM);
         let half = self.cfg.slab_mm / 2.0;
         let mut n = 0;
+        let mut held = None;
         for v in rows.clone() {
             for u in along.columns.clone() {
                 let Some(p) = self.section_point(along.disp, axes, u, v) else {
@@ -981,6 +987,8 @@ impl Scene {
                 if (p.along - at).abs() > half {
                     continue;
                 }
+                let (first, _) = held.get_or_insert((v, v));
+                held = Some((*first, v));
                 match store.points.get_mut(n) {
                     Some(slot) => {
                         *slot = p;
@@ -992,6 +1000,8 @@ impl Scene {
         }
         out.valid_fraction = seen as f32 / along.columns.len().max(1) as f32;
         out.section_rows = Some(rows);
+        out.point_rows = held.map(|(first, last)| first..last + 1);
+        out.top_mm = Some(top);
         Some(n)
     }
 

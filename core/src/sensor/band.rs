@@ -111,9 +111,7 @@ pub fn setup(
     if px_per_mm <= 0.0 {
         return Err(BandError::BehindCameras);
     }
-    let lo = f64::from(band.below_mm) * px_per_mm + f64::from(band.margin_px);
-    let hi = f64::from(band.above_mm) * px_per_mm + f64::from(band.margin_px);
-    let needed = libm::ceil((lo + hi) / 16.0).clamp(1.0, 4095.0) as u16 * 16;
+    let (lo, needed) = band.span(px_per_mm);
     if needed > max || usize::from(needed) > w / 2 {
         return Err(BandError::TooWide { needed, max });
     }
@@ -125,6 +123,46 @@ pub fn setup(
         num: needed,
         px_per_mm: px_per_mm as f32,
     })
+}
+
+impl Band {
+    /// The band's disparities below the plate (px) and its disparities searched (a multiple of
+    /// 16) where a mm of height is `px_per_mm` px of disparity.
+    fn span(&self, px_per_mm: f64) -> (f64, u16) {
+        let lo = f64::from(self.below_mm) * px_per_mm + f64::from(self.margin_px);
+        let hi = f64::from(self.above_mm) * px_per_mm + f64::from(self.margin_px);
+        let needed = libm::ceil((lo + hi) / 16.0).clamp(1.0, 4095.0) as u16 * 16;
+        (lo, needed)
+    }
+}
+
+/// Height above the highest point of a window frame's profile row that the next window frame's
+/// band reaches, mm. A bead grows far less from one frame to the next (an undersized stretch's
+/// end: 0.8 mm on the synthetic presets); one that outgrows it is capped near the band's top,
+/// and the band grows again from there the frame after.
+pub const WINDOW_HEADROOM_MM: f32 = 2.0;
+
+/// The disparities a window frame searches after a frame whose profile row rose `top_mm` above
+/// the plate: from the floor of `setup` (the same shift, so the right table stays folded) to
+/// [`WINDOW_HEADROOM_MM`] above `top_mm`, never above `band`'s top, in the band's multiples of
+/// 16.
+///
+/// ```
+/// use weldstereo_core::geometry::Plane;
+/// use weldstereo_core::sensor::band::{window_num, Band, BandSetup};
+/// let setup = BandSetup { shift: Plane::default(), num: 48, px_per_mm: 2.76 };
+/// assert_eq!(window_num(&setup, Band::default(), 1.9), 32);
+/// assert_eq!(window_num(&setup, Band::default(), 5.0), 48);
+/// assert_eq!(window_num(&setup, Band::default(), f32::NAN), 32);
+/// ```
+pub fn window_num(setup: &BandSetup, band: Band, top_mm: f32) -> u16 {
+    let above = (top_mm.max(0.0) + WINDOW_HEADROOM_MM).min(band.above_mm);
+    let (_, num) = Band {
+        above_mm: above,
+        ..band
+    }
+    .span(f64::from(setup.px_per_mm));
+    num.clamp(16, setup.num.max(16))
 }
 
 /// The band's heights for a joint: a lap joint's reaches [`LAP_HEADROOM_MM`] above its upper

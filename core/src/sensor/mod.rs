@@ -22,10 +22,11 @@
 //! | locking | the rectifier with the base tables, then up to [`MAX_PARALLEL_LOCKS`] lock-on windows side by side | the plate plane with the most support (more windows: the next frames) |
 //! | surveying | the rectifier with the lock's plane folded into the right table, the band matcher over [`band::SURVEY_MM`] either side and every column, the samples, the pool tracker | the joint (bead or lap) and its plate from the samples, the measuring band, the pool and its bead side (from the samples); not measured |
 //! | tracking, whole | the rectifier with the measuring band folded in, the band matcher over every row of [`SensorConfig::band_columns`] around the bead, the store (the rows the section can draw on around the pool the frame before saw; two rings when it saw none) and the samples | the plate refitted, the section, the bead's side and the weld's direction, the next window |
-//! | tracking, window | as whole, over the rows and columns the last freeze line gives | the section, the next window |
+//! | tracking, window | as whole, over the rows and columns the last section drew on ([`plan::next_window`]) and the disparities up to [`band::WINDOW_HEADROOM_MM`] above the heights it saw | the plate's offset refitted (its standoff), the section, the next window |
 //!
-//! A frame that does not measure is flagged and the next frame recovers: a window miss makes
-//! the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
+//! After lock-on, frames are matched whole only until one measures: then window frames follow
+//! one another, each placed by the one before. A frame that does not measure is flagged and the
+//! next frame recovers: a window miss makes the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
 //! goes back to the old plate if no new one is found), an unreadable frame is skipped
 //! ([`WeldSensor::skip_frame`]). The memory is one caller-provided arena of
 //! [`Memory::arena_words`]: lock-on's windows, the survey's stages and a tracking frame's share
@@ -67,7 +68,7 @@ use plan::Window;
 pub const RELOCK_AFTER: usize = 5;
 /// Most frames between two plate searches while nothing is measured.
 pub const RELOCK_MAX: usize = 320;
-/// Heights around the current plate that a whole frame's plate refit may use, mm.
+/// Heights around the current plate that a plate refit may use, mm.
 pub const REFINE_REACH_MM: f32 = 2.0;
 /// Over-limit spans each rule over the weld's length keeps.
 pub const LENGTH_SPANS: usize = 64;
@@ -179,7 +180,6 @@ struct State {
     folded: Option<(BandSetup, i32)>,
     weld_direction: (f32, f32),
     window: Option<Window>,
-    since_whole: usize,
     lost: usize,
     relock_at: usize,
     relocked: bool,
@@ -259,7 +259,6 @@ impl<'a> WeldSensor<'a> {
             folded: None,
             weld_direction: STRAIGHT,
             window: None,
-            since_whole: 0,
             lost: 0,
             relock_at: RELOCK_AFTER,
             relocked: false,
@@ -543,7 +542,7 @@ fn start_band<'s>(
     (left, right): (RemapTable<'s>, RemapTable<'s>),
     mem: BandRegions<'s>,
 ) -> Result<(StereoRectifier<'s>, BandWork<'s>), Status> {
-    let (w, h) = (cfg.shape.width, cfg.shape.height);
+    let w = cfg.shape.width;
     let shift = plan.setup.shift;
     if st.folded.map(|f| f.0.shift) != Some(shift) {
         st.folded = None;
@@ -568,7 +567,6 @@ fn start_band<'s>(
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
     let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
     let scene = st.scene(cfg, t);
-    let whole = plan.window.is_none();
     // A whole frame after a frame that saw the pool keeps the rows its section can draw on
     // around that pool; one after none keeps two rings, for either side of a pool anywhere.
     let keep = match (&plan.window, st.hint) {
@@ -608,14 +606,9 @@ fn start_band<'s>(
         }
     };
     section.start(rows);
-    let (samples, spare) = if whole {
-        (
-            Some(Samples::for_frame(mem.samples, plan.columns.len(), h)),
-            None,
-        )
-    } else {
-        (None, Some(mem.samples))
-    };
+    // Every band frame samples its disparities: a whole frame refits the plate to them, a
+    // window frame its standoff.
+    let samples = Samples::for_frame(mem.samples, plan.columns.len(), plan.rows.len());
     mem.out_row.fill(INVALID);
     let next = plan.rows.start;
     Ok((
@@ -624,8 +617,7 @@ fn start_band<'s>(
             plan,
             matcher,
             section,
-            samples,
-            spare,
+            samples: Some(samples),
             row: mem.out_row,
             next,
             refused: None,
@@ -719,38 +711,34 @@ struct BandPlan {
 impl BandPlan {
     fn for_frame(cfg: &SensorConfig, st: &mut State, t: &Track) -> Self {
         let (w, h) = (cfg.shape.width, cfg.shape.height);
-        st.since_whole += 1;
-        let window = st
-            .window
-            .take()
-            .filter(|_| st.since_whole < plan::WHOLE_EVERY && !t.surveying);
+        let window = st.window.take().filter(|_| !t.surveying);
         match window {
             Some(win) => Self {
                 kind: FrameKind::Window,
-                setup: t.setup,
+                setup: BandSetup {
+                    num: win.num.min(t.setup.num),
+                    ..t.setup
+                },
                 rows: win.matched.start.min(h)..win.matched.end.min(h),
                 columns: plan::within(win.columns.clone(), cfg.tracking_columns(), w),
                 window: Some(win),
             },
-            None => {
-                st.since_whole = 0;
-                Self {
-                    kind: if t.surveying {
-                        FrameKind::Survey
-                    } else {
-                        FrameKind::Whole
-                    },
-                    setup: t.setup,
-                    rows: 0..h,
-                    columns: if t.surveying {
-                        0..w
-                    } else {
-                        let c = libm::roundf(st.column.unwrap_or(w as f32 / 2.0)).max(0.0) as usize;
-                        plan::around(c, cfg.tracking_columns(), w)
-                    },
-                    window: None,
-                }
-            }
+            None => Self {
+                kind: if t.surveying {
+                    FrameKind::Survey
+                } else {
+                    FrameKind::Whole
+                },
+                setup: t.setup,
+                rows: 0..h,
+                columns: if t.surveying {
+                    0..w
+                } else {
+                    let c = libm::roundf(st.column.unwrap_or(w as f32 / 2.0)).max(0.0) as usize;
+                    plan::around(c, cfg.tracking_columns(), w)
+                },
+                window: None,
+            },
         }
     }
 }
@@ -788,9 +776,9 @@ struct BandWork<'s> {
     known_side: bool,
     matcher: StereoMatcher<'s>,
     section: FrameSection<'s>,
+    /// Taken at the frame's end: the plate refitted to them, their memory holds the section's
+    /// points.
     samples: Option<Samples<'s>>,
-    /// The samples' memory on a frame without samples (the points go there).
-    spare: Option<&'s mut [[f32; 3]]>,
     row: &'s mut [u16],
     next: usize,
     refused: Option<usize>,
@@ -813,6 +801,28 @@ impl<'s> Frame<'s> {
     /// The next raw row pair, in sensor order. A row of the wrong length, or one past the
     /// frame's height, is refused and nothing is consumed.
     pub fn push_row(&mut self, left: &[u8], right: &[u8]) -> Result<(), RowError> {
+        self.take_row(Some((left, right)))
+    }
+
+    /// The raw rows this frame reads, `first..last + 1`: on a window frame the rows its
+    /// rectified rows read, else every row. A camera interface that crops each frame to them
+    /// need deliver only these; [`skip_row`](Self::skip_row) counts each of the others.
+    pub fn raw_rows_needed(&mut self) -> Range<usize> {
+        self.rect
+            .as_mut()
+            .map_or(0..0, |rect| rect.raw_rows_needed())
+    }
+
+    /// Count the next raw row pair without its pixels: one outside
+    /// [`raw_rows_needed`](Self::raw_rows_needed), left out by the camera interface. The frame
+    /// goes on as if it had been pushed. A row the frame reads is refused
+    /// ([`RowError::Needed`]), as is one past the frame's height, and nothing is consumed.
+    pub fn skip_row(&mut self) -> Result<(), RowError> {
+        self.take_row(None)
+    }
+
+    /// The next raw row pair, or a skipped one, through the rectifier into the frame's work.
+    fn take_row(&mut self, row: Option<(&[u8], &[u8])>) -> Result<(), RowError> {
         let Some(rect) = self.rect.as_mut() else {
             return Ok(());
         };
@@ -820,12 +830,16 @@ impl<'s> Frame<'s> {
         let work = &mut self.work;
         let failed = &mut self.failed;
         let levels = &mut self.st.levels;
-        rect.push_row(left, right, |r| {
+        let sink = |r: RectifiedRow<'_>| {
             if counted {
                 levels.push_valid(r.left, r.left_valid);
             }
             push_rectified(work, failed, &r)
-        })?;
+        };
+        match row {
+            Some((left, right)) => rect.push_row(left, right, sink)?,
+            None => rect.skip_row(sink)?,
+        };
         Ok(())
     }
 
@@ -1103,7 +1117,6 @@ impl State {
                 self.hint = None;
                 self.column = None;
                 self.window = None;
-                self.since_whole = 0;
                 self.lost = 0;
                 self.smooth.clear();
                 self.relocked = relock;
@@ -1169,7 +1182,10 @@ impl State {
             b.section.set_scene(self.scene(cfg, &t));
         }
         if let Some(s) = samples.as_mut() {
-            refine_plate(cfg, &self.reproject, &mut t, s);
+            match b.plan.window {
+                None => refine_plate(cfg, &self.reproject, &mut t, s),
+                Some(_) => refit_standoff(cfg, &self.reproject, &mut t, s),
+            }
             b.section.set_plate(t.plate);
         }
         if kind == FrameKind::Survey {
@@ -1201,8 +1217,7 @@ impl State {
         let columns = b.plan.columns.clone();
         let mut direction = self.weld_direction;
         // The plate is refitted: the samples' memory now holds the section's points.
-        let buf = samples.map(Samples::into_buf).or(b.spare.take());
-        let buf = buf.unwrap_or_default();
+        let buf = samples.map(Samples::into_buf).unwrap_or_default();
         let n = buf.len() / 4 * 4;
         let points: &mut [SectionPoint] =
             bytemuck::try_cast_slice_mut(buf.get_mut(..n).unwrap_or_default()).unwrap_or_default();
@@ -1231,6 +1246,11 @@ impl State {
             .or(out.pool.map(|p| p.column))
             .or(self.column);
         let measured = out.measures.is_some() || out.fillet.is_some();
+        // The plate refitted to a frame is kept only if the frame measures: a frame of nothing
+        // (the lens covered, the arc out) must not move the plate.
+        if !measured {
+            (t.plate_disparity, t.plate) = kept;
+        }
         match &b.plan.window {
             Some(win) => {
                 if out.pool.is_some_and(|p| win.clips(&p, cfg.shape.height)) {
@@ -1250,11 +1270,6 @@ impl State {
                 if let Some(p) = out.pool {
                     self.travel = p.travel;
                 }
-                // The plate refitted to a whole frame is kept only if the frame measures: a
-                // frame of nothing (the lens covered, the arc out) must not move the plate.
-                if !measured && kind != FrameKind::Survey {
-                    (t.plate_disparity, t.plate) = kept;
-                }
             }
         }
         self.window = match (&b.plan.window, measured, cfg.tracking) {
@@ -1264,7 +1279,7 @@ impl State {
                 &self.scene(cfg, &t),
                 &out,
                 cfg.section.behind_mm,
-                t.setup.num,
+                band::window_num(&t.setup, t.band, out.top_mm.unwrap_or(f32::INFINITY)),
             ),
         };
         self.track = Some(t);
@@ -1534,6 +1549,21 @@ fn bead_side(samples: &[[f32; 3]], t: &Track, pool: &Pool) -> Option<Travel> {
     }
 }
 
+/// The samples a plate refit may use, moved to the front of `samples`: those within
+/// [`REFINE_REACH_MM`] (or half a lap joint's step) of the current plate; with the largest
+/// distance from a plane an inlier of the plate has, px.
+fn near_plate<'b>(t: &Track, samples: &'b mut Samples<'_>) -> (&'b mut [[f32; 3]], f32) {
+    let mm = match t.joint {
+        Joint::Bead => REFINE_REACH_MM,
+        Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
+    };
+    let n = samples.as_slice().len();
+    let buf = samples.as_mut_slice().get_mut(..n).unwrap_or_default();
+    let near = partition_near(buf, &t.plate_disparity, mm * t.setup.px_per_mm);
+    let inlier = (0.15 * t.setup.px_per_mm).max(0.5);
+    (buf.get_mut(..near).unwrap_or_default(), inlier)
+}
+
 /// Refit the plate's disparity plane to a whole frame's samples near the current plane, so a
 /// bead or a lap joint's upper plate cannot take its place.
 fn refine_plate(
@@ -1542,22 +1572,80 @@ fn refine_plate(
     t: &mut Track,
     samples: &mut Samples<'_>,
 ) {
-    let reach = match t.joint {
-        Joint::Bead => REFINE_REACH_MM,
-        Joint::Lap { step_mm } => REFINE_REACH_MM.min(step_mm / 2.0),
-    } * t.setup.px_per_mm;
-    let current = t.plate_disparity;
-    let n = samples.as_slice().len();
-    let buf = samples.as_mut_slice().get_mut(..n).unwrap_or_default();
-    let near = partition_near(buf, &current, reach);
-    let threshold = (0.15 * t.setup.px_per_mm).max(0.5);
+    let (near, threshold) = near_plate(t, samples);
     let size = (cfg.shape.width, cfg.shape.height);
-    if let Some(p) = fit_plane_robust(buf.get(..near).unwrap_or_default(), 3, threshold) {
+    if let Some(p) = fit_plane_robust(near, 3, threshold) {
         if let Some(plate) = plate_plane(reproject, &p, size) {
             t.plate_disparity = p;
             t.plate = plate;
         }
     }
+}
+
+/// Refit the plate's offset to a window frame's samples near the current plane, its normal
+/// kept: the standoff as it drifts (the torch height, a plate tilted along the weld) between
+/// whole frames, from the plate beside the bead in the window's rows. A window's rows are too
+/// few to refit the tilt along them; a whole frame (after a miss) refits the whole plane.
+fn refit_standoff(
+    cfg: &SensorConfig,
+    reproject: &Reprojection,
+    t: &mut Track,
+    samples: &mut Samples<'_>,
+) {
+    let (near, inlier_px) = near_plate(t, samples);
+    let inlier_mm = inlier_px / t.setup.px_per_mm.max(f32::MIN_POSITIVE);
+    let size = (cfg.shape.width, cfg.shape.height);
+    let Some(rise) = standoff_change(reproject, &t.plate, near, inlier_mm) else {
+        return;
+    };
+    let plate = PlatePlane {
+        offset: t.plate.offset + rise,
+        ..t.plate
+    };
+    if let Some(p) = plate.disparity_plane(reproject, size) {
+        t.plate_disparity = p;
+        t.plate = plate;
+    }
+}
+
+/// Fewest plate samples a standoff refit takes.
+const STANDOFF_SAMPLES: usize = 64;
+
+/// How far above `plate` the samples' plate lies, mm: the mean height of those within
+/// `inlier_mm` of their median. `None` with fewer than [`STANDOFF_SAMPLES`] samples. The
+/// samples' disparities are overwritten with their heights.
+fn standoff_change(
+    reproject: &Reprojection,
+    plate: &PlatePlane,
+    samples: &mut [[f32; 3]],
+    inlier_mm: f32,
+) -> Option<f32> {
+    let mut n = 0;
+    for i in 0..samples.len() {
+        let Some(&[u, v, d]) = samples.get(i) else {
+            break;
+        };
+        let (Some(p), Some(slot)) = (reproject.point(u, v, d), samples.get_mut(n)) else {
+            continue;
+        };
+        *slot = [u, v, plate.height(p)];
+        n += 1;
+    }
+    let heights = samples.get_mut(..n)?;
+    if heights.len() < STANDOFF_SAMPLES {
+        return None;
+    }
+    let middle = heights.len() / 2;
+    let (_, median, _) = heights.select_nth_unstable_by(middle, |a, b| a[2].total_cmp(&b[2]));
+    let median = median[2];
+    let (mut sum, mut count) = (0.0f32, 0u32);
+    for h in heights.iter().map(|s| s[2]) {
+        if (h - median).abs() <= inlier_mm {
+            sum += h;
+            count += 1;
+        }
+    }
+    (count > 0).then(|| sum / count as f32)
 }
 
 /// Move the samples within `reach` of `plane` to the front, in their order; returns how many.

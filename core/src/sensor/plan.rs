@@ -1,6 +1,6 @@
-//! Which rows and columns the next frame matches: after a measured frame only a window around
-//! the rows its freeze line gives, every [`WHOLE_EVERY`]th frame and after a miss the whole
-//! frame.
+//! Which rows, columns and disparities the next frame matches: after a measured frame only a
+//! window around the rows its freeze line gives, the columns its section took and the heights
+//! it saw; after a miss (and the first frame after lock-on) the whole frame.
 
 use core::ops::Range;
 
@@ -8,13 +8,11 @@ use crate::profile::section::{Outcome, Scene, STEPS_BACK, STEP_BACK_MM};
 use crate::profile::Pool;
 use crate::wire::Status;
 
-/// Every this many frames a whole frame is matched (plate refit, bead side), window or not.
-pub const WHOLE_EVERY: usize = 30;
-
-/// Rows matched above a window for the matcher's semi-global paths from above to settle. The
-/// section's own rows towards the pool already warm them: 16, 8, 4 and 0 rows gave the same
-/// measures to the fourth decimal on a 60-frame default session.
-pub const WARM_ROWS: usize = 4;
+/// Rows matched above a window's first section row for the matcher's semi-global paths from
+/// above to settle. With the window drawn around the rows the section's points came from, 4
+/// and 12 rows changed a lap fillet's measures (legs 0.1 to 0.4 mm wider on a held-out
+/// session), 24 and 40 gave the measures of a window reaching 40 rows further up.
+pub const WARM_ROWS: usize = 24;
 /// Rows of margin on each side of a window for the freeze line's drift between frames.
 pub const WINDOW_MARGIN: usize = 6;
 /// Rows of margin around the last pool in which a window frame's left view is rectified too.
@@ -23,7 +21,7 @@ pub const POOL_MARGIN: usize = 24;
 /// and the semi-global paths to settle.
 pub const COLUMN_MARGIN: usize = 24;
 
-/// The rows and columns a window frame works on.
+/// The rows, columns and disparities a window frame works on.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Window {
     /// Rows band-matched.
@@ -32,6 +30,8 @@ pub struct Window {
     pub left: Range<usize>,
     /// Columns band-matched.
     pub columns: Range<usize>,
+    /// Disparities searched ([`band::window_num`](crate::sensor::band::window_num)).
+    pub num: u16,
 }
 
 impl Window {
@@ -41,7 +41,7 @@ impl Window {
     /// ```
     /// use weldstereo_core::profile::{Pool, Travel};
     /// use weldstereo_core::sensor::plan::Window;
-    /// let w = Window { matched: 100..140, left: 80..160, columns: 0..640 };
+    /// let w = Window { matched: 100..140, left: 80..160, columns: 0..640, num: 32 };
     /// let pool = |rows| Pool { rows, centre_rows: rows, width_px: 9, column: 300.0, travel: Travel::BeadBelow };
     /// assert!(w.clips(&pool((80, 120)), 480));
     /// assert!(!w.clips(&pool((90, 120)), 480));
@@ -55,8 +55,8 @@ impl Window {
 /// The window the next frame's section needs after a frame that gave `out`: the section and its
 /// step-back range from this freeze line, a margin for the pool's drift, [`WARM_ROWS`] above,
 /// and the columns of [`columns`]. `behind_mm` is the section's distance behind the freeze
-/// line, `band_num` the band's disparities.
-pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, band_num: u16) -> Option<Window> {
+/// line, `num` the disparities the window searches.
+pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, num: u16) -> Option<Window> {
     let pool = out.pool?;
     let height = scene.size.1;
     // A section that did not step back is matched one step further at most: a section that
@@ -70,8 +70,9 @@ pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, band_num: u16) 
     let far = behind_mm + steps as f32 * STEP_BACK_MM;
     let (lo, hi) = scene.profile_rows(&pool, behind_mm, far)?;
     let (lo, hi) = (lo as usize, hi as usize);
-    // The cross-sections draw on rows around their profile rows as this frame's did.
-    let (before, after) = match (&out.section_rows, out.profile_row) {
+    // The cross-sections draw on rows around their profile rows as this frame's points did;
+    // the margin lets a surface that rises or sinks between frames in.
+    let (before, after) = match (&out.point_rows, out.profile_row) {
         (Some(r), Some(p)) => (
             (p as usize).saturating_sub(r.start),
             r.end.saturating_sub(p as usize + 1),
@@ -87,7 +88,8 @@ pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, band_num: u16) 
     Some(Window {
         matched: start..end,
         left,
-        columns: columns(scene.size.0, out, band_num),
+        columns: columns(scene.size.0, out, num),
+        num,
     })
 }
 

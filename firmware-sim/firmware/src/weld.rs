@@ -282,6 +282,9 @@ struct Fed {
     refused: usize,
     due: bool,
     calls: usize,
+    /// The raw rows the frame read; the others were skipped, as a camera interface that crops
+    /// the frame to these leaves them out.
+    needed: (usize, usize),
 }
 
 impl Fed {
@@ -293,6 +296,7 @@ impl Fed {
             refused: 0,
             due: false,
             calls: 1,
+            needed: (0, 0),
         }
     }
 
@@ -312,7 +316,7 @@ impl Fed {
             kind_name(kind)
         };
         board.line(format_args!(
-            "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} encode={} sent={} refused={} freeze={} band={}",
+            "frame {} kind={} calls={} instructions={} rows={} row_max={} finish={} encode={} sent={} refused={} freeze={} band={} needed={}..{}",
             frame,
             kind,
             self.calls + 1,
@@ -325,6 +329,8 @@ impl Fed {
             self.refused,
             freeze.map_or(-1, i32::from),
             band,
+            self.needed.0,
+            self.needed.1,
         ));
     }
 }
@@ -340,13 +346,21 @@ fn feed<B: Board>(
 ) -> Option<Fed> {
     let (mut rows, mut row_max, mut refused) = (0u64, 0u64, 0usize);
     let mut frame = sensor.start_frame(stamp);
-    for _ in 0..h {
+    let mut needed = 0..0;
+    for y in 0..h {
         if !input.read_exact(row)? {
             return None;
         }
         let (l, r) = row.split_at(w);
         let t = board.now();
-        refused += usize::from(frame.push_row(l, r).is_err());
+        // Found once (the first row's work), then kept by the frame.
+        needed = frame.raw_rows_needed();
+        let taken = if needed.contains(&y) {
+            frame.push_row(l, r)
+        } else {
+            frame.skip_row()
+        };
+        refused += usize::from(taken.is_err());
         let spent = board.now().saturating_sub(t);
         rows += spent;
         row_max = row_max.max(spent);
@@ -361,6 +375,7 @@ fn feed<B: Board>(
         refused,
         due,
         calls: h + 1,
+        needed: (needed.start, needed.end),
     })
 }
 

@@ -105,6 +105,20 @@ impl Rig {
     }
 }
 
+impl Rig {
+    /// The rig at `time` s into the session: raised by the scene's standoff drift since the
+    /// start (the calibration is the same; only the plate is nearer or further).
+    pub fn at(&self, scene: &Scene, time: f64) -> Self {
+        let dz = scene.rig.standoff_drift_mm_s * time;
+        Self {
+            left: self.left.raised(dz),
+            right: self.right.raised(dz),
+            calib: self.calib.clone(),
+            yaml: self.yaml.clone(),
+        }
+    }
+}
+
 /// OpenCV FileStorage YAML of a rig: `K1 D1 K2 D2 R T` and the image size.
 fn calib_yaml(left: &View, right: &View) -> String {
     let r = right.r_wc * left.r_wc.transpose();
@@ -172,7 +186,7 @@ pub fn write_session(
         std::fs::create_dir_all(&d)
             .map_err(|e| Error::file(&d, format!("cannot create folder: {e}")))?;
     }
-    let rig = Rig::new(scene, dir)?;
+    let start_rig = Rig::new(scene, dir)?;
     let write = |name: &str, text: &str| {
         let p = dir.join(name);
         std::fs::write(&p, text).map_err(|e| Error::file(&p, format!("cannot write: {e}")))
@@ -189,6 +203,7 @@ pub fn write_session(
     for f in 0..frames {
         let time = f as f64 / scene.fps;
         let world = World::new(scene, scene.travel_mm_s * time);
+        let rig = start_rig.at(scene, time);
         let name = format!("{f:06}.png");
         for (cam, (view, sub)) in [(&rig.left, "left"), (&rig.right, "right")]
             .into_iter()

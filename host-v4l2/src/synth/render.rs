@@ -5,7 +5,7 @@ use super::world::{lattice, Material, World};
 use crate::calib::{Camera, Rectification};
 use crate::image_io::Grey;
 use nalgebra::{Matrix3, Vector2, Vector3};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// One camera placed in the torch frame.
 #[derive(Clone, Debug)]
@@ -25,9 +25,10 @@ pub struct View {
     pub rays: Rays,
 }
 
-/// A view's rays, row-major, filled once.
+/// A view's rays, row-major, filled once and shared by the view's clones (a raised view has the
+/// same rays).
 #[derive(Clone, Default)]
-pub struct Rays(OnceLock<Vec<Vector3<f64>>>);
+pub struct Rays(Arc<OnceLock<Vec<Vector3<f64>>>>);
 
 impl std::fmt::Debug for Rays {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -72,6 +73,14 @@ impl View {
     pub fn ray(&self, u: f64, v: f64) -> Vector3<f64> {
         let n = self.camera.undistort(Vector2::new(u, v), 10);
         (self.r_wc.transpose() * Vector3::new(n.x, n.y, 1.0)).normalize()
+    }
+
+    /// The view `dz` mm higher above the plate, looking the same way.
+    pub fn raised(&self, dz: f64) -> Self {
+        Self {
+            centre: self.centre + Vector3::new(0.0, 0.0, dz),
+            ..self.clone()
+        }
     }
 
     /// Raw pixel of a torch-frame point, `None` behind the camera.

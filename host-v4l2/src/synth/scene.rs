@@ -142,6 +142,10 @@ pub struct Rig {
     pub height: usize,
     /// Built-in rig: radial distortion k1.
     pub k1: f64,
+    /// Rate at which the rig rises away from the plate during the session, mm/s (negative:
+    /// nearer): a torch height that drifts, or a plate tilted along the weld. The calibration
+    /// stays the same.
+    pub standoff_drift_mm_s: f64,
 }
 
 impl Default for Rig {
@@ -156,6 +160,7 @@ impl Default for Rig {
             width: 640,
             height: 480,
             k1: -0.08,
+            standoff_drift_mm_s: 0.0,
         }
     }
 }
@@ -305,6 +310,12 @@ impl Scene {
             return Err(format!(
                 "bead.shape: {} must be at least 1",
                 self.bead.shape
+            ));
+        }
+        if !self.rig.standoff_drift_mm_s.is_finite() {
+            return Err(format!(
+                "rig.standoff_drift_mm_s: {} must be a number",
+                self.rig.standoff_drift_mm_s
             ));
         }
         if !(10.0..=90.0).contains(&self.rig.elevation_deg) {
