@@ -31,12 +31,13 @@ fn session(preset: &str, n: u64, edit: impl Fn(&mut Scene)) -> Session {
         std::process::id()
     ));
     std::fs::create_dir_all(&dir).unwrap();
-    let rig = Rig::new(&scene, &dir).unwrap();
+    let start = Rig::new(&scene, &dir).unwrap();
     let mut truth = Vec::new();
     let frames = (0..n)
         .map(|f| {
             let time = f as f64 / scene.fps;
             let world = World::new(&scene, scene.travel_mm_s * time);
+            let rig = start.at(&scene, time);
             let t = weldstereo_host::synth::truth::row(&scene, &world, &rig, f as usize, 0, 2.0);
             truth.push((t.width_mm, t.height_mm));
             (
@@ -46,7 +47,7 @@ fn session(preset: &str, n: u64, edit: impl Fn(&mut Scene)) -> Session {
         })
         .collect();
     let _ = std::fs::remove_dir_all(&dir);
-    (rig, frames, truth)
+    (start, frames, truth)
 }
 
 fn stamp(f: usize) -> Stamp {
@@ -254,6 +255,41 @@ fn a_feed_cropped_to_the_rows_needed_gives_the_same_messages() {
         frame.skip_row(),
         Err(weldstereo_core::error::RowError::Needed { row: needed.start })
     );
+}
+
+/// A standoff that drifts on past the band's margin (the rig rising 5 mm/s, 5 mm over the
+/// session, past the band's 3.7 mm below the plate): the window frames refit the plate's
+/// offset, the band follows it, and every frame after lock-on measures as it should. (Before
+/// the band followed the plate, `run` on this session measured 25 of the 28 frames, and 6 of
+/// them were out of the height tolerance.)
+#[test]
+fn the_band_follows_a_standoff_that_drifts_on() {
+    let (rig, frames, truth) = session("bead-on-plate", 30, |s| {
+        s.seed = 9964;
+        s.rig.standoff_drift_mm_s = 5.0;
+    });
+    let one = ProfileSettings {
+        smooth_frames: 1,
+        ..ProfileSettings::default()
+    };
+    let (reps, _) = reports(&rig, &frames, &one);
+    let measured: Vec<_> = reps
+        .iter()
+        .filter_map(|r| r.outcome.measures.map(|m| (r.frame as usize, m)))
+        .collect();
+    assert_eq!(
+        measured.len(),
+        frames.len() - 2,
+        "{} measured",
+        measured.len()
+    );
+    for (f, m) in measured {
+        let (w, h) = truth[f];
+        assert!(
+            (f64::from(m.width) - w).abs() < 0.3 && (f64::from(m.height) - h).abs() < 0.15,
+            "frame {f}: {m:?} against {w} x {h} mm"
+        );
+    }
 }
 
 #[test]

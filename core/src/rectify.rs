@@ -346,6 +346,25 @@ impl<'t> RemapTable<'t> {
         (lo, hi)
     }
 
+    /// First and last raw row the rectified rows `rows` read, within a raw image `raw_height`
+    /// tall; `None` for no rows. A row's source `y` is linear in the row between two node
+    /// rows, so the rows' first and last and the node rows between them bound the span.
+    fn rows_raw_rows(
+        &self,
+        rows: core::ops::Range<usize>,
+        raw_height: usize,
+    ) -> Option<(usize, usize)> {
+        let end = rows.end.min(self.shape.height);
+        let last = end.checked_sub(1).filter(|l| *l >= rows.start)?;
+        let step = 1usize << self.shape.step_log2;
+        let nodes = (rows.start / step + 1..=last / step).map(|k| k * step);
+        let at = core::iter::once(rows.start)
+            .chain(nodes)
+            .chain(core::iter::once(last));
+        at.map(|v| self.raw_rows(v, raw_height))
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+    }
+
     /// First and last raw row rectified row `v` reads, within a raw image `raw_height` tall.
     fn raw_rows(&self, v: usize, raw_height: usize) -> (usize, usize) {
         let (lo, hi) = self.row_span(v);
@@ -926,19 +945,16 @@ impl<'a> StereoRectifier<'a> {
         if let Some(n) = &self.needed {
             return n.clone();
         }
-        let (h, rows) = (self.cfg.raw_height, self.left_table.shape.height);
-        let (mut lo, mut hi) = (usize::MAX, 0);
+        let h = self.cfg.raw_height;
         let views = [
-            (&self.left_table, &self.left_rows),
-            (&self.right_table, &self.right_rows),
+            self.left_table.rows_raw_rows(self.left_rows.clone(), h),
+            self.right_table.rows_raw_rows(self.right_rows.clone(), h),
         ];
-        for (table, computed) in views {
-            for v in computed.start..computed.end.min(rows) {
-                let (first, last) = table.raw_rows(v, h);
-                (lo, hi) = (lo.min(first), hi.max(last + 1));
-            }
-        }
-        let needed = if lo < hi { lo..hi } else { 0..0 };
+        let needed = views
+            .into_iter()
+            .flatten()
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)))
+            .map_or(0..0, |(first, last)| first..last + 1);
         self.needed = Some(needed.clone());
         needed
     }
@@ -1185,6 +1201,17 @@ mod tests {
                     .map(|k| ((table.row_node(k, v).1 << shape.step_log2) + base) >> drop);
                 let want = (ys.clone().min().unwrap(), ys.max().unwrap());
                 assert_eq!(table.row_span(v), want, "row {v}");
+            }
+            // A range's raw rows from its ends and node rows are every row's.
+            for _ in 0..20 {
+                let (a, b) = (next() as usize % 30, next() as usize % 30);
+                let rows = a.min(b)..a.max(b);
+                let each = rows
+                    .clone()
+                    .filter(|v| *v < shape.height)
+                    .map(|v| table.raw_rows(v, 40))
+                    .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)));
+                assert_eq!(table.rows_raw_rows(rows.clone(), 40), each, "{rows:?}");
             }
         }
         assert_eq!(tables, 200);

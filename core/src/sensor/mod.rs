@@ -1250,6 +1250,8 @@ impl State {
         // (the lens covered, the arc out) must not move the plate.
         if !measured {
             (t.plate_disparity, t.plate) = kept;
+        } else {
+            self.follow_plate(cfg, &mut t);
         }
         match &b.plan.window {
             Some(win) => {
@@ -1279,11 +1281,36 @@ impl State {
                 &self.scene(cfg, &t),
                 &out,
                 cfg.section.behind_mm,
-                band::window_num(&t.setup, t.band, out.top_mm.unwrap_or(f32::INFINITY)),
+                band::window_num(
+                    &t.setup,
+                    t.band,
+                    out.top_mm.unwrap_or(f32::INFINITY) + plate_rise_mm(cfg, &t).max(0.0),
+                ),
             ),
         };
         self.track = Some(t);
         (kind, out)
+    }
+
+    /// Set the band up again around the refitted plate once it has moved half the band's
+    /// margin for the plate's fit from where the band was set up (at the image's centre), so
+    /// a standoff that drifts on stays inside the band. The next frame folds the new band into
+    /// the right table.
+    fn follow_plate(&self, cfg: &SensorConfig, t: &mut Track) {
+        let size = (cfg.shape.width, cfg.shape.height);
+        let (u, v) = (size.0 as f32 / 2.0, size.1 as f32 / 2.0);
+        let Ok(setup) = band::setup(
+            &self.reproject,
+            size,
+            &t.plate_disparity,
+            t.band,
+            cfg.max_disparities,
+        ) else {
+            return;
+        };
+        if (setup.shift.at(u, v) - t.setup.shift.at(u, v)).abs() > t.band.margin_px / 2.0 {
+            t.setup = setup;
+        }
     }
 
     /// The joint from the survey frame's samples; the band for the frames after it.
@@ -1580,6 +1607,16 @@ fn refine_plate(
             t.plate = plate;
         }
     }
+}
+
+/// How far the plate has risen since the band was set up around it, mm, at the image's centre:
+/// the band's floor stays where it was set up, so a window's band reaches this much less above
+/// the plate ([`WeldSensor`]'s band follows the plate once it has moved half its margin).
+fn plate_rise_mm(cfg: &SensorConfig, t: &Track) -> f32 {
+    let (u, v) = (cfg.shape.width as f32 / 2.0, cfg.shape.height as f32 / 2.0);
+    let px = t.setup.px_per_mm.max(f32::MIN_POSITIVE);
+    let band_plate = t.setup.shift.at(u, v) + t.band.below_mm * px + t.band.margin_px;
+    (t.plate_disparity.at(u, v) - band_plate) / px
 }
 
 /// Refit the plate's offset to a window frame's samples near the current plane, its normal
