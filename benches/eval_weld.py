@@ -219,9 +219,8 @@ def scene_file(exe, preset, overrides, tmp):
     return dump(scene)
 
 
-def session(exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0, lead_out=0,
-            cache=None):
-    render, exe = exe
+def session(render, exe, name, preset, overrides, frames, tmp, run_args=(), lead_in=0,
+            lead_out=0, cache=None):
     d = os.path.join(tmp, name)
     os.makedirs(d, exist_ok=True)
     text = scene_file(render, preset, overrides, tmp)
@@ -305,7 +304,7 @@ def main():
             scene_file(render, preset, {}, tmp)
         with ThreadPoolExecutor(a.jobs) as pool:
             results = list(pool.map(
-                lambda n: session((render, a.exe), n, *SESSIONS[n], a.frames, tmp, a.run_arg,
+                lambda n: session(render, a.exe, n, *SESSIONS[n], a.frames, tmp, a.run_arg,
                                   a.lead_in, a.lead_out, a.cache),
                 names))
     print(f"{len(names)} sessions of {a.frames} frames after {a.lead_in} lead-in and before "

@@ -987,8 +987,7 @@ impl Scene {
                 if (p.along - at).abs() > half {
                     continue;
                 }
-                let (first, _) = held.get_or_insert((v, v));
-                held = Some((*first, v));
+                held = Some((held.map_or(v, |(first, _)| first), v));
                 match store.points.get_mut(n) {
                     Some(slot) => {
                         *slot = p;

@@ -128,7 +128,7 @@ pub fn setup(
 impl Band {
     /// The band's disparities below the plate (px) and its disparities searched (a multiple of
     /// 16) where a mm of height is `px_per_mm` px of disparity.
-    fn span(&self, px_per_mm: f64) -> (f64, u16) {
+    pub(crate) fn span(&self, px_per_mm: f64) -> (f64, u16) {
         let lo = f64::from(self.below_mm) * px_per_mm + f64::from(self.margin_px);
         let hi = f64::from(self.above_mm) * px_per_mm + f64::from(self.margin_px);
         let needed = libm::ceil((lo + hi) / 16.0).clamp(1.0, 4095.0) as u16 * 16;

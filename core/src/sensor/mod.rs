@@ -26,11 +26,12 @@
 //!
 //! After lock-on, frames are matched whole only until one measures: then window frames follow
 //! one another, each placed by the one before. A frame that does not measure is flagged and the
-//! next frame recovers: a window miss makes the next frame whole, [`RELOCK_AFTER`] misses in a row make the sensor lock on again (it
-//! goes back to the old plate if no new one is found), an unreadable frame is skipped
-//! ([`WeldSensor::skip_frame`]). The memory is one caller-provided arena of
-//! [`Memory::arena_words`]: lock-on's windows, the survey's stages and a tracking frame's share
-//! one region, and the section's points reuse the samples' memory once the plate is refitted.
+//! next frame recovers: a window miss makes the next frame whole, [`RELOCK_AFTER`] misses in a
+//! row make the sensor lock on again (it goes back to the old plate if no new one is found),
+//! an unreadable frame is skipped ([`WeldSensor::skip_frame`]). The memory is one
+//! caller-provided arena of [`Memory::arena_words`]: lock-on's windows, the survey's stages and
+//! a tracking frame's share one region, and the section's points reuse the samples' memory once
+//! the plate is refitted.
 
 pub mod band;
 mod config;
@@ -1615,7 +1616,8 @@ fn refine_plate(
 fn plate_rise_mm(cfg: &SensorConfig, t: &Track) -> f32 {
     let (u, v) = (cfg.shape.width as f32 / 2.0, cfg.shape.height as f32 / 2.0);
     let px = t.setup.px_per_mm.max(f32::MIN_POSITIVE);
-    let band_plate = t.setup.shift.at(u, v) + t.band.below_mm * px + t.band.margin_px;
+    let (below, _) = t.band.span(f64::from(px));
+    let band_plate = t.setup.shift.at(u, v) + below as f32;
     (t.plate_disparity.at(u, v) - band_plate) / px
 }
 
