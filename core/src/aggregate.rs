@@ -176,6 +176,9 @@ impl<'a> Aggregator<'a> {
     }
 
     /// The next run of a row's pixels ([`Sgm::push_pixels`]); nothing for the local box.
+    // Not inlined into the matcher (nor the warm form): a run is 32 pixels, and the firmware's
+    // profile finds the paths' share by the function's name.
+    #[inline(never)]
     pub fn push_pixels(
         &mut self,
         first: usize,
@@ -187,6 +190,16 @@ impl<'a> Aggregator<'a> {
             Aggregator::Local(_) => {}
             Aggregator::Sgm8(a) => a.push_pixels(first, costs, guide, each),
             Aggregator::Sgm16(a) => a.push_pixels(first, costs, guide, each),
+        }
+    }
+
+    /// The next run of a warm row's pixels ([`Sgm::warm_pixels`]); nothing for the local box.
+    #[inline(never)]
+    pub fn warm_pixels(&mut self, first: usize, costs: &[u8], guide: &[u8]) {
+        match self {
+            Aggregator::Local(_) => {}
+            Aggregator::Sgm8(a) => a.warm_pixels(first, costs, guide),
+            Aggregator::Sgm16(a) => a.warm_pixels(first, costs, guide),
         }
     }
 
@@ -214,9 +227,9 @@ pub trait PathCost: bytemuck::Pod + Ord + Default {
     fn sub(self, other: Self) -> Self;
     /// Widened for the path sum.
     fn wide(self) -> u16;
-    /// The four paths' update of one pixel (`step_blocks`) in the target's SIMD lanes (the
-    /// core's `lanes` module), where it has a form for this cost type; `None` takes the scalar
-    /// form. Either gives the same bits.
+    /// The four paths' update of one pixel (`step_blocks`; without `sum` a warm row's three
+    /// from the row above) in the target's SIMD lanes (the core's `lanes` module), where it
+    /// has a form for this cost type; `None` takes the scalar form. Either gives the same bits.
     #[inline(always)]
     fn step_lanes(
         _costs: &[u8],
@@ -224,7 +237,7 @@ pub trait PathCost: bytemuck::Pod + Ord + Default {
         _prev_min: [Self; 4],
         _penalties: (Self, [Self; 4]),
         _out: &mut [&mut [Self]; 4],
-        _sum: &mut [u16],
+        _sum: Option<&mut [u16]>,
     ) -> Option<[Self; 4]> {
         None
     }
@@ -259,7 +272,7 @@ impl PathCost for u8 {
         prev_min: [u8; 4],
         penalties: (u8, [u8; 4]),
         out: &mut [&mut [u8]; 4],
-        sum: &mut [u16],
+        sum: Option<&mut [u16]>,
     ) -> Option<[u8; 4]> {
         crate::lanes::step_u8(costs, prev, prev_min, penalties, out, sum)
     }
@@ -343,6 +356,19 @@ fn wrap(i: usize, m: usize) -> usize {
     } else {
         i
     }
+}
+
+/// [`two_runs`] for the usual pair, `write` the run just before `read`: one slice split in two.
+#[inline(always)]
+fn run_pair<T>(ring: &mut [T], read: usize, write: usize, run: usize) -> (&[T], &mut [T]) {
+    if write + 1 != read || (read + 1) * run > ring.len() {
+        return two_runs(ring, read, write, run);
+    }
+    let (w, r) = ring
+        .get_mut(write * run..(read + 1) * run)
+        .and_then(|pair| pair.split_at_mut_checked(run))
+        .unwrap_or_default();
+    (r, w)
 }
 
 /// Run `read` of `ring` to read and run `write` to write (different runs), `run` long.
@@ -503,6 +529,56 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         guide: &[u8],
         each: &mut impl FnMut(usize, &[u16]),
     ) {
+        self.pixels(first, costs, guide, Some(each));
+    }
+
+    /// [`push_pixels`](Self::push_pixels) on a warm row, one above the rows whose disparities
+    /// are wanted: only the paths from the row above run (the next row's paths read them), and
+    /// no pixel's sums are formed. The rows after it get the same path costs as after
+    /// `push_pixels`.
+    ///
+    /// ```
+    /// use weldstereo_core::aggregate::{Aggregation, Aggregator};
+    /// use weldstereo_core::storage::Carver;
+    /// let (w, n) = (9usize, 16usize);
+    /// let costs: Vec<u8> = (0..w * n).map(|i| (i * 7 % 23) as u8).collect();
+    /// let guide: Vec<u8> = (0..w).map(|x| (x * 40) as u8).collect();
+    /// let mode = Aggregation::Sgm { p1: 3, p2: 20, gamma: 0, from_right: false };
+    /// let (mut a, mut b) = ([0u64; 512], [0u64; 512]);
+    /// let (mut ca, mut cb) = (Carver::new(&mut a), Carver::new(&mut b));
+    /// let (Aggregator::Sgm8(mut all), Aggregator::Sgm8(mut warm)) = (
+    ///     Aggregator::new(mode, 24, w, n, &mut ca).unwrap(),
+    ///     Aggregator::new(mode, 24, w, n, &mut cb).unwrap(),
+    /// ) else { unreachable!() };
+    /// let (mut x, mut y) = (Vec::new(), Vec::new());
+    /// for row in 0..3 {
+    ///     all.begin_row();
+    ///     all.push_pixels(0, &costs, &guide, &mut |_, s| x.extend_from_slice(s));
+    ///     all.end_row(&guide);
+    ///     warm.begin_row();
+    ///     if row < 2 {
+    ///         warm.warm_pixels(0, &costs, &guide);
+    ///     } else {
+    ///         warm.push_pixels(0, &costs, &guide, &mut |_, s| y.extend_from_slice(s));
+    ///     }
+    ///     warm.end_row(&guide);
+    /// }
+    /// assert_eq!(&x[2 * w * n..], &y[..]);
+    /// ```
+    pub fn warm_pixels(&mut self, first: usize, costs: &[u8], guide: &[u8]) {
+        self.pixels(first, costs, guide, None::<&mut fn(usize, &[u16])>);
+    }
+
+    /// [`push_pixels`](Self::push_pixels), or without `each` [`warm_pixels`](Self::warm_pixels)
+    /// (inlined into each, so that neither tests `each` per pixel).
+    #[inline(always)]
+    fn pixels(
+        &mut self,
+        first: usize,
+        costs: &[u8],
+        guide: &[u8],
+        mut each: Option<&mut impl FnMut(usize, &[u16])>,
+    ) {
         let (num, run) = (self.num, self.num + 2);
         let [m0, m1, _] = ring_runs(self.width);
         let (ring0, rest) = self.rows.split_at_mut((m0 * run).min(self.rows.len()));
@@ -522,34 +598,50 @@ impl<'a, T: PathCost> Sgm<'a, T> {
         };
         let mut left_min = self.left_min;
         let pixel = |row: &[u8], x: usize| row.get(x).copied().unwrap_or(0);
-        let (p1, above, table) = (self.p1, &*self.guide, &*self.p2_table);
-        let across = penalty(table);
+        let (p1, above) = (self.p1, &*self.guide);
+        let table: Option<&[T; 256]> = self.p2_table.get(..256).and_then(|t| t.try_into().ok());
+        let across = |a: u8, b: u8| table.map_or(T::MAX, |t| t[usize::from(a.abs_diff(b))]);
         let mut right = self.right.chunks_exact(num.max(1)).skip(first);
         let s = &mut *self.sum;
+        // The guide pixels the penalties compare, carried along the row: this row's x - 1,
+        // the row above's x - 1 and x.
+        let (mut left_g, mut above_l, mut above_g) = (
+            pixel(guide, first.wrapping_sub(1)),
+            pixel(above, first.wrapping_sub(1)),
+            pixel(above, first),
+        );
+        // Each path reads the previous row's run at `read[k]` (x - 1, x and x + 1) and writes
+        // pixel x over the run before it, which no later pixel reads.
+        let mut read = [
+            wrap(b0 + 2 + first, m0),
+            wrap(b1 + 1 + first, m1),
+            first + 1,
+        ];
         for (i, c) in costs.chunks_exact(num.max(1)).enumerate() {
             let x = first + i;
-            let g = pixel(guide, x);
+            let (g, above_r) = (pixel(guide, x), pixel(above, x + 1));
             let p2 = [
-                across(g, pixel(guide, x.wrapping_sub(1))),
-                across(g, pixel(above, x.wrapping_sub(1))),
-                across(g, pixel(above, x)),
-                across(g, pixel(above, x + 1)),
+                across(g, left_g),
+                across(g, above_l),
+                across(g, above_g),
+                across(g, above_r),
             ];
-            // Read the previous row's x - 1, x and x + 1; write x over its x - 2, x - 1 and x.
-            let at = [
-                (wrap(b0 + 2 + x, m0), wrap(b0 + x + 1, m0)),
-                (wrap(b1 + 1 + x, m1), wrap(b1 + x, m1)),
-                (x + 1, x),
+            (left_g, above_l, above_g) = (g, above_g, above_r);
+            let write = [
+                read[0].checked_sub(1).unwrap_or(m0 - 1),
+                read[1].checked_sub(1).unwrap_or(m1 - 1),
+                read[2] - 1,
             ];
-            let (ul, o_ul) = two_runs(ring0, at[0].0, at[0].1, run);
-            let (up, o_up) = two_runs(ring1, at[1].0, at[1].1, run);
-            let (ur, o_ur) = two_runs(ring2, at[2].0, at[2].1, run);
+            let (ul, o_ul) = run_pair(ring0, read[0], write[0], run);
+            let (up, o_up) = run_pair(ring1, read[1], write[1], run);
+            let (ur, o_ur) = run_pair(ring2, read[2], write[2], run);
             let mins_prev = [
                 left_min,
-                at_or_default(mins0, at[0].0),
-                at_or_default(mins1, at[1].0),
-                at_or_default(mins2, at[2].0),
+                at_or_default(mins0, read[0]),
+                at_or_default(mins1, read[1]),
+                at_or_default(mins2, read[2]),
             ];
+            read = [wrap(read[0] + 1, m0), wrap(read[1] + 1, m1), read[2] + 1];
             let kernel = if crate::BLOCKS && num.is_multiple_of(LANES) {
                 step_blocks
             } else {
@@ -561,12 +653,15 @@ impl<'a, T: PathCost> Sgm<'a, T> {
                 mins_prev,
                 (p1, p2),
                 [left_cur, o_ul, o_up, o_ur],
-                s,
+                each.is_some().then_some(&mut *s),
             );
             left_min = m[0];
-            put(mins0, at[0].1, m[1]);
-            put(mins1, at[1].1, m[2]);
-            put(mins2, at[2].1, m[3]);
+            put(mins0, write[0], m[1]);
+            put(mins1, write[1], m[2]);
+            put(mins2, write[2], m[3]);
+            let Some(each) = each.as_deref_mut() else {
+                continue;
+            };
             if let Some(r) = right.next() {
                 for (s, r) in s.iter_mut().zip(r) {
                     *s += r.wide();
@@ -693,9 +788,16 @@ fn step_blocks<T: PathCost>(
     prev_min: [T; 4],
     (p1, p2): (T, [T; 4]),
     mut out: [&mut [T]; 4],
-    sum: &mut [u16],
+    mut sum: Option<&mut [u16]>,
 ) -> [T; 4] {
-    match T::step_lanes(costs, prev, prev_min, (p1, p2), &mut out, sum) {
+    match T::step_lanes(
+        costs,
+        prev,
+        prev_min,
+        (p1, p2),
+        &mut out,
+        sum.as_deref_mut(),
+    ) {
         Some(m) => m,
         None => step_blocks_scalar(costs, prev, prev_min, (p1, p2), out, sum),
     }
@@ -710,14 +812,16 @@ fn step_blocks_scalar<T: PathCost>(
     prev_min: [T; 4],
     (p1, p2): (T, [T; 4]),
     out: [&mut [T]; 4],
-    sum: &mut [u16],
+    mut sum: Option<&mut [u16]>,
 ) -> [T; 4] {
     let n = costs.len();
     // Exact-length views: every block index below is provably in bounds.
     let shifted = |p: &[T], by: usize| p.get(by..by + n).map(|v| v.len());
-    if prev.iter().any(|p| shifted(p, 2).is_none()) || sum.len() < n {
+    if prev.iter().any(|p| shifted(p, 2).is_none()) || sum.as_ref().is_some_and(|s| s.len() < n) {
         return prev_min;
     }
+    // A warm row (no sum) runs only the paths from the row above.
+    let first = usize::from(sum.is_none());
     let [o0, o1, o2, o3] = out;
     let (Some(o0), Some(o1), Some(o2), Some(o3)) = (
         o0.get_mut(1..n + 1),
@@ -736,9 +840,12 @@ fn step_blocks_scalar<T: PathCost>(
         let v1 = paths[1].relax(c, j, prev_min[1], jump[1], p1);
         let v2 = paths[2].relax(c, j, prev_min[2], jump[2], p1);
         let v3 = paths[3].relax(c, j, prev_min[3], jump[3], p1);
-        let Some(s) = block_mut(sum, j) else { break };
+        if let Some(s) = sum.as_deref_mut().and_then(|s| block_mut(s, j)) {
+            for i in 0..LANES {
+                s[i] = v0[i].wide() + v1[i].wide() + v2[i].wide() + v3[i].wide();
+            }
+        }
         for i in 0..LANES {
-            s[i] = v0[i].wide() + v1[i].wide() + v2[i].wide() + v3[i].wide();
             m[0][i] = m[0][i].min(v0[i]);
             m[1][i] = m[1][i].min(v1[i]);
             m[2][i] = m[2][i].min(v2[i]);
@@ -749,13 +856,19 @@ fn step_blocks_scalar<T: PathCost>(
             (&mut *o1, v1),
             (&mut *o2, v2),
             (&mut *o3, v3),
-        ] {
+        ]
+        .into_iter()
+        .skip(first)
+        {
             if let Some(dst) = block_mut(o, j) {
                 *dst = v;
             }
         }
     }
-    m.map(|m| m.iter().copied().fold(T::MAX, T::min))
+    core::array::from_fn(|k| match m.get(k) {
+        Some(m) if k >= first => m.iter().copied().fold(T::MAX, T::min),
+        _ => prev_min[k],
+    })
 }
 
 /// The previous path costs of one path seen three ways: at `d - 1`, `d` and `d + 1`.
@@ -805,7 +918,9 @@ fn block_mut<T>(v: &mut [T], j: usize) -> Option<&mut [T; LANES]> {
 }
 
 /// One pixel of all four paths: `prev` and `out` are `num + 2` long (sentinels at both ends),
-/// `costs` and `sum` are `num` long. Returns the minimum of each new path.
+/// `costs` and `sum` are `num` long. Returns the minimum of each new path. Without `sum` (a
+/// warm row, whose disparities nothing selects) only the three paths from the row above run,
+/// and the left path keeps `prev_min`.
 #[inline(always)]
 fn step<T: PathCost>(
     costs: &[u8],
@@ -813,15 +928,25 @@ fn step<T: PathCost>(
     prev_min: [T; 4],
     (p1, p2): (T, [T; 4]),
     mut out: [&mut [T]; 4],
-    sum: &mut [u16],
+    mut sum: Option<&mut [u16]>,
 ) -> [T; 4] {
-    if let Some(m) = T::step_lanes(costs, prev, prev_min, (p1, p2), &mut out, sum) {
+    if let Some(m) = T::step_lanes(
+        costs,
+        prev,
+        prev_min,
+        (p1, p2),
+        &mut out,
+        sum.as_deref_mut(),
+    ) {
         return m;
     }
     let num = costs.len();
-    let mut mins = [T::MAX; 4];
-    sum.fill(0);
-    for (k, (prev, o)) in prev.iter().zip(out).enumerate() {
+    let mut mins = prev_min;
+    let first = usize::from(sum.is_none());
+    if let Some(s) = sum.as_deref_mut() {
+        s.fill(0);
+    }
+    for (k, (prev, o)) in prev.iter().zip(out).enumerate().skip(first) {
         let (Some(pm), Some(p0), Some(pp)) =
             (prev.get(..num), prev.get(1..num + 1), prev.get(2..num + 2))
         else {
@@ -833,18 +958,24 @@ fn step<T: PathCost>(
         let base = prev_min[k];
         let jump = base.sat_add(p2[k]);
         let mut m = T::MAX;
-        for (((((o, s), &c), &a), &b), &e) in o
-            .iter_mut()
-            .zip(sum.iter_mut())
-            .zip(costs)
-            .zip(pm)
-            .zip(p0)
-            .zip(pp)
-        {
-            let v = recurrence(c, (a, b, e), base, jump, p1);
-            *o = v;
-            m = m.min(v);
-            *s += v.wide();
+        let cells = o.iter_mut().zip(costs).zip(pm).zip(p0).zip(pp);
+        match sum.as_deref_mut() {
+            // The sum in the same pass (a second pass over `o` cost the scalar boards more).
+            Some(sum) => {
+                for (((((o, &c), &a), &b), &e), s) in cells.zip(sum.iter_mut()) {
+                    let v = recurrence(c, (a, b, e), base, jump, p1);
+                    *o = v;
+                    m = m.min(v);
+                    *s += v.wide();
+                }
+            }
+            None => {
+                for ((((o, &c), &a), &b), &e) in cells {
+                    let v = recurrence(c, (a, b, e), base, jump, p1);
+                    *o = v;
+                    m = m.min(v);
+                }
+            }
         }
         mins[k] = m;
     }
@@ -1112,40 +1243,63 @@ pub(crate) fn lanes_agree(seed: u32, rounds: usize) -> Result<(), usize> {
         }
         let p1 = next() as u8 % 32;
         let p2 = [0; 4].map(|_: u8| next() as u8);
-        let (mut a, mut b) = ([[0u8; MAX + 2]; 4], [[0u8; MAX + 2]; 4]);
-        let (mut sa, mut sb) = ([0u16; MAX], [0u16; MAX]);
         let views: [&[u8]; 4] = core::array::from_fn(|k| &prev[k][..n + 2]);
-        let [a0, a1, a2, a3] = &mut a;
-        let ma = step_blocks(
-            &costs[..n],
-            views,
-            prev_min,
-            (p1, p2),
-            [&mut a0[..], &mut a1[..], &mut a2[..], &mut a3[..]],
-            &mut sa[..n],
-        );
-        let [b0, b1, b2, b3] = &mut b;
-        let mb = step_blocks_scalar(
-            &costs[..n],
-            views,
-            prev_min,
-            (p1, p2),
-            [&mut b0[..], &mut b1[..], &mut b2[..], &mut b3[..]],
-            &mut sb[..n],
-        );
-        let mut w = [[0u8; MAX + 2]; 4];
-        let mut sw = [0u16; MAX];
-        let [w0, w1, w2, w3] = &mut w;
-        let mw = crate::lanes::words::step(
-            &costs[..n],
-            views,
-            prev_min,
-            (p1, p2),
-            &mut [&mut w0[..], &mut w1[..], &mut w2[..], &mut w3[..]],
-            &mut sw[..n],
-        );
-        if ma != mb || a != b || sa != sb || mw != Some(mb) || w != b || sw != sb {
-            return Err(round);
+        // Every round runs a full row's pixel and a warm row's (no sum).
+        for warm in [false, true] {
+            let (mut a, mut b, mut w) = (
+                [[0u8; MAX + 2]; 4],
+                [[0u8; MAX + 2]; 4],
+                [[0u8; MAX + 2]; 4],
+            );
+            let (mut sa, mut sb, mut sw) = ([0u16; MAX], [0u16; MAX], [0u16; MAX]);
+            let [a0, a1, a2, a3] = &mut a;
+            let ma = step_blocks(
+                &costs[..n],
+                views,
+                prev_min,
+                (p1, p2),
+                [&mut a0[..], &mut a1[..], &mut a2[..], &mut a3[..]],
+                (!warm).then_some(&mut sa[..n]),
+            );
+            let [b0, b1, b2, b3] = &mut b;
+            let mb = step_blocks_scalar(
+                &costs[..n],
+                views,
+                prev_min,
+                (p1, p2),
+                [&mut b0[..], &mut b1[..], &mut b2[..], &mut b3[..]],
+                (!warm).then_some(&mut sb[..n]),
+            );
+            let [w0, w1, w2, w3] = &mut w;
+            let mw = crate::lanes::words::step(
+                &costs[..n],
+                views,
+                prev_min,
+                (p1, p2),
+                &mut [&mut w0[..], &mut w1[..], &mut w2[..], &mut w3[..]],
+                (!warm).then_some(&mut sw[..n]),
+            );
+            let mut c = [[0u8; MAX + 2]; 4];
+            let mut sc = [0u16; MAX];
+            let [c0, c1, c2, c3] = &mut c;
+            let scalar = [
+                &mut c0[..n + 2],
+                &mut c1[..n + 2],
+                &mut c2[..n + 2],
+                &mut c3[..n + 2],
+            ];
+            let mc = step::<u8>(
+                &costs[..n],
+                views,
+                prev_min,
+                (p1, p2),
+                scalar,
+                (!warm).then_some(&mut sc[..n]),
+            );
+            let same = ma == mb && mw == Some(mb) && mc == mb;
+            if !same || a != b || w != b || c != b || sa != sb || sw != sb || sc != sb {
+                return Err(round);
+            }
         }
     }
     Ok(())

@@ -10,8 +10,9 @@
 #![allow(unsafe_code)]
 
 /// The target's lane form of the SGM path update for 8-bit paths (`aggregate::step_blocks`'s
-/// contract), where it has one: NEON on AArch64, DSP words on ARMv7E-M; `None` elsewhere, or
-/// when the lengths do not suit the form (the caller then takes the scalar form).
+/// contract: without `sum`, a warm row's, only the paths from the row above), where it has one:
+/// NEON on AArch64, DSP words on ARMv7E-M; `None` elsewhere, or when the lengths do not suit
+/// the form (the caller then takes the scalar form).
 #[inline(always)]
 pub(crate) fn step_u8(
     costs: &[u8],
@@ -19,7 +20,7 @@ pub(crate) fn step_u8(
     prev_min: [u8; 4],
     penalties: (u8, [u8; 4]),
     out: &mut [&mut [u8]; 4],
-    sum: &mut [u16],
+    sum: Option<&mut [u16]>,
 ) -> Option<[u8; 4]> {
     #[cfg(target_arch = "aarch64")]
     return neon::step_blocks(costs, prev, prev_min, penalties, out, sum);
@@ -119,12 +120,19 @@ pub(crate) fn census_plane(plane: &mut [u8], a: &[u8], b: &[u8], mask: u8) -> us
 }
 
 /// Whether one pixel's slices have the lengths a lane form of `lanes` disparities needs:
-/// `costs` and `sum` `n` (a multiple of `lanes`), each `prev` `n + 2`, each `out` `n + 1`.
+/// `costs` and `sum` (where there is one) `n` (a multiple of `lanes`), each `prev` `n + 2`,
+/// each `out` `n + 1`.
 #[inline(always)]
-fn fits(costs: &[u8], lanes: usize, prev: &[&[u8]; 4], out: &[&mut [u8]; 4], sum: &[u16]) -> bool {
+fn fits(
+    costs: &[u8],
+    lanes: usize,
+    prev: &[&[u8]; 4],
+    out: &[&mut [u8]; 4],
+    sum: Option<&[u16]>,
+) -> bool {
     let n = costs.len();
     n.is_multiple_of(lanes)
-        && sum.len() >= n
+        && sum.is_none_or(|s| s.len() >= n)
         && prev.iter().all(|p| p.len() >= n + 2)
         && out.iter().all(|o| o.len() > n)
 }
@@ -137,28 +145,47 @@ pub(crate) mod neon {
     /// Disparities per NEON register of 8-bit path costs.
     const LANES: usize = 16;
 
-    /// `aggregate::step_blocks` for 8-bit path costs: all four paths of one pixel, 16
-    /// disparities a register. `costs` and `sum` are `n` long (a multiple of 16), each `prev`
-    /// `n + 2` (sentinels at both ends), each `out` at least `n + 1` (written from index 1).
-    /// Gives each path's new minimum, or `None` (nothing written) when a length is not so.
+    /// `aggregate::step_blocks` for 8-bit path costs: all four paths of one pixel (without
+    /// `sum`, the three from the row above), 16 disparities a register. `costs` and `sum` are
+    /// `n` long (a multiple of 16), each `prev` `n + 2` (sentinels at both ends), each `out`
+    /// at least `n + 1` (written from index 1). Gives each path's new minimum (a path not run
+    /// keeps its `prev_min`), or `None` (nothing written) when a length is not so.
     pub(crate) fn step_blocks(
+        costs: &[u8],
+        prev: [&[u8]; 4],
+        prev_min: [u8; 4],
+        penalties: (u8, [u8; 4]),
+        out: &mut [&mut [u8]; 4],
+        sum: Option<&mut [u16]>,
+    ) -> Option<[u8; 4]> {
+        if !super::fits(costs, LANES, &prev, out, sum.as_deref()) {
+            return None;
+        }
+        Some(match sum {
+            Some(sum) => blocks::<0>(costs, prev, prev_min, penalties, out, sum),
+            None => blocks::<1>(costs, prev, prev_min, penalties, out, &mut []),
+        })
+    }
+
+    /// [`step_blocks`] from path `FIRST` on, the sum only when all four run (`FIRST` 0): the
+    /// lengths checked by its caller.
+    #[inline(always)]
+    fn blocks<const FIRST: usize>(
         costs: &[u8],
         prev: [&[u8]; 4],
         prev_min: [u8; 4],
         (p1, p2): (u8, [u8; 4]),
         out: &mut [&mut [u8]; 4],
         sum: &mut [u16],
-    ) -> Option<[u8; 4]> {
+    ) -> [u8; 4] {
         let n = costs.len();
-        if !super::fits(costs, LANES, &prev, out, sum) {
-            return None;
-        }
         let jump = [0, 1, 2, 3].map(|k| prev_min[k].saturating_add(p2[k]));
         // SAFETY: NEON is part of every AArch64 target. Each load reads 16 bytes at `16 j`,
-        // `16 j + 1` or `16 j + 2` of a `prev` (at most `n + 2` bytes, checked above) or at
-        // `16 j` of `costs` (`n`); each store writes 16 bytes at `16 j + 1` of an `out`
-        // (at most `n + 1`) and 16 `u16` at `16 j` of `sum` (`n`); `j < n / 16`. The slices
-        // are borrowed for the whole call (`out` and `sum` mutably), so nothing aliases.
+        // `16 j + 1` or `16 j + 2` of a `prev` (at most `n + 2` bytes, checked by the caller)
+        // or at `16 j` of `costs` (`n`); each store writes 16 bytes at `16 j + 1` of an `out`
+        // (at most `n + 1`) and, with `FIRST` 0 only, 16 `u16` at `16 j` of `sum` (then `n`
+        // long); `j < n / 16`. The slices are borrowed for the whole call (`out` and `sum`
+        // mutably), so nothing aliases.
         unsafe {
             let p1v = vdupq_n_u8(p1);
             let base = prev_min.map(|b| vdupq_n_u8(b));
@@ -168,7 +195,7 @@ pub(crate) mod neon {
                 let at = j * LANES;
                 let c = vld1q_u8(costs.as_ptr().add(at));
                 let mut v = [vdupq_n_u8(0); 4];
-                for k in 0..4 {
+                for k in FIRST..4 {
                     let p = prev[k].as_ptr().add(at);
                     let below = vqaddq_u8(vld1q_u8(p), p1v);
                     let same = vld1q_u8(p.add(1));
@@ -177,6 +204,9 @@ pub(crate) mod neon {
                     v[k] = vqaddq_u8(c, vsubq_u8(best, base[k]));
                     vst1q_u8(out[k].as_mut_ptr().add(at + 1), v[k]);
                     m[k] = vminq_u8(m[k], v[k]);
+                }
+                if FIRST > 0 {
+                    continue;
                 }
                 let lo = vaddw_u8(
                     vaddw_u8(
@@ -189,7 +219,13 @@ pub(crate) mod neon {
                 vst1q_u16(sum.as_mut_ptr().add(at), lo);
                 vst1q_u16(sum.as_mut_ptr().add(at + 8), hi);
             }
-            Some(m.map(|m| vminvq_u8(m)))
+            core::array::from_fn(|k| {
+                if k < FIRST {
+                    prev_min[k]
+                } else {
+                    vminvq_u8(m[k])
+                }
+            })
         }
     }
 }
@@ -483,9 +519,10 @@ pub(crate) mod words {
         w.to_le_bytes().into_iter().fold(u8::MAX, u8::min)
     }
 
-    /// `aggregate::step_blocks` for 8-bit path costs, four disparities a word: `costs` and
-    /// `sum` `n` long (a multiple of 4), each `prev` `n + 2`, each `out` at least `n + 1`.
-    /// Gives each path's new minimum, or `None` (nothing written) when a length is not so.
+    /// `aggregate::step_blocks` for 8-bit path costs, four disparities a word (without `sum`,
+    /// the three paths from the row above): `costs` and `sum` `n` long (a multiple of 4), each
+    /// `prev` `n + 2`, each `out` at least `n + 1`. Gives each path's new minimum (a path not
+    /// run keeps its `prev_min`), or `None` (nothing written) when a length is not so.
     ///
     /// One path at a time over the whole pixel, then the sum over the four paths' outputs: one
     /// path's working set fits in the Cortex-M's registers, the four paths' together did not.
@@ -495,22 +532,43 @@ pub(crate) mod words {
         prev_min: [u8; 4],
         (p1, p2): (u8, [u8; 4]),
         out: &mut [&mut [u8]; 4],
-        sum: &mut [u16],
+        sum: Option<&mut [u16]>,
     ) -> Option<[u8; 4]> {
-        let n = costs.len();
-        if !super::fits(costs, 4, &prev, out, sum) {
+        if !super::fits(costs, 4, &prev, out, sum.as_deref()) {
             return None;
         }
+        let mins = match sum {
+            Some(sum) => {
+                let mins = paths::<0>(costs, prev, prev_min, (p1, p2), out);
+                sum_paths(out, sum);
+                mins
+            }
+            None => paths::<1>(costs, prev, prev_min, (p1, p2), out),
+        };
+        Some(mins)
+    }
+
+    /// [`step`]'s paths from `FIRST` on (a path not run keeps its `prev_min`), the lengths
+    /// checked by its caller.
+    #[inline(always)]
+    fn paths<const FIRST: usize>(
+        costs: &[u8],
+        prev: [&[u8]; 4],
+        prev_min: [u8; 4],
+        (p1, p2): (u8, [u8; 4]),
+        out: &mut [&mut [u8]; 4],
+    ) -> [u8; 4] {
+        let n = costs.len();
         let p1 = splat(p1);
-        let mut mins = [u8::MAX; 4];
-        for k in 0..4 {
+        let mut mins = prev_min;
+        for k in FIRST..4 {
             let base = splat(prev_min[k]);
             let jump = splat(prev_min[k].saturating_add(p2[k]));
             let (c, p, o) = (costs.as_ptr(), prev[k].as_ptr(), out[k].as_mut_ptr());
             let mut m = u32::MAX;
             for i in (0..n).step_by(4) {
                 // SAFETY: `i + 4 <= n`; the loads read 4 bytes at `i` of `costs` (`n` long) and
-                // at `i`, `i + 1`, `i + 2` of `prev[k]` (at least `n + 2`, checked by `fits`),
+                // at `i`, `i + 1`, `i + 2` of `prev[k]` (at least `n + 2`, `step`'s `fits`),
                 // the store writes 4 at `i + 1` of `out[k]` (at least `n + 1`); unaligned reads
                 // and writes of plain bytes, and `out` is borrowed mutably, so nothing aliases.
                 let v = unsafe {
@@ -526,8 +584,7 @@ pub(crate) mod words {
             }
             mins[k] = lane_min(m);
         }
-        sum_paths(out, sum);
-        Some(mins)
+        mins
     }
 
     /// `sum[d]` = the four paths' `out[k][d + 1]`, four disparities a word: lanes 0 and 2, and

@@ -324,6 +324,8 @@ pub struct StereoMatcher<'a> {
     next_in: u32,
     /// Next row to leave the census stage.
     next_centre: u32,
+    /// Rows at the top of each frame that only warm the paths ([`set_warm_rows`](Self::set_warm_rows)).
+    warm: u32,
 }
 
 impl<'a> StereoMatcher<'a> {
@@ -344,12 +346,56 @@ impl<'a> StereoMatcher<'a> {
             next_out: 0,
             next_in: 0,
             next_centre: 0,
+            warm: 0,
         })
     }
 
     /// The configuration the matcher was built with.
     pub fn config(&self) -> &StereoConfig {
         &self.cfg
+    }
+
+    /// From the next frame on, the first `rows` rows of each frame only warm the semi-global
+    /// paths for the rows below: nothing selects their disparities, so they come out
+    /// [`INVALID`], and the rows after them come out as they would
+    /// have. With SGM their costs run along the paths from the row above only (no left path,
+    /// no sums, no selection); the local box matches them as before. A window that starts
+    /// rows above the ones it needs, for the paths to settle, saves that work.
+    ///
+    /// ```
+    /// use weldstereo_core::pipeline::{StereoConfig, StereoMatcher};
+    /// use weldstereo_core::disparity::INVALID;
+    ///
+    /// let cfg = StereoConfig::new(64, 16);
+    /// let words = cfg.working_memory_words().unwrap();
+    /// let (mut a, mut b) = (vec![0u64; words], vec![0u64; words]);
+    /// let (mut all, mut warm) = (StereoMatcher::new(cfg, &mut a).unwrap(), StereoMatcher::new(cfg, &mut b).unwrap());
+    /// warm.set_warm_rows(10);
+    /// let row: Vec<u8> = (0..69u32).map(|x| (x * x * 37 % 251) as u8).collect();
+    /// let (mut x, mut y) = ([0u16; 64], [0u16; 64]);
+    /// for r in 0..20 {
+    ///     let (p, q) = (all.push_row(&row[..64], &row[5..], &mut x).unwrap(), warm.push_row(&row[..64], &row[5..], &mut y).unwrap());
+    ///     assert_eq!(p, q);
+    ///     match p {
+    ///         Some(v) if v < 10 => assert!(y.iter().all(|&d| d == INVALID)),
+    ///         Some(_) => assert_eq!(x, y),
+    ///         None => {}
+    ///     }
+    /// }
+    /// ```
+    pub fn set_warm_rows(&mut self, rows: u32) {
+        self.warm = rows;
+    }
+
+    /// Whether the census row in hand is warm: no selection runs on it. With the median
+    /// filter the last warm row is selected, as the first wanted row's median reads it.
+    fn centre_is_warm(&self) -> bool {
+        let selected_from = if self.parts.median.is_some() {
+            self.warm.saturating_sub(1)
+        } else {
+            self.warm
+        };
+        self.next_centre < selected_from
     }
 
     /// Push the next rectified row pair. When a disparity row is ready it is written to `out`
@@ -459,7 +505,7 @@ impl<'a> StereoMatcher<'a> {
             let row = if self.parts.census.flush().is_some() {
                 self.after_census(out)
             } else if self.flush_aggregator() {
-                self.after_selection(out)
+                self.after_selection(out, false)
             } else if let Some(median) = self.parts.median.as_mut() {
                 if median.flush(out) {
                     Some(self.take_row(out))
@@ -490,17 +536,18 @@ impl<'a> StereoMatcher<'a> {
     }
 
     fn after_census(&mut self, out: &mut [u16]) -> Option<u32> {
-        let p = &mut self.parts;
         let (ad, min, num) = (
             self.cfg.intensity,
             self.cfg.min_disparity,
             self.cfg.num_disparities,
         );
         let max_cost = ad.max_cost(self.cfg.census.bits()).unwrap_or(u8::MAX);
+        let warm = self.centre_is_warm();
+        let p = &mut self.parts;
         if runs(&self.cfg) {
-            self.after_census_in_runs(max_cost);
+            self.after_census_in_runs(max_cost, warm);
             self.next_centre += 1;
-            return self.after_selection(out);
+            return self.after_selection(out, warm);
         }
         match p.planes.as_mut() {
             Some(planes) => {
@@ -523,6 +570,12 @@ impl<'a> StereoMatcher<'a> {
         self.next_centre += 1;
         let (select, raw) = (&mut p.select, &mut *p.raw);
         let guide = p.census.centre_row();
+        let warm = warm && p.aggregator.begin_row();
+        if warm {
+            p.aggregator.warm_pixels(0, p.costs, guide);
+            p.aggregator.end_row(guide);
+            return self.after_selection(out, true);
+        }
         let row = match &mut p.aggregator {
             Aggregator::Local(a) => {
                 select.begin_by_disparity();
@@ -544,15 +597,15 @@ impl<'a> StereoMatcher<'a> {
             }
         };
         if row {
-            self.after_selection(out)
+            self.after_selection(out, false)
         } else {
             None
         }
     }
 
     /// The census row's costs computed, invalidated and aggregated [`COST_RUN`] pixels at a
-    /// time, each pixel's sums straight to selection.
-    fn after_census_in_runs(&mut self, max_cost: u8) {
+    /// time, each pixel's sums straight to selection (none on a `warm` row).
+    fn after_census_in_runs(&mut self, max_cost: u8, warm: bool) {
         let p = &mut self.parts;
         let (ad, min, num) = (
             self.cfg.intensity,
@@ -562,7 +615,9 @@ impl<'a> StereoMatcher<'a> {
         let (w, n) = (self.cfg.width, usize::from(num));
         let guide = p.census.centre_row();
         let (select, raw) = (&mut p.select, &mut *p.raw);
-        select.begin_row();
+        if !warm {
+            select.begin_row();
+        }
         let mut each = select_into(select, raw);
         if !p.aggregator.begin_row() {
             return;
@@ -574,7 +629,11 @@ impl<'a> StereoMatcher<'a> {
             if let Some(masks) = p.masks.as_ref() {
                 masks.invalidate_run(self.next_centre, costs, (min, num), max_cost, first);
             }
-            p.aggregator.push_pixels(first, costs, guide, &mut each);
+            if warm {
+                p.aggregator.warm_pixels(first, costs, guide);
+            } else {
+                p.aggregator.push_pixels(first, costs, guide, &mut each);
+            }
         }
         p.aggregator.end_row(guide);
     }
@@ -596,9 +655,14 @@ impl<'a> StereoMatcher<'a> {
         }
     }
 
-    fn after_selection(&mut self, out: &mut [u16]) -> Option<u32> {
+    /// The selected row (none on a `warm` row: it is all invalid) checked, filtered and out.
+    fn after_selection(&mut self, out: &mut [u16], warm: bool) -> Option<u32> {
         let p = &mut self.parts;
-        p.select.end_row(p.raw);
+        if warm {
+            p.raw.fill(INVALID);
+        } else {
+            p.select.end_row(p.raw);
+        }
         match p.median.as_mut() {
             Some(median) => {
                 if median.push(p.raw, out) {
@@ -618,6 +682,9 @@ impl<'a> StereoMatcher<'a> {
         let row = self.next_out;
         if let Some(masks) = self.parts.masks.as_ref() {
             masks.apply(row, out);
+        }
+        if row < self.warm {
+            out.fill(INVALID);
         }
         self.next_out += 1;
         row

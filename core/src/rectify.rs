@@ -1065,14 +1065,13 @@ impl<'a> StereoRectifier<'a> {
             let (left_rows, right_rows) = (&self.left_rows, &self.right_rows);
             let (left_table, right_table) = (&self.left_table, &self.right_table);
             let span = *self.next_span.get_or_insert_with(|| {
-                // A row of neither view reads no raw row: it leaves as soon as its turn comes.
-                if !left_rows.contains(&v) && !right_rows.contains(&v) {
-                    return RowSources::default();
-                }
-                let (left, right) = (left_table.raw_rows(v, h), right_table.raw_rows(v, h));
+                // Only the views the row computes read raw rows (a row of neither view leaves as
+                // soon as its turn comes); walking a row's nodes costs thousands of instructions.
+                let left = left_rows.contains(&v).then(|| left_table.raw_rows(v, h));
+                let right = right_rows.contains(&v).then(|| right_table.raw_rows(v, h));
                 RowSources {
-                    last: left.1.max(right.1),
-                    first: (left.0, right.0),
+                    last: left.map_or(0, |l| l.1).max(right.map_or(0, |r| r.1)),
+                    first: (left.map_or(0, |l| l.0), right.map_or(0, |r| r.0)),
                 }
             });
             if !all && span.last >= self.arrived {

@@ -10,11 +10,11 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
 #[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 110.0, Some(9.2)),
-    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 1_400.0, Some(1.8)),
-    ("a53-dual-1200", "aarch64-unknown-none", "PASS", 22.0, Some(46.7)),
-    ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 29_000.0, Some(0.5)),
-    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 14.0, Some(89.0)),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 95.0, Some(10.6)),
+    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 1_100.0, Some(2.1)),
+    ("a53-dual-1200", "aarch64-unknown-none", "PASS", 20.0, Some(52.9)),
+    ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 28_000.0, Some(0.6)),
+    ("fpga-pipeline", "aarch64-unknown-none", "PASS", 14.0, Some(90.0)),
 ];
 
 fn play(name: &str, s: &Setup) -> (Board, Session, Report) {
@@ -276,7 +276,16 @@ fn the_split_moves_stages_between_the_cores_through_a_bounded_fifo() {
     let total = |u: &[f64]| u.iter().sum::<f64>();
     for r in [&rectify, &costs] {
         assert!((total(&measure.utilisation) - total(&r.utilisation)).abs() < 1e-9);
-        assert_eq!(r.fifo_high_water, Setup::default().fifo_rows);
+        assert!(r.fifo_high_water <= Setup::default().fifo_rows);
+    }
+    // A FIFO shorter than core 1's lag fills, and holds core 0 back at its bound.
+    for split in [Split::Rectify, Split::Costs] {
+        let short = Setup {
+            fifo_rows: 4,
+            ..with(split)
+        };
+        let (_, _, r) = play("a53-dual-1200", &short);
+        assert_eq!(r.fifo_high_water, 4, "{split:?}");
     }
     // Core 0 rectifies (and computes the costs): the profile's shares of the rows.
     let st = c.stages_for("window").unwrap();

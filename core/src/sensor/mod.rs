@@ -566,7 +566,8 @@ fn start_band<'s>(
         rect.set_columns(plan.columns.clone());
     }
     let m = cfg.band_matcher(plan.columns.len(), plan.setup.num, st.glare(cfg));
-    let matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
+    let mut matcher = StereoMatcher::new(m, mem.matcher).map_err(|_| Status::NO_LOCK)?;
+    matcher.set_warm_rows(u32::try_from(plan.warm_rows()).unwrap_or(u32::MAX));
     let scene = st.scene(cfg, t);
     // A whole frame after a frame that saw the pool keeps the rows its section can draw on
     // around that pool; one after none keeps two rings, for either side of a pool anywhere.
@@ -693,6 +694,9 @@ pub struct BandRequest {
     pub setup: BandSetup,
     /// Rows matched.
     pub rows: Range<usize>,
+    /// The first rows of `rows` matched only for the semi-global paths to settle: the sensor
+    /// does not read their disparities (a matcher may leave them out).
+    pub warm_rows: usize,
     /// Columns matched.
     pub columns: Range<usize>,
     /// Rows whose left view the section reads (the pool's).
@@ -710,6 +714,11 @@ struct BandPlan {
 }
 
 impl BandPlan {
+    /// The window's warm rows ([`plan::Window::warm`]); none on a whole frame.
+    fn warm_rows(&self) -> usize {
+        self.window.as_ref().map_or(0, |w| w.warm)
+    }
+
     fn for_frame(cfg: &SensorConfig, st: &mut State, t: &Track) -> Self {
         let (w, h) = (cfg.shape.width, cfg.shape.height);
         let window = st.window.take().filter(|_| !t.surveying);
@@ -854,6 +863,7 @@ impl<'s> Frame<'s> {
         Some(BandRequest {
             setup: b.plan.setup,
             rows: b.plan.rows.clone(),
+            warm_rows: b.plan.warm_rows(),
             columns: b.plan.columns.clone(),
             left_rows: b
                 .plan
@@ -921,7 +931,13 @@ impl<'s> Frame<'s> {
         b.external = true;
         b.section.push_left(v, left);
         if b.plan.rows.contains(&v) {
-            b.row.copy_from_slice(disparity);
+            // A warm row's disparities are not read, whoever matched them (the sensor's own
+            // matcher leaves them invalid).
+            if v < b.plan.rows.start + b.plan.warm_rows() {
+                b.row.fill(INVALID);
+            } else {
+                b.row.copy_from_slice(disparity);
+            }
             b.next = v;
             b.emit();
         }

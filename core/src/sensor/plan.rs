@@ -26,6 +26,10 @@ pub const COLUMN_MARGIN: usize = 24;
 pub struct Window {
     /// Rows band-matched.
     pub matched: Range<usize>,
+    /// The first rows of `matched` that are there only for the semi-global paths from above
+    /// to settle ([`WARM_ROWS`], fewer at the image's top): their disparities are not
+    /// selected ([`StereoMatcher::set_warm_rows`](crate::pipeline::StereoMatcher::set_warm_rows)).
+    pub warm: usize,
     /// Rows whose left view is rectified: the matched rows and the last pool's with a margin.
     pub left: Range<usize>,
     /// Columns band-matched.
@@ -41,7 +45,7 @@ impl Window {
     /// ```
     /// use weldstereo_core::profile::{Pool, Travel};
     /// use weldstereo_core::sensor::plan::Window;
-    /// let w = Window { matched: 100..140, left: 80..160, columns: 0..640, num: 32 };
+    /// let w = Window { matched: 100..140, warm: 24, left: 80..160, columns: 0..640, num: 32 };
     /// let pool = |rows| Pool { rows, centre_rows: rows, width_px: 9, column: 300.0, travel: Travel::BeadBelow };
     /// assert!(w.clips(&pool((80, 120)), 480));
     /// assert!(!w.clips(&pool((90, 120)), 480));
@@ -79,7 +83,8 @@ pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, num: u16) -> Op
         ),
         _ => (0, 0),
     };
-    let start = lo.saturating_sub(before + WINDOW_MARGIN + WARM_ROWS);
+    let wanted = lo.saturating_sub(before + WINDOW_MARGIN);
+    let start = wanted.saturating_sub(WARM_ROWS);
     let end = (hi + after + WINDOW_MARGIN + 1).min(height);
     // The left view is rectified over the pool too, which the freeze line comes from.
     let (first, last) = (pool.rows.0 as usize, pool.rows.1 as usize);
@@ -87,6 +92,7 @@ pub fn next_window(scene: &Scene, out: &Outcome, behind_mm: f32, num: u16) -> Op
         start.min(first.saturating_sub(POOL_MARGIN))..end.max((last + POOL_MARGIN + 1).min(height));
     Some(Window {
         matched: start..end,
+        warm: wanted - start,
         left,
         columns: columns(scene.size.0, out, num),
         num,
