@@ -702,6 +702,19 @@ fn by_pixel(
     first: usize,
 ) {
     let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
+    // Most runs have no invalid pixel at all, nor any right pixel they land on: nothing to do.
+    let count = costs.len() / num.max(1);
+    let lands = first.saturating_sub(min + num)..(first + count).saturating_sub(min);
+    let valid = |v: &[u8]| v.iter().all(|&m| m != 0);
+    if left.get(first..first + count).is_some_and(valid)
+        && valid(
+            right
+                .get(lands.start.min(right.len())..lands.end.min(right.len()))
+                .unwrap_or_default(),
+        )
+    {
+        return;
+    }
     // Invalid right pixels among x - min - num + 1 ..= x - min, kept as x advances; for the
     // first pixel those of the pixels before it.
     let before = first.saturating_sub(min + num)..first.saturating_sub(min);
