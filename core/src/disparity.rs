@@ -967,6 +967,42 @@ impl<'a> Median<'a> {
 
     /// Push one disparity row; returns `true` when `out` holds the filtered previous row.
     pub fn push(&mut self, row: &[u16], out: &mut [u16]) -> bool {
+        self.store(row);
+        self.emit(out)
+    }
+
+    /// [`push`](Self::push) where the filtered previous row is not wanted (a matcher's warm
+    /// row): `row` is kept for the rows after it, and the previous row is passed over
+    /// unfiltered. Returns `true` where `push` would have filtered one.
+    ///
+    /// ```
+    /// use weldstereo_core::disparity::Median;
+    /// use weldstereo_core::storage::Carver;
+    /// let (mut a, mut b) = ([0u64; 16], [0u64; 16]);
+    /// let mut all = Median::new(4, &mut Carver::new(&mut a)).unwrap();
+    /// let mut skip = Median::new(4, &mut Carver::new(&mut b)).unwrap();
+    /// let rows = [[1u16, 5, 2, 8], [3, 3, 9, 1], [7, 2, 2, 6], [4, 4, 4, 4]];
+    /// let (mut x, mut y) = ([0u16; 4], [0u16; 4]);
+    /// for (i, r) in rows.iter().enumerate() {
+    ///     let filtered = all.push(r, &mut x);
+    ///     let passed = if i < 2 { skip.push_unfiltered(r) } else { skip.push(r, &mut y) };
+    ///     assert_eq!(filtered, passed);
+    ///     if i >= 2 {
+    ///         assert_eq!(x, y, "row {i}'s predecessor filtered from the same rows");
+    ///     }
+    /// }
+    /// ```
+    pub fn push_unfiltered(&mut self, row: &[u16]) -> bool {
+        self.store(row);
+        if self.pushed < 2 {
+            return false;
+        }
+        self.produced += 1;
+        true
+    }
+
+    /// Keep `row` as the newest of the three.
+    fn store(&mut self, row: &[u16]) {
         let w = self.width;
         if self.pushed == 0 {
             for slot in self.rows.chunks_exact_mut(w) {
@@ -980,7 +1016,6 @@ impl<'a> Median<'a> {
         }
         self.pushed += 1;
         self.received += 1;
-        self.emit(out)
     }
 
     /// At the end of a frame: produce the last filtered row; `false` when none is left.

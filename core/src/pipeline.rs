@@ -665,11 +665,13 @@ impl<'a> StereoMatcher<'a> {
         }
         match p.median.as_mut() {
             Some(median) => {
-                if median.push(p.raw, out) {
-                    Some(self.take_row(out))
+                // The row the filter gives now is the one before: a warm row needs no median.
+                let ready = if self.next_out < self.warm {
+                    median.push_unfiltered(p.raw)
                 } else {
-                    None
-                }
+                    median.push(p.raw, out)
+                };
+                ready.then(|| self.take_row(out))
             }
             None => {
                 out.copy_from_slice(p.raw);
@@ -680,11 +682,10 @@ impl<'a> StereoMatcher<'a> {
 
     fn take_row(&mut self, out: &mut [u16]) -> u32 {
         let row = self.next_out;
-        if let Some(masks) = self.parts.masks.as_ref() {
-            masks.apply(row, out);
-        }
         if row < self.warm {
             out.fill(INVALID);
+        } else if let Some(masks) = self.parts.masks.as_ref() {
+            masks.apply(row, out);
         }
         self.next_out += 1;
         row

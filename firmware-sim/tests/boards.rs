@@ -10,9 +10,9 @@ use weldstereo_sim::model::{simulate, sweep_fps, Report, Setup, Split};
 /// highest rate it keeps up with): the counts are deterministic (QEMU), so are these.
 #[rustfmt::skip]
 const EXPECTED: [(&str, &str, &str, f64, Option<f64>); 5] = [
-    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 95.0, Some(10.7)),
-    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 1_100.0, Some(2.1)),
-    ("a53-dual-1200", "aarch64-unknown-none", "PASS", 20.0, Some(53.0)),
+    ("cortex-m7-600", "thumbv7em-none-eabihf", "FAIL", 95.0, Some(10.8)),
+    ("cortex-m4f-180", "thumbv7em-none-eabihf", "FAIL", 900.0, Some(2.1)),
+    ("a53-dual-1200", "aarch64-unknown-none", "PASS", 20.0, Some(53.6)),
     ("riscv-mcu-160", "riscv32imac-unknown-none-elf", "FAIL", 28_000.0, Some(0.6)),
     ("fpga-pipeline", "aarch64-unknown-none", "PASS", 14.0, Some(90.1)),
 ];
