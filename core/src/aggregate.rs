@@ -836,7 +836,12 @@ fn step_blocks_scalar<T: PathCost>(
     let mut m = [[T::MAX; LANES]; 4];
     for j in 0..n / LANES {
         let Some(c) = block(costs, j) else { break };
-        let v0 = paths[0].relax(c, j, prev_min[0], jump[0], p1);
+        // A warm row's left path is not run (its runs are not written, its minimum is kept).
+        let v0 = if first == 0 {
+            paths[0].relax(c, j, prev_min[0], jump[0], p1)
+        } else {
+            [T::MAX; LANES]
+        };
         let v1 = paths[1].relax(c, j, prev_min[1], jump[1], p1);
         let v2 = paths[2].relax(c, j, prev_min[2], jump[2], p1);
         let v3 = paths[3].relax(c, j, prev_min[3], jump[3], p1);

@@ -703,9 +703,10 @@ fn by_pixel(
     first: usize,
 ) {
     let is_invalid = |xr: usize| right.get(xr).is_some_and(|v| *v == 0);
-    // Most runs have no invalid pixel at all, nor any right pixel they land on: nothing to do.
+    // Most runs have no invalid pixel at all, nor any right pixel they land on (x - min - num
+    // + 1 ..= x - min for each of the run's pixels x): nothing to do.
     let count = costs.len() / num.max(1);
-    let lands = first.saturating_sub(min + num)..(first + count).saturating_sub(min);
+    let lands = (first + 1).saturating_sub(min + num)..(first + count).saturating_sub(min);
     let valid = |v: &[u8]| v.iter().all(|&m| m != 0);
     if left.get(first..first + count).is_some_and(valid)
         && valid(
